@@ -1,0 +1,91 @@
+"""One place builds the diagram: station (sim) + controller, wired by the port contract."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
+from alma.scenario import JointPd, PassiveController, Scenario
+from alma.station import ports
+from alma.station.sim import SimStation, make_sim_station
+
+
+@dataclass
+class Built:
+    diagram: object
+    station: SimStation
+    controller: object
+    state_log: object  # VectorLogSink of the estimated state
+    torque_log: object  # VectorLogSink of the commanded torques, at the controller rate
+
+
+def make_controller(scenario: Scenario, model):
+    c = scenario.controller
+    if isinstance(c, JointPd):
+        from alma.control.joint_pd import JointPdController
+
+        return JointPdController(c)
+    if isinstance(c, PassiveController):
+        source = ConstantVectorSource([0.0] * model.n_joints)
+        source.set_name("passive_controller")
+        return source
+    raise ValueError(f"controller type {type(c).__name__} is not supported")
+
+
+def build(scenario: Scenario, backend: str = "sim", meshcat=None) -> Built:
+    if backend != "sim":
+        raise ValueError(f"backend {backend!r} is not available (known: sim)")
+    builder = DiagramBuilder()
+    station = make_sim_station(scenario, meshcat=meshcat)
+    builder.AddNamedSystem("station", station.diagram)
+    ports.check_station(station.diagram, ports.PortSizes(station.model.nq, station.model.nv, station.model.n_joints))
+    controller = builder.AddSystem(make_controller(scenario, station.model))
+    if controller.HasInputPort("estimated_state"):
+        builder.Connect(
+            station.diagram.GetOutputPort(ports.ESTIMATED_STATE), controller.GetInputPort("estimated_state")
+        )
+    torque_port = controller.GetOutputPort("actuation") if controller.HasOutputPort("actuation") else controller.get_output_port(0)
+    builder.Connect(torque_port, station.diagram.GetInputPort(ports.ACTUATION))
+    period = 1.0 / scenario.controller.rate_hz
+    state_log = LogVectorOutput(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), builder, period)
+    state_log.set_name("state_log")
+    torque_log = LogVectorOutput(torque_port, builder, period)
+    torque_log.set_name("torque_log")
+    diagram = builder.Build()
+    diagram.set_name(scenario.name or "alma")
+    return Built(diagram, station, controller, state_log, torque_log)
+
+
+def canonical_dot(dot: str) -> str:
+    """Graphviz text with Drake's process-dependent system ids renumbered in order of appearance."""
+    ids: dict[str, str] = {}
+
+    def rename(m: re.Match) -> str:
+        return ids.setdefault(m.group(0), f"s{len(ids)}")
+
+    return re.sub(r"\bs\d{3,}\b", rename, dot)
+
+
+def diagram_dot(diagram, max_depth: int = 1) -> str:
+    return canonical_dot(diagram.GetGraphvizString(max_depth=max_depth))
+
+
+def write_diagram(diagram, out_dir: Path, name: str) -> tuple[Path, Path | None]:
+    """Writes NAME.dot and, when Graphviz `dot` is installed, NAME.svg."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    dot_path = out_dir / f"{name}.dot"
+    dot_text = diagram_dot(diagram)
+    dot_path.write_text(dot_text)
+    exe = shutil.which("dot")
+    if exe is None:
+        return dot_path, None
+    svg_path = out_dir / f"{name}.svg"
+    svg = subprocess.run([exe, "-Tsvg"], input=dot_text.encode(), capture_output=True, check=True).stdout
+    svg_path.write_bytes(svg)
+    return dot_path, svg_path

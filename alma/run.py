@@ -1,0 +1,86 @@
+"""Running a scenario: build, simulate, and write the replay, diagram and metrics."""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+from alma.diagram import build, write_diagram
+from alma.metrics import compute_metrics
+from alma.scenario import Scenario
+from alma.viz.replay import frame_robot, write_replay
+
+
+@dataclass
+class RunOptions:
+    duration: float | None = None  # overrides the scenario's
+    meshcat: object | None = None  # a live Meshcat to show the run in
+    realtime: bool = False
+    record: Path | None = None  # replay HTML path
+    metrics: Path | None = None  # metrics JSON path
+    diagram_dir: Path | None = None
+
+
+@dataclass
+class RunResult:
+    metrics: dict
+    outputs: dict[str, str] = field(default_factory=dict)
+    built: object = None
+    simulator: object = None
+
+
+def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
+    options = options or RunOptions()
+    meshcat = options.meshcat
+    if meshcat is None and options.record is not None:
+        from pydrake.geometry import Meshcat
+
+        meshcat = Meshcat()
+    built = build(scenario, meshcat=meshcat)
+    simulator = Simulator(built.diagram)
+    ApplySimulatorConfig(scenario.simulator, simulator)
+    if options.realtime:
+        simulator.set_target_realtime_rate(1.0)
+    visualizer = built.station.visualizer
+    if visualizer is not None:
+        frame_robot(meshcat)
+        if options.record is not None:
+            visualizer.StartRecording(set_transforms_while_recording=options.meshcat is not None)
+    duration = options.duration if options.duration is not None else scenario.duration
+    context = simulator.get_mutable_context()
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(context.get_time() + duration)
+    wall = time.perf_counter() - start
+
+    state_log = built.state_log.FindLog(context)
+    torque_log = built.torque_log.FindLog(context)
+    metrics = compute_metrics(
+        built.station.model,
+        state_log.sample_times(),
+        state_log.data(),
+        torque_log.data(),
+        wall,
+        scenario.fall_height_fraction,
+        scenario.fall_tilt_rad,
+    )
+    metrics["scenario"] = scenario.name
+    outputs: dict[str, str] = {}
+    if options.record is not None and visualizer is not None:
+        visualizer.StopRecording()
+        visualizer.PublishRecording()
+        outputs["replay"] = str(write_replay(meshcat, options.record))
+    if options.diagram_dir is not None:
+        dot, svg = write_diagram(built.diagram, options.diagram_dir, scenario.name)
+        outputs["diagram_dot"] = str(dot)
+        if svg is not None:
+            outputs["diagram_svg"] = str(svg)
+    if options.metrics is not None:
+        options.metrics.parent.mkdir(parents=True, exist_ok=True)
+        options.metrics.write_text(json.dumps(metrics, indent=2) + "\n")
+        outputs["metrics"] = str(options.metrics)
+    return RunResult(metrics, outputs, built, simulator)

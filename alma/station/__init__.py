@@ -1,0 +1,1 @@
+"""Stations: the simulated robot (MultibodyPlant) or the hardware interface, one port contract."""

@@ -1,0 +1,141 @@
+"""The sim station: a discrete MultibodyPlant (SAP, 1 ms) + SceneGraph holding ANYmal+Jaco2,
+the ground and the scenario's scene objects, exporting the ports of `ports.py`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import (
+    Box,
+    CollisionFilterDeclaration,
+    GeometrySet,
+    HalfSpace,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    ProximityProperties,
+    Role,
+    RoleAssign,
+)
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction
+from pydrake.systems.framework import DiagramBuilder
+
+from alma.robot.model import RobotModel, add_robot
+from alma.scenario import Scenario, resolve_model_file
+from alma.station import ports
+
+GROUND_COLOUR = np.array([0.78, 0.78, 0.74, 1.0])
+
+
+@dataclass
+class SimStation:
+    diagram: object  # the station Diagram, exporting the `ports` contract
+    plant: object
+    scene_graph: object
+    robot: object  # ModelInstanceIndex of the robot
+    model: RobotModel
+    visualizer: object | None = None  # MeshcatVisualizer (illustration) when meshcat was given
+
+
+def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None = None) -> SimStation:
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
+    robot, urdf = add_robot(plant)
+    _add_ground(plant, scenario.ground_friction)
+    for obj in scenario.scene_objects:
+        _add_scene_object(plant, obj)
+    plant.Finalize()
+    model = RobotModel.from_plant(plant, robot, urdf)
+    _set_robot_contact(plant, scene_graph, robot, scenario.ground_friction)
+    _set_initial_pose(plant, robot, model, scenario)
+
+    builder.ExportInput(plant.get_actuation_input_port(robot), ports.ACTUATION)
+    builder.ExportOutput(plant.get_state_output_port(robot), ports.ESTIMATED_STATE)
+    builder.ExportOutput(plant.get_net_actuation_output_port(robot), ports.MEASURED_JOINT_TORQUES)
+    builder.ExportInput(plant.get_applied_spatial_force_input_port(), ports.SIM_APPLIED_SPATIAL_FORCE)
+    builder.ExportOutput(plant.get_contact_results_output_port(), ports.SIM_CONTACT_RESULTS)
+    builder.ExportOutput(scene_graph.get_query_output_port(), ports.SIM_QUERY_OBJECT)
+
+    visualizer = None
+    if meshcat is not None:
+        fps = record_fps or scenario.outputs.record_fps
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1.0 / fps)
+        )
+        MeshcatVisualizer.AddToBuilder(
+            builder,
+            scene_graph,
+            meshcat,
+            MeshcatVisualizerParams(
+                role=Role.kProximity, prefix="collision", visible_by_default=False, publish_period=1.0 / fps
+            ),
+        )
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return SimStation(diagram, plant, scene_graph, robot, model, visualizer)
+
+
+def _add_ground(plant, mu: float) -> None:
+    world = plant.world_body()
+    plant.RegisterCollisionGeometry(world, RigidTransform(), HalfSpace(), "ground", CoulombFriction(mu, mu))
+    plant.RegisterVisualGeometry(world, RigidTransform([0, 0, -0.01]), Box(20, 20, 0.02), "ground", GROUND_COLOUR)
+
+
+def _add_scene_object(plant, obj) -> None:
+    parser = Parser(plant, obj.name or None)
+    parser.SetAutoRenaming(True)
+    instances = parser.AddModels(str(resolve_model_file(obj.file)))
+    X = RigidTransform(RollPitchYaw(np.radians(obj.rpy_deg)), obj.xyz)
+    body = plant.get_body(plant.GetBodyIndices(instances[0])[0])
+    if obj.weld_to_world:
+        plant.WeldFrames(plant.world_frame(), body.body_frame(), X)
+    else:
+        plant.SetDefaultFloatingBaseBodyPose(body, X)
+
+
+def _set_robot_contact(plant, scene_graph, robot, mu: float) -> None:
+    """Scenario friction on every robot collision geometry; no robot self-collision.
+
+    Drake combines two friction coefficients as 2·μ1·μ2/(μ1+μ2), so giving the robot the
+    ground's μ makes the scenario's μ the foot–ground friction exactly.
+    """
+    bodies = [plant.get_body(b) for b in plant.GetBodyIndices(robot)]
+    geometries = plant.CollectRegisteredGeometries(bodies)
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeWithin(geometries)
+    )
+    inspector = scene_graph.model_inspector()
+    source = plant.get_source_id()
+    for body in bodies:
+        for gid in plant.GetCollisionGeometriesForBody(body):
+            props = ProximityProperties(inspector.GetProximityProperties(gid))
+            props.UpdateProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
+            scene_graph.AssignRole(source, gid, props, RoleAssign.kReplace)
+
+
+def _set_initial_pose(plant, robot, model: RobotModel, scenario: Scenario) -> None:
+    """The nominal pose (with overrides), yawed and placed `drop_height` above the ground."""
+    pose = scenario.initial_pose
+    context = plant.CreateDefaultContext()
+    q = model.q_nominal.copy()
+    for name, value in pose.joint_positions.items():
+        if name not in model.q_start:
+            raise ValueError(f"initial_pose.joint_positions: unknown joint {name!r}")
+        q[model.q_start[name]] = value
+    plant.SetPositions(context, robot, q)
+    base = plant.GetBodyByName(model.base_body, robot)
+    # Lowest point of the feet spheres, with the base at its nominal pose.
+    r = np.array(model.foot_sphere_center)
+    lowest = min(
+        plant.GetFrameByName(f, robot).CalcPoseInWorld(context).multiply(r)[2] - model.foot_radius
+        for f in model.foot_frames.values()
+    )
+    X_WB = RigidTransform(
+        RotationMatrix.MakeZRotation(pose.base_yaw),
+        [pose.base_xy[0], pose.base_xy[1], q[6] - lowest + pose.drop_height],
+    )
+    for name in model.joint_names:
+        plant.GetJointByName(name, robot).set_default_angle(q[model.q_start[name]])
+    plant.SetDefaultFloatingBaseBodyPose(base, X_WB)

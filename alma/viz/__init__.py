@@ -1,0 +1,1 @@
+"""Meshcat overlays, replays and plots."""
