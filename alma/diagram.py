@@ -63,16 +63,29 @@ def build(scenario: Scenario, backend: str = "sim", meshcat=None) -> Built:
 
 
 def canonical_dot(dot: str) -> str:
-    """Graphviz text with Drake's process-dependent system ids renumbered in order of appearance."""
-    ids: dict[str, str] = {}
+    """Graphviz text made independent of the process that drew it.
+
+    Drake names graph elements after system ids, which count every system the process ever
+    created (`_ID`, `clusterID…`, `clustersID…`, `sID`), and orders edges by them. Ids are
+    renumbered by first appearance and each run of edge lines is sorted.
+    """
+    ids: dict[str, int] = {}
 
     def rename(m: re.Match) -> str:
-        return ids.setdefault(m.group(0), f"s{len(ids)}")
+        return m.group(1) + str(ids.setdefault(m.group(2), len(ids)))
 
-    return re.sub(r"\bs\d{3,}\b", rename, dot)
+    text = re.sub(r"(\b_|\bclusters?|\bs)(\d+)", rename, dot)
+    out, edges = [], []
+    for line in text.splitlines():
+        if " -> " in line:
+            edges.append(line)
+            continue
+        out += sorted(edges) + [line]
+        edges = []
+    return "\n".join(out + sorted(edges)) + "\n"
 
 
-def diagram_dot(diagram, max_depth: int = 1) -> str:
+def diagram_dot(diagram, max_depth: int = 2) -> str:
     return canonical_dot(diagram.GetGraphvizString(max_depth=max_depth))
 
 

@@ -31,6 +31,7 @@ class RunResult:
     outputs: dict[str, str] = field(default_factory=dict)
     built: object = None
     simulator: object = None
+    meshcat: object = None
 
 
 def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
@@ -83,4 +84,4 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
         options.metrics.parent.mkdir(parents=True, exist_ok=True)
         options.metrics.write_text(json.dumps(metrics, indent=2) + "\n")
         outputs["metrics"] = str(options.metrics)
-    return RunResult(metrics, outputs, built, simulator)
+    return RunResult(metrics, outputs, built, simulator, meshcat)

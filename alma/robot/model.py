@@ -2,7 +2,8 @@
 
 Frames, joint order, index maps into q, v and the actuation vector, limits, mass and the
 nominal standing pose are all read from the converted upstream description (URDF + SRDF),
-never typed in. Drake's floating-base conventions apply to the plant's vectors:
+never typed in. Drake's floating-base conventions apply to the robot's own (model instance) vectors, which is
+what the station's `estimated_state` port carries, whatever else the plant holds:
 
     q = [q_WB (w, x, y, z), p_WB (3), q_j (18)]            nq = 25
     v = [ω_WB expressed in W (3), v_WB in W (3), q̇_j (18)]  nv = 24
@@ -89,7 +90,8 @@ class RobotModel:
         floating = [b for b in plant.GetFloatingBaseBodies()]
         base = plant.get_body(floating[0]).name() if floating else "base"
         context = plant.CreateDefaultContext()
-        q_nominal = _nominal_pose(plant, instance, context)
+        q_rel, v_rel = _instance_index_maps(plant, joints)
+        q_nominal = _nominal_pose(plant, instance, context, q_rel)
         return cls(
             urdf=Path(urdf),
             base_body=base,
@@ -102,8 +104,8 @@ class RobotModel:
             gripper_frame=gripper,
             shoulder_frame=shoulder,
             joint_names=names,
-            q_start={j.name(): j.position_start() for j in movable},
-            v_start={j.name(): j.velocity_start() for j in movable},
+            q_start={j.name(): q_rel[j.position_start()] for j in movable},
+            v_start={j.name(): v_rel[j.velocity_start()] for j in movable},
             actuator_index={n: int(actuated[n].input_start()) for n in names},
             q_lower=np.array([j.position_lower_limits()[0] for j in movable]),
             q_upper=np.array([j.position_upper_limits()[0] for j in movable]),
@@ -111,8 +113,8 @@ class RobotModel:
             effort_limit=np.array([actuated[n].effort_limit() for n in names]),
             total_mass=float(plant.CalcTotalMass(context, [instance])),
             q_nominal=q_nominal,
-            nq=plant.num_positions(),
-            nv=plant.num_velocities(),
+            nq=plant.num_positions(instance),
+            nv=plant.num_velocities(instance),
         )
 
 
@@ -169,14 +171,23 @@ def _foot_sphere(urdf: Path, link_name: str) -> tuple[float, tuple[float, float,
     raise ValueError(f"{urdf}: link {link_name} has no collision sphere")
 
 
-def _nominal_pose(plant, instance, context) -> np.ndarray:
-    """The SRDF's `standing_with_arm_up` state as a Drake q vector."""
+def _instance_index_maps(plant, joints) -> tuple[dict[int, int], dict[int, int]]:
+    """Plant-wide q and v indices -> indices within the model instance's own vectors."""
+    q_idx, v_idx = [], []
+    for j in joints:
+        q_idx += range(j.position_start(), j.position_start() + j.num_positions())
+        v_idx += range(j.velocity_start(), j.velocity_start() + j.num_velocities())
+    return ({g: i for i, g in enumerate(sorted(q_idx))}, {g: i for i, g in enumerate(sorted(v_idx))})
+
+
+def _nominal_pose(plant, instance, context, q_rel: dict[int, int]) -> np.ndarray:
+    """The SRDF's `standing_with_arm_up` state as the instance's Drake q vector."""
     state = read_group_state(locate().srdf)
-    q = plant.GetPositions(context).copy()
+    q = plant.GetPositions(context, instance).copy()
     x, y, z, w = state.base_quat_xyzw
     q[0:4] = np.array([w, x, y, z]) / np.linalg.norm([w, x, y, z])
     q[4:7] = state.base_xyz
     for name, value in state.joints.items():
         joint = plant.GetJointByName(name, instance)
-        q[joint.position_start()] = value
+        q[q_rel[joint.position_start()]] = value
     return q

@@ -1,0 +1,142 @@
+"""`alma` command line: list | run | diagram | bench.  (`python -m alma` is the same.)"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+EXIT_USAGE = 2
+
+
+def _scenario(name: str):
+    from alma.scenario import load_scenario
+
+    return load_scenario(name)
+
+
+def cmd_list(args) -> int:
+    from alma.scenario import load_scenario, shipped_scenarios
+
+    for name, path in shipped_scenarios().items():
+        print(f"{name:24s} {load_scenario(str(path)).description}")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from alma.run import RunOptions, run
+
+    scenario = _scenario(args.scenario)
+    out = Path(args.out) if args.out else None
+    record = Path(args.record) if args.record else (out / "replay.html" if out and scenario.outputs.record else None)
+    metrics = Path(args.metrics) if args.metrics else (out / "metrics.json" if out and scenario.outputs.metrics else None)
+    diagram_dir = out if out and scenario.outputs.diagram else None
+    meshcat = None
+    if args.meshcat:
+        from pydrake.geometry import Meshcat
+
+        meshcat = Meshcat()
+        print(f"Meshcat: {meshcat.web_url()}", flush=True)
+    result = run(
+        scenario,
+        RunOptions(
+            duration=args.duration,
+            meshcat=meshcat,
+            realtime=args.realtime,
+            record=record,
+            metrics=metrics,
+            diagram_dir=diagram_dir,
+        ),
+    )
+    m = result.metrics
+    print(
+        f"{scenario.name}: {m['sim_time_s']:.2f} s simulated in {m['wall_time_s']:.2f} s "
+        f"(real-time factor {m['real_time_factor']:.2f}); fell={m['fell']}, "
+        f"height drift {m['max_base_height_drift_m'] * 1000:.1f} mm, max |τ|/limit {m['max_torque_ratio']:.2f}"
+    )
+    for kind, path in result.outputs.items():
+        print(f"  {kind:12s} {path}")
+    if args.meshcat and not args.no_wait:
+        input("Press Enter to quit (Meshcat stays up until then) ")
+    return 0
+
+
+def cmd_diagram(args) -> int:
+    from alma.diagram import build, write_diagram
+    from alma.scenario import shipped_scenarios
+
+    names = list(shipped_scenarios()) if args.all else [args.scenario]
+    if not names or names == [None]:
+        print("alma diagram: give a SCENARIO or --all", file=sys.stderr)
+        return EXIT_USAGE
+    for name in names:
+        scenario = _scenario(name)
+        dot, svg = write_diagram(build(scenario).diagram, Path(args.out), scenario.name)
+        print(f"{scenario.name}: {svg or dot}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from alma.bench import bench_sim
+
+    if args.what == "sim":
+        results = bench_sim(args.scenario, args.duration, args.repeats)
+    else:  # pragma: no cover - argparse restricts choices
+        return EXIT_USAGE
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+def make_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="alma",
+        description="ALMA on Drake: locomotion and manipulation for ANYmal B + Kinova Jaco2 "
+        "(Bellicoso et al., ICRA 2019). Scenarios are typed YAML: a shipped name (see `alma list`) or a path.",
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    s = sub.add_parser("list", help="list the shipped scenarios")
+    s.set_defaults(func=cmd_list)
+
+    s = sub.add_parser("run", help="simulate a scenario; write replay, diagram and metrics")
+    s.add_argument("scenario", metavar="SCENARIO", help="shipped scenario name or YAML path")
+    s.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
+    s.add_argument("--meshcat", action="store_true", help="start Meshcat, print its URL and show the run live")
+    s.add_argument("--no-wait", action="store_true", help="with --meshcat: exit at the end instead of waiting")
+    s.add_argument("--realtime", action="store_true", help="pace the simulation at real time")
+    s.add_argument("--record", metavar="PATH.html", help="write a self-contained Meshcat replay")
+    s.add_argument("--metrics", metavar="PATH.json", help="write the run's metrics as flat JSON")
+    s.add_argument("--out", metavar="DIR", help="write replay.html, metrics.json and the diagram here")
+    s.set_defaults(func=cmd_run)
+
+    s = sub.add_parser("diagram", help="export a scenario's diagram as NAME.dot and NAME.svg")
+    s.add_argument("scenario", metavar="SCENARIO", nargs="?", help="shipped scenario name or YAML path")
+    s.add_argument("--all", action="store_true", help="every shipped scenario")
+    s.add_argument("--out", metavar="DIR", default="diagrams", help="output folder (default: diagrams)")
+    s.set_defaults(func=cmd_diagram)
+
+    s = sub.add_parser("bench", help="benchmarks that print numbers (no pass/fail)")
+    s.add_argument("what", choices=["sim"], help="sim: real-time factor of a scenario's simulation")
+    s.add_argument("--scenario", default="stand")
+    s.add_argument("--duration", type=float, default=5.0, help="simulated seconds per repeat")
+    s.add_argument("--repeats", type=int, default=3)
+    s.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+    s.set_defaults(func=cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from alma.scenario import ScenarioError
+
+    args = make_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ScenarioError as e:
+        print(f"alma: {e}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())
