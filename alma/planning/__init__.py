@@ -1,0 +1,1 @@
+"""Locomotion planning: gait schedules, support polygons (ZMP constraints); footholds, COM and swing to come."""
