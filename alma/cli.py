@@ -57,7 +57,7 @@ def cmd_run(args) -> int:
     )
     for kind, path in result.outputs.items():
         print(f"  {kind:12s} {path}")
-    if args.meshcat and not args.no_wait:
+    if args.meshcat and not args.no_wait and sys.stdin.isatty():
         input("Press Enter to quit (Meshcat stays up until then) ")
     return 0
 

@@ -5,13 +5,13 @@ from __future__ import annotations
 import re
 import shutil
 import subprocess
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-from alma.scenario import JointPd, PassiveController, Scenario
+from alma.scenario import JointPd, PassiveController, Scenario, Wbc
 from alma.station import ports
 from alma.station.sim import SimStation, make_sim_station
 
@@ -23,6 +23,8 @@ class Built:
     controller: object
     state_log: object  # VectorLogSink of the estimated state
     torque_log: object  # VectorLogSink of the commanded torques, at the controller rate
+    logs: dict = field(default_factory=dict)  # more VectorLogSinks by name (references, WBC status)
+    references: object = None  # the reference source, when the scenario scripts references
 
 
 def make_controller(scenario: Scenario, model):
@@ -31,6 +33,10 @@ def make_controller(scenario: Scenario, model):
         from alma.control.joint_pd import JointPdController
 
         return JointPdController(c)
+    if isinstance(c, Wbc):
+        from alma.control.wbc_system import WholeBodyController
+
+        return WholeBodyController(c)
     if isinstance(c, PassiveController):
         source = ConstantVectorSource([0.0] * model.n_joints)
         source.set_name("passive_controller")
@@ -53,13 +59,38 @@ def build(scenario: Scenario, backend: str = "sim", meshcat=None) -> Built:
     torque_port = controller.GetOutputPort("actuation") if controller.HasOutputPort("actuation") else controller.get_output_port(0)
     builder.Connect(torque_port, station.diagram.GetInputPort(ports.ACTUATION))
     period = 1.0 / scenario.controller.rate_hz
+    logs, references = {}, None
+    if isinstance(scenario.controller, Wbc):
+        references, logs = _wire_wbc(builder, scenario, station, controller, period)
     state_log = LogVectorOutput(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), builder, period)
     state_log.set_name("state_log")
     torque_log = LogVectorOutput(torque_port, builder, period)
     torque_log.set_name("torque_log")
     diagram = builder.Build()
     diagram.set_name(scenario.name or "alma")
-    return Built(diagram, station, controller, state_log, torque_log)
+    return Built(diagram, station, controller, state_log, torque_log, logs, references)
+
+
+def _wire_wbc(builder, scenario, station, controller, period):
+    """Scripted references (if any) into the WBC; logs of references and WBC outputs."""
+    from alma.control.references import PORT_SIZES
+    from alma.control.reference_source import ScriptedReferences
+
+    references = None
+    if not scenario.references.is_empty:
+        references = builder.AddSystem(ScriptedReferences(scenario.references))
+        builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))
+        for name in PORT_SIZES:
+            builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
+    logs = {}
+    for name in ("status", "task_errors", "contact_wrenches"):
+        logs[name] = LogVectorOutput(controller.GetOutputPort(name), builder, period)
+        logs[name].set_name(f"{name}_log")
+    if references is not None:
+        for name in ("com_ref", "torso_ref", "gripper_ref", "gripper_wrench_ref", "gripper_mode", "contact_state"):
+            logs[name] = LogVectorOutput(references.GetOutputPort(name), builder, period)
+            logs[name].set_name(f"{name}_log")
+    return references, logs
 
 
 def canonical_dot(dot: str) -> str:

@@ -69,6 +69,10 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
         scenario.fall_height_fraction,
         scenario.fall_tilt_rad,
     )
+    if built.logs:
+        from alma.metrics_wbc import compute_wbc_metrics
+
+        metrics.update(compute_wbc_metrics(built, context))
     metrics["scenario"] = scenario.name
     outputs: dict[str, str] = {}
     if options.record is not None and visualizer is not None:

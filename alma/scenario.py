@@ -18,6 +18,9 @@ from pydrake.common.yaml import yaml_load, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 
+from alma.control.reference_plan import ReferencePlan
+from alma.control.wbc_config import TaskGains, Wbc  # noqa: F401 - part of the scenario schema
+
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 
@@ -84,7 +87,7 @@ class PassiveController:
     rate_hz: float = 400.0
 
 
-Controller = typing.Union[JointPd, PassiveController]
+Controller = typing.Union[JointPd, Wbc, PassiveController]
 
 
 @dataclass
@@ -108,6 +111,7 @@ class Scenario:
     initial_pose: InitialPose = field(default_factory=InitialPose)
     scene_objects: list[SceneObject] = field(default_factory=list)
     controller: Controller = field(default_factory=JointPd)
+    references: ReferencePlan = field(default_factory=ReferencePlan)  # scripted WBC references
     outputs: Outputs = field(default_factory=Outputs)
     # Acceptance thresholds for `fell` in metrics.
     fall_height_fraction: float = 0.6  # base below this fraction of the nominal height

@@ -1,0 +1,177 @@
+"""Scripted whole-body references (a scenario's `references:`): offsets from the first measured
+configuration as smooth sinusoids and gripper waypoints, with analytic derivatives.
+
+Offsets are added to the "hold" references captured at the first tick: COM and gripper
+positions in the world frame W; torso and gripper rotations as roll-pitch-yaw offsets applied
+in W (R_des = R_rpy(offset) R_0). Sinusoids ramp in with a quintic smoothstep so references
+start with zero velocity and acceleration. Waypoints are interpolated by
+`PiecewisePolynomial` (positions, C² cubic) and `PiecewiseQuaternionSlerp` (rotations).
+"""
+
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.trajectories import PiecewisePolynomial, PiecewiseQuaternionSlerp
+
+from alma.control.references import Orientation, Trajectory3, WbcReferences
+
+
+@dataclass
+class Sinusoid:
+    """s(τ) A sin(2π f τ + φ), τ = t − t_start, for t in [t_start, t_end]; s ramps 0 → 1."""
+
+    amplitude: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    frequency_hz: float = 0.0
+    phase_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    t_start: float = 0.0
+    t_end: float = 1e9
+    ramp_s: float = 1.0
+
+
+@dataclass
+class Waypoint:
+    """A gripper waypoint at time t: offsets from the initial gripper pose (world frame)."""
+
+    t: float = 0.0
+    xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclass
+class WrenchPhase:
+    """From time t on: gripper mode and commanded contact wrench w_ref = [moment; force]."""
+
+    t: float = 0.0
+    mode: str = "motion"  # "motion" | "wrench"
+    wrench: list[float] = field(default_factory=lambda: [0.0] * 6)
+    gripper_contact: bool = False
+
+
+@dataclass
+class ReferencePlan:
+    com: list[Sinusoid] = field(default_factory=list)
+    torso_height: list[Sinusoid] = field(default_factory=list)  # amplitude[0] is used
+    torso_rpy: list[Sinusoid] = field(default_factory=list)
+    gripper_position: list[Sinusoid] = field(default_factory=list)
+    gripper_rpy: list[Sinusoid] = field(default_factory=list)
+    gripper_waypoints: list[Waypoint] = field(default_factory=list)
+    gripper_phases: list[WrenchPhase] = field(default_factory=list)
+
+    @property
+    def is_empty(self) -> bool:
+        return not any(getattr(self, f) for f in self.__dataclass_fields__)
+
+
+def _smoothstep(x: float) -> tuple[float, float, float]:
+    """Quintic 10x³ − 15x⁴ + 6x⁵ and its first two derivatives (x clipped to [0, 1])."""
+    if x <= 0:
+        return 0.0, 0.0, 0.0
+    if x >= 1:
+        return 1.0, 0.0, 0.0
+    return (x**3 * (10 - 15 * x + 6 * x * x), 30 * x * x * (1 - x) ** 2, 60 * x * (1 - x) * (1 - 2 * x))
+
+
+def sinusoids(terms: list[Sinusoid], t: float, n: int = 3) -> np.ndarray:
+    """(3, n) value, first and second time derivative of the sum of the sinusoids."""
+    out = np.zeros((3, n))
+    for s in terms:
+        if t < s.t_start or t > s.t_end:
+            continue
+        tau = t - s.t_start
+        A = np.resize(np.asarray(s.amplitude, float), n)
+        phi = np.radians(np.resize(np.asarray(s.phase_deg, float), n))
+        w = 2 * np.pi * s.frequency_hz
+        r, dr, ddr = _smoothstep(tau / s.ramp_s) if s.ramp_s > 0 else (1.0, 0.0, 0.0)
+        dr, ddr = dr / max(s.ramp_s, 1e-12), ddr / max(s.ramp_s, 1e-12) ** 2
+        sin, cos = np.sin(w * tau + phi), np.cos(w * tau + phi)
+        f, df, ddf = A * sin, A * w * cos, -A * w * w * sin
+        out[0] += r * f
+        out[1] += dr * f + r * df
+        out[2] += ddr * f + 2 * dr * df + r * ddf
+    return out
+
+
+def _rpy_offset(rpy: np.ndarray, R0: RotationMatrix) -> Orientation:
+    """R_des = R_rpy R_0; ω and ω̇ of R_rpy (W) from the rpy rates via Drake's maps."""
+    r = RollPitchYaw(rpy[0])
+    R = r.ToRotationMatrix() @ R0
+    w = r.CalcAngularVelocityInParentFromRpyDt(rpy[1])
+    # Drake maps α -> rpÿ affinely, rpÿ = N⁻¹(α − Ṅ rpẏ); invert it: α = N (rpÿ − rpÿ|α=0).
+    N = np.column_stack([r.CalcAngularVelocityInParentFromRpyDt(e) for e in np.eye(3)])
+    dw = N @ (rpy[2] - r.CalcRpyDDtFromRpyDtAndAngularAccelInParent(rpy[1], np.zeros(3)))
+    q = R.ToQuaternion()
+    return Orientation(np.array([q.w(), q.x(), q.y(), q.z()]), np.asarray(w), np.asarray(dw))
+
+
+class ReferencePlanner:
+    """Evaluates a `ReferencePlan` on top of the hold references captured at t = 0."""
+
+    def __init__(self, plan: ReferencePlan):
+        self.plan = plan
+        self._waypoints = None
+        if plan.gripper_waypoints:
+            wps = sorted(plan.gripper_waypoints, key=lambda w: w.t)
+            if len(wps) < 2:
+                raise ValueError("references.gripper_waypoints: need at least 2 waypoints")
+            self._waypoints = wps
+
+    def _build_waypoints(self, hold: WbcReferences):
+        wps = self._waypoints
+        times = [w.t for w in wps]
+        p0 = hold.gripper_p.p
+        xyz = np.array([p0 + np.asarray(w.xyz, float) for w in wps]).T
+        pos = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(times, xyz, np.zeros(3), np.zeros(3))
+        R0 = RotationMatrix(_quat(hold.gripper_R.quat))
+        rots = [(RollPitchYaw(np.radians(w.rpy_deg)).ToRotationMatrix() @ R0).ToQuaternion() for w in wps]
+        return pos, PiecewiseQuaternionSlerp(times, rots), times
+
+    def evaluate(self, t: float, hold: WbcReferences) -> "WbcReferences":
+        p = self.plan
+        com = sinusoids(p.com, t)
+        h = sinusoids(p.torso_height, t)[:, 0]
+        torso = _rpy_offset(sinusoids(p.torso_rpy, t), RotationMatrix(_quat(hold.torso.quat)))
+        gp = sinusoids(p.gripper_position, t)
+        gR = _rpy_offset(sinusoids(p.gripper_rpy, t), RotationMatrix(_quat(hold.gripper_R.quat)))
+        gripper_p = Trajectory3(hold.gripper_p.p + gp[0], gp[1], gp[2])
+        if self._waypoints is not None:
+            if not hasattr(self, "_wp_traj"):
+                self._wp_traj = self._build_waypoints(hold)
+            pos, rot, times = self._wp_traj
+            tc = min(max(t, times[0]), times[-1])
+            moving = times[0] <= t <= times[-1]
+            gripper_p = Trajectory3(
+                pos.value(tc)[:, 0] + gp[0],
+                (pos.EvalDerivative(tc, 1)[:, 0] if moving else 0) + gp[1],
+                (pos.EvalDerivative(tc, 2)[:, 0] if moving else 0) + gp[2],
+            )
+            q = rot.orientation(tc)
+            w = rot.angular_velocity(tc) if moving else np.zeros(3)
+            dw = rot.angular_acceleration(tc) if moving else np.zeros(3)
+            gR = Orientation(np.array([q.w(), q.x(), q.y(), q.z()]), np.asarray(w).reshape(3), np.asarray(dw).reshape(3))
+        contact = hold.contact.copy()
+        wrench, mode = hold.gripper_wrench.copy(), hold.gripper_mode
+        for phase in sorted(p.gripper_phases, key=lambda ph: ph.t):
+            if t >= phase.t:
+                mode = 1 if phase.mode == "wrench" else 0
+                wrench = np.asarray(phase.wrench, float)
+                contact[-1] = phase.gripper_contact
+        return WbcReferences(
+            contact=contact,
+            com=Trajectory3(hold.com.p + com[0], com[1], com[2]),
+            height=np.array([hold.height[0] + h[0], h[1], h[2]]),
+            torso=torso,
+            feet=hold.feet,
+            gripper_p=gripper_p,
+            gripper_R=gR,
+            gripper_wrench=wrench,
+            gripper_mode=mode,
+        )
+
+
+def _quat(q):
+    from pydrake.common.eigen_geometry import Quaternion
+
+    q = np.asarray(q, float)
+    return Quaternion(q / np.linalg.norm(q))

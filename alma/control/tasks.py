@@ -1,0 +1,274 @@
+"""The tasks of Table I, each a value `Task(A, b, C, d)` over ξ = [u̇; λ], built per tick.
+
+ξ has n_u = 24 accelerations, then λ: 3-D forces of the stance feet (in `legs` order), then
+the gripper's 6-D wrench [moment; force] when it is in contact. `Layout` says where.
+Motion tasks use PD feedback ẍ_ref = ẍ_des + K_d(ẋ_des − ẋ) + K_p(x_des − x); orientation
+errors are rotation vectors log(R_des R_ᵀ) (Drake's AngleAxis).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis, Quaternion
+
+from alma.control.hqp_task import Task
+from alma.control.references import GRIPPER_WRENCH, WbcReferences
+from alma.control.terms import Terms
+from alma.control.wbc_config import TaskGains, Wbc
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each block of ξ lives, for one contact configuration."""
+
+    n_u: int
+    stance: tuple[str, ...]  # stance legs, in λ order
+    gripper_contact: bool
+
+    @property
+    def n_lambda(self) -> int:
+        return 3 * len(self.stance) + (6 if self.gripper_contact else 0)
+
+    @property
+    def n(self) -> int:
+        return self.n_u + self.n_lambda
+
+    def foot(self, leg: str) -> slice:
+        i = self.n_u + 3 * self.stance.index(leg)
+        return slice(i, i + 3)
+
+    @property
+    def gripper(self) -> slice:
+        i = self.n_u + 3 * len(self.stance)
+        return slice(i, i + 6)
+
+
+def floor_singular_values(J: np.ndarray, cols: np.ndarray, sigma_min: float) -> np.ndarray:
+    """Sec. IV-C: the limb block J[:, cols] with its singular values floored at σ_min."""
+    return floor_limb_jacobians([J], [cols], sigma_min)[0]
+
+
+def floor_limb_jacobians(Js: list, cols: list, sigma_min: float) -> list:
+    """`floor_singular_values` for several limbs, batched, skipping the SVD when a bound
+    proves σ_min(B) ≥ σ_floor: for square n×n blocks, σ_n ≥ |det B| / (‖B‖²_F/(n−1))^((n−1)/2)
+    (AM–GM on the other n−1 squared singular values)."""
+    out = list(Js)
+    if sigma_min <= 0:
+        return out
+    by_shape: dict[tuple, list[int]] = {}
+    for i, (J, c) in enumerate(zip(Js, cols)):
+        by_shape.setdefault((J.shape[0], len(c)), []).append(i)
+    for (rows, n), idx in by_shape.items():
+        blocks = np.stack([Js[i][:, cols[i]] for i in idx])
+        if rows == n and n > 1:
+            fro2 = np.einsum("kij,kij->k", blocks, blocks)
+            bound = np.abs(np.linalg.det(blocks)) / np.maximum(fro2 / (n - 1), 1e-300) ** ((n - 1) / 2)
+            if np.all(bound >= sigma_min):
+                continue
+        U, s, Vt = np.linalg.svd(blocks, full_matrices=False)
+        for k, i in enumerate(idx):
+            if s[k].min() < sigma_min:
+                J = Js[i].copy()
+                J[:, cols[i]] = (U[k] * np.maximum(s[k], sigma_min)) @ Vt[k]
+                out[i] = J
+    return out
+
+
+def support_jacobian(t: Terms, L: Layout) -> np.ndarray:
+    """J_s: stacked contact Jacobians of the stance feet (and the gripper in contact)."""
+    rows = [t.J_feet[leg] for leg in L.stance]
+    if L.gripper_contact:
+        rows.append(t.J_G)
+    return np.vstack(rows) if rows else np.zeros((0, L.n_u))
+
+
+def _gain(values, n: int) -> np.ndarray | float:
+    """A task's gain: a scalar (broadcast over rows) or one value per row."""
+    if len(values) == 1:
+        return float(values[0])
+    if len(values) != n:
+        raise ValueError(f"a gain has {len(values)} values for a task of {n} rows")
+    return np.asarray(values, float)
+
+
+def pd(gains: TaskGains, e: np.ndarray, de: np.ndarray, a_des: np.ndarray) -> np.ndarray:
+    """ẍ_ref = ẍ_des + K_d ė + K_p e."""
+    n = e.size
+    return a_des + _gain(gains.kd, n) * de + _gain(gains.kp, n) * e
+
+
+def rotation_error(quat_des: np.ndarray, quat: Quaternion) -> np.ndarray:
+    """Rotation vector of R_des Rᵀ (world frame), via q_des q⁻¹: the SO(3) error."""
+    q = np.asarray(quat_des, float)
+    aa = AngleAxis(Quaternion(q / np.sqrt(q @ q)).multiply(quat.inverse()))
+    return aa.angle() * aa.axis()
+
+
+def _motion(L: Layout, J: np.ndarray, rhs: np.ndarray, name: str, weight: float) -> Task:
+    A = np.zeros((J.shape[0], L.n))
+    A[:, : L.n_u] = J
+    return Task(name, A=A, b=rhs, weight=weight)
+
+
+# ---- priority 1 ---------------------------------------------------------------------------
+
+
+def eom(t: Terms, L: Layout, J_s: np.ndarray) -> Task:
+    """The 6 unactuated rows: M_b u̇ − J_s,bᵀ λ = −h_b."""
+    A = np.hstack([t.M[:6], -J_s[:, :6].T])
+    return Task("eom", A=A, b=-t.h[:6])
+
+
+def torque_limits(t: Terms, L: Layout, J_s: np.ndarray, tau_max: np.ndarray) -> Task:
+    """−τ_max ≤ M_j u̇ + h_j − J_s,jᵀ λ ≤ τ_max."""
+    T = np.hstack([t.M[6:], -J_s[:, 6:].T])
+    return Task("torque_limits", C=np.vstack([T, -T]),
+                d=np.concatenate([tau_max - t.h[6:], tau_max + t.h[6:]]))
+
+
+def friction_cone(L: Layout, mu: float, f_min: float, inner: bool) -> Task | None:
+    """Per stance foot, with normal z: |f_x|, |f_y| ≤ μ' f_z (pyramid), f_z ≥ f_min."""
+    if not L.stance:
+        return None
+    m = mu / np.sqrt(2.0) if inner else mu
+    face = np.array([[1, 0, -m], [-1, 0, -m], [0, 1, -m], [0, -1, -m], [0, 0, -1.0]])
+    C = np.zeros((5 * len(L.stance), L.n))
+    d = np.zeros(5 * len(L.stance))
+    for i, leg in enumerate(L.stance):
+        C[5 * i : 5 * i + 5, L.foot(leg)] = face
+        d[5 * i + 4] = -f_min
+    return Task("friction_cone", C=C, d=d)
+
+
+def no_contact_motion(t: Terms, L: Layout, J_limb: dict) -> Task | None:
+    """J_c u̇ = −J̇_c u for the stance feet (and the gripper in contact); J_c floored (IV-C)."""
+    J_rows, rhs = [], []
+    for leg in L.stance:
+        J_rows.append(J_limb[leg])
+        rhs.append(-t.Jdu_feet[leg])
+    if L.gripper_contact:
+        J_rows.append(J_limb["arm"])
+        rhs.append(-t.Jdu_G)
+    if not J_rows:
+        return None
+    return _motion(L, np.vstack(J_rows), np.concatenate(rhs), "no_contact_motion", 1.0)
+
+
+# ---- priority 2 ---------------------------------------------------------------------------
+
+
+def com_xy(t: Terms, L: Layout, r: WbcReferences, g: TaskGains) -> Task:
+    a = pd(g, (r.com.p - t.p_com)[:2], (r.com.v - t.v_com)[:2], r.com.a[:2])
+    return _motion(L, t.J_com[:2], a - t.Jdu_com[:2], "com_xy", g.weight)
+
+
+def torso_height(t: Terms, L: Layout, r: WbcReferences, g: TaskGains) -> Task:
+    """v_WB,z is a generalized velocity (u[5]): J = e_5ᵀ, J̇ = 0."""
+    a = pd(g, np.array([r.height[0] - t.p_WB[2]]), np.array([r.height[1] - t.u[5]]), r.height[2:3])
+    J = np.zeros((1, L.n_u))
+    J[0, 5] = 1.0
+    return _motion(L, J, a, "torso_height", g.weight)
+
+
+def torso_orientation(t: Terms, L: Layout, r: WbcReferences, g: TaskGains) -> Task:
+    """ω_WB (world) is u[0:3]: J = [I 0], J̇ = 0."""
+    a = pd(g, rotation_error(r.torso.quat, t.quat_WB), r.torso.w - t.u[:3], r.torso.dw)
+    J = np.zeros((3, L.n_u))
+    J[:, :3] = np.eye(3)
+    return _motion(L, J, a, "torso_orientation", g.weight)
+
+
+def swing_foot(t: Terms, L: Layout, r: WbcReferences, g: TaskGains, legs, J_limb: dict) -> Task | None:
+    J_rows, rhs = [], []
+    for i, leg in enumerate(legs):
+        if leg in L.stance:
+            continue
+        ref = r.feet[i]
+        a = pd(g, ref.p - t.p_feet[leg], ref.v - t.v_feet[leg], ref.a)
+        J_rows.append(J_limb[leg])
+        rhs.append(a - t.Jdu_feet[leg])
+    if not J_rows:
+        return None
+    return _motion(L, np.vstack(J_rows), np.concatenate(rhs), "swing_foot", g.weight)
+
+
+def torso_adaptation(t: Terms, L: Layout, g: TaskGains, cfg: Wbc) -> Task:
+    """Eq. (3): shoulder velocity k_p r̂_SG mapped to base ω_x, ω_y; ω_z = c ω_x (frame B).
+
+    ᴮω_des solves ᴮω × ᴮr_BS = ᴮv_S,des in the least-squares sense (the pseudo-inverse of
+    the skew matrix, with the sign that makes the shoulder move towards the gripper), then
+    ω_z is replaced by c·ω_x. Task: J_Br u̇ = k_d(ω_des − ω) with J_Br = R_WBᵀ [I 0] (J̇_Br u = 0).
+    """
+    R = t.R_WB
+    r_SG = R.T @ (t.X_WG.translation() - t.p_WS)
+    r_BS = R.T @ (t.p_WS - t.p_WB)
+    v_des = float(g.kp[0]) * r_SG / max(np.sqrt(r_SG @ r_SG), 1e-9)
+    # pinv(−S(r)) v = (r × v)/|r|²: the minimum-norm ω with ω × r = v (v's part ⊥ r).
+    r, v = r_BS, v_des
+    w = np.array([r[1] * v[2] - r[2] * v[1], r[2] * v[0] - r[0] * v[2], r[0] * v[1] - r[1] * v[0]]) / (r @ r)
+    w_des = np.array([w[0], w[1], cfg.adaptation_yaw_ratio * w[0]])
+    w_B = R.T @ t.u[:3]
+    J = np.zeros((3, L.n_u))
+    J[:, :3] = R.T
+    return _motion(L, J, _gain(g.kd, 3) * (w_des - w_B), "torso_adaptation", g.weight)
+
+
+def gripper_motion(t: Terms, L: Layout, r: WbcReferences, g: TaskGains, J_limb: dict) -> Task:
+    """Eq. (2): [J_G 0] ξ = ẍ_ref − J̇_G u, rows [angular; linear]."""
+    e = np.concatenate([rotation_error(r.gripper_R.quat, t.quat_WG),
+                        r.gripper_p.p - t.X_WG.translation()])
+    de = np.concatenate([r.gripper_R.w, r.gripper_p.v]) - t.V_WG
+    a = pd(g, e, de, np.concatenate([r.gripper_R.dw, r.gripper_p.a]))
+    return _motion(L, J_limb["arm"], a - t.Jdu_G, "gripper_motion", g.weight)
+
+
+def gripper_wrench(L: Layout, r: WbcReferences, g: TaskGains) -> Task | None:
+    """[0 S_G] ξ = w_ref (only with the gripper in contact)."""
+    if not L.gripper_contact:
+        return None
+    A = np.zeros((6, L.n))
+    A[:, L.gripper] = np.eye(6)
+    return Task("gripper_wrench", A=A, b=r.gripper_wrench, weight=g.weight)
+
+
+# ---- priority 3 ---------------------------------------------------------------------------
+
+
+def contact_wrench_min(L: Layout, g: TaskGains) -> Task | None:
+    if L.n_lambda == 0:
+        return None
+    A = np.zeros((L.n_lambda, L.n))
+    A[:, L.n_u :] = np.eye(L.n_lambda)
+    return Task("contact_wrench_min", A=A, b=np.zeros(L.n_lambda), weight=g.weight)
+
+
+def build_tasks(name: str, t: Terms, L: Layout, r: WbcReferences, cfg: Wbc, ctx) -> Task | None:
+    """One task by name, or None when it does not apply this tick (e.g. no swing leg)."""
+    g = cfg.gains.get(name, TaskGains())
+    if name == "eom":
+        return eom(t, L, ctx.J_s)
+    if name == "torque_limits":
+        return torque_limits(t, L, ctx.J_s, ctx.tau_max)
+    if name == "friction_cone":
+        return friction_cone(L, cfg.friction_coefficient, cfg.min_normal_force, cfg.inner_pyramid)
+    if name == "no_contact_motion":
+        return no_contact_motion(t, L, ctx.J_limb)
+    if name == "com_xy":
+        return com_xy(t, L, r, g)
+    if name == "torso_height":
+        return torso_height(t, L, r, g)
+    if name == "torso_orientation":
+        return torso_orientation(t, L, r, g)
+    if name == "swing_foot":
+        return swing_foot(t, L, r, g, ctx.legs, ctx.J_limb)
+    if name == "torso_adaptation":
+        return torso_adaptation(t, L, g, cfg) if cfg.torso_adaptation else None
+    if name == "gripper_motion":
+        return None if r.gripper_mode == GRIPPER_WRENCH else gripper_motion(t, L, r, g, ctx.J_limb)
+    if name == "gripper_wrench":
+        return gripper_wrench(L, r, g) if r.gripper_mode == GRIPPER_WRENCH else None
+    if name == "contact_wrench_min":
+        return contact_wrench_min(L, g)
+    raise ValueError(f"unknown task {name!r}")

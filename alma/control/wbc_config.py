@@ -1,0 +1,76 @@
+"""Typed configuration of the whole-body controller (the `!Wbc` controller of a scenario).
+
+The hierarchy is data: `levels` lists task names from the highest priority down, so a user
+moves a task to another level by editing YAML. Gains and weights are per task. The defaults
+are Table I of the paper.
+"""
+
+from dataclasses import dataclass, field
+
+TASK_NAMES = (
+    "eom",  # floating-base equations of motion (6 rows)
+    "torque_limits",  # |M_j u̇ + h_j − J_sjᵀλ| ≤ τ_max
+    "friction_cone",  # linearised pyramid + minimum normal force, per stance foot
+    "no_contact_motion",  # J_c u̇ = −J̇_c u (stance feet, and the gripper in contact)
+    "com_xy",  # COM horizontal motion tracking
+    "torso_height",  # base height tracking
+    "torso_orientation",  # torso angular motion tracking (SO(3) PD)
+    "swing_foot",  # swing-foot linear motion tracking
+    "torso_adaptation",  # torso orientation adaptation, eq. (3)
+    "gripper_motion",  # gripper spatial motion tracking, eq. (2)  (*)
+    "gripper_wrench",  # gripper contact wrench S_G λ = w_ref        (*)
+    "contact_wrench_min",  # ‖λ‖ → min
+)
+
+
+@dataclass
+class TaskGains:
+    """PD gains (ẍ_ref = ẍ_des + Kd(ẋ_des − ẋ) + Kp(x_des − x)) and the weight inside a level.
+
+    kp, kd: one value for all rows of the task, or one per row.
+    """
+
+    weight: float = 1.0
+    kp: list[float] = field(default_factory=lambda: [0.0])
+    kd: list[float] = field(default_factory=lambda: [0.0])
+
+
+def _default_gains() -> dict[str, TaskGains]:
+    return {
+        "com_xy": TaskGains(1.0, [80.0], [18.0]),
+        "torso_height": TaskGains(1.0, [150.0], [25.0]),
+        "torso_orientation": TaskGains(1.0, [150.0], [25.0]),
+        "swing_foot": TaskGains(1.0, [400.0], [40.0]),
+        "torso_adaptation": TaskGains(0.3, [0.25], [5.0]),  # kp: shoulder speed (m/s), kd: eq. (3)
+        "gripper_motion": TaskGains(1.0, [300.0, 300.0, 300.0, 400.0, 400.0, 400.0], [35.0, 35.0, 35.0, 40.0, 40.0, 40.0]),
+        "gripper_wrench": TaskGains(1.0, [0.0], [0.0]),
+        "contact_wrench_min": TaskGains(1e-4, [0.0], [0.0]),
+    }
+
+
+def _default_levels() -> list[list[str]]:
+    return [
+        ["eom", "torque_limits", "friction_cone", "no_contact_motion"],
+        ["com_xy", "torso_height", "torso_orientation", "swing_foot", "torso_adaptation",
+         "gripper_motion", "gripper_wrench"],
+        ["contact_wrench_min"],
+    ]
+
+
+@dataclass
+class Wbc:
+    """Whole-body controller by hierarchical optimization over ξ = [u̇; λ] (Sec. IV)."""
+
+    rate_hz: float = 400.0
+    solver: str = "quadprog"  # or "daqp"
+    levels: list[list[str]] = field(default_factory=_default_levels)
+    gains: dict[str, TaskGains] = field(default_factory=_default_gains)
+    friction_coefficient: float = 0.6  # the controller's μ (not told the ground's)
+    inner_pyramid: bool = True  # μ/√2 faces: the pyramid inside the true cone
+    min_normal_force: float = 5.0  # N, per stance foot
+    sigma_min: float = 0.05  # singular value floor of limb Jacobians (Sec. IV-C)
+    torque_clamp: bool = True  # last resort: clamp τ_d to the limits (counted)
+    regularization: float = 1e-8
+    gripper_mode: str = "motion"  # initial mode: "motion" or "wrench"
+    torso_adaptation: bool = True  # include eq. (3) when it is in `levels`
+    adaptation_yaw_ratio: float = 0.5  # ω_z = ratio · ω_x in eq. (3)

@@ -1,0 +1,90 @@
+"""`WholeBodyController`: the LeafSystem adapter of `wbc.WholeBodyControl`, at its real rate.
+
+A periodic update at `rate_hz` (400 Hz by default) reads the estimated state, the contact
+state and the references, runs one tick of the hierarchical QP and stores the torques, which
+are held until the next tick. Reference inputs that are not connected hold the configuration
+measured at the first tick (a WBC with no references stands still); an unconnected
+`contact_state` means all feet in contact and the gripper free.
+
+Outputs: `actuation` (18 τ_d), `contact_wrenches` (λ*: 4 × 3 foot forces + gripper wrench),
+`task_errors` (one per name in `wbc_config.TASK_NAMES`), `status` ([status code, solve time s,
+QP failures, fallback ticks, clamp ticks] — the last three are totals since the start).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem
+
+from alma.control.references import PORT_SIZES, WbcReferences, hold_references
+from alma.control.wbc import STATUS_FALLBACK, STATUS_LOWER_LEVEL_FAILED, WholeBodyControl
+from alma.control.wbc_config import TASK_NAMES, Wbc
+from alma.robot.model import load_robot_model
+
+STATUS_SIZE = 5
+
+
+class WholeBodyController(LeafSystem):
+    def __init__(self, config: Wbc):
+        super().__init__()
+        self.set_name("whole_body_controller")
+        plant, _, model = load_robot_model()
+        self.core = WholeBodyControl(plant, model, config)
+        self.model = model
+        self._config = config
+        self._state_port = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
+        self._ref_ports = {name: self.DeclareVectorInputPort(name, size) for name, size in PORT_SIZES.items()}
+        n = model.n_joints
+        self._tau = self.DeclareDiscreteState(n)
+        self._wrench = self.DeclareDiscreteState(3 * len(model.legs) + 6)
+        self._errors = self.DeclareDiscreteState(len(TASK_NAMES))
+        self._status = self.DeclareDiscreteState(STATUS_SIZE)
+        self._hold = self.DeclareAbstractState(AbstractValue.Make(None))
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._capture)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(1.0 / config.rate_hz, 0.0, self._update)
+        self.DeclareStateOutputPort("actuation", self._tau)
+        self.DeclareStateOutputPort("contact_wrenches", self._wrench)
+        self.DeclareStateOutputPort("task_errors", self._errors)
+        self.DeclareStateOutputPort("status", self._status)
+        self.last_output = None
+
+    def _capture(self, context, state):
+        """At initialization: the references that hold the measured configuration."""
+        x = self._state_port.Eval(context)
+        m = self.model
+        if np.all(np.isfinite(x)):
+            hold = hold_references(self.core.terms.update(x[: m.nq], x[m.nq :]), m.legs)
+            state.get_mutable_abstract_state(self._hold).set_value(hold)
+
+    def _references(self, context) -> WbcReferences:
+        hold = context.get_abstract_state(self._hold).get_value()
+        if hold is None:
+            raise RuntimeError("whole_body_controller: not initialized (use Simulator.Initialize())")
+        vectors = hold.port_vectors()
+        for name, port in self._ref_ports.items():
+            if port.HasValue(context):
+                vectors[name] = port.Eval(context)
+        return WbcReferences.from_ports(
+            vectors["contact_state"], vectors["com_ref"], vectors["torso_ref"], vectors["swing_feet_ref"],
+            vectors["gripper_ref"], vectors["gripper_wrench_ref"], vectors["gripper_mode"],
+        )
+
+    def _update(self, context, state):
+        x = self._state_port.Eval(context)
+        m = self.model
+        q, u = x[: m.nq], x[m.nq :]
+        finite = bool(np.all(np.isfinite(x)))
+        refs = self._references(context) if finite else None
+        out = self.core.step(q, u, refs) if finite else self.core._fallback(None, "non-finite estimated state", 0.0)
+        self.last_output = out
+        status = context.get_discrete_state(self._status).get_value().copy()
+        status[0] = out.status
+        status[1] = out.solve_time_s
+        status[2] += out.status == STATUS_LOWER_LEVEL_FAILED or out.status == STATUS_FALLBACK and "failed" in out.message
+        status[3] += out.status == STATUS_FALLBACK
+        status[4] += out.clamped > 0
+        state.get_mutable_discrete_state(self._tau).set_value(out.tau)
+        state.get_mutable_discrete_state(self._wrench).set_value(out.wrenches)
+        state.get_mutable_discrete_state(self._errors).set_value(out.task_errors)
+        state.get_mutable_discrete_state(self._status).set_value(status)

@@ -1,0 +1,68 @@
+"""Metrics of whole-body-controlled runs: tracking errors against the logged references
+(actual values recomputed from the logged estimated state on the robot model) and the
+controller's counters.
+
+Keys: com_rms_error_m (horizontal), torso_height_rms_error_m, torso_rms_error_rad,
+gripper_rms_error_m, gripper_max_error_m, gripper_rms_error_rad, qp_failures,
+fallback_ticks, clamp_ticks, wbc_solve_time_median_us. Errors skip the first `settle_s`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis, Quaternion
+
+from alma.control.terms import DynamicsTerms
+from alma.robot.model import load_robot_model
+
+
+def _angle(q_des: np.ndarray, q_act) -> float:
+    q = np.asarray(q_des, float)
+    return abs(AngleAxis(Quaternion(q / np.linalg.norm(q)).multiply(q_act.inverse())).angle())
+
+
+def _rms(x) -> float:
+    x = np.asarray(x, float)
+    return float(np.sqrt(np.mean(x * x))) if x.size else 0.0
+
+
+def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
+    logs = built.logs
+    out: dict = {}
+    status = logs["status"].FindLog(context).data()
+    if status.size:
+        out["qp_failures"] = int(status[2, -1])
+        out["fallback_ticks"] = int(status[3, -1])
+        out["clamp_ticks"] = int(status[4, -1])
+        out["wbc_solve_time_median_us"] = float(np.median(status[1, 1:]) * 1e6) if status.shape[1] > 1 else 0.0
+    if "com_ref" not in logs:
+        return out
+    state_log = built.state_log.FindLog(context)
+    times, X = state_log.sample_times(), state_log.data()
+    com_ref = logs["com_ref"].FindLog(context).data()
+    torso_ref = logs["torso_ref"].FindLog(context).data()
+    grip_ref = logs["gripper_ref"].FindLog(context).data()
+    mode = logs["gripper_mode"].FindLog(context).data()[0]
+    n = min(X.shape[1], com_ref.shape[1], torso_ref.shape[1], grip_ref.shape[1])
+    plant, _, model = load_robot_model()
+    terms = DynamicsTerms(plant, model)
+    e_com, e_h, e_R, e_gp, e_gR = [], [], [], [], []
+    for k in range(n):
+        if times[k] < settle_s:
+            continue
+        t = terms.update(X[: model.nq, k], X[model.nq :, k])
+        e_com.append(np.linalg.norm(com_ref[:2, k] - t.p_com[:2]))
+        e_h.append(torso_ref[0, k] - t.p_WB[2])
+        e_R.append(_angle(torso_ref[3:7, k], t.quat_WB))
+        if mode[k] < 0.5:
+            e_gp.append(np.linalg.norm(grip_ref[0:3, k] - t.X_WG.translation()))
+            e_gR.append(_angle(grip_ref[3:7, k], t.quat_WG))
+    out.update(
+        com_rms_error_m=_rms(e_com),
+        torso_height_rms_error_m=_rms(e_h),
+        torso_rms_error_rad=_rms(e_R),
+        gripper_rms_error_m=_rms(e_gp),
+        gripper_max_error_m=float(max(e_gp)) if e_gp else 0.0,
+        gripper_rms_error_rad=_rms(e_gR),
+    )
+    return out
