@@ -62,6 +62,9 @@ def build(scenario: Scenario, backend: str = "sim", meshcat=None) -> Built:
     logs, references = {}, None
     if isinstance(scenario.controller, Wbc):
         references, logs = _wire_wbc(builder, scenario, station, controller, period)
+    for obj in scenario.scene_objects:
+        if obj.attach == "world" and obj.grasp:
+            logs[f"grasp_wrench_{obj.name}"] = _grasp_meter(builder, station, obj, period)
     state_log = LogVectorOutput(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), builder, period)
     state_log.set_name("state_log")
     torque_log = LogVectorOutput(torque_port, builder, period)
@@ -69,6 +72,28 @@ def build(scenario: Scenario, backend: str = "sim", meshcat=None) -> Built:
     diagram = builder.Build()
     diagram.set_name(scenario.name or "alma")
     return Built(diagram, station, controller, state_log, torque_log, logs, references)
+
+
+def _grasp_meter(builder, station, obj, period):
+    """Ground truth of the wrench a grasped, world-welded object exerts on the gripper."""
+    from alma.station.measure import GraspWrenchMeter
+
+    plant = station.plant
+    instance = next(plant.GetModelInstanceByName(n) for n in _instance_names(plant) if n.startswith(f"{obj.name}::"))
+    body = plant.get_body(plant.GetBodyIndices(instance)[0])
+    joint = next(plant.get_joint(j) for j in plant.GetJointIndices(instance) if plant.get_joint(j).child_body().index() == body.index())
+    meter = builder.AddSystem(GraspWrenchMeter(plant, joint, body.default_mass()))
+    builder.Connect(station.diagram.GetOutputPort(ports.SIM_REACTION_FORCES), meter.GetInputPort("reaction_forces"))
+    builder.Connect(station.diagram.GetOutputPort(ports.SIM_BODY_POSES), meter.GetInputPort("body_poses"))
+    log = LogVectorOutput(meter.GetOutputPort("wrench"), builder, period)
+    log.set_name(f"grasp_wrench_{obj.name}_log")
+    return log
+
+
+def _instance_names(plant):
+    from pydrake.multibody.tree import ModelInstanceIndex
+
+    return [plant.GetModelInstanceName(ModelInstanceIndex(i)) for i in range(plant.num_model_instances())]
 
 
 def _wire_wbc(builder, scenario, station, controller, period):

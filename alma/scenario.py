@@ -53,13 +53,24 @@ class InitialPose:
 
 @dataclass
 class SceneObject:
-    """A model file (SDFormat/URDF) from `models/` (or an absolute path) placed in the world."""
+    """A model file (SDFormat/URDF) from `models/` (or an absolute path) placed in the scene.
+
+    `relative_to`: "world" (the pose is in W) or "gripper" (the pose is relative to the
+    gripper frame G at the robot's initial pose). `attach`:
+      - "free": a free body at that pose;
+      - "world": welded to the world there (a fixed handle, a wall);
+      - "gripper": welded to the gripper (a payload the controller does not know about).
+    `grasp`: also a weld *constraint* gripper ↔ object at their initial relative pose (a grasp;
+    `plant.SetConstraintActiveStatus` toggles it).
+    """
 
     name: str = ""
     file: str = ""
     xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    weld_to_world: bool = False  # weld the model's first body to the world at the pose
+    relative_to: str = "world"
+    attach: str = "free"
+    grasp: bool = False
 
 
 @dataclass
@@ -185,6 +196,12 @@ def _check_values(s: Scenario, source: str) -> None:
             problems.append((f"scene_objects[{i}].file", f"no such model file {obj.file!r}"))
         if len(obj.xyz) != 3 or len(obj.rpy_deg) != 3:
             problems.append((f"scene_objects[{i}]", "xyz and rpy_deg need 3 values each"))
+        if obj.relative_to not in ("world", "gripper"):
+            problems.append((f"scene_objects[{i}].relative_to", f"must be world or gripper, got {obj.relative_to!r}"))
+        if obj.attach not in ("free", "world", "gripper"):
+            problems.append((f"scene_objects[{i}].attach", f"must be free, world or gripper, got {obj.attach!r}"))
+        if obj.grasp and obj.attach == "gripper":
+            problems.append((f"scene_objects[{i}].grasp", "an object welded to the gripper cannot also be grasped"))
     if problems:
         where, why = problems[0]
         raise ScenarioError(f"{source}: {where}: {why}")

@@ -20,7 +20,11 @@ from alma.control.references import Orientation, Trajectory3, WbcReferences
 
 @dataclass
 class Sinusoid:
-    """s(τ) A sin(2π f τ + φ), τ = t − t_start, for t in [t_start, t_end]; s ramps 0 → 1."""
+    """s(t) A sin(2π f τ + φ), τ = t − t_start, for t in [t_start, t_end].
+
+    s ramps 0 → 1 over `ramp_s` after t_start and back 1 → 0 over `ramp_out_s` before t_end
+    (quintic smoothsteps), so the offset starts and ends with zero velocity and acceleration.
+    """
 
     amplitude: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     frequency_hz: float = 0.0
@@ -28,6 +32,7 @@ class Sinusoid:
     t_start: float = 0.0
     t_end: float = 1e9
     ramp_s: float = 1.0
+    ramp_out_s: float = 0.0
 
 
 @dataclass
@@ -73,6 +78,14 @@ def _smoothstep(x: float) -> tuple[float, float, float]:
     return (x**3 * (10 - 15 * x + 6 * x * x), 30 * x * x * (1 - x) ** 2, 60 * x * (1 - x) * (1 - 2 * x))
 
 
+def _ramp(x: float, duration: float) -> tuple[float, float, float]:
+    """Smoothstep over `duration` seconds and its time derivatives (1 when duration ≤ 0)."""
+    if duration <= 0:
+        return 1.0, 0.0, 0.0
+    r, dr, ddr = _smoothstep(x / duration)
+    return r, dr / duration, ddr / duration**2
+
+
 def sinusoids(terms: list[Sinusoid], t: float, n: int = 3) -> np.ndarray:
     """(3, n) value, first and second time derivative of the sum of the sinusoids."""
     out = np.zeros((3, n))
@@ -83,8 +96,11 @@ def sinusoids(terms: list[Sinusoid], t: float, n: int = 3) -> np.ndarray:
         A = np.resize(np.asarray(s.amplitude, float), n)
         phi = np.radians(np.resize(np.asarray(s.phase_deg, float), n))
         w = 2 * np.pi * s.frequency_hz
-        r, dr, ddr = _smoothstep(tau / s.ramp_s) if s.ramp_s > 0 else (1.0, 0.0, 0.0)
-        dr, ddr = dr / max(s.ramp_s, 1e-12), ddr / max(s.ramp_s, 1e-12) ** 2
+        r, dr, ddr = _ramp(tau, s.ramp_s)
+        if s.ramp_out_s > 0:
+            o, do, ddo = _ramp(s.t_end - t, s.ramp_out_s)
+            do, ddo = -do, ddo  # d/dt of a function of (t_end − t)
+            r, dr, ddr = r * o, dr * o + r * do, ddr * o + 2 * dr * do + r * ddo
         sin, cos = np.sin(w * tau + phi), np.cos(w * tau + phi)
         f, df, ddf = A * sin, A * w * cos, -A * w * w * sin
         out[0] += r * f

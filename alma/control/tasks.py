@@ -47,14 +47,19 @@ class Layout:
 
 def floor_singular_values(J: np.ndarray, cols: np.ndarray, sigma_min: float) -> np.ndarray:
     """Sec. IV-C: the limb block J[:, cols] with its singular values floored at σ_min."""
-    return floor_limb_jacobians([J], [cols], sigma_min)[0]
+    return floor_limb_jacobians([J], [cols], sigma_min)[0][0]
 
 
 def floor_limb_jacobians(Js: list, cols: list, sigma_min: float) -> list:
-    """`floor_singular_values` for several limbs, batched, skipping the SVD when a bound
-    proves σ_min(B) ≥ σ_floor: for square n×n blocks, σ_n ≥ |det B| / (‖B‖²_F/(n−1))^((n−1)/2)
-    (AM–GM on the other n−1 squared singular values)."""
-    out = list(Js)
+    """Sec. IV-C for several limbs: [(J', P)] with the limb block of J' = U max(Σ, σ_min) Vᵀ.
+
+    P = U diag(σ/σ') Uᵀ (None where nothing was floored) scales a task's feedback along the
+    floored directions: there the limb cannot move the end effector, and an unscaled error
+    would demand joint accelerations ~ e/σ_min along them (fast, chattering motion).
+    The SVD runs batched, and is skipped when a bound proves σ_min(B) ≥ σ_floor: for square
+    n×n blocks σ_n ≥ |det B| / (‖B‖²_F/(n−1))^((n−1)/2) (AM–GM on the other squared σ's).
+    """
+    out = [(J, None) for J in Js]
     if sigma_min <= 0:
         return out
     by_shape: dict[tuple, list[int]] = {}
@@ -70,10 +75,15 @@ def floor_limb_jacobians(Js: list, cols: list, sigma_min: float) -> list:
         U, s, Vt = np.linalg.svd(blocks, full_matrices=False)
         for k, i in enumerate(idx):
             if s[k].min() < sigma_min:
+                floored = np.maximum(s[k], sigma_min)
                 J = Js[i].copy()
-                J[:, cols[i]] = (U[k] * np.maximum(s[k], sigma_min)) @ Vt[k]
-                out[i] = J
+                J[:, cols[i]] = (U[k] * floored) @ Vt[k]
+                out[i] = (J, (U[k] * (s[k] / floored)) @ U[k].T)
     return out
+
+
+def _scaled(P, a: np.ndarray) -> np.ndarray:
+    return a if P is None else P @ a
 
 
 def support_jacobian(t: Terms, L: Layout) -> np.ndarray:
@@ -146,10 +156,10 @@ def no_contact_motion(t: Terms, L: Layout, J_limb: dict) -> Task | None:
     """J_c u̇ = −J̇_c u for the stance feet (and the gripper in contact); J_c floored (IV-C)."""
     J_rows, rhs = [], []
     for leg in L.stance:
-        J_rows.append(J_limb[leg])
+        J_rows.append(J_limb[leg][0])
         rhs.append(-t.Jdu_feet[leg])
     if L.gripper_contact:
-        J_rows.append(J_limb["arm"])
+        J_rows.append(J_limb["arm"][0])
         rhs.append(-t.Jdu_G)
     if not J_rows:
         return None
@@ -186,9 +196,11 @@ def swing_foot(t: Terms, L: Layout, r: WbcReferences, g: TaskGains, legs, J_limb
         if leg in L.stance:
             continue
         ref = r.feet[i]
-        a = pd(g, ref.p - t.p_feet[leg], ref.v - t.v_feet[leg], ref.a)
-        J_rows.append(J_limb[leg])
-        rhs.append(a - t.Jdu_feet[leg])
+        # The velocity through the floored Jacobian: damping also acts along singular directions.
+        J, P = J_limb[leg]
+        a = pd(g, ref.p - t.p_feet[leg], ref.v - J @ t.u, ref.a)
+        J_rows.append(J)
+        rhs.append(_scaled(P, a) - t.Jdu_feet[leg])
     if not J_rows:
         return None
     return _motion(L, np.vstack(J_rows), np.concatenate(rhs), "swing_foot", g.weight)
@@ -219,9 +231,11 @@ def gripper_motion(t: Terms, L: Layout, r: WbcReferences, g: TaskGains, J_limb: 
     """Eq. (2): [J_G 0] ξ = ẍ_ref − J̇_G u, rows [angular; linear]."""
     e = np.concatenate([rotation_error(r.gripper_R.quat, t.quat_WG),
                         r.gripper_p.p - t.X_WG.translation()])
-    de = np.concatenate([r.gripper_R.w, r.gripper_p.v]) - t.V_WG
+    # The velocity through the floored Jacobian: damping also acts along singular directions.
+    J, P = J_limb["arm"]
+    de = np.concatenate([r.gripper_R.w, r.gripper_p.v]) - J @ t.u
     a = pd(g, e, de, np.concatenate([r.gripper_R.dw, r.gripper_p.a]))
-    return _motion(L, J_limb["arm"], a - t.Jdu_G, "gripper_motion", g.weight)
+    return _motion(L, J, _scaled(P, a) - t.Jdu_G, "gripper_motion", g.weight)
 
 
 def gripper_wrench(L: Layout, r: WbcReferences, g: TaskGains) -> Task | None:
@@ -231,6 +245,18 @@ def gripper_wrench(L: Layout, r: WbcReferences, g: TaskGains) -> Task | None:
     A = np.zeros((6, L.n))
     A[:, L.gripper] = np.eye(6)
     return Task("gripper_wrench", A=A, b=r.gripper_wrench, weight=g.weight)
+
+
+def joint_damping(t: Terms, L: Layout, g: TaskGains, q_nominal: np.ndarray, limb_cols: dict) -> Task | None:
+    """u̇_j = K_p (q_j,0 − q_j) − K_d q̇_j on the free limbs (arm, swing legs): a weak posture
+    damper (not in Table I). Stance legs are left out: the body's motion moves them."""
+    cols = [limb_cols["arm"]] + [limb_cols[leg] for leg in limb_cols if leg != "arm" and leg not in L.stance]
+    cols = np.concatenate(cols)
+    j = cols - 6
+    a = pd(g, q_nominal[j] - t.q[7:][j], -t.u[cols], np.zeros(cols.size))
+    J = np.zeros((cols.size, L.n_u))
+    J[np.arange(cols.size), cols] = 1.0
+    return _motion(L, J, a, "joint_damping", g.weight)
 
 
 # ---- priority 3 ---------------------------------------------------------------------------
@@ -271,4 +297,6 @@ def build_tasks(name: str, t: Terms, L: Layout, r: WbcReferences, cfg: Wbc, ctx)
         return gripper_wrench(L, r, g) if r.gripper_mode == GRIPPER_WRENCH else None
     if name == "contact_wrench_min":
         return contact_wrench_min(L, g)
+    if name == "joint_damping":
+        return joint_damping(t, L, g, ctx.q_nominal, ctx.limb_cols)
     raise ValueError(f"unknown task {name!r}")

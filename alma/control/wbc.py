@@ -33,8 +33,10 @@ class TickContext:
 
     J_s: np.ndarray
     tau_max: np.ndarray
-    J_limb: dict  # limb -> its contact/end-effector Jacobian with singular values floored
+    J_limb: dict  # limb -> (Jacobian with singular values floored, feedback scaling P | None)
     legs: tuple
+    q_nominal: np.ndarray  # (18,) joint positions of the nominal pose
+    limb_cols: dict  # limb -> its joints' columns in u
 
 
 @dataclass
@@ -63,6 +65,7 @@ class WholeBodyControl:
         self._limb_cols = {leg: np.array([v[j] for j in js]) for leg, js in model.leg_joints.items()}
         self._limb_cols["arm"] = np.array([v[j] for j in model.arm_joints])
         self.last_terms: Terms | None = None
+        self._q_nominal = model.nominal_joint_positions
 
     def _solver(self, n: int) -> HierarchicalQP:
         s = self._solvers.get(n)
@@ -86,7 +89,7 @@ class WholeBodyControl:
         limbs = list(legs) + ["arm"]
         floored = floor_limb_jacobians([t.J_feet[leg] for leg in legs] + [t.J_G],
                                        [self._limb_cols[k] for k in limbs], self.config.sigma_min)
-        ctx = TickContext(J_s, self._tau_max, dict(zip(limbs, floored)), legs)
+        ctx = TickContext(J_s, self._tau_max, dict(zip(limbs, floored)), legs, self._q_nominal, self._limb_cols)
         try:
             levels, names = [], []
             for level in self.config.levels:
@@ -104,8 +107,12 @@ class WholeBodyControl:
         xi = result.xi
         udot, lam = xi[: L.n_u], xi[L.n_u :]
         tau = t.M[6:] @ udot + t.h[6:] - J_s[:, 6:].T @ lam
-        clamped = int(np.sum(np.abs(tau) > self._tau_max))
-        if clamped and self.config.torque_clamp:
+        if not np.all(np.isfinite(tau)):  # the last guard: NaN never leaves the controller
+            return self._fallback(t, f"non-finite torques from the solution ({result.message or 'ok'})", t0)
+        # The torque-limit task lets τ sit on its limit up to the solver's tolerance; only a
+        # real excess (a failed or softened level) counts as clamping.
+        clamped = int(np.sum(np.abs(tau) > self._tau_max * (1 + 1e-6) + 1e-6))
+        if self.config.torque_clamp:
             tau = np.clip(tau, -self._tau_max, self._tau_max)
         errors = self._task_errors(levels, xi)
         timing = {

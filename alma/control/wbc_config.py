@@ -19,6 +19,7 @@ TASK_NAMES = (
     "torso_adaptation",  # torso orientation adaptation, eq. (3)
     "gripper_motion",  # gripper spatial motion tracking, eq. (2)  (*)
     "gripper_wrench",  # gripper contact wrench S_G λ = w_ref        (*)
+    "joint_damping",  # free limbs: u̇_j = K_p(q_j,0 − q_j) − K_d q̇_j, weak (not in Table I)
     "contact_wrench_min",  # ‖λ‖ → min
 )
 
@@ -37,13 +38,18 @@ class TaskGains:
 
 def _default_gains() -> dict[str, TaskGains]:
     return {
-        "com_xy": TaskGains(1.0, [80.0], [18.0]),
-        "torso_height": TaskGains(1.0, [150.0], [25.0]),
+        # Inside level 2 the balance tasks weigh more: when the gripper asks for the
+        # impossible (a target out of reach) the compromise must not pull the COM away.
+        "com_xy": TaskGains(20.0, [80.0], [18.0]),
+        "torso_height": TaskGains(5.0, [150.0], [25.0]),
         "torso_orientation": TaskGains(1.0, [150.0], [25.0]),
         "swing_foot": TaskGains(1.0, [400.0], [40.0]),
         "torso_adaptation": TaskGains(0.3, [0.25], [5.0]),  # kp: shoulder speed (m/s), kd: eq. (3)
         "gripper_motion": TaskGains(1.0, [300.0, 300.0, 300.0, 400.0, 400.0, 400.0], [35.0, 35.0, 35.0, 40.0, 40.0, 40.0]),
         "gripper_wrench": TaskGains(1.0, [0.0], [0.0]),
+        # Not in Table I: a weak joint-space damper inside level 2. Where a limb is singular
+        # its floored Jacobian (IV-C) barely sees joint motion, so nothing else damps it.
+        "joint_damping": TaskGains(1e-2, [0.0], [10.0]),
         "contact_wrench_min": TaskGains(1e-4, [0.0], [0.0]),
     }
 
@@ -52,7 +58,7 @@ def _default_levels() -> list[list[str]]:
     return [
         ["eom", "torque_limits", "friction_cone", "no_contact_motion"],
         ["com_xy", "torso_height", "torso_orientation", "swing_foot", "torso_adaptation",
-         "gripper_motion", "gripper_wrench"],
+         "gripper_motion", "gripper_wrench", "joint_damping"],
         ["contact_wrench_min"],
     ]
 
@@ -72,5 +78,5 @@ class Wbc:
     torque_clamp: bool = True  # last resort: clamp τ_d to the limits (counted)
     regularization: float = 1e-8
     gripper_mode: str = "motion"  # initial mode: "motion" or "wrench"
-    torso_adaptation: bool = True  # include eq. (3) when it is in `levels`
+    torso_adaptation: bool = False  # eq. (3) on (it is in `levels`; reaching scenarios enable it)
     adaptation_yaw_ratio: float = 0.5  # ω_z = ratio · ω_x in eq. (3)

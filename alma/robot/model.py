@@ -15,6 +15,7 @@ The paper's u = [ᴵv_B; ᴮω_IB; q̇_j] differs only in the order and frame of
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from functools import lru_cache
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -128,10 +129,12 @@ def add_robot(plant, name: str = "anymal_kinova"):
     return instance, urdf
 
 
+@lru_cache(maxsize=4)
 def load_robot_model(time_step: float = 0.0):
     """A stand-alone plant of the robot alone, finalized; returns (plant, instance, RobotModel).
 
-    This is also the controller's model of the robot: it knows nothing of the scene.
+    This is also the controllers' model of the robot: it knows nothing of the scene. The
+    finalized plant is immutable and shared (each user makes its own Context).
     """
     from pydrake.multibody.plant import MultibodyPlant
 

@@ -19,11 +19,13 @@ MEASURED_JOINT_TORQUES = "measured_joint_torques"  # output: τ_meas (18), N·m
 SIM_APPLIED_SPATIAL_FORCE = "sim_applied_spatial_force"  # input: list of ExternallyAppliedSpatialForce
 SIM_CONTACT_RESULTS = "sim_contact_results"  # output: ContactResults (evaluation only)
 SIM_QUERY_OBJECT = "sim_query_object"  # output: SceneGraph QueryObject (visualisation only)
+SIM_REACTION_FORCES = "sim_reaction_forces"  # output: joint reaction forces (evaluation only)
+SIM_BODY_POSES = "sim_body_poses"  # output: body poses (evaluation only)
 
 CONTROLLER_INPUTS = (ACTUATION,)
 CONTROLLER_OUTPUTS = (ESTIMATED_STATE, MEASURED_JOINT_TORQUES)
 SIM_ONLY_INPUTS = (SIM_APPLIED_SPATIAL_FORCE,)
-SIM_ONLY_OUTPUTS = (SIM_CONTACT_RESULTS, SIM_QUERY_OBJECT)
+SIM_ONLY_OUTPUTS = (SIM_CONTACT_RESULTS, SIM_QUERY_OBJECT, SIM_REACTION_FORCES, SIM_BODY_POSES)
 
 
 @dataclass(frozen=True)

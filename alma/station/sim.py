@@ -44,12 +44,14 @@ def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None 
     plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
     robot, urdf = add_robot(plant)
     _add_ground(plant, scenario.ground_friction)
+    q0, X_WG0 = initial_robot_configuration(scenario)
+    attached = []
     for obj in scenario.scene_objects:
-        _add_scene_object(plant, obj)
+        attached += _add_scene_object(plant, robot, obj, X_WG0)
     plant.Finalize()
     model = RobotModel.from_plant(plant, robot, urdf)
-    _set_robot_contact(plant, scene_graph, robot, scenario.ground_friction)
-    _set_initial_pose(plant, robot, model, scenario)
+    _set_robot_contact(plant, scene_graph, robot, scenario.ground_friction, attached)
+    _set_default_robot_pose(plant, robot, model, q0)
 
     builder.ExportInput(plant.get_actuation_input_port(robot), ports.ACTUATION)
     builder.ExportOutput(plant.get_state_output_port(robot), ports.ESTIMATED_STATE)
@@ -57,6 +59,8 @@ def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None 
     builder.ExportInput(plant.get_applied_spatial_force_input_port(), ports.SIM_APPLIED_SPATIAL_FORCE)
     builder.ExportOutput(plant.get_contact_results_output_port(), ports.SIM_CONTACT_RESULTS)
     builder.ExportOutput(scene_graph.get_query_output_port(), ports.SIM_QUERY_OBJECT)
+    builder.ExportOutput(plant.get_reaction_forces_output_port(), ports.SIM_REACTION_FORCES)
+    builder.ExportOutput(plant.get_body_poses_output_port(), ports.SIM_BODY_POSES)
 
     visualizer = None
     if meshcat is not None:
@@ -83,26 +87,70 @@ def _add_ground(plant, mu: float) -> None:
     plant.RegisterVisualGeometry(world, RigidTransform([0, 0, -0.01]), Box(20, 20, 0.02), "ground", GROUND_COLOUR)
 
 
-def _add_scene_object(plant, obj) -> None:
+def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform) -> list:
+    """Adds one scene object; returns the bodies that touch the robot by design (attached)."""
     parser = Parser(plant, obj.name or None)
     parser.SetAutoRenaming(True)
     instances = parser.AddModels(str(resolve_model_file(obj.file)))
     X = RigidTransform(RollPitchYaw(np.radians(obj.rpy_deg)), obj.xyz)
+    if obj.relative_to == "gripper":
+        X = X_WG0 @ X
     body = plant.get_body(plant.GetBodyIndices(instances[0])[0])
-    if obj.weld_to_world:
+    gripper = plant.GetFrameByName(_gripper_frame_name(), robot)
+    if obj.attach == "world":
         plant.WeldFrames(plant.world_frame(), body.body_frame(), X)
+    elif obj.attach == "gripper":
+        plant.WeldFrames(gripper, body.body_frame(), X_WG0.inverse() @ X)
     else:
         plant.SetDefaultFloatingBaseBodyPose(body, X)
+    if obj.grasp:
+        plant.AddWeldConstraint(gripper.body(), gripper.GetFixedPoseInBodyFrame() @ X_WG0.inverse() @ X,
+                                body, RigidTransform())
+    touching = obj.attach == "gripper" or obj.grasp or obj.relative_to == "gripper"
+    return [body] if touching else []
 
 
-def _set_robot_contact(plant, scene_graph, robot, mu: float) -> None:
-    """Scenario friction on every robot collision geometry; no robot self-collision.
+def _gripper_frame_name() -> str:
+    from alma.robot.model import load_robot_model
+
+    return load_robot_model()[2].gripper_frame
+
+
+def initial_robot_configuration(scenario: Scenario):
+    """The robot's q at t = 0 (nominal + overrides, yawed, `drop_height` above the ground)
+    and the gripper pose X_WG there, from the robot-alone model."""
+    from alma.robot.model import load_robot_model
+
+    plant, _, model = load_robot_model()
+    pose = scenario.initial_pose
+    q = model.q_nominal.copy()
+    for name, value in pose.joint_positions.items():
+        if name not in model.q_start:
+            raise ValueError(f"initial_pose.joint_positions: unknown joint {name!r}")
+        q[model.q_start[name]] = value
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    r = np.array(model.foot_sphere_center)
+    lowest = min(
+        plant.GetFrameByName(f).CalcPoseInWorld(context).multiply(r)[2] - model.foot_radius
+        for f in model.foot_frames.values()
+    )
+    quat = RotationMatrix.MakeZRotation(pose.base_yaw).ToQuaternion()
+    q[0:4] = [quat.w(), quat.x(), quat.y(), quat.z()]
+    q[4:7] = [pose.base_xy[0], pose.base_xy[1], q[6] - lowest + pose.drop_height]
+    plant.SetPositions(context, q)
+    return q, plant.GetFrameByName(model.gripper_frame).CalcPoseInWorld(context)
+
+
+def _set_robot_contact(plant, scene_graph, robot, mu: float, attached=()) -> None:
+    """Scenario friction on every robot collision geometry; no robot self-collision, and no
+    collision between the robot and objects attached to it by design.
 
     Drake combines two friction coefficients as 2·μ1·μ2/(μ1+μ2), so giving the robot the
     ground's μ makes the scenario's μ the foot–ground friction exactly.
     """
     bodies = [plant.get_body(b) for b in plant.GetBodyIndices(robot)]
-    geometries = plant.CollectRegisteredGeometries(bodies)
+    geometries = plant.CollectRegisteredGeometries(bodies + list(attached))
     scene_graph.collision_filter_manager().Apply(
         CollisionFilterDeclaration().ExcludeWithin(geometries)
     )
@@ -115,27 +163,11 @@ def _set_robot_contact(plant, scene_graph, robot, mu: float) -> None:
             scene_graph.AssignRole(source, gid, props, RoleAssign.kReplace)
 
 
-def _set_initial_pose(plant, robot, model: RobotModel, scenario: Scenario) -> None:
-    """The nominal pose (with overrides), yawed and placed `drop_height` above the ground."""
-    pose = scenario.initial_pose
-    context = plant.CreateDefaultContext()
-    q = model.q_nominal.copy()
-    for name, value in pose.joint_positions.items():
-        if name not in model.q_start:
-            raise ValueError(f"initial_pose.joint_positions: unknown joint {name!r}")
-        q[model.q_start[name]] = value
-    plant.SetPositions(context, robot, q)
-    base = plant.GetBodyByName(model.base_body, robot)
-    # Lowest point of the feet spheres, with the base at its nominal pose.
-    r = np.array(model.foot_sphere_center)
-    lowest = min(
-        plant.GetFrameByName(f, robot).CalcPoseInWorld(context).multiply(r)[2] - model.foot_radius
-        for f in model.foot_frames.values()
-    )
-    X_WB = RigidTransform(
-        RotationMatrix.MakeZRotation(pose.base_yaw),
-        [pose.base_xy[0], pose.base_xy[1], q[6] - lowest + pose.drop_height],
-    )
+def _set_default_robot_pose(plant, robot, model: RobotModel, q: np.ndarray) -> None:
     for name in model.joint_names:
         plant.GetJointByName(name, robot).set_default_angle(q[model.q_start[name]])
-    plant.SetDefaultFloatingBaseBodyPose(base, X_WB)
+    quat = q[0:4] / np.linalg.norm(q[0:4])
+    from pydrake.common.eigen_geometry import Quaternion
+
+    X_WB = RigidTransform(Quaternion(quat), q[4:7])
+    plant.SetDefaultFloatingBaseBodyPose(plant.GetBodyByName(model.base_body, robot), X_WB)

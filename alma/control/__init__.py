@@ -1,0 +1,1 @@
+"""Whole-body control: hierarchical QP solver, tasks, controllers."""

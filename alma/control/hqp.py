@@ -1,0 +1,387 @@
+"""Hierarchical (lexicographic) QP — the whole-body controller's optimisation core.
+
+ALMA Sec. IV (Bellicoso et al. 2019) solves a cascade of prioritised tasks for
+ξ = [u̇; λ]; each task holds equalities ``A ξ = b`` and inequalities ``C ξ ≤ d``. Following
+Bellicoso et al. 2016 / de Lasa et al. 2010, level k (0-based here; the paper's priority
+k+1) is solved in the nullspace of the levels above it: ξ = ξ*_{k−1} + Z_{k−1} z and
+
+    min_{z, w}  ‖A_k(ξ*_{k−1} + Z_{k−1} z) − b_k‖² + ‖w‖²
+    s.t.        C_k(ξ*_{k−1} + Z_{k−1} z) − d_k ≤ w                      (own rows, softened)
+                C_j(ξ*_{k−1} + Z_{k−1} z) − d_j ≤ w*_j + τ_j,  j < k      (higher rows, kept)
+
+then Z_k = Z_{k−1} N(A_k Z_{k−1}) (Z_{−1} = I, ξ*_{−1} = 0). Row weights ω (``Task.weight``)
+multiply the squared terms, i.e. rows of A, b (and of C, d in the slack term) are scaled by √ω.
+
+Conventions and subtleties:
+
+* **Slacks are free** (no w ≥ 0): minimising ‖w‖² subject to w ≥ Cξ − d already gives
+  w = max(0, Cξ − d) (a satisfied row never takes a negative slack, w = 0 is cheaper), and it
+  saves constraints. Reported slacks are max(0, C ξ* − d) in the task's own units: for
+  infeasible inequalities they are the minimum (ω-weighted least-squares) violation.
+* **τ_j = feas_tol·(1 + |d_j|)** is added to every inequality handed down to lower levels so
+  that degenerate optimal sets (e.g. x ≤ 0 and −x ≤ 0 after softening) stay feasible under
+  round-off, and each handed-down row keeps a margin ≥ 1e-3·τ_j at the current ξ* (rows
+  made active by a level are re-relaxed that much, so that z = 0 stays strictly feasible).
+  A higher inequality thus ends up violated beyond its optimal slack by at most
+  τ_j·(1 + 1e-3·levels below) plus the QP solver's feasibility error (≤ τ_j, verified).
+  Own rows are accepted as satisfied (w = 0) up to τ as well.
+* **Violated rows become equalities**: an own row with w*_i > 10·τ_i satisfies
+  C_i ξ − d_i = w*_i on the whole optimal set of its level (a smaller value would shrink the
+  slack), so its direction is removed from the nullspace handed down (as Escande et al.'s
+  HQP do) instead of being kept as a degenerate inequality pair.
+* **Rank decisions**: N(A_k Z) comes from a column-pivoted QR of (√ω A_k Z)ᵀ (LAPACK dgeqp3,
+  ~3x cheaper than an SVD at these sizes); |R_ii| ≤ rank_tol·‖√ω A_k‖_F counts as zero. The
+  threshold is relative to the *unprojected* task, so a task already fixed by higher levels
+  (A_k Z = round-off) gets rank 0 instead of amplifying noise.
+* **Regularisation** (full-QP path only): ε‖z‖² with ε = reg·max(1, ‖√ω A_k Z‖²_F / dim z)
+  (the 1 is the unit curvature of the slack block). It makes H strictly positive definite
+  (quadprog needs it) and selects the z closest to ξ*_{k−1}. Its bias (≤ ε‖z*‖² on the level's
+  value, ~ε‖z*‖ on A_kξ and w — which lower levels then inherit as constraints) is removed by
+  proximal refinements: re-solve with ε‖z − z_prev‖² (same H; bias × ε/(ε + curvature) per
+  step), up to ``prox_steps`` times until the step is below 1e-8 relative.
+  The closed-form and least-distance paths are unregularised.
+* **Fast paths** (exact; ``fast_paths=True``): the minimisers of the equality part are
+  exactly z_ls + N t (z_ls: minimum-norm least squares). (1) If z_ls satisfies every
+  inequality (own rows within τ, higher rows exactly) it is optimal — in particular a level
+  with no inequalities anywhere is solved in closed form. (2) Else a least-distance QP
+  min ½‖t‖² s.t. all rows hard (own rows without τ) is tried in that affine set; if
+  feasible, both parts of the objective sit at their individual minima, hence optimal.
+  (3) Otherwise the full QP above.
+* Every QP status is checked and the returned point re-verified against the higher-level
+  inequalities. A failing level is reported and the cascade stops, returning the solution
+  of the levels above it (ξ = 0 if level 0 fails). Non-finite inputs raise ValueError naming
+  the task; a NaN never reaches the result.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Sequence, Union
+
+import numpy as np
+from scipy.linalg import lapack as _lapack
+
+from alma.control.hqp_task import HQPResult, LevelReport, Task
+from alma.control.qp_backends import QPBackend, get_backend
+
+__all__ = ["Task", "LevelReport", "HQPResult", "HierarchicalQP", "solve"]
+
+_dgeqp3, _dorgqr, _dtrtrs, _dgels = (_lapack.dgeqp3, _lapack.dorgqr, _lapack.dtrtrs,
+                                     _lapack.dgels)
+_EMPTY = np.zeros(0)
+_TRIU = {}
+_KAPPA = 1.0   # margin floor of handed-down rows, in units of their τ
+
+
+def _triu_mask(rows: int, cols: int) -> np.ndarray:
+    m = _TRIU.get((rows, cols))
+    if m is None:
+        m = _TRIU[(rows, cols)] = np.triu(np.ones((rows, cols)))
+    return m
+
+
+def _factor(Mw: np.ndarray, ew: np.ndarray, tol: float):
+    """Pivoted QR of Mwᵀ → (rank, minimum-norm LS z of Mw z ≈ ew, basis of N(Mw)).
+
+    Mwᵀ P = Q R, so Mw[p] = Rᵀ Qᵀ; with Q1 = Q[:, :rank]: z = Q1 y, Rᵀ_{:rank} y ≈ ew[p].
+    The nullspace basis Q[:, rank:] (orthonormal, possibly 0 columns) is None when rank = 0,
+    meaning "identity" (nothing is fixed by this level).
+    """
+    me, r = Mw.shape
+    qr, jpvt, tau, _, info = _dgeqp3(Mw.T)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"dgeqp3 failed (info={info})")
+    rank = int(np.count_nonzero(np.abs(qr.diagonal()) > tol))
+    if rank == 0:
+        return 0, np.zeros(r), None
+    if me < r:
+        a = np.zeros((r, r), order="F")
+        a[:, :me] = qr
+    else:
+        a = qr[:, :r]
+    Q, _, info = _dorgqr(a, tau)
+    ep = ew[jpvt - 1]
+    if rank == me:   # independent rows: R11ᵀ y = ep, triangular
+        y, info = _dtrtrs(qr[:me, :me], ep, trans=1)
+    else:            # conflicting rows: least squares with R1ᵀ (me × rank), full column rank
+        _, y, info = _dgels((qr[:rank] * _triu_mask(rank, me)).T, ep)
+        y = y[:rank]
+    return rank, Q[:, :rank] @ y, Q[:, rank:]
+
+
+class HierarchicalQP:
+    """Strict-priority cascade solver for ξ ∈ Rⁿ (see the module docstring for the maths).
+
+    ``solver``: "quadprog" | "daqp" | callable ``(H, f, G, h) -> (x | None, None | message)``
+    solving min ½xᵀHx + fᵀx s.t. Gx ≤ h. ``reg``: relative Tikhonov weight ε. ``rank_tol``:
+    relative rank threshold. ``feas_tol``: inequality tolerance τ handed down the hierarchy.
+    ``fast_paths``: exact closed-form / least-distance shortcuts (False: every level with
+    inequalities goes through the full QP — useful to benchmark the back-ends).
+    ``validate``: re-check finiteness at every solve (Tasks already check on creation).
+    ``prox_steps``: at most this many proximal refinements of a full-QP level (re-solve
+    with ε‖z − z_prev‖²; stops once the step is below 1e-8 relative).
+    The object only caches identity matrices; it is cheap and not thread-safe.
+    """
+
+    def __init__(self, n: int, *, solver: Union[str, QPBackend] = "quadprog",
+                 reg: float = 1e-9, rank_tol: float = 1e-9, feas_tol: float = 1e-8,
+                 fast_paths: bool = True, validate: bool = True, prox_steps: int = 3):
+        if isinstance(n, bool) or int(n) != n or n < 1:
+            raise ValueError(f"n must be a positive integer, got {n!r}")
+        for nm, v in (("reg", reg), ("rank_tol", rank_tol), ("feas_tol", feas_tol)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{nm} must be finite and > 0, got {v!r}")
+        self.n = int(n)
+        self.solver_name = solver if isinstance(solver, str) else getattr(
+            solver, "__name__", "custom")
+        self._backend = get_backend(solver)
+        self._needs_pd = getattr(self._backend, "needs_pd", True)
+        self.reg, self.rank_tol, self.feas_tol = float(reg), float(rank_tol), float(feas_tol)
+        self.fast_paths, self.validate = bool(fast_paths), bool(validate)
+        self.prox_steps = int(prox_steps)
+        self._eye = {}
+
+    def _ldp(self, G: np.ndarray, h: np.ndarray):
+        """min ½‖t‖² s.t. G t ≤ h (the back-end's ``ldp`` if it has one)."""
+        ldp = getattr(self._backend, "ldp", None)
+        if ldp is not None:
+            return ldp(G, h)
+        q = G.shape[1]
+        return self._backend(self._I(q), np.zeros(q), G, h)
+
+    def _I(self, k: int) -> np.ndarray:
+        E = self._eye.get(k)
+        if E is None:   # shared between calls: back-ends must not modify inputs (both don't)
+            E = self._eye[k] = np.eye(k)
+        return E
+
+    def _stack(self, k: int, level: Sequence[Task]):
+        n = self.n
+        tasks = tuple(level)
+        for t in tasks:
+            if not isinstance(t, Task):
+                raise TypeError(f"level {k}: expected Task, got {type(t).__name__}")
+            if t.A.shape[1] != n:
+                raise ValueError(f"task {t.name!r} (level {k}): has {t.A.shape[1]} columns, "
+                                 f"but ξ has n = {n}")
+        if not tasks:
+            return tasks, None
+        if len(tasks) == 1:
+            t = tasks[0]
+            return tasks, (t.A, t.b, t.C, t.d, t.sw_eq, t.sw_ineq, t.fro2, t.c_norm2,
+                           t.d_scale)
+        cat = np.concatenate
+        eq = [t for t in tasks if t.A.shape[0]] or [tasks[0]]
+        iq = [t for t in tasks if t.C.shape[0]] or [tasks[0]]
+        sa = sc = None
+        if any(t.sw_eq is not None for t in tasks):
+            sa = cat([np.ones(t.A.shape[0]) if t.sw_eq is None else t.sw_eq for t in eq])
+            sc = cat([np.ones(t.C.shape[0]) if t.sw_ineq is None else t.sw_ineq for t in iq])
+        if len(eq) == 1:
+            A, b = eq[0].A, eq[0].b
+        else:
+            A, b = cat([t.A for t in eq]), cat([t.b for t in eq])
+        if len(iq) == 1:
+            t = iq[0]
+            C, d, cn2, dsc = t.C, t.d, t.c_norm2, t.d_scale
+        else:
+            C, d = cat([t.C for t in iq]), cat([t.d for t in iq])
+            cn2, dsc = cat([t.c_norm2 for t in iq]), cat([t.d_scale for t in iq])
+        return tasks, (A, b, C, d, sa, sc, sum(t.fro2 for t in eq), cn2, dsc)
+
+    def solve(self, levels: Sequence[Sequence[Task]]) -> HQPResult:
+        """Solve the cascade; ``levels[0]`` has the highest priority."""
+        t_start = time.perf_counter()
+        n, ftol, fast = self.n, self.feas_tol, self.fast_paths
+        rtol2 = self.rank_tol ** 2
+        xi = np.zeros(n)
+        Z = None                  # None ≡ identity, else n × r with orthonormal columns
+        r = n
+        Gacc = np.zeros((0, n))   # higher-level rows in z: Gacc z ≤ hacc (hacc includes τ)
+        hacc = tacc = cacc = _EMPTY   # ... their τ, and rank_tol²·‖C_j‖² (dead-row pruning)
+        stacked = [self._stack(k, lv) for k, lv in enumerate(levels)]
+        reports = []
+        for k, (tasks, data) in enumerate(stacked):
+            t0 = time.perf_counter()
+            names = tuple(t.name for t in tasks)
+            if data is None or (data[0].shape[0] == 0 and data[2].shape[0] == 0):
+                reports.append(LevelReport(k, names, "empty", None, 0, r, _EMPTY, _EMPTY,
+                                           time.perf_counter() - t0))
+                continue
+            A, b, C, d, sa, sc, fro2, cn2, dscale = data
+            me, mi, macc = A.shape[0], C.shape[0], hacc.shape[0]
+            e = b - A @ xi                                  # residual of z = 0
+            h = d - C @ xi if mi else _EMPTY                # margin of z = 0
+            if self.validate and not math.isfinite(float(e.sum() + h.sum())):
+                for t in tasks:
+                    t.check_finite()
+                raise ValueError(f"level {k} (tasks {list(names)}): non-finite intermediate "
+                                 "values (inputs too large?)")
+            if r == 0:
+                reports.append(LevelReport(
+                    k, names, "skipped", None, 0, 0, -e, np.maximum(-h, 0.0),
+                    time.perf_counter() - t0, "nullspace of the higher levels is empty",
+                    sa, sc))
+                continue
+            M = A if Z is None else A @ Z
+            if me:
+                Mw, ew = (M, e) if sa is None else (M * sa[:, None], e * sa)
+                rank, z, N = _factor(Mw, ew, self.rank_tol * math.sqrt(fro2))
+            else:
+                Mw, ew, rank, z, N = M, e, 0, np.zeros(r), None
+            # constraint block in z: own rows (with τ) on top of the higher-level rows
+            if mi:
+                G = C if Z is None else C @ Z
+                tol_own = ftol * dscale
+                hown = h + tol_own
+                Gall = np.concatenate((G, Gacc)) if macc else G
+                hall = np.concatenate((hown, hacc)) if macc else hown
+            else:
+                G, Gall, hall = None, Gacc, hacc
+            mall = mi + macc
+            s = hall - Gall @ z if mall else _EMPTY         # must end up ≥ 0 (own: ≥ −w)
+            path = None
+            if mall == 0 or (fast and s.min() >= 0.0):
+                path = "closed-form"
+            elif fast and (N is None or N.shape[1]):
+                if mi:   # own rows exactly (no τ) in the least-distance problem
+                    sl = s.copy()
+                    sl[:mi] -= tol_own
+                else:
+                    sl = s
+                if N is None:
+                    t, _ = self._ldp(Gall, sl)
+                    if t is not None:
+                        z = z + t
+                else:
+                    t, _ = self._ldp(Gall @ N, sl)
+                    if t is not None:
+                        z = z + N @ t
+                if t is not None:
+                    path = "ldp"
+                    s = hall - Gall @ z
+            if path is None:
+                z, msg = self._full_qp(Mw, ew, G, h, sc, Gacc, hacc, r)
+                if z is None:
+                    return self._fail(k, names, msg, xi, reports, t0, t_start, rank)
+                path = "qp"
+                s = hall - Gall @ z
+            # ---- verify: never hand out an unchecked point
+            if not math.isfinite(float(z.sum())):
+                return self._fail(k, names, f"{path} step is not finite", xi, reports, t0,
+                                  t_start, rank)
+            if macc and path != "closed-form" and float((s[mi:] + tacc).min()) < 0.0:
+                return self._fail(k, names, f"{path} step violates a higher-priority inequality"
+                                  f" by {-float(s[mi:].min()):.3g}", xi, reports, t0,
+                                  t_start, rank)
+            w = np.maximum(tol_own - s[:mi], 0.0) if mi else _EMPTY   # = max(0, Gz − h)
+            xi = xi + (z if Z is None else Z @ z)
+            ea = M @ z - e                                   # = A ξ*_k − b
+            if k + 1 < len(stacked):
+                # hand the rows down: C_j ξ ≤ d_j + w*_j + τ_j, margin s = that bound − C_j ξ*_k
+                if mi:
+                    s_own = s[:mi] + w
+                    # (only on the QP path, and well above τ: closed-form / LDP points sit on
+                    # the own rows' τ-relaxed boundary, where w ≈ τ is round-off, not slack)
+                    keep = w <= 10.0 * tol_own
+                    if path == "qp" and not keep.all():
+                        # a row with w*_i > 0 is an equality on the whole optimal set of this
+                        # level (C_i ξ − d_i = w*_i, else the slack could shrink): remove its
+                        # direction from the nullspace instead of keeping a degenerate row
+                        Gv = G[~keep] if N is None else G[~keep] @ N
+                        if Gv.shape[1]:
+                            _, _, Nv = _factor(Gv, np.zeros(Gv.shape[0]), self.rank_tol
+                                               * math.sqrt(float(cn2[~keep].sum())))
+                            if Nv is not None:
+                                N = Nv if N is None else N @ Nv
+                        G, s_own, tol_own, cn2 = G[keep], s_own[keep], tol_own[keep], cn2[keep]
+                    Gacc = np.concatenate((G, Gacc)) if macc else G
+                    hacc = np.concatenate((s_own, s[mi:])) if macc else s_own
+                    tacc = np.concatenate((tol_own, tacc)) if macc else tol_own
+                    cacc = np.concatenate((rtol2 * cn2, cacc)) if macc else rtol2 * cn2
+                elif macc:
+                    hacc = s
+                if hacc.shape[0]:
+                    # rows the step made active keep a margin ≥ κτ_j: z = 0 must stay strictly
+                    # feasible for the next level despite round-off (drift ≤ κτ_j per level)
+                    hacc = np.maximum(hacc, _KAPPA * tacc)
+                if N is not None:
+                    Z = N if Z is None else Z @ N
+                    r = N.shape[1]
+                    if hacc.shape[0]:
+                        Gacc = Gacc @ N
+                        live = np.einsum("ij,ij->i", Gacc, Gacc) > cacc
+                        if not live.all():   # rows no lower level can move any more
+                            Gacc, hacc, tacc, cacc = (Gacc[live], hacc[live], tacc[live],
+                                                      cacc[live])
+                    else:
+                        Gacc = np.zeros((0, r))
+            reports.append(LevelReport(k, names, "optimal", path, rank,
+                                       r if N is None else N.shape[1], ea, w,
+                                       time.perf_counter() - t0, "", sa, sc))
+        return HQPResult(xi, True, tuple(reports), None, "ok", time.perf_counter() - t_start)
+
+    def _full_qp(self, Mw, ew, G, h, sc, Gacc, hacc, r):
+        """min ½‖Mw z − ew‖² + ½ε‖z‖² + ½‖w‖² s.t. Gs z − w ≤ hs (own), Gacc z ≤ hacc."""
+        me, macc = Mw.shape[0], Gacc.shape[0]
+        mi = 0 if G is None else G.shape[0]
+        fro2 = float(np.einsum("ij,ij->", Mw, Mw)) if me else 0.0
+        # back-ends that handle a singular H themselves (DAQP's proximal mode) get ε = 0
+        eps = self.reg * max(1.0, fro2 / r) if self._needs_pd else 0.0
+        if me:
+            Hz, fz = Mw.T @ Mw, -(Mw.T @ ew)
+        else:
+            Hz, fz = np.zeros((r, r)), np.zeros(r)
+        Hz.flat[:: r + 1] += eps
+        if mi == 0:
+            H, f, Gq, hq = Hz, fz, Gacc, hacc
+        else:
+            Gs, hs = (G, h) if sc is None else (G * sc[:, None], h * sc)
+            nv = r + mi
+            H = np.zeros((nv, nv))
+            H[:r, :r] = Hz
+            H.flat[r * (nv + 1):: nv + 1] = 1.0
+            f = np.zeros(nv)
+            f[:r] = fz
+            Gq = np.zeros((mi + macc, nv))
+            Gq[:mi, :r] = Gs
+            Gq[:mi, r:] = -self._I(mi)
+            Gq[mi:, :r] = Gacc
+            hq = np.concatenate((hs, hacc)) if macc else hs
+        if Gq.shape[0] == 0:
+            return np.linalg.solve(H, -f)[:r], None
+        Gq = np.ascontiguousarray(Gq)
+        x, msg = self._backend(H, f, Gq, hq)
+        if x is None:
+            return None, msg or "QP back-end failed"
+        f0 = f
+        for _ in range(self.prox_steps if eps else 0):   # proximal refinement: ε‖z − z_prev‖², same H
+            f = f0.copy()
+            f[:r] -= eps * x[:r]
+            x2, _ = self._backend(H, f, Gq, hq)
+            if x2 is None:   # keep the (valid, slightly biased) previous solution
+                break
+            step = float(np.abs(x2[:r] - x[:r]).max())
+            x = x2
+            if step <= 1e-8 * (1.0 + float(np.abs(x[:r]).max())):
+                break
+        return x[:r], None
+
+    def _fail(self, k, names, msg, xi, reports, t0, t_start, rank):
+        reports.append(LevelReport(k, names, "failed", None, rank, 0, None, _EMPTY,
+                                   time.perf_counter() - t0, msg))
+        above = f"levels 0..{k - 1}" if k else "no level (ξ = 0)"
+        message = (f"level {k} (tasks: {', '.join(repr(s) for s in names)}) failed with "
+                   f"solver {self.solver_name!r}: {msg}; returning the solution of {above}")
+        return HQPResult(xi, False, tuple(reports), k, message, time.perf_counter() - t_start)
+
+
+def solve(levels: Sequence[Sequence[Task]], n: int, *,
+          solver: Union[str, QPBackend] = "quadprog", reg: float = 1e-9,
+          rank_tol: float = 1e-9, feas_tol: float = 1e-8, fast_paths: bool = True,
+          validate: bool = True, prox_steps: int = 3) -> HQPResult:
+    """One-shot wrapper around :class:`HierarchicalQP` (same parameters)."""
+    return HierarchicalQP(n, solver=solver, reg=reg, rank_tol=rank_tol, feas_tol=feas_tol,
+                          fast_paths=fast_paths, validate=validate,
+                          prox_steps=prox_steps).solve(levels)

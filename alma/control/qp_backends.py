@@ -1,0 +1,148 @@
+"""Dense active-set QP back-ends for the hierarchical solver (:mod:`alma.control.hqp`).
+
+Every back-end solves the same *internal* problem form::
+
+    minimise   ½ xᵀ H x + fᵀ x      subject to   G x ≤ h
+
+with ``H`` symmetric, strictly positive definite (the caller guarantees it, see the
+regularisation in :mod:`alma.control.hqp`), ``G`` of shape (m, n), m ≥ 1. A back-end is
+a plain callable ``backend(H, f, G, h) -> (x, status)`` returning ``(x, None)`` on success
+and ``(None, "message")`` on any failure; it never raises for a numerical failure and
+never returns an unchecked iterate. Arrays are passed C-contiguous float64. A back-end may
+carry an ``ldp(G, h)`` attribute for the least-distance special case H = I, f = 0.
+
+* ``"quadprog"`` — Goldfarb–Idnani dual active set (``quadprog.solve_qp``; it minimises
+  ½xᵀGx − aᵀx s.t. Cᵀx ≥ b, so we pass a = −f, C = −Gᵀ, b = −h). Requires H ≻ 0.
+  The same algorithm ALMA uses on the robot (QuadProg++).
+* ``"daqp"`` — DAQP dual active set (Arnström et al. 2022): ``daqp.solve(H, f, A, bupper,
+  blower, sense)`` with blower = −1e30 (DAQP's infinity), sense = 0 (inequality).
+  Exit flag 1 = optimal; < 0 are failures (−1 infeasible, −2 cycling, −3 unbounded,
+  −4 iteration limit, −5 non-convex, −6 over-determined initial active set).
+  DAQP's default primal tolerance (1e-6) is loose for a cascade that carries optimal
+  slacks down the hierarchy, so :data:`DAQP_PRIMAL_TOL` tightens it; general level QPs
+  use DAQP's proximal-point mode (see :func:`solve_daqp`).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Optional, Tuple, Union
+
+import numpy as np
+
+try:  # both are hard dependencies of the project; import lazily-tolerant for clarity
+    import quadprog as _quadprog
+except ImportError:  # pragma: no cover - environment problem
+    _quadprog = None
+try:
+    import daqp as _daqp
+except ImportError:  # pragma: no cover - environment problem
+    _daqp = None
+
+__all__ = ["QPBackend", "solve_quadprog", "solve_daqp", "BACKENDS", "get_backend",
+           "DAQP_PRIMAL_TOL"]
+
+#: ``backend(H, f, G, h) -> (x or None, None or failure message)``
+QPBackend = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+                     Tuple[Optional[np.ndarray], Optional[str]]]
+
+#: Primal feasibility tolerance handed to DAQP (its default is 1e-6).
+DAQP_PRIMAL_TOL = 1e-10
+#: Relative proximal weight of DAQP's fallback solve (see ``solve_daqp``).
+DAQP_EPS_PROX = 1e-4
+#: Proximal-iteration stopping tolerance handed to DAQP (its default is 1e-6).
+DAQP_ETA_PROX = 1e-12
+_EYE = {}
+_DAQP_INF = 1e30
+_DAQP_BUFS = {}
+_DAQP_EXIT = {2: "soft optimal", 1: "optimal", -1: "infeasible", -2: "cycling",
+              -3: "unbounded", -4: "iteration limit", -5: "non-convex",
+              -6: "over-determined initial active set", -7: "time limit"}
+
+
+def solve_quadprog(H: np.ndarray, f: np.ndarray, G: np.ndarray, h: np.ndarray):
+    """Goldfarb–Idnani via ``quadprog.solve_qp`` (min ½xᵀHx + fᵀx s.t. Gx ≤ h)."""
+    if _quadprog is None:  # pragma: no cover
+        return None, "quadprog is not installed"
+    try:
+        x = _quadprog.solve_qp(H, -f, -G.T, -h, 0)[0]
+    except ValueError as exc:  # "constraints are inconsistent", "G is not positive definite"
+        return None, f"quadprog: {exc}"
+    return x, None
+
+
+def _daqp_buffers(m: int):
+    bufs = _DAQP_BUFS.get(m)
+    if bufs is None:   # DAQP does not modify blower / sense: share them between calls
+        bufs = _DAQP_BUFS[m] = (np.full(m, -_DAQP_INF), np.zeros(m, dtype=np.intc))
+    return bufs
+
+
+def _daqp_message(flags) -> str:
+    return "daqp: exit flag " + ", ".join(f"{fl} ({_DAQP_EXIT.get(fl, 'unknown')})"
+                                          for fl in flags)
+
+
+def solve_daqp(H: np.ndarray, f: np.ndarray, G: np.ndarray, h: np.ndarray):
+    """DAQP via ``daqp.solve`` (min ½xᵀHx + fᵀx s.t. Gx ≤ h), proximal-point mode.
+
+    The hierarchy's level QPs have nearly singular H (ε-regularised directions, ε ~ 1e-9):
+    DAQP's LDP transform G R⁻¹ then has entries ~ε^(-1/2), which provokes false
+    "infeasible" verdicts and loose feasibility. DAQP's proximal-point iterations
+    (``eps_prox`` > 0) solve a sequence of well-conditioned QPs with H + ε'I and converge to
+    the solution for H, so they are always used here. On failure one plain attempt follows.
+    """
+    if _daqp is None:  # pragma: no cover
+        return None, "daqp is not installed"
+    lo, sense = _daqp_buffers(h.shape[0])
+    eps = DAQP_EPS_PROX * max(1.0, float(np.trace(H)) / H.shape[0])
+    # daqp.solve takes raw pointers of its memoryviews: inputs must be C-contiguous.
+    x, _fval, flag, _info = _daqp.solve(H, f, G, h, lo, sense, primal_tol=DAQP_PRIMAL_TOL,
+                                        eps_prox=eps, eta_prox=DAQP_ETA_PROX)
+    if flag == 1:
+        return x, None
+    x2, _fval, flag2, _info = _daqp.solve(H, f, G, h, lo, sense, primal_tol=DAQP_PRIMAL_TOL)
+    if flag2 == 1:
+        return x2, None
+    return None, _daqp_message((flag, flag2))
+
+
+def solve_daqp_ldp(G: np.ndarray, h: np.ndarray):
+    """Least-distance problem min ½‖x‖² s.t. Gx ≤ h (H = I: well conditioned, plain DAQP)."""
+    if _daqp is None:  # pragma: no cover
+        return None, "daqp is not installed"
+    n = G.shape[1]
+    I, zero = _daqp_eye(n)
+    lo, sense = _daqp_buffers(h.shape[0])
+    x, _fval, flag, _info = _daqp.solve(I, zero, G, h, lo, sense, primal_tol=DAQP_PRIMAL_TOL)
+    return (x, None) if flag == 1 else (None, _daqp_message((flag,)))
+
+
+def _daqp_eye(n: int):
+    e = _EYE.get(n)
+    if e is None:
+        e = _EYE[n] = (np.eye(n), np.zeros(n))
+    return e
+
+
+def solve_quadprog_ldp(G: np.ndarray, h: np.ndarray):
+    """Least-distance problem min ½‖x‖² s.t. Gx ≤ h with quadprog."""
+    I, zero = _daqp_eye(G.shape[1])
+    return solve_quadprog(I, zero, G, h)
+
+
+solve_daqp.ldp = solve_daqp_ldp
+solve_daqp.needs_pd = False      # proximal mode: H may be singular (PSD), no ε needed
+solve_quadprog.ldp = solve_quadprog_ldp
+
+BACKENDS = {"quadprog": solve_quadprog, "daqp": solve_daqp}
+
+
+def get_backend(solver: Union[str, QPBackend]) -> QPBackend:
+    """Resolve ``"quadprog"`` / ``"daqp"`` (or pass through a callable back-end)."""
+    if callable(solver):
+        return solver
+    try:
+        return BACKENDS[solver]
+    except KeyError:
+        raise ValueError(f"unknown QP solver {solver!r}; choose one of {sorted(BACKENDS)} "
+                         "or pass a callable backend(H, f, G, h) -> (x, status)") from None
