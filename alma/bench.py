@@ -51,3 +51,74 @@ def bench_sim(scenario_name: str = "stand", duration: float = 5.0, repeats: int 
     print(f"  real-time factor: median {result['real_time_factor_median']:.2f} "
           f"(runs: {', '.join(f'{r:.2f}' for r in rtfs)}), build {result['build_s_median']:.2f} s")
     return result
+
+
+def bench_wbc(ticks: int = 2000, solver: str | None = None) -> dict:
+    """Per-tick cost of the whole-body controller in a closed-loop stand + gripper-circle run.
+
+    The `gripper_circle` scenario is simulated for `ticks` controller ticks; every tick's
+    split (dynamics terms, task assembly, each level's solve, total) is recorded from the
+    controller's own timers.
+    """
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+    from alma.diagram import build
+
+    import numpy as np
+
+    scenario = load_scenario("gripper_circle")
+    if solver:
+        scenario.controller.solver = solver
+    built = build(scenario)
+    simulator = Simulator(built.diagram)
+    ApplySimulatorConfig(scenario.simulator, simulator)
+    simulator.Initialize()
+    controller = built.controller
+    samples = {"terms": [], "tasks": [], "solve": [], "total": []}
+    levels: list[list[float]] = []
+    sizes = set()
+    original = controller.core.step
+
+    def timed_step(q, u, refs):
+        out = original(q, u, refs)
+        for key in samples:
+            samples[key].append(out.timing.get(key, 0.0))
+        levels.append(out.timing.get("levels", []))
+        return out
+
+    controller.core.step = timed_step
+    period = 1.0 / scenario.controller.rate_hz
+    simulator.AdvanceTo(ticks * period)
+    controller.core.step = original
+    for solver_obj in controller.core._solvers.values():
+        sizes.add(solver_obj.n)
+
+    def stats(values):
+        v = np.asarray(values) * 1e6
+        return {"median_us": float(np.median(v)), "p99_us": float(np.percentile(v, 99))}
+
+    n_levels = max(len(lv) for lv in levels)
+    per_level = [stats([lv[k] if k < len(lv) else 0.0 for lv in levels]) for k in range(n_levels)]
+    result = {
+        "benchmark": "wbc",
+        "machine": machine(),
+        "scenario": scenario.name,
+        "solver": scenario.controller.solver,
+        "ticks": len(samples["total"]),
+        "xi_sizes": sorted(sizes),
+        "terms": stats(samples["terms"]),
+        "tasks": stats(samples["tasks"]),
+        "solve": stats(samples["solve"]),
+        "levels": per_level,
+        "tick_median_us": stats(samples["total"])["median_us"],
+        "tick_p99_us": stats(samples["total"])["p99_us"],
+    }
+    print(f"alma bench wbc — {scenario.name}, {result['ticks']} ticks, solver {result['solver']}, "
+          f"on {result['machine']}; ξ sizes {result['xi_sizes']}")
+    print(f"  {'part':18s} {'median µs':>10s} {'p99 µs':>10s}")
+    for name in ("terms", "tasks", "solve"):
+        print(f"  {name:18s} {result[name]['median_us']:10.1f} {result[name]['p99_us']:10.1f}")
+    for k, lv in enumerate(per_level):
+        print(f"  {'  level ' + str(k + 1):18s} {lv['median_us']:10.1f} {lv['p99_us']:10.1f}")
+    print(f"  {'total tick':18s} {result['tick_median_us']:10.1f} {result['tick_p99_us']:10.1f}")
+    return result

@@ -78,10 +78,18 @@ def cmd_diagram(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from alma.bench import bench_sim
+    from alma.bench import bench_sim, bench_wbc
 
     if args.what == "sim":
         results = bench_sim(args.scenario, args.duration, args.repeats)
+    elif args.what == "wbc":
+        if args.compare_solvers:
+            results = {s: bench_wbc(args.ticks, s) for s in ("quadprog", "daqp")}
+            ratio = results["daqp"]["tick_median_us"] / results["quadprog"]["tick_median_us"]
+            print(f"daqp / quadprog median tick time: {ratio:.2f} (same run)")
+            results["daqp_over_quadprog"] = ratio
+        else:
+            results = bench_wbc(args.ticks, args.solver)
     else:  # pragma: no cover - argparse restricts choices
         return EXIT_USAGE
     if args.json:
@@ -118,10 +126,14 @@ def make_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_diagram)
 
     s = sub.add_parser("bench", help="benchmarks that print numbers (no pass/fail)")
-    s.add_argument("what", choices=["sim"], help="sim: real-time factor of a scenario's simulation")
+    s.add_argument("what", choices=["sim", "wbc"],
+                   help="sim: real-time factor of a scenario's simulation; wbc: per-tick cost of the whole-body controller")
     s.add_argument("--scenario", default="stand")
     s.add_argument("--duration", type=float, default=5.0, help="simulated seconds per repeat")
     s.add_argument("--repeats", type=int, default=3)
+    s.add_argument("--ticks", type=int, default=2000, help="wbc: controller ticks to time")
+    s.add_argument("--solver", choices=["quadprog", "daqp"], help="wbc: QP solver (default: the scenario's)")
+    s.add_argument("--compare-solvers", action="store_true", help="wbc: quadprog and daqp in the same run")
     s.add_argument("--json", metavar="PATH", help="also write the results as JSON")
     s.set_defaults(func=cmd_bench)
     return p

@@ -4,7 +4,9 @@ controller's counters.
 
 Keys: com_rms_error_m (horizontal), torso_height_rms_error_m, torso_rms_error_rad,
 gripper_rms_error_m, gripper_max_error_m, gripper_rms_error_rad, qp_failures,
-fallback_ticks, clamp_ticks, wbc_solve_time_median_us. Errors skip the first `settle_s`.
+fallback_ticks, clamp_ticks, wbc_solve_time_median_us, and with a grasped world-fixed
+object wrench_tracking_rel_error (judged by the plant's weld reaction, not the controller).
+Errors skip the first `settle_s`.
 """
 
 from __future__ import annotations
@@ -26,6 +28,25 @@ def _rms(x) -> float:
     return float(np.sqrt(np.mean(x * x))) if x.size else 0.0
 
 
+def wrench_tracking_error(measured_log, reference_log, settle_s: float = 0.25, min_norm: float = 1.0) -> float:
+    """Worst, over the commanded phases, of the mean relative error ‖w_meas − w_ref‖/‖w_ref‖,
+    skipping `settle_s` after each change of the reference and references below `min_norm`."""
+    t, W = measured_log.sample_times(), measured_log.data()
+    R = reference_log.data()
+    n = min(W.shape[1], R.shape[1])
+    change = np.r_[True, np.any(np.abs(np.diff(R[:, :n], axis=1)) > 1e-9, axis=0)]
+    phase = np.cumsum(change)
+    t_change = {p: t[np.argmax(phase == p)] for p in np.unique(phase)}
+    worst = 0.0
+    for p in np.unique(phase):
+        ks = [k for k in np.nonzero(phase == p)[0] if t[k] >= t_change[p] + settle_s]
+        if not ks or np.linalg.norm(R[:, ks[0]]) < min_norm:
+            continue
+        rel = [np.linalg.norm(W[:, k] - R[:, k]) / np.linalg.norm(R[:, k]) for k in ks]
+        worst = max(worst, float(np.mean(rel)))
+    return worst
+
+
 def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
     logs = built.logs
     out: dict = {}
@@ -35,6 +56,10 @@ def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
         out["fallback_ticks"] = int(status[3, -1])
         out["clamp_ticks"] = int(status[4, -1])
         out["wbc_solve_time_median_us"] = float(np.median(status[1, 1:]) * 1e6) if status.shape[1] > 1 else 0.0
+    for name, log in logs.items():
+        if name.startswith("grasp_wrench_") and "gripper_wrench_ref" in logs:
+            out["wrench_tracking_rel_error"] = wrench_tracking_error(
+                log.FindLog(context), logs["gripper_wrench_ref"].FindLog(context))
     if "com_ref" not in logs:
         return out
     state_log = built.state_log.FindLog(context)

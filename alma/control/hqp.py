@@ -19,12 +19,12 @@ Conventions and subtleties:
   saves constraints. Reported slacks are max(0, C ξ* − d) in the task's own units: for
   infeasible inequalities they are the minimum (ω-weighted least-squares) violation.
 * **τ_j = feas_tol·(1 + |d_j|)** is added to every inequality handed down to lower levels so
-  that degenerate optimal sets (e.g. x ≤ 0 and −x ≤ 0 after softening) stay feasible under
-  round-off, and each handed-down row keeps a margin ≥ 1e-3·τ_j at the current ξ* (rows
-  made active by a level are re-relaxed that much, so that z = 0 stays strictly feasible).
-  A higher inequality thus ends up violated beyond its optimal slack by at most
-  τ_j·(1 + 1e-3·levels below) plus the QP solver's feasibility error (≤ τ_j, verified).
-  Own rows are accepted as satisfied (w = 0) up to τ as well.
+  that degenerate optimal sets stay feasible under round-off, and each handed-down row keeps
+  a margin ≥ τ_j at the current ξ* (a row made active by a level is re-relaxed by τ_j, so
+  that z = 0 stays strictly feasible for the next QP). A higher inequality can thus end up
+  violated beyond its optimal slack by ≤ τ_j per level below it, plus the QP's feasibility
+  error (verified ≤ τ_j): ~1e-8 relative with the default feas_tol. Own rows count as
+  satisfied (w = 0) up to τ in the closed-form check.
 * **Violated rows become equalities**: an own row with w*_i > 10·τ_i satisfies
   C_i ξ − d_i = w*_i on the whole optimal set of its level (a smaller value would shrink the
   slack), so its direction is removed from the nullspace handed down (as Escande et al.'s
@@ -38,7 +38,9 @@ Conventions and subtleties:
   (quadprog needs it) and selects the z closest to ξ*_{k−1}. Its bias (≤ ε‖z*‖² on the level's
   value, ~ε‖z*‖ on A_kξ and w — which lower levels then inherit as constraints) is removed by
   proximal refinements: re-solve with ε‖z − z_prev‖² (same H; bias × ε/(ε + curvature) per
-  step), up to ``prox_steps`` times until the step is below 1e-8 relative.
+  step), up to ``prox_steps`` times until the step is below 1e-8 relative. No ε is used when
+  A_k Z has full column rank and is well conditioned (|R_rr|/|R_11| ≥ 1e-4), nor for
+  back-ends that accept a singular H (DAQP in proximal-point mode, ``needs_pd = False``).
   The closed-form and least-distance paths are unregularised.
 * **Fast paths** (exact; ``fast_paths=True``): the minimisers of the equality part are
   exactly z_ls + N t (z_ls: minimum-norm least squares). (1) If z_ls satisfies every
@@ -71,7 +73,6 @@ _dgeqp3, _dorgqr, _dtrtrs, _dgels = (_lapack.dgeqp3, _lapack.dorgqr, _lapack.dtr
                                      _lapack.dgels)
 _EMPTY = np.zeros(0)
 _TRIU = {}
-_KAPPA = 1.0   # margin floor of handed-down rows, in units of their τ
 
 
 def _triu_mask(rows: int, cols: int) -> np.ndarray:
@@ -82,7 +83,7 @@ def _triu_mask(rows: int, cols: int) -> np.ndarray:
 
 
 def _factor(Mw: np.ndarray, ew: np.ndarray, tol: float):
-    """Pivoted QR of Mwᵀ → (rank, minimum-norm LS z of Mw z ≈ ew, basis of N(Mw)).
+    """Pivoted QR of Mwᵀ → (rank, min-norm LS z of Mw z ≈ ew, basis of N(Mw), |R_rr|/|R_11|).
 
     Mwᵀ P = Q R, so Mw[p] = Rᵀ Qᵀ; with Q1 = Q[:, :rank]: z = Q1 y, Rᵀ_{:rank} y ≈ ew[p].
     The nullspace basis Q[:, rank:] (orthonormal, possibly 0 columns) is None when rank = 0,
@@ -92,9 +93,10 @@ def _factor(Mw: np.ndarray, ew: np.ndarray, tol: float):
     qr, jpvt, tau, _, info = _dgeqp3(Mw.T)
     if info != 0:
         raise np.linalg.LinAlgError(f"dgeqp3 failed (info={info})")
-    rank = int(np.count_nonzero(np.abs(qr.diagonal()) > tol))
+    dg = np.abs(qr.diagonal())          # non-increasing (column pivoting)
+    rank = dg.shape[0] if dg[-1] > tol else int(np.count_nonzero(dg > tol))
     if rank == 0:
-        return 0, np.zeros(r), None
+        return 0, np.zeros(r), None, 0.0
     if me < r:
         a = np.zeros((r, r), order="F")
         a[:, :me] = qr
@@ -107,7 +109,7 @@ def _factor(Mw: np.ndarray, ew: np.ndarray, tol: float):
     else:            # conflicting rows: least squares with R1ᵀ (me × rank), full column rank
         _, y, info = _dgels((qr[:rank] * _triu_mask(rank, me)).T, ep)
         y = y[:rank]
-    return rank, Q[:, :rank] @ y, Q[:, rank:]
+    return rank, Q[:, :rank] @ y, Q[:, rank:], float(dg[rank - 1] / dg[0])
 
 
 class HierarchicalQP:
@@ -142,6 +144,13 @@ class HierarchicalQP:
         self.prox_steps = int(prox_steps)
         self._eye = {}
 
+    @staticmethod
+    def _accept(s: np.ndarray, mi: int, tol_own) -> bool:
+        """Closed-form acceptance: higher rows' margins ≥ 0, own rows' ≥ −τ."""
+        if s.min() >= 0.0:
+            return True
+        return bool(mi and (s[:mi] + tol_own).min() >= 0.0 and s[mi:].min(initial=0.0) >= 0.0)
+
     def _ldp(self, G: np.ndarray, h: np.ndarray):
         """min ½‖t‖² s.t. G t ≤ h (the back-end's ``ldp`` if it has one)."""
         ldp = getattr(self._backend, "ldp", None)
@@ -158,7 +167,7 @@ class HierarchicalQP:
 
     def _stack(self, k: int, level: Sequence[Task]):
         n = self.n
-        tasks = tuple(level)
+        tasks = (level,) if isinstance(level, Task) else tuple(level)
         for t in tasks:
             if not isinstance(t, Task):
                 raise TypeError(f"level {k}: expected Task, got {type(t).__name__}")
@@ -190,8 +199,10 @@ class HierarchicalQP:
             cn2, dsc = cat([t.c_norm2 for t in iq]), cat([t.d_scale for t in iq])
         return tasks, (A, b, C, d, sa, sc, sum(t.fro2 for t in eq), cn2, dsc)
 
-    def solve(self, levels: Sequence[Sequence[Task]]) -> HQPResult:
-        """Solve the cascade; ``levels[0]`` has the highest priority."""
+    def solve(self, levels: Sequence[Union[Task, Sequence[Task]]]) -> HQPResult:
+        """Solve the cascade; ``levels[0]`` has the highest priority (a level is a Task or a
+        sequence of Tasks). Raises ValueError/TypeError for invalid input only; solver
+        trouble is reported in the result (``ok``, ``failed_level``, ``message``)."""
         t_start = time.perf_counter()
         n, ftol, fast = self.n, self.feas_tol, self.fast_paths
         rtol2 = self.rank_tol ** 2
@@ -227,42 +238,32 @@ class HierarchicalQP:
             M = A if Z is None else A @ Z
             if me:
                 Mw, ew = (M, e) if sa is None else (M * sa[:, None], e * sa)
-                rank, z, N = _factor(Mw, ew, self.rank_tol * math.sqrt(fro2))
+                rank, z, N, rcond = _factor(Mw, ew, self.rank_tol * math.sqrt(fro2))
             else:
-                Mw, ew, rank, z, N = M, e, 0, np.zeros(r), None
-            # constraint block in z: own rows (with τ) on top of the higher-level rows
+                Mw, ew, rank, z, N, rcond = M, e, 0, np.zeros(r), None, 0.0
+            # constraint block in z: own rows on top of the higher-level rows; s = margins
             if mi:
                 G = C if Z is None else C @ Z
-                tol_own = ftol * dscale
-                hown = h + tol_own
                 Gall = np.concatenate((G, Gacc)) if macc else G
-                hall = np.concatenate((hown, hacc)) if macc else hown
+                hall = np.concatenate((h, hacc)) if macc else h
             else:
                 G, Gall, hall = None, Gacc, hacc
             mall = mi + macc
             s = hall - Gall @ z if mall else _EMPTY         # must end up ≥ 0 (own: ≥ −w)
-            path = None
-            if mall == 0 or (fast and s.min() >= 0.0):
+            path = GN = None
+            if mall == 0 or (fast and self._accept(s, mi, ftol * dscale if mi else None)):
                 path = "closed-form"
             elif fast and (N is None or N.shape[1]):
-                if mi:   # own rows exactly (no τ) in the least-distance problem
-                    sl = s.copy()
-                    sl[:mi] -= tol_own
-                else:
-                    sl = s
-                if N is None:
-                    t, _ = self._ldp(Gall, sl)
-                    if t is not None:
-                        z = z + t
-                else:
-                    t, _ = self._ldp(Gall @ N, sl)
-                    if t is not None:
-                        z = z + N @ t
+                GN = Gall if N is None else Gall @ N
+                t, _ = self._ldp(GN, s)
                 if t is not None:
                     path = "ldp"
-                    s = hall - Gall @ z
+                    z = z + (t if N is None else N @ t)
+                    s = s - GN @ t
             if path is None:
-                z, msg = self._full_qp(Mw, ew, G, h, sc, Gacc, hacc, r)
+                # full column rank and well conditioned: H = MᵀM ≻ 0 needs no regularisation
+                well = rank == r and rcond >= 1e-4
+                z, msg = self._full_qp(Mw, ew, G, h, sc, Gacc, hacc, r, well)
                 if z is None:
                     return self._fail(k, names, msg, xi, reports, t0, t_start, rank)
                 path = "qp"
@@ -275,23 +276,24 @@ class HierarchicalQP:
                 return self._fail(k, names, f"{path} step violates a higher-priority inequality"
                                   f" by {-float(s[mi:].min()):.3g}", xi, reports, t0,
                                   t_start, rank)
-            w = np.maximum(tol_own - s[:mi], 0.0) if mi else _EMPTY   # = max(0, Gz − h)
+            w = np.maximum(-s[:mi], 0.0) if mi else _EMPTY   # = max(0, C ξ*_k − d)
             xi = xi + (z if Z is None else Z @ z)
             ea = M @ z - e                                   # = A ξ*_k − b
             if k + 1 < len(stacked):
                 # hand the rows down: C_j ξ ≤ d_j + w*_j + τ_j, margin s = that bound − C_j ξ*_k
                 if mi:
-                    s_own = s[:mi] + w
-                    # (only on the QP path, and well above τ: closed-form / LDP points sit on
-                    # the own rows' τ-relaxed boundary, where w ≈ τ is round-off, not slack)
-                    keep = w <= 10.0 * tol_own
-                    if path == "qp" and not keep.all():
+                    tol_own = ftol * dscale
+                    s_own = s[:mi] + w + tol_own
+                    # (only on the QP path and well above τ: elsewhere w is round-off)
+                    keep = w <= 10.0 * tol_own if path == "qp" else None
+                    if keep is not None and not keep.all():
+                        GN = None
                         # a row with w*_i > 0 is an equality on the whole optimal set of this
                         # level (C_i ξ − d_i = w*_i, else the slack could shrink): remove its
                         # direction from the nullspace instead of keeping a degenerate row
                         Gv = G[~keep] if N is None else G[~keep] @ N
                         if Gv.shape[1]:
-                            _, _, Nv = _factor(Gv, np.zeros(Gv.shape[0]), self.rank_tol
+                            _, _, Nv, _ = _factor(Gv, np.zeros(Gv.shape[0]), self.rank_tol
                                                * math.sqrt(float(cn2[~keep].sum())))
                             if Nv is not None:
                                 N = Nv if N is None else N @ Nv
@@ -303,14 +305,15 @@ class HierarchicalQP:
                 elif macc:
                     hacc = s
                 if hacc.shape[0]:
-                    # rows the step made active keep a margin ≥ κτ_j: z = 0 must stay strictly
-                    # feasible for the next level despite round-off (drift ≤ κτ_j per level)
-                    hacc = np.maximum(hacc, _KAPPA * tacc)
+                    # rows the step made active keep a margin ≥ τ_j: z = 0 must stay strictly
+                    # feasible for the next level despite round-off (drift ≤ τ_j per level)
+                    hacc = np.maximum(hacc, tacc)
                 if N is not None:
                     Z = N if Z is None else Z @ N
                     r = N.shape[1]
                     if hacc.shape[0]:
-                        Gacc = Gacc @ N
+                        # (the LDP already formed Gall·N unless rows were converted since)
+                        Gacc = GN if GN is not None else Gacc @ N
                         live = np.einsum("ij,ij->i", Gacc, Gacc) > cacc
                         if not live.all():   # rows no lower level can move any more
                             Gacc, hacc, tacc, cacc = (Gacc[live], hacc[live], tacc[live],
@@ -322,13 +325,19 @@ class HierarchicalQP:
                                        time.perf_counter() - t0, "", sa, sc))
         return HQPResult(xi, True, tuple(reports), None, "ok", time.perf_counter() - t_start)
 
-    def _full_qp(self, Mw, ew, G, h, sc, Gacc, hacc, r):
+    def _full_qp(self, Mw, ew, G, h, sc, Gacc, hacc, r, well=False):
         """min ½‖Mw z − ew‖² + ½ε‖z‖² + ½‖w‖² s.t. Gs z − w ≤ hs (own), Gacc z ≤ hacc."""
         me, macc = Mw.shape[0], Gacc.shape[0]
         mi = 0 if G is None else G.shape[0]
         fro2 = float(np.einsum("ij,ij->", Mw, Mw)) if me else 0.0
-        # back-ends that handle a singular H themselves (DAQP's proximal mode) get ε = 0
-        eps = self.reg * max(1.0, fro2 / r) if self._needs_pd else 0.0
+        backend = self._backend
+        if well and (mi == 0 or 1e-4 <= fro2 / r <= 1e8):
+            eps = 0.0                               # H ≻ 0 and well scaled against the slacks
+            backend = getattr(backend, "pd", backend)
+        elif self._needs_pd:
+            eps = self.reg * max(1.0, fro2 / r)
+        else:   # the back-end handles a singular H itself (DAQP's proximal mode)
+            eps = 0.0
         if me:
             Hz, fz = Mw.T @ Mw, -(Mw.T @ ew)
         else:
@@ -352,7 +361,7 @@ class HierarchicalQP:
         if Gq.shape[0] == 0:
             return np.linalg.solve(H, -f)[:r], None
         Gq = np.ascontiguousarray(Gq)
-        x, msg = self._backend(H, f, Gq, hq)
+        x, msg = backend(H, f, Gq, hq)
         if x is None:
             return None, msg or "QP back-end failed"
         f0 = f

@@ -9,7 +9,9 @@ regularisation in :mod:`alma.control.hqp`), ``G`` of shape (m, n), m ≥ 1. A ba
 a plain callable ``backend(H, f, G, h) -> (x, status)`` returning ``(x, None)`` on success
 and ``(None, "message")`` on any failure; it never raises for a numerical failure and
 never returns an unchecked iterate. Arrays are passed C-contiguous float64. A back-end may
-carry an ``ldp(G, h)`` attribute for the least-distance special case H = I, f = 0.
+carry an ``ldp(G, h)`` attribute for the least-distance special case H = I, f = 0, a ``pd``
+variant for a well-conditioned H ≻ 0, and ``needs_pd = False`` if it accepts a singular
+(positive semi-definite) H, in which case the caller adds no regularisation.
 
 * ``"quadprog"`` — Goldfarb–Idnani dual active set (``quadprog.solve_qp``; it minimises
   ½xᵀGx − aᵀx s.t. Cᵀx ≥ b, so we pass a = −f, C = −Gᵀ, b = −h). Requires H ≻ 0.
@@ -130,7 +132,17 @@ def solve_quadprog_ldp(G: np.ndarray, h: np.ndarray):
     return solve_quadprog(I, zero, G, h)
 
 
+def solve_daqp_pd(H: np.ndarray, f: np.ndarray, G: np.ndarray, h: np.ndarray):
+    """Plain DAQP for a well-conditioned H ≻ 0 (falls back to the proximal mode)."""
+    if _daqp is None:  # pragma: no cover
+        return None, "daqp is not installed"
+    lo, sense = _daqp_buffers(h.shape[0])
+    x, _fval, flag, _info = _daqp.solve(H, f, G, h, lo, sense, primal_tol=DAQP_PRIMAL_TOL)
+    return (x, None) if flag == 1 else solve_daqp(H, f, G, h)
+
+
 solve_daqp.ldp = solve_daqp_ldp
+solve_daqp.pd = solve_daqp_pd
 solve_daqp.needs_pd = False      # proximal mode: H may be singular (PSD), no ε needed
 solve_quadprog.ldp = solve_quadprog_ldp
 

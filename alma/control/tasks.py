@@ -51,15 +51,17 @@ def floor_singular_values(J: np.ndarray, cols: np.ndarray, sigma_min: float) -> 
 
 
 def floor_limb_jacobians(Js: list, cols: list, sigma_min: float) -> list:
-    """Sec. IV-C for several limbs: [(J', P)] with the limb block of J' = U max(Σ, σ_min) Vᵀ.
+    """Sec. IV-C for several limbs: [(J', P, S)] with the limb block of J' = U max(Σ, σ_min) Vᵀ.
 
-    P = U diag(σ/σ') Uᵀ (None where nothing was floored) scales a task's feedback along the
-    floored directions: there the limb cannot move the end effector, and an unscaled error
-    would demand joint accelerations ~ e/σ_min along them (fast, chattering motion).
+    P = U diag(σ/σ') Uᵀ scales a task's feedback along the floored directions: there the
+    limb cannot move the end effector, and an unscaled error would demand joint accelerations
+    ~ e/σ_min along them. S = (rows, weights): the floored directions' right singular vectors
+    (in the limb's joint coordinates) with weights 1 − σ/σ_min, for `singularity_damping`.
+    P and S are None where nothing was floored.
     The SVD runs batched, and is skipped when a bound proves σ_min(B) ≥ σ_floor: for square
     n×n blocks σ_n ≥ |det B| / (‖B‖²_F/(n−1))^((n−1)/2) (AM–GM on the other squared σ's).
     """
-    out = [(J, None) for J in Js]
+    out = [(J, None, None) for J in Js]
     if sigma_min <= 0:
         return out
     by_shape: dict[tuple, list[int]] = {}
@@ -74,11 +76,12 @@ def floor_limb_jacobians(Js: list, cols: list, sigma_min: float) -> list:
                 continue
         U, s, Vt = np.linalg.svd(blocks, full_matrices=False)
         for k, i in enumerate(idx):
-            if s[k].min() < sigma_min:
+            low = s[k] < sigma_min
+            if low.any():
                 floored = np.maximum(s[k], sigma_min)
                 J = Js[i].copy()
                 J[:, cols[i]] = (U[k] * floored) @ Vt[k]
-                out[i] = (J, (U[k] * (s[k] / floored)) @ U[k].T)
+                out[i] = (J, (U[k] * (s[k] / floored)) @ U[k].T, (Vt[k][low], 1.0 - s[k][low] / sigma_min))
     return out
 
 
@@ -197,7 +200,7 @@ def swing_foot(t: Terms, L: Layout, r: WbcReferences, g: TaskGains, legs, J_limb
             continue
         ref = r.feet[i]
         # The velocity through the floored Jacobian: damping also acts along singular directions.
-        J, P = J_limb[leg]
+        J, P, _ = J_limb[leg]
         a = pd(g, ref.p - t.p_feet[leg], ref.v - J @ t.u, ref.a)
         J_rows.append(J)
         rhs.append(_scaled(P, a) - t.Jdu_feet[leg])
@@ -232,7 +235,7 @@ def gripper_motion(t: Terms, L: Layout, r: WbcReferences, g: TaskGains, J_limb: 
     e = np.concatenate([rotation_error(r.gripper_R.quat, t.quat_WG),
                         r.gripper_p.p - t.X_WG.translation()])
     # The velocity through the floored Jacobian: damping also acts along singular directions.
-    J, P = J_limb["arm"]
+    J, P, _ = J_limb["arm"]
     de = np.concatenate([r.gripper_R.w, r.gripper_p.v]) - J @ t.u
     a = pd(g, e, de, np.concatenate([r.gripper_R.dw, r.gripper_p.a]))
     return _motion(L, J, _scaled(P, a) - t.Jdu_G, "gripper_motion", g.weight)
@@ -245,6 +248,25 @@ def gripper_wrench(L: Layout, r: WbcReferences, g: TaskGains) -> Task | None:
     A = np.zeros((6, L.n))
     A[:, L.gripper] = np.eye(6)
     return Task("gripper_wrench", A=A, b=r.gripper_wrench, weight=g.weight)
+
+
+def singularity_damping(t: Terms, L: Layout, g: TaskGains, J_limb: dict, limb_cols: dict) -> Task | None:
+    """Along a singular limb's floored directions v_i (IV-C): w_i v_iᵀ u̇_limb = −w_i K_d v_iᵀ u_limb,
+    w_i = 1 − σ_i/σ_min. There the end-effector tasks barely see joint motion, so without it
+    nothing damps the limb. No rows (no task) away from singularities."""
+    rows, rhs = [], []
+    for limb, (_, _, S) in J_limb.items():
+        if S is None or (limb != "arm" and limb in L.stance):
+            continue
+        V, w = S
+        cols = limb_cols[limb]
+        A = np.zeros((len(w), L.n))
+        A[:, cols] = w[:, None] * V
+        rows.append(A)
+        rhs.append(-_gain(g.kd, 1) * w * (V @ t.u[cols]))
+    if not rows:
+        return None
+    return Task("singularity_damping", A=np.vstack(rows), b=np.concatenate(rhs), weight=g.weight)
 
 
 def joint_damping(t: Terms, L: Layout, g: TaskGains, q_nominal: np.ndarray, limb_cols: dict) -> Task | None:
@@ -297,6 +319,8 @@ def build_tasks(name: str, t: Terms, L: Layout, r: WbcReferences, cfg: Wbc, ctx)
         return gripper_wrench(L, r, g) if r.gripper_mode == GRIPPER_WRENCH else None
     if name == "contact_wrench_min":
         return contact_wrench_min(L, g)
+    if name == "singularity_damping":
+        return singularity_damping(t, L, g, ctx.J_limb, ctx.limb_cols)
     if name == "joint_damping":
         return joint_damping(t, L, g, ctx.q_nominal, ctx.limb_cols)
     raise ValueError(f"unknown task {name!r}")

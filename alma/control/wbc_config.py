@@ -19,6 +19,7 @@ TASK_NAMES = (
     "torso_adaptation",  # torso orientation adaptation, eq. (3)
     "gripper_motion",  # gripper spatial motion tracking, eq. (2)  (*)
     "gripper_wrench",  # gripper contact wrench S_G λ = w_ref        (*)
+    "singularity_damping",  # damp singular limbs along their floored directions (IV-C)
     "joint_damping",  # free limbs: u̇_j = K_p(q_j,0 − q_j) − K_d q̇_j, weak (not in Table I)
     "contact_wrench_min",  # ‖λ‖ → min
 )
@@ -47,9 +48,10 @@ def _default_gains() -> dict[str, TaskGains]:
         "torso_adaptation": TaskGains(0.3, [0.25], [5.0]),  # kp: shoulder speed (m/s), kd: eq. (3)
         "gripper_motion": TaskGains(1.0, [300.0, 300.0, 300.0, 400.0, 400.0, 400.0], [35.0, 35.0, 35.0, 40.0, 40.0, 40.0]),
         "gripper_wrench": TaskGains(1.0, [0.0], [0.0]),
-        # Not in Table I: a weak joint-space damper inside level 2. Where a limb is singular
-        # its floored Jacobian (IV-C) barely sees joint motion, so nothing else damps it.
-        "joint_damping": TaskGains(1e-2, [0.0], [10.0]),
+        # Not in Table I: a joint-space damper of the free limbs at the lowest level, for the
+        # motion the tasks above leave free (a redundant arm's self-motion).
+        "joint_damping": TaskGains(1e-2, [0.0], [3.0]),
+        "singularity_damping": TaskGains(1.0, [0.0], [10.0]),
         "contact_wrench_min": TaskGains(1e-4, [0.0], [0.0]),
     }
 
@@ -58,8 +60,8 @@ def _default_levels() -> list[list[str]]:
     return [
         ["eom", "torque_limits", "friction_cone", "no_contact_motion"],
         ["com_xy", "torso_height", "torso_orientation", "swing_foot", "torso_adaptation",
-         "gripper_motion", "gripper_wrench", "joint_damping"],
-        ["contact_wrench_min"],
+         "gripper_motion", "gripper_wrench", "singularity_damping"],
+        ["joint_damping", "contact_wrench_min"],
     ]
 
 

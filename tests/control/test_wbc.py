@@ -1,0 +1,177 @@
+"""The whole-body controller's core: the solution is dynamically consistent, respects the
+limits of priority 1, tracks feasible tasks exactly, and fails safe."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pydrake.multibody.tree import MultibodyForces
+
+from alma.control import wbc as wbc_module
+from alma.control.references import GRIPPER_WRENCH, hold_references
+from alma.control.tasks import Layout, floor_singular_values
+from alma.control.wbc import STATUS_FALLBACK, STATUS_LOWER_LEVEL_FAILED, STATUS_OK, WholeBodyControl
+from alma.control.wbc_config import Wbc
+
+
+@pytest.fixture(scope="module")
+def wbc(robot):
+    plant, _, model = robot
+    return WholeBodyControl(plant, model, Wbc())
+
+
+def perturbed_state(model, seed):
+    rng = np.random.default_rng(seed)
+    q = model.q_nominal.copy()
+    q[7:] += rng.uniform(-0.1, 0.1, 18)
+    u = np.zeros(24)
+    u[18:] = rng.normal(scale=0.2, size=6)  # the arm moves; the feet stand still
+    return q, u
+
+
+def test_solution_satisfies_the_full_equations_of_motion(robot, wbc):
+    """M u̇* + h = Sᵀτ_d + J_sᵀλ*, checked with the plant's own inverse dynamics."""
+    plant, _, model = robot
+    q, u = perturbed_state(model, 0)
+    refs = hold_references(wbc.terms.update(q, u), model.legs)
+    out = wbc.step(q, u, refs)
+    assert out.status == STATUS_OK
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(ctx, np.concatenate([q, u]))
+    forces = MultibodyForces(plant)
+    plant.CalcForceElementsContribution(ctx, forces)
+    tau_id = plant.CalcInverseDynamics(ctx, out.udot, forces)  # = M u̇ + h
+    t = wbc.last_terms
+    J_s = np.vstack([t.J_feet[leg] for leg in model.legs])
+    lam = out.wrenches[:12]
+    rhs = np.concatenate([np.zeros(6), out.tau]) + J_s.T @ lam
+    assert np.allclose(tau_id, rhs, atol=1e-6)
+
+
+def test_priority_one_limits_hold(robot, wbc):
+    _, _, model = robot
+    q, u = perturbed_state(model, 1)
+    out = wbc.step(q, u, hold_references(wbc.terms.update(q, u), model.legs))
+    assert np.all(np.abs(out.tau) <= model.effort_limit + 1e-6)
+    cfg = wbc.config
+    mu = cfg.friction_coefficient / np.sqrt(2)
+    for i in range(4):
+        f = out.wrenches[3 * i : 3 * i + 3]
+        assert f[2] >= cfg.min_normal_force - 1e-6
+        assert abs(f[0]) <= mu * f[2] + 1e-6 and abs(f[1]) <= mu * f[2] + 1e-6
+    # The robot's weight is carried by the feet.
+    assert out.wrenches[2:12:3].sum() == pytest.approx(model.total_mass * 9.81, rel=0.05)
+
+
+def test_feasible_motion_tasks_are_tracked_exactly(robot, wbc):
+    """A small gripper offset and a COM shift: the solved accelerations realise the PD references."""
+    _, _, model = robot
+    q, u = model.q_nominal.copy(), np.zeros(24)
+    t = wbc.terms.update(q, u)
+    refs = hold_references(t, model.legs)
+    refs.gripper_p.p = refs.gripper_p.p + np.array([0.01, -0.01, 0.02])
+    refs.com.p = refs.com.p + np.array([0.01, 0.005, 0.0])
+    out = wbc.step(q, u, refs)
+    names = list(wbc_module.TASK_NAMES)
+    for task in ("com_xy", "torso_height", "torso_orientation", "gripper_motion", "no_contact_motion", "eom"):
+        assert out.task_errors[names.index(task)] < 1e-3, task
+    t = wbc.last_terms
+    a_G = t.J_G @ out.udot + t.Jdu_G
+    kp = np.array(wbc.config.gains["gripper_motion"].kp)
+    assert np.allclose(a_G[3:], kp[3:] * np.array([0.01, -0.01, 0.02]), atol=1e-2)
+
+
+def test_gripper_wrench_is_the_commanded_one(robot, wbc):
+    _, _, model = robot
+    q, u = model.q_nominal.copy(), np.zeros(24)
+    refs = hold_references(wbc.terms.update(q, u), model.legs)
+    refs.contact[-1] = True
+    refs.gripper_mode = GRIPPER_WRENCH
+    refs.gripper_wrench = np.array([0.5, 0, 1.0, 10.0, -5.0, 20.0])
+    out = wbc.step(q, u, refs)
+    assert out.status == STATUS_OK
+    assert np.allclose(out.wrenches[-6:], refs.gripper_wrench, atol=1e-6)
+
+
+def test_non_finite_input_falls_back_safely(robot, wbc):
+    _, _, model = robot
+    q, u = model.q_nominal.copy(), np.zeros(24)
+    refs = hold_references(wbc.terms.update(q, u), model.legs)
+    bad_u = u.copy()
+    bad_u[3] = np.nan
+    out = wbc.step(q, bad_u, refs)
+    assert out.status == STATUS_FALLBACK and "non-finite" in out.message
+    assert np.all(np.isfinite(out.tau))
+    refs.com.p = np.array([np.inf, 0, 0])
+    out = wbc.step(q, u, refs)
+    assert out.status == STATUS_FALLBACK and "com_xy" in out.message
+    assert np.all(np.isfinite(out.tau)) and np.any(out.tau != 0)  # gravity compensation
+
+
+def test_injected_solver_failures_are_reported(robot, monkeypatch):
+    plant, _, model = robot
+    core = WholeBodyControl(plant, model, Wbc())
+    q, u = model.q_nominal.copy(), np.zeros(24)
+    refs = hold_references(core.terms.update(q, u), model.legs)
+    ok = core.step(q, u, refs)
+    from alma.control import hqp
+
+    real_solve = hqp.HierarchicalQP.solve
+
+    def fail_level(k):
+        def solve(self, levels):
+            result = real_solve(self, levels[:k])
+            msg = f"level {k} (tasks: {[t.name for t in levels[k]]}) failed: injected"
+            return dataclasses.replace(result, ok=False, failed_level=k, message=msg)
+        return solve
+
+    monkeypatch.setattr(hqp.HierarchicalQP, "solve", fail_level(1))
+    out = core.step(q, u, refs)
+    assert out.status == STATUS_LOWER_LEVEL_FAILED and "com_xy" in out.message
+    assert np.all(np.isfinite(out.tau)) and np.all(np.abs(out.tau) <= model.effort_limit + 1e-6)
+    monkeypatch.setattr(hqp.HierarchicalQP, "solve", fail_level(0))
+    out = core.step(q, u, refs)
+    assert out.status == STATUS_FALLBACK and "eom" in out.message
+    # The fallback holds the robot against gravity like the solved controller, roughly.
+    assert np.allclose(out.tau[:12], ok.tau[:12], atol=8.0)
+
+
+def test_hierarchy_is_data(robot):
+    plant, _, model = robot
+    with pytest.raises(ValueError, match="unknown task"):
+        WholeBodyControl(plant, model, Wbc(levels=[["eom", "no_such_task"]]))
+    # Moving the torso orientation below the gripper still solves, with its own error.
+    levels = [["eom", "torque_limits", "friction_cone", "no_contact_motion"],
+              ["com_xy", "torso_height", "gripper_motion"], ["torso_orientation"], ["contact_wrench_min"]]
+    core = WholeBodyControl(plant, model, Wbc(levels=levels))
+    q, u = model.q_nominal.copy(), np.zeros(24)
+    refs = hold_references(core.terms.update(q, u), model.legs)
+    assert core.step(q, u, refs).status == STATUS_OK
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.floats(0.01, 0.5))
+def test_singular_value_floor(seed, sigma_min):
+    rng = np.random.default_rng(seed)
+    J = rng.normal(size=(6, 24))
+    cols = np.arange(18, 24)
+    # Make the limb block rank-deficient half of the time.
+    if seed % 2:
+        J[:, 23] = J[:, 22] * rng.normal()
+    Jf = floor_singular_values(J, cols, sigma_min)
+    s = np.linalg.svd(Jf[:, cols], compute_uv=False)
+    s0 = np.linalg.svd(J[:, cols], compute_uv=False)
+    assert s.min() >= sigma_min * (1 - 1e-9)
+    assert np.allclose(np.sort(s), np.sort(np.maximum(s0, sigma_min)), atol=1e-9)
+    assert np.array_equal(Jf[:, :18], J[:, :18])
+    if s0.min() >= sigma_min:
+        assert np.allclose(Jf, J)
+
+
+def test_layout():
+    L = Layout(24, ("LF", "RH"), True)
+    assert L.n == 24 + 6 + 6 and L.foot("RH") == slice(27, 30) and L.gripper == slice(30, 36)

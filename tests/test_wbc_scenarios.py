@@ -1,0 +1,90 @@
+"""The whole-body controller in closed loop on the simulated robot: the shipped scenarios of
+the WBC issue, each with the numbers it must reach."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from alma.control.terms import DynamicsTerms
+from alma.robot.model import load_robot_model
+from alma.run import RunOptions, run
+from alma.scenario import load_scenario
+
+
+def simulate(name, **overrides):
+    scenario = load_scenario(name)
+    for key, value in overrides.items():
+        setattr(scenario.controller, key, value)
+    return run(scenario, RunOptions())
+
+
+def gripper_positions(result, t_from=0.0):
+    built, ctx = result.built, result.simulator.get_context()
+    log = built.state_log.FindLog(ctx)
+    plant, _, model = load_robot_model()
+    terms = DynamicsTerms(plant, model)
+    X, t = log.data(), log.sample_times()
+    keep = t >= t_from
+    return t[keep], np.array([terms.update(x[: model.nq], x[model.nq :]).X_WG.translation() for x in X[:, keep].T])
+
+
+def assert_healthy(m):
+    assert m["fell"] is False and m["nan_count"] == 0
+    assert m["qp_failures"] == 0 and m["fallback_ticks"] == 0
+    assert m["torque_limit_violations"] == 0 and m["max_torque_ratio"] <= 1.0 + 1e-9
+
+
+def test_wbc_stand_tracks_torso_and_com():
+    m = simulate("wbc_stand").metrics
+    assert_healthy(m)
+    assert m["com_rms_error_m"] < 0.005
+    assert m["torso_rms_error_rad"] < 0.03
+    assert m["torso_height_rms_error_m"] < 0.005
+
+
+def test_gripper_circle_within_5mm_and_005rad():
+    result = simulate("gripper_circle")
+    m = result.metrics
+    assert_healthy(m)
+    assert m["gripper_rms_error_m"] <= 0.005 and m["gripper_rms_error_rad"] <= 0.05
+    # The reference really is a 10 cm-radius circle: the gripper spans 20 cm in y and z.
+    _, p = gripper_positions(result)
+    span = p.max(axis=0) - p.min(axis=0)
+    assert span[1] == pytest.approx(0.2, abs=0.01) and span[2] == pytest.approx(0.2, abs=0.01)
+
+
+def test_gripper_wrench_tracked_within_10_percent_by_the_plant():
+    result = simulate("gripper_wrench")
+    m = result.metrics
+    assert_healthy(m)
+    assert m["wrench_tracking_rel_error"] <= 0.10
+
+
+def test_reach_singular_stays_calm():
+    result = simulate("reach_singular")
+    m = result.metrics
+    assert_healthy(m)
+    t, p = gripper_positions(result, t_from=result.metrics["sim_time_s"] - 2.0)
+    # Oscillation: peak-to-peak about a linear trend (the arm may still creep), per axis.
+    detrended = p - np.array([np.polyval(np.polyfit(t, p[:, i], 1), t) for i in range(3)]).T
+    assert np.ptp(detrended, axis=0).max() < 0.01
+    tau = result.built.torque_log.FindLog(result.simulator.get_context()).data()
+    chatter = np.abs(np.diff(tau[:, -800:], axis=1)).mean(axis=1)
+    assert chatter.max() < 0.5  # N·m per 2.5 ms tick
+
+
+def test_payload_stand_keeps_standing():
+    m = simulate("payload_stand").metrics
+    assert_healthy(m)
+    assert m["max_base_height_drift_m"] < 0.03
+    assert m["max_roll_rad"] < 0.05 and m["max_pitch_rad"] < 0.05
+
+
+def test_reach_ground_torso_adaptation_extends_the_reach():
+    from experiments.reach_ground import reach_distances
+
+    with_adaptation = reach_distances(adaptation=True)
+    without = reach_distances(adaptation=False)
+    gain = np.mean(without) - np.mean(with_adaptation)
+    assert gain > 0.03, (with_adaptation, without)
