@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-SCENARIO ?= stand
+SCENARIO ?= wbc_stand
 
 .PHONY: .venv demo test test-all diagrams bench clean
 

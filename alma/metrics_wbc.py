@@ -3,7 +3,8 @@
 controller's counters.
 
 Keys: com_rms_error_m (horizontal), torso_height_rms_error_m, torso_rms_error_rad,
-gripper_rms_error_m, gripper_max_error_m, gripper_rms_error_rad, qp_failures,
+gripper_rms_error_m, gripper_max_error_m, gripper_rms_error_rad, gripper_oscillation_m
+(peak-to-peak about the trend over the last 2 s), qp_failures,
 fallback_ticks, clamp_ticks, wbc_solve_time_median_us, and with a grasped world-fixed
 object wrench_tracking_rel_error (judged by the plant's weld reaction, not the controller).
 Errors skip the first `settle_s`.
@@ -26,6 +27,14 @@ def _angle(q_des: np.ndarray, q_act) -> float:
 def _rms(x) -> float:
     x = np.asarray(x, float)
     return float(np.sqrt(np.mean(x * x))) if x.size else 0.0
+
+
+def oscillation(t: np.ndarray, p: np.ndarray) -> float:
+    """Peak-to-peak of a position signal (T, 3) about its linear trend, worst axis."""
+    if len(t) < 3:
+        return 0.0
+    trend = np.array([np.polyval(np.polyfit(t, p[:, i], 1), t) for i in range(p.shape[1])]).T
+    return float(np.ptp(p - trend, axis=0).max())
 
 
 def wrench_tracking_error(measured_log, reference_log, settle_s: float = 0.25, min_norm: float = 1.0) -> float:
@@ -71,11 +80,14 @@ def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
     n = min(X.shape[1], com_ref.shape[1], torso_ref.shape[1], grip_ref.shape[1])
     plant, _, model = load_robot_model()
     terms = DynamicsTerms(plant, model)
-    e_com, e_h, e_R, e_gp, e_gR = [], [], [], [], []
+    e_com, e_h, e_R, e_gp, e_gR, late_t, late_p = [], [], [], [], [], [], []
     for k in range(n):
         if times[k] < settle_s:
             continue
         t = terms.update(X[: model.nq, k], X[model.nq :, k])
+        if times[k] >= times[n - 1] - 2.0:
+            late_t.append(times[k])
+            late_p.append(t.X_WG.translation())
         e_com.append(np.linalg.norm(com_ref[:2, k] - t.p_com[:2]))
         e_h.append(torso_ref[0, k] - t.p_WB[2])
         e_R.append(_angle(torso_ref[3:7, k], t.quat_WB))
@@ -89,5 +101,6 @@ def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
         gripper_rms_error_m=_rms(e_gp),
         gripper_max_error_m=float(max(e_gp)) if e_gp else 0.0,
         gripper_rms_error_rad=_rms(e_gR),
+        gripper_oscillation_m=oscillation(np.array(late_t), np.array(late_p)),
     )
     return out

@@ -65,10 +65,8 @@ def test_reach_singular_stays_calm():
     result = simulate("reach_singular")
     m = result.metrics
     assert_healthy(m)
-    t, p = gripper_positions(result, t_from=result.metrics["sim_time_s"] - 2.0)
-    # Oscillation: peak-to-peak about a linear trend (the arm may still creep), per axis.
-    detrended = p - np.array([np.polyval(np.polyfit(t, p[:, i], 1), t) for i in range(3)]).T
-    assert np.ptp(detrended, axis=0).max() < 0.01
+    # Oscillation: peak-to-peak about a linear trend (the arm may still creep), last 2 s.
+    assert m["gripper_oscillation_m"] < 0.01
     tau = result.built.torque_log.FindLog(result.simulator.get_context()).data()
     chatter = np.abs(np.diff(tau[:, -800:], axis=1)).mean(axis=1)
     assert chatter.max() < 0.5  # N·m per 2.5 ms tick

@@ -108,7 +108,22 @@ def _stats(x):
     return np.median(x), np.percentile(x, 99)
 
 
+def _environment() -> str:
+    import platform
+    from importlib.metadata import version
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next(ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    pkgs = ", ".join(f"{p} {version(p)}" for p in ("numpy", "scipy", "quadprog", "daqp"))
+    return f"python {platform.python_version()}, {pkgs}; CPU: {cpu}"
+
+
 def run(problems=200, repeat=5, seed=0, scenarios=None, solvers=("quadprog", "daqp")):
+    print(_environment())
+    print("times per level and total per solve(), wall clock incl. Python overhead [µs]")
     scenarios = scenarios or [("4 feet (n=36)", 4, False), ("2 feet, trot (n=30)", 2, False),
                               ("4 feet + gripper contact (n=42)", 4, True)]
     for title, n_feet, grip in scenarios:

@@ -18,13 +18,15 @@ import numpy as np
 from alma.control.gravity import contact_gravity_compensation
 from alma.control.hqp import HierarchicalQP
 from alma.control.references import GRIPPER_WRENCH, WbcReferences
-from alma.control.tasks import Layout, build_tasks, floor_limb_jacobians, support_jacobian
+from alma.control.tasks import Layout, build_tasks, floor_limb_jacobians, stack_level, support_jacobian
 from alma.control.terms import DynamicsTerms, Terms
 from alma.control.wbc_config import TASK_NAMES, Wbc
 from alma.robot.model import RobotModel
 
 STATUS_OK, STATUS_LOWER_LEVEL_FAILED, STATUS_FALLBACK = 0, 1, 2
-FALLBACK_DAMPING = 2.0  # N·m·s/rad joint damping of the safe output
+# The safe output: hold the last good joint posture with a soft PD + gravity compensation.
+FALLBACK_KP = 60.0  # N·m/rad
+FALLBACK_KD = 3.0  # N·m·s/rad
 
 
 @dataclass
@@ -66,6 +68,7 @@ class WholeBodyControl:
         self._limb_cols["arm"] = np.array([v[j] for j in model.arm_joints])
         self.last_terms: Terms | None = None
         self._q_nominal = model.nominal_joint_positions
+        self._q_hold = self._q_nominal.copy()  # the joint posture the fallback holds
 
     def _solver(self, n: int) -> HierarchicalQP:
         s = self._solvers.get(n)
@@ -91,14 +94,14 @@ class WholeBodyControl:
                                        [self._limb_cols[k] for k in limbs], self.config.sigma_min)
         ctx = TickContext(J_s, self._tau_max, dict(zip(limbs, floored)), legs, self._q_nominal, self._limb_cols)
         try:
-            levels, names = [], []
+            stacked = []
             for level in self.config.levels:
-                tasks = [task for name in level if (task := build_tasks(name, t, L, refs, self.config, ctx)) is not None]
-                if tasks:
-                    levels.append(tasks)
-                    names.append([task.name for task in tasks])
+                rows = [r for name in level if (r := build_tasks(name, t, L, refs, self.config, ctx)) is not None]
+                if rows:
+                    stacked.append(stack_level(rows, L.n))
         except ValueError as e:  # a non-finite reference: say so, stay safe
             return self._fallback(t, f"bad reference: {e}", t0)
+        levels = [[lv.task] for lv in stacked]
         t2 = time.perf_counter()
         result = self._solver(L.n).solve(levels)
         t3 = time.perf_counter()
@@ -114,7 +117,8 @@ class WholeBodyControl:
         clamped = int(np.sum(np.abs(tau) > self._tau_max * (1 + 1e-6) + 1e-6))
         if self.config.torque_clamp:
             tau = np.clip(tau, -self._tau_max, self._tau_max)
-        errors = self._task_errors(levels, xi)
+        errors = self._task_errors(stacked, xi)
+        self._q_hold = q[7:].copy()
         timing = {
             "terms": t1 - t0,
             "tasks": t2 - t1,
@@ -144,28 +148,31 @@ class WholeBodyControl:
         return out
 
     @staticmethod
-    def _task_errors(levels, xi) -> np.ndarray:
+    def _task_errors(stacked, xi) -> np.ndarray:
+        """Per task: ‖A ξ* − b‖, or its worst inequality violation max(C ξ* − d, 0)."""
         errors = np.zeros(len(TASK_NAMES))
-        for level in levels:
-            for task in level:
-                e = 0.0
-                if task.A.shape[0]:
-                    r = task.A @ xi - task.b
-                    e = float(np.sqrt(r @ r))
-                if task.C.shape[0]:
-                    e = max(e, float((task.C @ xi - task.d).max()))
-                errors[TASK_NAMES.index(task.name)] = e
+        for level in stacked:
+            task = level.task
+            r_eq = task.A @ xi - task.b
+            r_in = task.C @ xi - task.d
+            for name, (se, si) in level.spans.items():
+                e = r_eq[se]
+                err = float(np.sqrt(e @ e))
+                if si.stop > si.start:
+                    err = max(err, float(r_in[si].max()))
+                errors[TASK_NAMES.index(name)] = err
         return errors
 
     def _fallback(self, t: Terms | None, message: str, t0: float) -> WbcOutput:
-        """Gravity compensation through all feet + joint damping (or damping alone)."""
+        """Safe output: hold the last good joint posture (soft PD) with gravity compensation
+        through all feet; zero torque when even the state is not finite."""
         n = self.model.n_joints
         tau = np.zeros(n)
         if t is not None:
             J_c = np.vstack([t.J_feet[leg] for leg in self.model.legs])
             tau_g, _ = contact_gravity_compensation(t.g, J_c)
-            tau = tau_g - FALLBACK_DAMPING * t.u[6:]
-            tau = np.clip(np.nan_to_num(tau), -self._tau_max, self._tau_max)
+            tau = tau_g + FALLBACK_KP * (self._q_hold - t.q[7:]) - FALLBACK_KD * t.u[6:]
+            tau = np.clip(np.nan_to_num(tau, nan=0.0, posinf=0.0, neginf=0.0), -self._tau_max, self._tau_max)
         return WbcOutput(
             tau=tau,
             wrenches=np.zeros(3 * len(self.model.legs) + 6),

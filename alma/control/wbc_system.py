@@ -50,17 +50,16 @@ class WholeBodyController(LeafSystem):
         self.last_output = None
 
     def _capture(self, context, state):
-        """At initialization: the references that hold the measured configuration."""
+        """At initialization: the references that hold the measured configuration, and a
+        first tick, so the torque output is meaningful before the first periodic update."""
         x = self._state_port.Eval(context)
         m = self.model
         if np.all(np.isfinite(x)):
             hold = hold_references(self.core.terms.update(x[: m.nq], x[m.nq :]), m.legs)
             state.get_mutable_abstract_state(self._hold).set_value(hold)
+            self._tick(context, state, hold)
 
-    def _references(self, context) -> WbcReferences:
-        hold = context.get_abstract_state(self._hold).get_value()
-        if hold is None:
-            raise RuntimeError("whole_body_controller: not initialized (use Simulator.Initialize())")
+    def _references(self, context, hold) -> WbcReferences:
         vectors = hold.port_vectors()
         for name, port in self._ref_ports.items():
             if port.HasValue(context):
@@ -71,11 +70,21 @@ class WholeBodyController(LeafSystem):
         )
 
     def _update(self, context, state):
+        hold = context.get_abstract_state(self._hold).get_value()
+        if hold is None:  # the initial state was not finite: there is nothing to hold yet
+            x = self._state_port.Eval(context)
+            if np.all(np.isfinite(x)):
+                m = self.model
+                hold = hold_references(self.core.terms.update(x[: m.nq], x[m.nq :]), m.legs)
+                state.get_mutable_abstract_state(self._hold).set_value(hold)
+        self._tick(context, state, hold)
+
+    def _tick(self, context, state, hold):
         x = self._state_port.Eval(context)
         m = self.model
         q, u = x[: m.nq], x[m.nq :]
-        finite = bool(np.all(np.isfinite(x)))
-        refs = self._references(context) if finite else None
+        finite = bool(np.all(np.isfinite(x))) and hold is not None
+        refs = self._references(context, hold) if finite else None
         out = self.core.step(q, u, refs) if finite else self.core._fallback(None, "non-finite estimated state", 0.0)
         self.last_output = out
         status = context.get_discrete_state(self._status).get_value().copy()

@@ -1,0 +1,59 @@
+"""The WholeBodyController LeafSystem: ports, its 400 Hz update, and its safe output."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from alma.control.references import PORT_SIZES
+from alma.control.wbc import STATUS_FALLBACK, STATUS_OK
+from alma.control.wbc_config import TASK_NAMES, Wbc
+from alma.control.wbc_system import WholeBodyController
+
+
+def make(x):
+    controller = WholeBodyController(Wbc())
+    context = controller.CreateDefaultContext()
+    controller.GetInputPort("estimated_state").FixValue(context, x)
+    return controller, context
+
+
+def test_ports_and_sizes(robot):
+    _, _, model = robot
+    controller, _ = make(np.concatenate([model.q_nominal, np.zeros(24)]))
+    assert controller.GetInputPort("estimated_state").size() == 49
+    for name, size in PORT_SIZES.items():
+        assert controller.GetInputPort(name).size() == size
+    assert controller.GetOutputPort("actuation").size() == 18
+    assert controller.GetOutputPort("contact_wrenches").size() == 18
+    assert controller.GetOutputPort("task_errors").size() == len(TASK_NAMES)
+    assert controller.GetOutputPort("status").size() == 5
+
+
+def test_updates_at_400_hz_and_holds_torques(robot):
+    _, _, model = robot
+    controller, context = make(np.concatenate([model.q_nominal, np.zeros(24)]))
+    sim = Simulator(controller, context)
+    sim.Initialize()
+    tau0 = controller.GetOutputPort("actuation").Eval(context).copy()
+    assert np.abs(tau0).max() > 1.0  # the robot's weight through the legs
+    status = controller.GetOutputPort("status").Eval(context)
+    assert status[0] == STATUS_OK and status[1] > 0
+    sim.AdvanceTo(0.0024)  # before the second tick: held
+    assert np.array_equal(controller.GetOutputPort("actuation").Eval(context), tau0)
+    lam = controller.GetOutputPort("contact_wrenches").Eval(context)
+    assert lam[2:12:3].sum() > 300  # ~35.7 kg · g on the feet
+
+
+def test_nan_state_gives_a_finite_safe_output_and_says_so(robot):
+    _, _, model = robot
+    x = np.concatenate([model.q_nominal, np.zeros(24)])
+    x[30] = np.nan
+    controller, context = make(x)
+    sim = Simulator(controller, context)
+    sim.Initialize()
+    sim.AdvanceTo(0.01)
+    tau = controller.GetOutputPort("actuation").Eval(context)
+    status = controller.GetOutputPort("status").Eval(context)
+    assert np.all(np.isfinite(tau))
+    assert status[0] == STATUS_FALLBACK and status[3] >= 4
