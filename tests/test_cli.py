@@ -21,9 +21,11 @@ def test_help_lists_the_commands():
         assert flag in run_help
 
 
-def test_list_shows_stand():
+def test_list_shows_the_shipped_scenarios():
     proc = alma("list")
-    assert proc.returncode == 0 and proc.stdout.split()[0] == "stand"
+    names = [line.split()[0] for line in proc.stdout.splitlines() if line.strip()]
+    assert proc.returncode == 0
+    assert {"stand", "wbc_stand", "gripper_circle", "gripper_wrench"} <= set(names)
 
 
 def test_run_short_writes_outputs(tmp_path):

@@ -45,9 +45,14 @@ class ScriptedReferences(LeafSystem):
     def _refs(self, context) -> dict[str, np.ndarray]:
         hold = context.get_abstract_state(self._hold).get_value()
         if hold is None:
-            raise RuntimeError("scripted_references: not initialized (use Simulator.Initialize())")
+            # Before (or during) initialization, e.g. evaluated by another system's
+            # initialization event: the same hold references the capture will store.
+            x = self._state_port.Eval(context)
+            m = self._model
+            hold = hold_references(self._terms.update(x[: m.nq], x[m.nq :]), m.legs)
         t = context.get_time()
-        if self._cache_key != t:
+        key = (t, id(hold))
+        if self._cache_key != key:
             self._cache = self._planner.evaluate(t, hold).port_vectors()
-            self._cache_key = t
+            self._cache_key = key
         return self._cache

@@ -1,0 +1,459 @@
+"""Tests of the hierarchical QP core (alma.control.hqp). The reference solves every level
+over the full ξ (no nullspace): higher equality values fixed through an SVD row basis,
+higher inequalities as C_j ξ ≤ bound, the level's own softened problem as a QP in (ξ, w)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.optimize
+import quadprog
+from hypothesis import HealthCheck, assume, given, settings, strategies as st
+
+from alma.control import qp_backends
+from alma.control.hqp import HierarchicalQP, Task, solve
+from alma.control.hqp_bench import build_problem
+
+TAU = 1e-8
+SOLVERS = ["quadprog", "daqp"]
+
+
+# ----------------------------------------------------------------------------- helpers
+def _stack(level, n):
+    rows = {k: [] for k in ("A", "b", "C", "d", "wa", "wc")}
+    for t in level:
+        me, mi = t.A.shape[0], t.C.shape[0]
+        w = np.broadcast_to(np.asarray(t.weight, float), (me + mi,))
+        rows["A"].append(t.A), rows["b"].append(t.b), rows["C"].append(t.C)
+        rows["d"].append(t.d), rows["wa"].append(w[:me]), rows["wc"].append(w[me:])
+    out = {k: np.concatenate(v) if v else np.zeros(0) for k, v in rows.items()}
+    out["A"] = out["A"].reshape(-1, n)
+    out["C"] = out["C"].reshape(-1, n)
+    return out
+
+
+def level_objective(level, xi, n):
+    """ω-weighted ‖Aξ − b‖² + ‖max(0, Cξ − d)‖² of one level at ξ."""
+    s = _stack(level, n)
+    ea = s["A"] @ xi - s["b"]
+    w = np.maximum(s["C"] @ xi - s["d"], 0.0)
+    return float(s["wa"] @ ea**2 + s["wc"] @ w**2)
+
+
+def _reference_level(level, n, E_rows, ineq_C, ineq_ub, xi_prev):
+    """One level over the full (ξ, w) with quadprog: min ω‖Aξ−b‖² + ω‖w‖² s.t. Cξ − d ≤ w,
+    E ξ = E ξ_prev (higher equality rows, SVD row basis), C_j ξ ≤ ub_j (higher rows)."""
+    s = _stack(level, n)
+    sa, sc = np.sqrt(s["wa"]), np.sqrt(s["wc"])
+    Aw, bw = s["A"] * sa[:, None], s["b"] * sa
+    Cw, dw = s["C"] * sc[:, None], s["d"] * sc
+    mi = Cw.shape[0]
+    nv = n + mi
+    delta = 1e-10 * max(1.0, np.sum(Aw**2) / n)
+    H = np.eye(nv)
+    H[:n, :n] = Aw.T @ Aw + delta * np.eye(n)
+    a = np.zeros(nv)
+    a[:n] = Aw.T @ bw
+    cons, rhs, meq = [], [], 0
+    if E_rows:
+        S = np.vstack(E_rows)
+        _, sv, Vt = np.linalg.svd(S)
+        E = Vt[: int(np.sum(sv > 1e-9 * max(np.linalg.norm(S), 1e-300)))]
+        u = E @ xi_prev
+        for row, ui in zip(E, u):
+            cons.append(np.r_[row, np.zeros(mi)]), rhs.append(ui)
+        meq = len(cons)
+        # ‖Eξ − u‖² vanishes on the feasible set: adding it only improves conditioning
+        H[:n, :n] += E.T @ E
+        a[:n] += E.T @ u
+    for Cj, ubj in zip(ineq_C, ineq_ub):  # -C_j ξ ≥ -ub_j
+        for row, ub in zip(Cj, ubj):
+            cons.append(np.r_[-row, np.zeros(mi)]), rhs.append(-ub)
+    for i in range(mi):                  # w_i - Cw_i ξ ≥ -dw_i
+        g = np.zeros(nv)
+        g[:n], g[n + i] = -Cw[i], 1.0
+        cons.append(g), rhs.append(-dw[i])
+    x = np.zeros(nv)
+    for _ in range(3):   # Tikhonov δ‖ξ‖², then proximal refinements δ‖ξ − ξ_prev‖²
+        ap = a.copy()
+        ap[:n] += delta * x[:n]
+        if cons:
+            x = quadprog.solve_qp(H, ap, np.array(cons).T, np.array(rhs), meq)[0]
+        else:
+            x = np.linalg.solve(H, ap)
+    return x[:n], s, Aw
+
+
+def reference_cascade(levels, n, anchor=None, rooms=(1e-10, 1e-9, TAU)):
+    """Independent full-space lexicographic solve; returns the per-level optimal values.
+
+    anchor=None: chain the reference's own level optima (higher equality values A_jξ* and
+    C_jξ ≤ d_j + w*_j + τ). anchor=ξ: level k is solved given *that* point's higher-level
+    values (A_jξ = A_j anchor, C_jξ ≤ max(C_j anchor, d_j)) — the conditional optimum
+    that the anchor's level k must attain (no amplification of higher-level round-off).
+    """
+    E_rows, ineq_C, ineq_ub = [], [], []
+    xi_prev = np.zeros(n) if anchor is None else anchor
+    fvals = []
+    for level in levels:
+        if anchor is None:   # re-centre: quadprog may leave ξ_prev outside by round-off
+            for j, (Cj, ubj) in enumerate(zip(ineq_C, ineq_ub)):
+                assert (Cj @ xi_prev - ubj).max(initial=0.0) < 1e-7
+                ineq_ub[j] = np.maximum(ubj, Cj @ xi_prev + TAU)
+        if anchor is None:
+            xi, s, Aw = _reference_level(level, n, E_rows, ineq_C, ineq_ub, xi_prev)
+        else:   # exactly the anchor's higher slacks, plus the smallest room GI accepts
+            for room in rooms:
+                ubs = [ub + room * (1.0 + np.abs(ub)) for ub in ineq_ub]
+                try:
+                    xi, s, Aw = _reference_level(level, n, E_rows, ineq_C, ubs, xi_prev)
+                    break
+                except ValueError:
+                    continue
+            else:
+                raise AssertionError("reference QP infeasible")
+        fvals.append(level_objective(level, xi, n))
+        ineq_C.append(s["C"])
+        if anchor is None:
+            w = np.maximum(s["C"] @ xi - s["d"], 0.0)
+            ineq_ub.append(s["d"] + w + TAU * (1.0 + np.abs(s["d"])))
+        else:
+            ineq_ub.append(np.maximum(s["C"] @ anchor, s["d"]))
+        if Aw.shape[0]:
+            E_rows.append(Aw)
+        if anchor is None:
+            xi_prev = xi
+    return fvals, xi_prev
+
+
+def _rand_matrix(rng, m, n, rank):
+    """m × n matrix of the given rank, nonzero singular values in [0.3, 3] (tasks in a WBC
+    are conditioned too — ALMA clamps Jacobian singular values, Sec. IV-C)."""
+    if m == 0:
+        return np.zeros((0, n))
+    U = np.linalg.qr(rng.standard_normal((m, rank)))[0]
+    V = np.linalg.qr(rng.standard_normal((n, rank)))[0]
+    return (U * rng.uniform(0.3, 3.0, rank)) @ V.T
+
+
+def random_hierarchy(seed, n, n_levels, p_defic=0.3, p_infeas=0.3, p_weight=0.3):
+    rng = np.random.default_rng(seed)
+    x0 = rng.standard_normal(n)
+    levels, earlier_rows = [], []
+    for k in range(n_levels):
+        level = []
+        for j in range(int(rng.integers(1, 3))):
+            me = int(rng.integers(0, n // 2 + 3))
+            mi = int(rng.integers(0, n + 1))
+            if me + mi == 0:
+                me = 1
+            r0 = min(me, n)
+            if me >= 2 and rng.random() < p_defic:           # rank-deficient A
+                r0 = int(rng.integers(1, min(me, n)))
+            A = _rand_matrix(rng, me, n, r0)
+            if me and earlier_rows and rng.random() < 0.3:   # row already fixed above
+                A[0] = earlier_rows[int(rng.integers(len(earlier_rows)))]
+            b = rng.standard_normal(me) * 2.0
+            C = rng.standard_normal((mi, n))
+            d = C @ x0 + rng.uniform(-0.5, 1.0, mi)          # mostly feasible around x0
+            if rng.random() < p_infeas:                      # contradictory pair
+                c = rng.standard_normal(n)
+                gap = rng.uniform(0.1, 2.0)
+                C = np.vstack([C, c, -c])
+                d = np.r_[d, c @ x0 - gap, -(c @ x0) - gap]
+            w = 1.0
+            if rng.random() < p_weight:
+                w = rng.uniform(0.2, 5.0, me + C.shape[0])
+            level.append(Task(f"L{k}T{j}", A=A if me else None, b=b if me else None,
+                              C=C if C.shape[0] else None, d=d if C.shape[0] else None,
+                              weight=w))
+            earlier_rows.extend(A)
+        levels.append(level)
+    return levels
+
+
+def assert_lexicographic(levels, n, res, fref=None, rtol=1e-6, atol=1e-6, rtol_chain=1e-4):
+    """Lexicographic optimality of res.xi.
+
+    (1) level 0 against the independent reference, (2) every level k against the reference's
+    optimum *given res.xi's higher-level values* (tight), (3) every level against the
+    reference's own chained cascade (loose: round-off of level j is amplified below it).
+    """
+    assert res.ok, res.message
+    xi = res.xi
+    assert np.all(np.isfinite(xi))
+    if fref is None:
+        fref, _ = reference_cascade(levels, n)
+    # conditional optimum with room r on the higher rows, at two rooms: degenerate levels can
+    # be very sensitive to it, so extrapolate linearly to r = 0 (the cascade gives no room
+    # beyond its own ≤ τ-per-level on the rows it made active)
+    r1, r2 = 1e-10, 1e-9
+    f1, _ = reference_cascade(levels, n, anchor=xi, rooms=(r1, 1e-8))
+    f2, _ = reference_cascade(levels, n, anchor=xi, rooms=(r2, 1e-8))
+    for k, level in enumerate(levels):
+        f = level_objective(level, xi, n)
+        sens = max(f1[k] - f2[k], 0.0) / (r2 - r1)   # d(optimum)/d(room on higher rows)
+        f0 = f1[k] + sens * r1
+        # the higher levels' values are only kept to within ~τ by design: allow sens·τ
+        tol = atol + rtol * abs(f0) + sens * TAU
+        assert f <= f0 + tol, ("not optimal given the levels above", k, f, f0, sens)
+        assert f2[k] <= f + tol, ("reference failed", k, f, f2[k])
+        chain_tol = atol + (rtol if k == 0 else rtol_chain) * abs(fref[k]) + 10 * sens * TAU
+        assert abs(f - fref[k]) <= chain_tol, ("differs from chained reference", k, f, fref[k])
+        rep = res.levels[k]
+        if rep.status == "optimal":   # lower levels did not degrade this level
+            assert rep.objective == pytest.approx(f, rel=1e-6, abs=1e-6)
+
+
+# ----------------------------------------------------------------------------- properties
+hier = st.tuples(st.integers(0, 2**31 - 1), st.integers(5, 20), st.integers(2, 4))
+
+
+@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(hier, st.sampled_from(SOLVERS), st.booleans())
+def test_lexicographic_optimality_vs_full_space_reference(params, solver, fast):
+    seed, n, L = params
+    levels = random_hierarchy(seed, n, L)
+    res = solve(levels, n, solver=solver, fast_paths=fast)
+    fref, _ = reference_cascade(levels, n)
+    assert_lexicographic(levels, n, res, fref)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(4, 8), st.sampled_from(SOLVERS))
+def test_two_levels_vs_slsqp(seed, n, solver):
+    """Second, QP-solver-independent reference (SciPy SLSQP) on small two-level problems:
+    level 0 from scratch; level 1 given our level-0 values (A_0ξ and C_0ξ ≤ max(C_0ξ*, d_0))."""
+    levels = random_hierarchy(seed, n, 2, p_weight=0.0)
+    res = solve(levels, n, solver=solver)
+    assert res.ok
+    xi = res.xi
+    s0 = _stack(levels[0], n)
+    m0 = s0["C"].shape[0]
+
+    def f0(x):
+        return np.sum((s0["A"] @ x[:n] - s0["b"]) ** 2) + x[n:] @ x[n:]
+
+    cons0 = [{"type": "ineq", "fun": lambda x: x[n:] - (s0["C"] @ x[:n] - s0["d"]),
+              "jac": lambda x: np.hstack([-s0["C"], np.eye(m0)])}] if m0 else []
+    r0 = scipy.optimize.minimize(f0, np.zeros(n + m0), method="SLSQP", constraints=cons0,
+                                 options={"ftol": 1e-15, "maxiter": 1000})
+    assume(r0.success)
+    f0_ref = level_objective(levels[0], r0.x[:n], n)
+    assert level_objective(levels[0], xi, n) == pytest.approx(f0_ref, rel=1e-6, abs=1e-7)
+    ub0 = np.maximum(s0["C"] @ xi, s0["d"])
+    cons1 = []
+    if s0["A"].shape[0]:
+        cons1.append({"type": "eq", "fun": lambda x: s0["A"] @ (x - xi),
+                      "jac": lambda x: s0["A"]})
+    if m0:
+        cons1.append({"type": "ineq", "fun": lambda x: ub0 - s0["C"] @ x,
+                      "jac": lambda x: -s0["C"]})
+    # started at our point: SLSQP can only find a better one if ours is not optimal
+    r1 = scipy.optimize.minimize(lambda x: level_objective(levels[1], x, n), xi,
+                                 method="SLSQP", constraints=cons1,
+                                 options={"ftol": 1e-15, "maxiter": 1000})
+    viol = max([0.0] + [float(np.abs(c["fun"](r1.x)).max()) if c["type"] == "eq"
+                        else float(max(0.0, -c["fun"](r1.x).min())) for c in cons1])
+    assume(viol < 1e-10)
+    f1 = level_objective(levels[1], xi, n)
+    assert f1 <= level_objective(levels[1], r1.x, n) + 1e-7 + 1e-7 * abs(f1)
+
+
+def _pinv_abs(M, tol):
+    U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    keep = s > tol
+    return (Vt[keep].T / s[keep]) @ U[:, keep].T
+
+
+@settings(max_examples=150, deadline=None)
+@given(hier, st.sampled_from(SOLVERS))
+def test_equality_only_matches_pseudoinverse_cascade(params, solver):
+    """Siciliano–Slotine: x_k = x_{k−1} + (A_k N_{k−1})⁺(b_k − A_k x_{k−1}), N_k = N − (A_kN)⁺A_kN."""
+    seed, n, L = params
+    rng = np.random.default_rng(seed)
+    levels = []
+    for k in range(L):
+        me = int(rng.integers(1, n // 2 + 3))
+        A = rng.standard_normal((me, n))
+        if me >= 2 and rng.random() < 0.4:
+            r0 = int(rng.integers(1, me))
+            A = rng.standard_normal((me, r0)) @ rng.standard_normal((r0, n))
+        levels.append([Task(f"eq{k}", A=A, b=rng.standard_normal(me))])
+    x, P = np.zeros(n), np.eye(n)
+    for (t,) in levels:
+        AN = t.A @ P
+        AN_pinv = _pinv_abs(AN, 1e-9 * np.linalg.norm(t.A))
+        x = x + AN_pinv @ (t.b - t.A @ x)
+        P = P - AN_pinv @ AN
+    res = solve(levels, n, solver=solver)
+    assert res.ok
+    assert all(rep.path in ("closed-form", None) for rep in res.levels)
+    np.testing.assert_allclose(res.xi, x, atol=1e-8 * max(1.0, np.abs(x).max()))
+
+
+@settings(max_examples=60, deadline=None)
+@given(hier, st.booleans())
+def test_quadprog_and_daqp_agree(params, fast):
+    seed, n, L = params
+    levels = random_hierarchy(seed, n, L)
+    rq = solve(levels, n, solver="quadprog", fast_paths=fast)
+    rd = solve(levels, n, solver="daqp", fast_paths=fast)
+    assert rq.ok and rd.ok
+    for level in levels:
+        fq, fd = level_objective(level, rq.xi, n), level_objective(level, rd.xi, n)
+        assert fq == pytest.approx(fd, rel=1e-6, abs=1e-6)
+
+
+# ----------------------------------------------------------------------------- exact cases
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_infeasible_pair_gives_minimum_violation_slacks(solver):
+    box = Task("box", C=np.array([[1.0], [-1.0]]), d=np.array([-1.0, -1.0]))   # x ≤ −1, x ≥ 1
+    res = solve([[box], [Task("x=5", A=np.array([[1.0]]), b=np.array([5.0]))]], 1,
+                solver=solver)
+    assert res.ok
+    assert res.xi[0] == pytest.approx(0.0, abs=1e-8)           # stays put for the lower level
+    np.testing.assert_allclose(res.levels[0].slacks, [1.0, 1.0], atol=1e-8)
+    assert res.levels[0].objective == pytest.approx(2.0, abs=1e-7)
+    assert res.levels[1].residual == pytest.approx(5.0, abs=1e-7)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_weighted_slacks_and_same_level_tradeoff(solver):
+    # 4(x+1)² + (1−x)² → x = −0.6, slacks 0.4 / 1.6
+    t = Task("w", C=np.array([[1.0], [-1.0]]), d=np.array([-1.0, -1.0]), weight=[4.0, 1.0])
+    res = solve([[t]], 1, solver=solver)
+    assert res.xi[0] == pytest.approx(-0.6, abs=1e-8)
+    np.testing.assert_allclose(res.levels[0].slacks, [0.4, 1.6], atol=1e-8)
+    # x = 1 and x ≤ 0 in the same level: (x−1)² + max(0,x)² → x = 1/2
+    t = Task("mix", A=[[1.0]], b=[1.0], C=[[1.0]], d=[0.0])
+    res = solve([[t]], 1, solver=solver)
+    assert res.xi[0] == pytest.approx(0.5, abs=1e-7)
+    assert res.levels[0].slacks[0] == pytest.approx(0.5, abs=1e-7)
+    assert res.levels[0].path == "qp"
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_two_dimensional_cases_by_hand(solver):
+    # level 0: x1 + x2 = 2 ; level 1: x1 = 3  →  (3, −1)
+    r = solve([[Task("sum", A=[[1.0, 1.0]], b=[2.0])], [Task("x1", A=[[1.0, 0.0]], b=[3.0])]],
+              2, solver=solver)
+    np.testing.assert_allclose(r.xi, [3.0, -1.0], atol=1e-10)
+    assert [lv.nullspace_dim for lv in r.levels] == [1, 0]
+    # level 0: x2 ≥ 0 ; level 1: x1 + x2 = 2, x1 − x2 = 4  →  (3, 0), objective 2
+    r = solve([[Task("x2>=0", C=[[0.0, -1.0]], d=[0.0])],
+               [Task("eqs", A=[[1.0, 1.0], [1.0, -1.0]], b=[2.0, 4.0])]], 2, solver=solver)
+    np.testing.assert_allclose(r.xi, [3.0, 0.0], atol=2 * TAU)   # x2 ≥ −τ for level 1
+    assert r.levels[1].objective == pytest.approx(2.0, abs=1e-7)
+    # level 0: x1 ≤ 1 ; level 1: x = (2, 2) (closed form violates → LDP keeps x2 = 2)
+    r = solve([[Task("x1<=1", C=[[1.0, 0.0]], d=[1.0])],
+               [Task("x=(2,2)", A=np.eye(2), b=[2.0, 2.0])]], 2, solver=solver)
+    np.testing.assert_allclose(r.xi, [1.0, 2.0], atol=2 * TAU)
+    # same-level weights: 1·(x1−0)² + 9·(x1−4)² → x1 = 3.6 ; x2 free → 0 (min-norm)
+    r = solve([[Task("a", A=[[1.0, 0.0]], b=[0.0]), Task("b", A=[[1.0, 0.0]], b=[4.0],
+                                                        weight=9.0)]], 2, solver=solver)
+    np.testing.assert_allclose(r.xi, [3.6, 0.0], atol=1e-10)
+    assert r.levels[0].rank == 1
+
+
+def test_empty_nullspace_skips_lower_levels():   # (a level may also be a bare Task)
+    r = solve([Task("fix", A=np.eye(3), b=[1.0, 2.0, 3.0]),
+               Task("lower", A=[[1.0, 1.0, 1.0]], b=[0.0], C=[[1.0, 0, 0]], d=[0.0])], 3)
+    assert r.ok
+    np.testing.assert_allclose(r.xi, [1.0, 2.0, 3.0])
+    assert r.levels[1].status == "skipped"
+    assert r.levels[1].residual == pytest.approx(6.0)
+    np.testing.assert_allclose(r.levels[1].slacks, [1.0])
+
+
+def test_task_already_fixed_above_gets_rank_zero():
+    A = np.array([[1.0, 2.0, 0.0]])
+    r = solve([[Task("t", A=A, b=[1.0])], [Task("same", A=3 * A, b=[7.0])],
+               [Task("rest", A=np.eye(3), b=[0.0, 0.0, 5.0])]], 3)
+    assert r.ok and r.levels[1].rank == 0
+    assert A @ r.xi == pytest.approx([1.0])
+    assert r.xi[2] == pytest.approx(5.0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("feet,grip", [(4, False), (2, False), (4, True)])
+def test_alma_shaped_problem(seed, feet, grip):
+    levels, n = build_problem(np.random.default_rng(seed), feet, grip)
+    fref, _ = reference_cascade(levels, n)
+    results = {s: HierarchicalQP(n, solver=s).solve(levels) for s in SOLVERS}
+    for res in results.values():
+        assert_lexicographic(levels, n, res, fref, rtol=1e-7, atol=1e-6)
+        eom, ncm, tau, fc = levels[0]
+        assert np.abs(eom.A @ res.xi - eom.b).max() < 1e-7
+        assert np.abs(ncm.A @ res.xi - ncm.b).max() < 1e-7
+        for t in (tau, fc):   # feasible up to the documented τ·(1 + |d|) per level below
+            assert np.all(t.C @ res.xi - t.d <= 3 * TAU * (1 + np.abs(t.d)))
+    np.testing.assert_allclose(results["quadprog"].xi, results["daqp"].xi, atol=1e-6)
+
+
+# ----------------------------------------------------------------------------- failures
+def _needs_qp_at_level1():
+    top = [Task("sum", A=[[1.0, 1.0]], b=[2.0])]                  # closed form: (1, 1)
+    low = [Task("pull", A=[[1.0, 0.0]], b=[3.0]), Task("cap", C=[[1.0, 0.0]], d=[-5.0])]
+    return [top, low]
+
+
+def test_backend_failure_is_reported_with_solution_of_levels_above():
+    calls = []
+    broken = lambda H, f, G, h: (calls.append(H.shape), (None, "forced failure"))[1]  # noqa
+    res = solve(_needs_qp_at_level1(), 2, solver=broken)
+    assert calls and not res.ok and res.failed_level == 1
+    assert "'pull'" in res.message and "'cap'" in res.message and "forced failure" in res.message
+    np.testing.assert_allclose(res.xi, [1.0, 1.0], atol=1e-12)   # level 0's solution
+    assert res.levels[0].status == "optimal" and res.levels[1].status == "failed"
+    assert res.levels[1].message == "forced failure"
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_real_adapters_report_failures(monkeypatch, solver):
+    if solver == "quadprog":
+        def boom(*a, **k):
+            raise ValueError("constraints are inconsistent, no solution")
+        monkeypatch.setattr(qp_backends._quadprog, "solve_qp", boom)
+    else:
+        monkeypatch.setattr(qp_backends._daqp, "solve",
+                            lambda H, f, *a, **k: (np.zeros(len(f)), 0.0, -1, {}))
+    res = solve(_needs_qp_at_level1(), 2, solver=solver)
+    assert not res.ok and res.failed_level == 1
+    assert solver in res.message and ("inconsistent" in res.message or "infeasible" in res.message)
+    np.testing.assert_allclose(res.xi, [1.0, 1.0], atol=1e-12)
+    assert np.all(np.isfinite(res.xi))
+
+
+def test_level0_failure_returns_zero_and_bad_points_are_rejected():
+    levels = [[Task("cap", C=[[1.0]], d=[-1.0]), Task("floor", C=[[-1.0]], d=[-1.0])]]
+    res = solve(levels, 1, solver=lambda H, f, G, h: (None, "nope"))
+    assert not res.ok and res.failed_level == 0 and res.xi.tolist() == [0.0]
+    res = solve(levels, 1, solver=lambda H, f, G, h: (np.full(len(f), np.nan), None))
+    assert not res.ok and "not finite" in res.message and np.isfinite(res.xi).all()
+    # a back-end returning a point that breaks a higher-priority inequality is caught
+    lv = [[Task("x<=0", C=[[1.0, 0.0]], d=[0.0])],
+          [Task("x=1", A=[[1.0, 0.0]], b=[1.0], C=[[0.0, 1.0]], d=[-1.0])]]
+    res = solve(lv, 2, solver=lambda H, f, G, h: (np.full(len(f), 10.0), None))
+    assert not res.ok and res.failed_level == 1 and "higher-priority" in res.message
+
+
+def test_input_validation_names_the_task():
+    with pytest.raises(ValueError, match="'bad'.*A.*non-finite"):
+        Task("bad", A=[[1.0, np.nan]], b=[0.0])
+    with pytest.raises(ValueError, match="'bad'.*d.*non-finite"):
+        Task("bad", C=[[1.0, 0.0]], d=[np.inf])
+    with pytest.raises(ValueError, match="'short'.*b must have shape"):
+        Task("short", A=np.eye(2), b=[1.0])
+    with pytest.raises(ValueError, match="'cols'.*columns"):
+        Task("cols", A=np.eye(2), b=[1.0, 1.0], C=np.eye(3), d=np.zeros(3))
+    with pytest.raises(ValueError, match="'neg'.*weights"):
+        Task("neg", A=np.eye(2), b=[1.0, 1.0], weight=-1.0)
+    with pytest.raises(ValueError, match="'wide'.*n = 3"):
+        solve([[Task("wide", A=np.eye(2), b=[0.0, 0.0])]], 3)
+    t = Task("mutated", A=np.eye(2), b=[1.0, 1.0])
+    t.b[1] = np.nan                                           # modified after construction
+    with pytest.raises(ValueError, match="'mutated'.*b.*non-finite"):
+        solve([[Task("ok", C=[[1.0, 0.0]], d=[1.0])], [t]], 2)
+    with pytest.raises(ValueError, match="unknown QP solver"):
+        HierarchicalQP(2, solver="cvxopt")
