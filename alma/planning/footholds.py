@@ -156,7 +156,8 @@ def _solve_qp(H_diag: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray,
         import daqp
 
         x, _, flag, _ = daqp.solve(np.diag(H_diag), f, np.ascontiguousarray(A), b,
-                                   np.full(len(b), -1e30), np.zeros(len(b), dtype=np.int32))
+                                   np.full(len(b), -1e30), np.zeros(len(b), dtype=np.int32),
+                                   primal_tol=1e-9)  # default 1e-6 > FEASIBILITY_TOL
         if flag < 1:
             return None, f"daqp failed: exitflag {flag}"
         return np.asarray(x, dtype=float), "daqp: optimal"

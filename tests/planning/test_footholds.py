@@ -130,7 +130,7 @@ def test_arc_displacement_matches_numerical_integration():
     v_B, yaw, wz, t = np.array([0.4, 0.1]), 0.5, 1.3, 0.7
     s = np.linspace(0.0, t, 20001)
     vel = np.array([rot2(yaw + wz * si) @ v_B for si in s])
-    num = np.trapz(vel, s, axis=0)
+    num = np.trapezoid(vel, s, axis=0)
     np.testing.assert_allclose(arc_displacement(v_B, yaw, wz, t), num, atol=1e-8)
     np.testing.assert_allclose(arc_displacement(v_B, yaw, 1e-12, t), rot2(yaw) @ v_B * t,
                                atol=1e-12)
@@ -150,10 +150,13 @@ def _assert_kkt_box(plan_, ext):
         np.testing.assert_allclose(q, np.clip(r, -np.array(ext), ext), atol=1e-7)
         g = r - q  # negative cost gradient / (2 w): must point outwards through active faces
         for k in range(2):
-            if abs(q[k]) < ext[k] - 1e-7:
+            upper, lower = q[k] >= ext[k] - 1e-7, q[k] <= -ext[k] + 1e-7
+            if not (upper or lower):  # interior: no gradient
                 assert abs(g[k]) < 1e-7
-            else:
-                assert g[k] * np.sign(q[k]) >= -1e-9
+            elif upper and not lower:  # only the upper face active: multiplier >= 0
+                assert g[k] >= -1e-9
+            elif lower and not upper:
+                assert g[k] <= 1e-9
 
 
 @pytest.mark.parametrize("solver", ["quadprog", "daqp"])

@@ -49,7 +49,7 @@ def test_endpoints_zero_vertical_velocity_and_apex():
 def test_derivatives_match_finite_differences_and_c1():
     tr = SwingTrajectory(P0, [0.5, 0.1, 0.05], 0.0, 0.4, 0.1, ground_height=0.02)
     assert tr.apex_z == pytest.approx(0.15)
-    _fd_check(tr, np.linspace(0.01, 0.39, 37))
+    _fd_check(tr, np.linspace(0.01, 0.39, 36))  # avoids the apex knot (0.2)
     # C1 across the apex knot: velocity continuous, and acceleration only jumps there
     e = 1e-9
     np.testing.assert_allclose(tr.evaluate(tr.t_apex - e)[1], tr.evaluate(tr.t_apex + e)[1],
@@ -115,7 +115,7 @@ def test_random_swings(p0, p1, t0, T, apex, apex_phase, s_re, p2):
     np.testing.assert_allclose(tr.evaluate(t0)[0], p0, atol=1e-9)
     np.testing.assert_allclose(tr.evaluate(t0 + T)[0], p1, atol=1e-9)
     assert abs(tr.evaluate(t0)[1][2]) < 1e-9 and abs(tr.evaluate(t0 + T - 1e-12)[1][2]) < 1e-6
-    ts = np.linspace(t0, t0 + T, 401)
+    ts = np.r_[np.linspace(t0, t0 + T, 401), tr.t_apex]
     z = np.array([tr.position(t)[2] for t in ts])
     top = max(0.0, p0[2], p1[2]) + apex
     assert z.max() <= top + 1e-9 and z.max() >= top - 1e-6
