@@ -13,6 +13,7 @@ errors are rotation vectors log(R_des R_ᵀ) (Drake's AngleAxis).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -61,7 +62,7 @@ def stack_level(rows: list[Rows], n: int) -> StackedLevel:
         kwargs.update(A=np.vstack(eqA), b=np.concatenate(eqb))
     if inC:
         kwargs.update(C=np.vstack(inC), d=np.concatenate(ind))
-    weights = np.concatenate(w_eq + w_in)
+    weights = np.concatenate(w_eq + w_in) if (w_eq or w_in) else np.ones(0)
     kwargs["weight"] = 1.0 if np.all(weights == 1.0) else weights
     return StackedLevel(Task(name, **kwargs), spans)
 
@@ -194,14 +195,30 @@ def friction_cone(L: Layout, mu: float, f_min: float, inner: bool) -> Rows | Non
     """Per stance foot, with normal z: |f_x|, |f_y| ≤ μ' f_z (pyramid), f_z ≥ f_min."""
     if not L.stance:
         return None
-    m = mu / np.sqrt(2.0) if inner else mu
+    C, d = _friction_rows(L, mu / np.sqrt(2.0) if inner else mu, f_min)
+    return Rows("friction_cone", C=C, d=d)
+
+
+@lru_cache(maxsize=64)
+def _friction_rows(L: Layout, m: float, f_min: float) -> tuple[np.ndarray, np.ndarray]:
+    """Constant per contact layout (read-only: the stacking copies them)."""
     face = np.array([[1, 0, -m], [-1, 0, -m], [0, 1, -m], [0, -1, -m], [0, 0, -1.0]])
     C = np.zeros((5 * len(L.stance), L.n))
     d = np.zeros(5 * len(L.stance))
     for i, leg in enumerate(L.stance):
         C[5 * i : 5 * i + 5, L.foot(leg)] = face
         d[5 * i + 4] = -f_min
-    return Rows("friction_cone", C=C, d=d)
+    C.flags.writeable = d.flags.writeable = False
+    return C, d
+
+
+@lru_cache(maxsize=64)
+def _selection(L: Layout, cols: tuple[int, ...]) -> np.ndarray:
+    """Rows e_cᵀ over ξ for the u̇ columns `cols` (constant per layout; read-only)."""
+    A = np.zeros((len(cols), L.n))
+    A[np.arange(len(cols)), list(cols)] = 1.0
+    A.flags.writeable = False
+    return A
 
 
 def no_contact_motion(t: Terms, L: Layout, J_limb: dict) -> Rows | None:
@@ -229,17 +246,13 @@ def com_xy(t: Terms, L: Layout, r: WbcReferences, g: TaskGains) -> Rows:
 def torso_height(t: Terms, L: Layout, r: WbcReferences, g: TaskGains) -> Rows:
     """v_WB,z is a generalized velocity (u[5]): J = e_5ᵀ, J̇ = 0."""
     a = pd(g, np.array([r.height[0] - t.p_WB[2]]), np.array([r.height[1] - t.u[5]]), r.height[2:3])
-    J = np.zeros((1, L.n_u))
-    J[0, 5] = 1.0
-    return _motion(L, J, a, "torso_height", g.weight)
+    return Rows("torso_height", A=_selection(L, (5,)), b=a, weight=g.weight)
 
 
 def torso_orientation(t: Terms, L: Layout, r: WbcReferences, g: TaskGains) -> Rows:
     """ω_WB (world) is u[0:3]: J = [I 0], J̇ = 0."""
     a = pd(g, rotation_error(r.torso.quat, t.quat_WB), r.torso.w - t.u[:3], r.torso.dw)
-    J = np.zeros((3, L.n_u))
-    J[:, :3] = np.eye(3)
-    return _motion(L, J, a, "torso_orientation", g.weight)
+    return Rows("torso_orientation", A=_selection(L, (0, 1, 2)), b=a, weight=g.weight)
 
 
 def swing_foot(t: Terms, L: Layout, r: WbcReferences, g: TaskGains, legs, J_limb: dict) -> Rows | None:
@@ -294,8 +307,7 @@ def gripper_wrench(L: Layout, r: WbcReferences, g: TaskGains) -> Rows | None:
     """[0 S_G] ξ = w_ref (only with the gripper in contact)."""
     if not L.gripper_contact:
         return None
-    A = np.zeros((6, L.n))
-    A[:, L.gripper] = np.eye(6)
+    A = _selection(L, tuple(range(L.gripper.start, L.gripper.stop)))
     return Rows("gripper_wrench", A=A, b=r.gripper_wrench, weight=g.weight)
 
 
@@ -324,10 +336,8 @@ def joint_damping(t: Terms, L: Layout, g: TaskGains, q_nominal: np.ndarray, limb
     cols = [limb_cols["arm"]] + [limb_cols[leg] for leg in limb_cols if leg != "arm" and leg not in L.stance]
     cols = np.concatenate(cols)
     j = cols - 6
-    a = pd(g, q_nominal[j] - t.q[7:][j], -t.u[cols], np.zeros(cols.size))
-    J = np.zeros((cols.size, L.n_u))
-    J[np.arange(cols.size), cols] = 1.0
-    return _motion(L, J, a, "joint_damping", g.weight)
+    a = pd(g, q_nominal[j] - t.q[7:][j], -t.u[cols], 0.0)
+    return Rows("joint_damping", A=_selection(L, tuple(int(c) for c in cols)), b=a, weight=g.weight)
 
 
 # ---- priority 3 ---------------------------------------------------------------------------
@@ -336,8 +346,7 @@ def joint_damping(t: Terms, L: Layout, g: TaskGains, q_nominal: np.ndarray, limb
 def contact_wrench_min(L: Layout, g: TaskGains) -> Rows | None:
     if L.n_lambda == 0:
         return None
-    A = np.zeros((L.n_lambda, L.n))
-    A[:, L.n_u :] = np.eye(L.n_lambda)
+    A = _selection(L, tuple(range(L.n_u, L.n)))
     return Rows("contact_wrench_min", A=A, b=np.zeros(L.n_lambda), weight=g.weight)
 
 
