@@ -102,7 +102,14 @@ def _wire_wbc(builder, scenario, station, controller, period):
     from alma.control.reference_source import ScriptedReferences
 
     references = None
-    if not scenario.references.is_empty:
+    if scenario.locomotion is not None:
+        from alma.planning.system import OUTPUTS, LocomotionPlanner
+
+        references = builder.AddSystem(LocomotionPlanner(scenario.locomotion))
+        builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))
+        for name in OUTPUTS:
+            builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
+    elif not scenario.references.is_empty:
         references = builder.AddSystem(ScriptedReferences(scenario.references))
         builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))
         for name in PORT_SIZES:
@@ -113,8 +120,9 @@ def _wire_wbc(builder, scenario, station, controller, period):
         logs[name].set_name(f"{name}_log")
     if references is not None:
         for name in ("com_ref", "torso_ref", "gripper_ref", "gripper_wrench_ref", "gripper_mode", "contact_state"):
-            logs[name] = LogVectorOutput(references.GetOutputPort(name), builder, period)
-            logs[name].set_name(f"{name}_log")
+            if references.HasOutputPort(name):
+                logs[name] = LogVectorOutput(references.GetOutputPort(name), builder, period)
+                logs[name].set_name(f"{name}_log")
     return references, logs
 
 

@@ -19,6 +19,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 
 from alma.control.reference_plan import ReferencePlan
+from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - part of the schema
 from alma.control.wbc_config import TaskGains, Wbc  # noqa: F401 - part of the scenario schema
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
@@ -123,6 +124,7 @@ class Scenario:
     scene_objects: list[SceneObject] = field(default_factory=list)
     controller: Controller = field(default_factory=JointPd)
     references: ReferencePlan = field(default_factory=ReferencePlan)  # scripted WBC references
+    locomotion: typing.Optional[Locomotion] = None  # the locomotion planner (Sec. III)
     outputs: Outputs = field(default_factory=Outputs)
     # Acceptance thresholds for `fell` in metrics.
     fall_height_fraction: float = 0.6  # base below this fraction of the nominal height
@@ -202,6 +204,10 @@ def _check_values(s: Scenario, source: str) -> None:
             problems.append((f"scene_objects[{i}].attach", f"must be free, world or gripper, got {obj.attach!r}"))
         if obj.grasp and obj.attach == "gripper":
             problems.append((f"scene_objects[{i}].grasp", "an object welded to the gripper cannot also be grasped"))
+    if s.locomotion is not None and not s.references.is_empty:
+        problems.append(("locomotion", "cannot be combined with scripted `references` (both drive the WBC)"))
+    if s.locomotion is not None and not isinstance(s.controller, Wbc):
+        problems.append(("locomotion", "needs the whole-body controller (`controller: !Wbc`)"))
     if problems:
         where, why = problems[0]
         raise ScenarioError(f"{source}: {where}: {why}")

@@ -1,0 +1,66 @@
+"""`LocomotionPlanner`: the LeafSystem adapter of `locomotion.LocomotionCore`.
+
+A periodic update at `rate_hz` reads the estimated state (and, when connected, the base
+velocity command [vx, vy, yaw rate] in the base-yaw frame; else the scenario's command
+schedule), steps the core and stores the WBC references, output as state (zero-order hold):
+`contact_state`, `com_ref`, `torso_ref`, `swing_feet_ref`, `gripper_ref` — the layouts of
+`alma/control/references.py`. References are computed for the next tick's time, so the WBC,
+which reads them one tick later, tracks them without lag.
+
+The planner's runtime (schedule, plans, swing splines) lives in the system, not in the
+Context: one Simulator per planner instance; it restarts at every initialization.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from alma.control.references import PORT_SIZES
+from alma.control.terms import DynamicsTerms
+from alma.planning.config import Locomotion
+from alma.planning.locomotion import Command, LocomotionCore
+from alma.robot.model import load_robot_model
+
+OUTPUTS = ("contact_state", "com_ref", "torso_ref", "swing_feet_ref", "gripper_ref")
+
+
+class LocomotionPlanner(LeafSystem):
+    def __init__(self, config: Locomotion):
+        super().__init__()
+        self.set_name("locomotion_planner")
+        plant, _, model = load_robot_model()
+        self.model = model
+        self.config = config
+        self._terms = DynamicsTerms(plant, model)
+        self._period = 1.0 / config.rate_hz
+        self.core = LocomotionCore(config, model.legs)
+        self._state_port = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
+        self._command_port = self.DeclareVectorInputPort("base_velocity_command", 3)
+        self._refs = {name: self.DeclareDiscreteState(PORT_SIZES[name]) for name in OUTPUTS}
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
+        for name in OUTPUTS:
+            self.DeclareStateOutputPort(name, self._refs[name])
+
+    def _initialize(self, context, state):
+        self.core = LocomotionCore(self.config, self.model.legs)
+        self._step(context, state, context.get_time())
+
+    def _update(self, context, state):
+        self._step(context, state, context.get_time() + self._period)
+
+    def _step(self, context, state, t_ref: float):
+        x = self._state_port.Eval(context)
+        m = self.model
+        if not np.all(np.isfinite(x)):
+            return  # hold the last references; the WBC reports the bad state itself
+        terms = self._terms.update(x[: m.nq], x[m.nq :])
+        if self._command_port.HasValue(context):
+            vx, vy, wz = self._command_port.Eval(context)
+            command = Command(float(vx), float(vy), float(wz), self.core.command_at(t_ref).gait)
+        else:
+            command = self.core.command_at(t_ref)
+        refs = self.core.step(t_ref, terms, command).port_vectors()
+        for name in OUTPUTS:
+            state.get_mutable_discrete_state(self._refs[name]).set_value(refs[name])
