@@ -73,6 +73,11 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
         from alma.metrics_wbc import compute_wbc_metrics
 
         metrics.update(compute_wbc_metrics(built, context))
+    if scenario.locomotion is not None:
+        from alma.metrics_locomotion import compute_locomotion_metrics
+
+        metrics.update(compute_locomotion_metrics(scenario, state_log.sample_times(), state_log.data()))
+        metrics.update(built.references.core.diag.summary())
     metrics["scenario"] = scenario.name
     outputs: dict[str, str] = {}
     if options.record is not None and visualizer is not None:

@@ -57,12 +57,13 @@ class WholeBodyController(LeafSystem):
         if np.all(np.isfinite(x)):
             hold = hold_references(self.core.terms.update(x[: m.nq], x[m.nq :]), m.legs)
             state.get_mutable_abstract_state(self._hold).set_value(hold)
-            self._tick(context, state, hold)
+            # Other systems' outputs are not initialized yet: the first tick holds.
+            self._tick(context, state, hold, use_inputs=False)
 
-    def _references(self, context, hold) -> WbcReferences:
+    def _references(self, context, hold, use_inputs: bool = True) -> WbcReferences:
         vectors = hold.port_vectors()
         for name, port in self._ref_ports.items():
-            if port.HasValue(context):
+            if use_inputs and port.HasValue(context):
                 vectors[name] = port.Eval(context)
         return WbcReferences.from_ports(
             vectors["contact_state"], vectors["com_ref"], vectors["torso_ref"], vectors["swing_feet_ref"],
@@ -79,12 +80,12 @@ class WholeBodyController(LeafSystem):
                 state.get_mutable_abstract_state(self._hold).set_value(hold)
         self._tick(context, state, hold)
 
-    def _tick(self, context, state, hold):
+    def _tick(self, context, state, hold, use_inputs: bool = True):
         x = self._state_port.Eval(context)
         m = self.model
         q, u = x[: m.nq], x[m.nq :]
         finite = bool(np.all(np.isfinite(x))) and hold is not None
-        refs = self._references(context, hold) if finite else None
+        refs = self._references(context, hold, use_inputs) if finite else None
         out = self.core.step(q, u, refs) if finite else self.core._fallback(None, "non-finite estimated state", 0.0)
         self.last_output = out
         status = context.get_discrete_state(self._status).get_value().copy()

@@ -51,6 +51,17 @@ class PlannerDiagnostics:
     last_com_solve_s: float = 0.0
     footholds: dict = field(default_factory=dict)  # leg -> (2,) planned
     polygons: list = field(default_factory=list)  # upcoming support polygons (phases)
+    com_solve_times: list = field(default_factory=list)
+
+    def summary(self) -> dict:
+        times = np.asarray(self.com_solve_times) * 1e3
+        return {
+            "com_plan_solves": self.com_solves,
+            "com_plan_failures": self.com_failures,
+            "com_plan_infeasible": self.com_infeasible,
+            "foothold_failures": self.foothold_failures,
+            "com_plan_solve_ms_median": float(np.median(times)) if times.size else 0.0,
+        }
 
 
 class LocomotionCore:
@@ -203,6 +214,7 @@ class LocomotionCore:
                               self.nominal.com_height + self.ground, ground_height=self.ground)
         self.diag.com_solves += 1
         self.diag.last_com_solve_s = plan.solve_time
+        self.diag.com_solve_times.append(plan.solve_time)
         if not plan.ok:
             self.diag.com_failures += 1
         elif not plan.feasible:

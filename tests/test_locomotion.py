@@ -1,0 +1,35 @@
+"""Closed-loop locomotion: the planner (gait schedule, footholds, ZMP COM plan, swing legs)
+drives the WBC on the simulated robot and the base follows the velocity commands."""
+
+from __future__ import annotations
+
+import pytest
+
+from alma.run import RunOptions, run
+from alma.scenario import load_scenario
+
+
+def achieved(metrics, t0):
+    return next(s for s in metrics["velocity_segments"] if abs(s["t0"] - t0) < 1e-6)["achieved"]
+
+
+def test_trot_forward_short():
+    """Short form of `trot`: the first 7 s (0.5 m/s forward)."""
+    m = run(load_scenario("trot"), RunOptions(duration=7.0)).metrics
+    assert m["fell"] is False and m["nan_count"] == 0
+    assert m["qp_failures"] == 0 and m["fallback_ticks"] == 0 and m["torque_limit_violations"] == 0
+    vx, vy, wz = achieved(m, 3.0)
+    assert vx == pytest.approx(0.5, abs=0.05) and abs(vy) < 0.05 and abs(wz) < 0.05
+    assert m["max_roll_rad"] < 0.05 and m["max_pitch_rad"] < 0.05
+    assert m["com_plan_failures"] == 0
+
+
+@pytest.mark.slow
+def test_trot_full():
+    m = run(load_scenario("trot"), RunOptions()).metrics
+    assert m["fell"] is False and m["fallback_ticks"] == 0
+    assert m["velocity_tracking_rms_error"] < 0.05 and m["yaw_rate_tracking_rms_error"] < 0.05
+    vx, vy, wz = achieved(m, 8.0)
+    assert vy == pytest.approx(0.3, abs=0.05)
+    vx, vy, wz = achieved(m, 12.0)
+    assert wz == pytest.approx(0.5, abs=0.05)
