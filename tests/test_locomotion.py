@@ -33,3 +33,14 @@ def test_trot_full():
     assert vy == pytest.approx(0.3, abs=0.05)
     vx, vy, wz = achieved(m, 12.0)
     assert wz == pytest.approx(0.5, abs=0.05)
+
+
+def test_static_walk_short():
+    """Short form of `static_walk`: 6 s at 0.2 m/s, never fewer than three feet down."""
+    result = run(load_scenario("static_walk"), RunOptions(duration=6.0))
+    m = result.metrics
+    assert m["fell"] is False and m["fallback_ticks"] == 0 and m["qp_failures"] == 0
+    vx, vy, _ = achieved(m, 2.0)
+    assert vx == pytest.approx(0.2, abs=0.03) and abs(vy) < 0.03
+    contact = result.built.logs["contact_state"].FindLog(result.simulator.get_context()).data()[:4]
+    assert contact.sum(axis=0).min() >= 3

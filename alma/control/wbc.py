@@ -83,6 +83,9 @@ class WholeBodyControl:
         t = self.terms.update(q, u)
         self.last_terms = t
         t1 = time.perf_counter()
+        cfg = self.config
+        if np.abs(u[6:]).max() > cfg.abort_joint_speed or t.R_WB[2, 2] < np.cos(cfg.abort_tilt):
+            return self._fallback(t, "falling: joint speed or base tilt beyond the abort limits", t0)
         legs = self.model.legs
         stance = tuple(leg for i, leg in enumerate(legs) if refs.contact[i])
         L = Layout(self.model.nv, stance, bool(refs.contact[len(legs)]))

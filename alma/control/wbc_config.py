@@ -82,3 +82,7 @@ class Wbc:
     gripper_mode: str = "motion"  # initial mode: "motion" or "wrench"
     torso_adaptation: bool = False  # eq. (3) on (it is in `levels`; reaching scenarios enable it)
     adaptation_yaw_ratio: float = 0.5  # ω_z = ratio · ω_x in eq. (3)
+    # Beyond this joint speed (rad/s) or base tilt (rad) the robot is taken to be falling or
+    # flailing: the safe damped output replaces the solution (and says so).
+    abort_joint_speed: float = 25.0
+    abort_tilt: float = 1.2
