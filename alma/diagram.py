@@ -62,6 +62,11 @@ def build(scenario: Scenario, backend: str = "sim", meshcat=None) -> Built:
     logs, references = {}, None
     if isinstance(scenario.controller, Wbc):
         references, logs = _wire_wbc(builder, scenario, station, controller, period)
+    if scenario.pushes:
+        from alma.station.disturbances import PushGenerator
+
+        pusher = builder.AddSystem(PushGenerator(station.plant, scenario.pushes))
+        builder.Connect(pusher.GetOutputPort("spatial_forces"), station.diagram.GetInputPort(ports.SIM_APPLIED_SPATIAL_FORCE))
     for obj in scenario.scene_objects:
         if obj.attach == "world" and obj.grasp:
             logs[f"grasp_wrench_{obj.name}"] = _grasp_meter(builder, station, obj, period)

@@ -20,6 +20,7 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from alma.control.reference_plan import ReferencePlan
 from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - part of the schema
+from alma.station.disturbances import Push
 from alma.control.wbc_config import TaskGains, Wbc  # noqa: F401 - part of the scenario schema
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
@@ -125,6 +126,7 @@ class Scenario:
     controller: Controller = field(default_factory=JointPd)
     references: ReferencePlan = field(default_factory=ReferencePlan)  # scripted WBC references
     locomotion: typing.Optional[Locomotion] = None  # the locomotion planner (Sec. III)
+    pushes: list[Push] = field(default_factory=list)  # sim-only disturbances on robot bodies
     outputs: Outputs = field(default_factory=Outputs)
     # Acceptance thresholds for `fell` in metrics.
     fall_height_fraction: float = 0.6  # base below this fraction of the nominal height

@@ -44,3 +44,33 @@ def test_static_walk_short():
     assert vx == pytest.approx(0.2, abs=0.03) and abs(vy) < 0.03
     contact = result.built.logs["contact_state"].FindLog(result.simulator.get_context()).data()[:4]
     assert contact.sum(axis=0).min() >= 3
+
+
+def test_push_recovery():
+    """150 N for 0.15 s (22.5 N·s) on the base from the front, side and back while trotting:
+    the plan restarts from the measured state and the robot catches itself."""
+    result = run(load_scenario("push_recovery"), RunOptions())
+    m = result.metrics
+    assert m["fell"] is False and m["fallback_ticks"] == 0 and m["qp_failures"] == 0
+    assert m["max_roll_rad"] < 0.2 and m["max_pitch_rad"] < 0.2
+    # The pushes really moved it: the base ends displaced, and then stands its ground.
+    X = result.built.state_log.FindLog(result.simulator.get_context()).data()
+    assert abs(X[4, -1]) + abs(X[5, -1]) > 0.1
+    assert abs(X[4, -1] - X[4, -400]) < 0.02 and abs(X[5, -1] - X[5, -400]) < 0.02
+
+
+def test_pushes_are_applied_only_in_their_window():
+    from alma.station.disturbances import Push, PushGenerator
+    from alma.robot.model import load_robot_model
+
+    plant, _, _ = load_robot_model()
+    gen = PushGenerator(plant, [Push(t=1.0, duration=0.2, force=[0.0, 10.0, 0.0])])
+    ctx = gen.CreateDefaultContext()
+    for t, n in ((0.99, 0), (1.0, 1), (1.19, 1), (1.2, 0)):
+        ctx.SetTime(t)
+        forces = gen.GetOutputPort("spatial_forces").Eval(ctx)
+        assert len(forces) == n
+        if n:
+            assert list(forces[0].F_Bq_W.translational()) == [0.0, 10.0, 0.0]
+    with pytest.raises(ValueError, match="pushes"):
+        PushGenerator(plant, [Push(force=[float("nan"), 0, 0])])

@@ -142,7 +142,7 @@ class HierarchicalQP:
         self.reg, self.rank_tol, self.feas_tol = float(reg), float(rank_tol), float(feas_tol)
         self.fast_paths, self.validate = bool(fast_paths), bool(validate)
         self.prox_steps = int(prox_steps)
-        self._eye = {}
+        self._eye, self._probe = {}, {}
 
     @staticmethod
     def _accept(s: np.ndarray, mi: int, tol_own) -> bool:
@@ -343,6 +343,12 @@ class HierarchicalQP:
         else:
             Hz, fz = np.zeros((r, r)), np.zeros(r)
         Hz.flat[:: r + 1] += eps
+        if macc > 1:
+            Gacc, hacc = self._merge_duplicates(Gacc, hacc)
+            macc = Gacc.shape[0]
+        if mi > 1:
+            G, h, sc = self._merge_duplicates(G, h, sc)
+            mi = G.shape[0]
         if mi == 0:
             H, f, Gq, hq = Hz, fz, Gacc, hacc
         else:
@@ -376,6 +382,27 @@ class HierarchicalQP:
             if step <= 1e-8 * (1.0 + float(np.abs(x[:r]).max())):
                 break
         return x[:r], None
+
+    def _merge_duplicates(self, G, h, sc=False):
+        """Merge exactly repeated rows (active-set solvers can cycle on them — quadprog then
+        never returns). Higher rows (sc is False): keep the tightest bound of equal rows.
+        Own rows: equal (g, h) rows carry Σω max(0, g z − h)², i.e. one row with weight Σω."""
+        m, r = G.shape
+        rv = self._probe.get(r)
+        if rv is None:
+            rv = self._probe[r] = np.random.default_rng(r).standard_normal(r + 1)
+        key = G @ rv[:r]
+        if sc is not False:
+            key = key + rv[r] * h
+        uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
+        if uniq.shape[0] == m:
+            return (G, h) if sc is False else (G, h, sc)
+        if sc is False:
+            hmin = np.full(uniq.shape[0], np.inf)
+            np.minimum.at(hmin, inv, h)
+            return G[first], hmin
+        w = np.bincount(inv, weights=np.ones(m) if sc is None else sc * sc)
+        return G[first], h[first], np.sqrt(w)
 
     def _fail(self, k, names, msg, xi, reports, t0, t_start, rank):
         reports.append(LevelReport(k, names, "failed", None, rank, 0, None, _EMPTY,

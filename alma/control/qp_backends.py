@@ -48,12 +48,15 @@ QPBackend = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
                      Tuple[Optional[np.ndarray], Optional[str]]]
 
 #: Primal feasibility tolerance handed to DAQP (its default is 1e-6).
-DAQP_PRIMAL_TOL = 1e-10
+DAQP_PRIMAL_TOL = 1e-9
 #: Relative proximal weight of DAQP's fallback solve (see ``solve_daqp``).
 DAQP_EPS_PROX = 1e-4
 #: Proximal-iteration stopping tolerance handed to DAQP (its default is 1e-6).
 DAQP_ETA_PROX = 1e-12
 _EYE = {}
+#: (relative eps_prox, settings) of the successive DAQP attempts in :func:`solve_daqp`
+_DAQP_ATTEMPTS = ((DAQP_EPS_PROX, {"primal_tol": DAQP_PRIMAL_TOL, "eta_prox": DAQP_ETA_PROX}),
+                  (DAQP_EPS_PROX, {}), (100 * DAQP_EPS_PROX, {}))
 _DAQP_INF = 1e30
 _DAQP_BUFS = {}
 _DAQP_EXIT = {2: "soft optimal", 1: "optimal", -1: "infeasible", -2: "cycling",
@@ -87,25 +90,26 @@ def _daqp_message(flags) -> str:
 def solve_daqp(H: np.ndarray, f: np.ndarray, G: np.ndarray, h: np.ndarray):
     """DAQP via ``daqp.solve`` (min ½xᵀHx + fᵀx s.t. Gx ≤ h), proximal-point mode.
 
-    The hierarchy's level QPs have nearly singular H (ε-regularised directions, ε ~ 1e-9):
-    DAQP's LDP transform G R⁻¹ then has entries ~ε^(-1/2), which provokes false
-    "infeasible" verdicts and loose feasibility. DAQP's proximal-point iterations
-    (``eps_prox`` > 0) solve a sequence of well-conditioned QPs with H + ε'I and converge to
-    the solution for H, so they are always used here. On failure one plain attempt follows.
+    The level QPs have singular H (directions the level's objective does not see), which
+    DAQP's proximal-point iterations (``eps_prox`` > 0) handle exactly: a sequence of
+    well-conditioned QPs with H + ε'I(x − x_k) converging to a solution for H. (Feeding
+    DAQP an ε-regularised H instead gives G R⁻¹ entries ~ε^(-1/2), false "infeasible"
+    verdicts and loose feasibility.) On a failed attempt the next, looser one is tried;
+    the caller re-verifies feasibility, so a loose answer is never accepted unchecked.
     """
     if _daqp is None:  # pragma: no cover
         return None, "daqp is not installed"
     lo, sense = _daqp_buffers(h.shape[0])
-    eps = DAQP_EPS_PROX * max(1.0, float(np.trace(H)) / H.shape[0])
-    # daqp.solve takes raw pointers of its memoryviews: inputs must be C-contiguous.
-    x, _fval, flag, _info = _daqp.solve(H, f, G, h, lo, sense, primal_tol=DAQP_PRIMAL_TOL,
-                                        eps_prox=eps, eta_prox=DAQP_ETA_PROX)
-    if flag == 1:
-        return x, None
-    x2, _fval, flag2, _info = _daqp.solve(H, f, G, h, lo, sense, primal_tol=DAQP_PRIMAL_TOL)
-    if flag2 == 1:
-        return x2, None
-    return None, _daqp_message((flag, flag2))
+    scale = max(1.0, float(np.trace(H)) / H.shape[0])
+    flags = []
+    # tight first; then DAQP's default primal tolerance; then a stronger proximal weight
+    for eps, kw in _DAQP_ATTEMPTS:
+        # daqp.solve takes raw pointers of its memoryviews: inputs must be C-contiguous.
+        x, _fval, flag, _info = _daqp.solve(H, f, G, h, lo, sense, eps_prox=eps * scale, **kw)
+        if flag == 1:
+            return x, None
+        flags.append(flag)
+    return None, _daqp_message(flags)
 
 
 def solve_daqp_ldp(G: np.ndarray, h: np.ndarray):
