@@ -61,7 +61,7 @@ def build(scenario: Scenario, backend: str = "sim", meshcat=None) -> Built:
     period = 1.0 / scenario.controller.rate_hz
     logs, references = {}, None
     if isinstance(scenario.controller, Wbc):
-        references, logs = _wire_wbc(builder, scenario, station, controller, period)
+        references, logs = _wire_wbc(builder, scenario, station, controller, period, meshcat)
     if scenario.pushes:
         from alma.station.disturbances import PushGenerator
 
@@ -101,7 +101,7 @@ def _instance_names(plant):
     return [plant.GetModelInstanceName(ModelInstanceIndex(i)) for i in range(plant.num_model_instances())]
 
 
-def _wire_wbc(builder, scenario, station, controller, period):
+def _wire_wbc(builder, scenario, station, controller, period, meshcat=None):
     """Scripted references (if any) into the WBC; logs of references and WBC outputs."""
     from alma.control.references import PORT_SIZES
     from alma.control.reference_source import ScriptedReferences
@@ -114,6 +114,10 @@ def _wire_wbc(builder, scenario, station, controller, period):
         builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))
         for name in OUTPUTS:
             builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
+        if meshcat is not None:
+            from alma.viz.overlays import LocomotionOverlay
+
+            builder.AddSystem(LocomotionOverlay(meshcat, references, station.visualizer))
     elif not scenario.references.is_empty:
         references = builder.AddSystem(ScriptedReferences(scenario.references))
         builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))

@@ -48,7 +48,7 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
         simulator.set_target_realtime_rate(1.0)
     visualizer = built.station.visualizer
     if visualizer is not None:
-        frame_robot(meshcat)
+        frame_robot(meshcat, scenario.outputs.camera_target, scenario.outputs.camera_position)
         if options.record is not None:
             visualizer.StartRecording(set_transforms_while_recording=options.meshcat is not None)
     duration = options.duration if options.duration is not None else scenario.duration

@@ -111,6 +111,8 @@ class Outputs:
     metrics: bool = True  # metrics.json
     diagram: bool = True  # <name>.svg / .dot
     record_fps: float = 32.0
+    camera_position: list[float] = field(default_factory=lambda: [1.25, -1.45, 0.95])  # m, world
+    camera_target: list[float] = field(default_factory=lambda: [0.15, 0.0, 0.4])
 
 
 @dataclass

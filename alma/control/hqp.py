@@ -82,34 +82,48 @@ def _triu_mask(rows: int, cols: int) -> np.ndarray:
     return m
 
 
-def _factor(Mw: np.ndarray, ew: np.ndarray, tol: float):
-    """Pivoted QR of Mwᵀ → (rank, min-norm LS z of Mw z ≈ ew, basis of N(Mw), |R_rr|/|R_11|).
+class _Factor:
+    """Pivoted QR of Mwᵀ (Mwᵀ P = Q R): rank, minimum-norm least-squares z of Mw z ≈ ew,
+    orthonormal nullspace basis N = Q[:, rank:] (None ≡ identity when rank = 0; possibly 0
+    columns), and the *task-space* coordinates used by the full QP: with z = T v + N t,
+    ‖Mw z − ew‖² = ‖v − c‖² + const, i.e. T = Q1 K⁻¹ whitens the equality part.
+    K = R11ᵀ if the rows are independent (rank = rows), else the R of a QR of R1ᵀ."""
 
-    Mwᵀ P = Q R, so Mw[p] = Rᵀ Qᵀ; with Q1 = Q[:, :rank]: z = Q1 y, Rᵀ_{:rank} y ≈ ew[p].
-    The nullspace basis Q[:, rank:] (orthonormal, possibly 0 columns) is None when rank = 0,
-    meaning "identity" (nothing is fixed by this level).
-    """
-    me, r = Mw.shape
-    qr, jpvt, tau, _, info = _dgeqp3(Mw.T)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"dgeqp3 failed (info={info})")
-    dg = np.abs(qr.diagonal())          # non-increasing (column pivoting)
-    rank = dg.shape[0] if dg[-1] > tol else int(np.count_nonzero(dg > tol))
-    if rank == 0:
-        return 0, np.zeros(r), None, 0.0
-    if me < r:
-        a = np.zeros((r, r), order="F")
-        a[:, :me] = qr
-    else:
-        a = qr[:, :r]
-    Q, _, info = _dorgqr(a, tau)
-    ep = ew[jpvt - 1]
-    if rank == me:   # independent rows: R11ᵀ y = ep, triangular
-        y, info = _dtrtrs(qr[:me, :me], ep, trans=1)
-    else:            # conflicting rows: least squares with R1ᵀ (me × rank), full column rank
-        _, y, info = _dgels((qr[:rank] * _triu_mask(rank, me)).T, ep)
-        y = y[:rank]
-    return rank, Q[:, :rank] @ y, Q[:, rank:], float(dg[rank - 1] / dg[0])
+    __slots__ = ("rank", "z", "N", "Q1", "U", "trans", "c")
+
+    def __init__(self, Mw: np.ndarray, ew: np.ndarray, tol: float):
+        me, r = Mw.shape
+        qr, jpvt, tau, _, info = _dgeqp3(Mw.T)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"dgeqp3 failed (info={info})")
+        dg = np.abs(qr.diagonal())          # non-increasing (column pivoting)
+        rank = dg.shape[0] if dg[-1] > tol else int(np.count_nonzero(dg > tol))
+        self.rank = rank
+        if rank == 0:
+            self.z, self.N = np.zeros(r), None
+            return
+        if me < r:
+            a = np.zeros((r, r), order="F")
+            a[:, :me] = qr
+        else:
+            a = qr[:, :r]
+        Q, _, info = _dorgqr(a, tau)
+        ep = ew[jpvt - 1]
+        if rank == me:   # independent rows: R11ᵀ y = ep (triangular); v = R11ᵀ y, c = ep
+            y, info = _dtrtrs(qr[:me, :me], ep, trans=1)
+            self.U, self.trans, self.c = qr[:me, :me], 0, ep
+        else:            # conflicting rows: least squares with R1ᵀ (me × rank) = Q̃ R̃
+            lqr, y, info = _dgels((qr[:rank] * _triu_mask(rank, me)).T, ep)
+            y = y[:rank]
+            U = lqr[:rank, :rank] * _triu_mask(rank, rank)
+            self.U, self.trans, self.c = U, 1, U @ y
+        self.Q1 = Q[:, :rank]
+        self.z, self.N = self.Q1 @ y, Q[:, rank:]
+
+    def T(self) -> np.ndarray:
+        """T = Q1 K⁻¹ (r × rank), from one triangular solve."""
+        X, info = _dtrtrs(self.U, np.ascontiguousarray(self.Q1.T), trans=self.trans)
+        return X.T
 
 
 class HierarchicalQP:
@@ -139,6 +153,8 @@ class HierarchicalQP:
             solver, "__name__", "custom")
         self._backend = get_backend(solver)
         self._needs_pd = getattr(self._backend, "needs_pd", True)
+        # merge repeated rows before calling back-ends that may cycle forever on them
+        self._dedupe = getattr(self._backend, "merge_duplicates", True)
         self.reg, self.rank_tol, self.feas_tol = float(reg), float(rank_tol), float(feas_tol)
         self.fast_paths, self.validate = bool(fast_paths), bool(validate)
         self.prox_steps = int(prox_steps)
@@ -153,6 +169,8 @@ class HierarchicalQP:
 
     def _ldp(self, G: np.ndarray, h: np.ndarray):
         """min ½‖t‖² s.t. G t ≤ h (the back-end's ``ldp`` if it has one)."""
+        if self._dedupe and h.shape[0] > 1:
+            G, h = self._merge_duplicates(G, h)
         ldp = getattr(self._backend, "ldp", None)
         if ldp is not None:
             return ldp(G, h)
@@ -238,9 +256,10 @@ class HierarchicalQP:
             M = A if Z is None else A @ Z
             if me:
                 Mw, ew = (M, e) if sa is None else (M * sa[:, None], e * sa)
-                rank, z, N, rcond = _factor(Mw, ew, self.rank_tol * math.sqrt(fro2))
+                fac = _Factor(Mw, ew, self.rank_tol * math.sqrt(fro2))
+                rank, z, N = fac.rank, fac.z, fac.N
             else:
-                Mw, ew, rank, z, N, rcond = M, e, 0, np.zeros(r), None, 0.0
+                fac, rank, z, N = None, 0, np.zeros(r), None
             # constraint block in z: own rows on top of the higher-level rows; s = margins
             if mi:
                 G = C if Z is None else C @ Z
@@ -261,9 +280,7 @@ class HierarchicalQP:
                     z = z + (t if N is None else N @ t)
                     s = s - GN @ t
             if path is None:
-                # full column rank and well conditioned: H = MᵀM ≻ 0 needs no regularisation
-                well = rank == r and rcond >= 1e-4
-                z, msg = self._full_qp(Mw, ew, G, h, sc, Gacc, hacc, r, well)
+                z, msg = self._full_qp(fac, G, h, sc, Gacc, hacc, r)
                 if z is None:
                     return self._fail(k, names, msg, xi, reports, t0, t_start, rank)
                 path = "qp"
@@ -293,8 +310,8 @@ class HierarchicalQP:
                         # direction from the nullspace instead of keeping a degenerate row
                         Gv = G[~keep] if N is None else G[~keep] @ N
                         if Gv.shape[1]:
-                            _, _, Nv, _ = _factor(Gv, np.zeros(Gv.shape[0]), self.rank_tol
-                                               * math.sqrt(float(cn2[~keep].sum())))
+                            Nv = _Factor(Gv, np.zeros(Gv.shape[0]), self.rank_tol
+                                         * math.sqrt(float(cn2[~keep].sum()))).N
                             if Nv is not None:
                                 N = Nv if N is None else N @ Nv
                         G, s_own, tol_own, cn2 = G[keep], s_own[keep], tol_own[keep], cn2[keep]
@@ -325,63 +342,74 @@ class HierarchicalQP:
                                        time.perf_counter() - t0, "", sa, sc))
         return HQPResult(xi, True, tuple(reports), None, "ok", time.perf_counter() - t_start)
 
-    def _full_qp(self, Mw, ew, G, h, sc, Gacc, hacc, r, well=False):
-        """min ½‖Mw z − ew‖² + ½ε‖z‖² + ½‖w‖² s.t. Gs z − w ≤ hs (own), Gacc z ≤ hacc."""
-        me, macc = Mw.shape[0], Gacc.shape[0]
+    def _full_qp(self, fac, G, h, sc, Gacc, hacc, r):
+        """The level QP in task-space coordinates z = T v + N t (see :class:`_Factor`):
+
+            min ½‖v − c‖² + ½‖w‖² + ½ε‖t‖²  s.t.  Gs(Tv + Nt) − w ≤ hs,  Gacc(Tv + Nt) ≤ hacc
+
+        H = diag(1, ε, 1) is perfectly scaled whatever the conditioning of A_k Z (that moves
+        into the constraint rows, which active-set solvers handle); ε only touches the
+        nullspace directions t and its bias is removed by proximal refinement.
+        """
+        macc = Gacc.shape[0]
         mi = 0 if G is None else G.shape[0]
-        fro2 = float(np.einsum("ij,ij->", Mw, Mw)) if me else 0.0
-        backend = self._backend
-        if well and (mi == 0 or 1e-4 <= fro2 / r <= 1e8):
-            eps = 0.0                               # H ≻ 0 and well scaled against the slacks
-            backend = getattr(backend, "pd", backend)
-        elif self._needs_pd:
-            eps = self.reg * max(1.0, fro2 / r)
-        else:   # the back-end handles a singular H itself (DAQP's proximal mode)
-            eps = 0.0
-        if me:
-            Hz, fz = Mw.T @ Mw, -(Mw.T @ ew)
-        else:
-            Hz, fz = np.zeros((r, r)), np.zeros(r)
-        Hz.flat[:: r + 1] += eps
-        if macc > 1:
+        if macc > 1 and self._dedupe:
             Gacc, hacc = self._merge_duplicates(Gacc, hacc)
             macc = Gacc.shape[0]
-        if mi > 1:
+        if mi > 1 and self._dedupe:
             G, h, sc = self._merge_duplicates(G, h, sc)
             mi = G.shape[0]
-        if mi == 0:
-            H, f, Gq, hq = Hz, fz, Gacc, hacc
-        else:
+        rank = 0 if fac is None else fac.rank
+        N = None if fac is None else fac.N
+        Tm = fac.T() if rank else None
+        q = r if N is None else N.shape[1]
+        backend = self._backend
+        if q == 0:
+            eps = 0.0                               # H = I: well conditioned
+            backend = getattr(backend, "pd", backend)
+        else:   # back-ends accepting a singular H (DAQP's proximal mode) get ε = 0
+            eps = self.reg if self._needs_pd else 0.0
+        nv = rank + q + mi
+        diag = np.ones(nv)
+        diag[rank:rank + q] = eps
+        H = np.diag(diag)
+        f = np.zeros(nv)
+        if rank:
+            f[:rank] = -fac.c
+
+        def cols(X):   # X (rows × r) in z  →  rows × (rank + q) in (v, t)
+            XN = X if N is None else X @ N
+            return np.hstack((X @ Tm, XN)) if rank else XN
+        Gq = np.zeros((mi + macc, nv))
+        if mi:
             Gs, hs = (G, h) if sc is None else (G * sc[:, None], h * sc)
-            nv = r + mi
-            H = np.zeros((nv, nv))
-            H[:r, :r] = Hz
-            H.flat[r * (nv + 1):: nv + 1] = 1.0
-            f = np.zeros(nv)
-            f[:r] = fz
-            Gq = np.zeros((mi + macc, nv))
-            Gq[:mi, :r] = Gs
-            Gq[:mi, r:] = -self._I(mi)
-            Gq[mi:, :r] = Gacc
-            hq = np.concatenate((hs, hacc)) if macc else hs
-        if Gq.shape[0] == 0:
-            return np.linalg.solve(H, -f)[:r], None
-        Gq = np.ascontiguousarray(Gq)
-        x, msg = backend(H, f, Gq, hq)
-        if x is None:
-            return None, msg or "QP back-end failed"
-        f0 = f
-        for _ in range(self.prox_steps if eps else 0):   # proximal refinement: ε‖z − z_prev‖², same H
-            f = f0.copy()
-            f[:r] -= eps * x[:r]
-            x2, _ = self._backend(H, f, Gq, hq)
-            if x2 is None:   # keep the (valid, slightly biased) previous solution
-                break
-            step = float(np.abs(x2[:r] - x[:r]).max())
-            x = x2
-            if step <= 1e-8 * (1.0 + float(np.abs(x[:r]).max())):
-                break
-        return x[:r], None
+            Gq[:mi, :rank + q] = cols(Gs)
+            Gq[:mi, rank + q:] = -self._I(mi)
+        if macc:
+            Gq[mi:, :rank + q] = cols(Gacc)
+        hq = (np.concatenate((hs, hacc)) if macc else hs) if mi else hacc
+        if Gq.shape[0] == 0:   # (not reached: no constraints ⇒ closed form)
+            x = -f / np.where(diag > 0, diag, 1.0)
+        else:
+            x, msg = backend(H, f, Gq, hq)
+            if x is None:
+                return None, msg or "QP back-end failed"
+            f0 = f
+            for _ in range(self.prox_steps if eps else 0):   # ε‖t − t_prev‖², same H
+                f = f0.copy()
+                f[rank:rank + q] -= eps * x[rank:rank + q]
+                x2, _ = backend(H, f, Gq, hq)
+                if x2 is None:   # keep the (valid, slightly biased) previous solution
+                    break
+                step = float(np.abs(x2[rank:rank + q] - x[rank:rank + q]).max())
+                x = x2
+                if step <= 1e-8 * (1.0 + float(np.abs(x[rank:rank + q]).max())):
+                    break
+        t = x[rank:rank + q]
+        z = t if N is None else N @ t
+        if rank:
+            z = z + Tm @ x[:rank]
+        return z, None
 
     def _merge_duplicates(self, G, h, sc=False):
         """Merge exactly repeated rows (active-set solvers can cycle on them — quadprog then
@@ -394,9 +422,10 @@ class HierarchicalQP:
         key = G @ rv[:r]
         if sc is not False:
             key = key + rv[r] * h
-        uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
-        if uniq.shape[0] == m:
+        ks = np.sort(key)
+        if not (ks[1:] == ks[:-1]).any():   # (cheap common case: no repeated rows)
             return (G, h) if sc is False else (G, h, sc)
+        uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
         if sc is False:
             hmin = np.full(uniq.shape[0], np.inf)
             np.minimum.at(hmin, inv, h)

@@ -15,7 +15,10 @@ variant for a well-conditioned H ≻ 0, and ``needs_pd = False`` if it accepts a
 
 * ``"quadprog"`` — Goldfarb–Idnani dual active set (``quadprog.solve_qp``; it minimises
   ½xᵀGx − aᵀx s.t. Cᵀx ≥ b, so we pass a = −f, C = −Gᵀ, b = −h). Requires H ≻ 0.
-  The same algorithm ALMA uses on the robot (QuadProg++).
+  The same algorithm ALMA uses on the robot (QuadProg++). It has no iteration limit and
+  can loop forever on degenerate data (quadprog issues #32/#37; reproduced here with
+  repeated constraint rows), so the hierarchy merges exactly repeated rows before calling
+  it (``merge_duplicates``); other degenerate inputs remain a (rare) hang risk.
 * ``"daqp"`` — DAQP dual active set (Arnström et al. 2022): ``daqp.solve(H, f, A, bupper,
   blower, sense)`` with blower = −1e30 (DAQP's infinity), sense = 0 (inequality).
   Exit flag 1 = optimal; < 0 are failures (−1 infeasible, −2 cycling, −3 unbounded,
@@ -148,6 +151,8 @@ def solve_daqp_pd(H: np.ndarray, f: np.ndarray, G: np.ndarray, h: np.ndarray):
 solve_daqp.ldp = solve_daqp_ldp
 solve_daqp.pd = solve_daqp_pd
 solve_daqp.needs_pd = False      # proximal mode: H may be singular (PSD), no ε needed
+solve_daqp.merge_duplicates = False   # DAQP has iteration limits / cycling detection
+solve_quadprog.merge_duplicates = True   # quadprog can loop forever on repeated rows
 solve_quadprog.ldp = solve_quadprog_ldp
 
 BACKENDS = {"quadprog": solve_quadprog, "daqp": solve_daqp}

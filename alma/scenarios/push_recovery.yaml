@@ -13,3 +13,6 @@ pushes:
   - {t: 2.0, duration: 0.15, force: [-150.0, 0.0, 0.0]}   # from the front
   - {t: 4.5, duration: 0.15, force: [0.0, 150.0, 0.0]}    # from the right side
   - {t: 7.0, duration: 0.15, force: [150.0, 0.0, 0.0]}    # from behind
+outputs:
+  camera_position: [1.8, -2.2, 1.2]
+  camera_target: [0.0, 0.2, 0.35]

@@ -9,3 +9,6 @@ locomotion:
     - {t: 0.0, vx: 0.0}
     - {t: 1.0, vx: 0.2}
     - {t: 8.0, vx: 0.0, vy: 0.1}
+outputs:
+  camera_position: [1.6, -3.6, 1.8]
+  camera_target: [1.0, 0.2, 0.3]

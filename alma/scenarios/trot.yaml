@@ -15,3 +15,6 @@ locomotion:
     - {t: 11.0, vx: 0.0, vy: 0.0, yaw_rate: 0.5}
     - {t: 15.0, vx: 0.3, vy: 0.1, yaw_rate: 0.3}
     - {t: 19.0, vx: 0.0, vy: 0.0, yaw_rate: 0.0}
+outputs:
+  camera_position: [1.6, -3.6, 1.8]
+  camera_target: [1.0, 0.2, 0.3]

@@ -6,13 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-# Camera placement for the robot at the origin: front-left, above, looking at the torso.
-CAMERA_POSITION = np.array([1.25, -1.45, 0.95])
-CAMERA_TARGET = np.array([0.15, 0.0, 0.4])
-
-
-def frame_robot(meshcat, target=CAMERA_TARGET, position=CAMERA_POSITION) -> None:
-    """Points Meshcat's default camera at the robot (kept in StaticHtml replays)."""
+def frame_robot(meshcat, target, position) -> None:
+    """Points Meshcat's default camera (scenario `outputs.camera_*`; kept in StaticHtml replays)."""
     meshcat.SetCameraPose(np.asarray(position, float), np.asarray(target, float))
     meshcat.SetProperty("/Axes", "visible", False)
     meshcat.SetProperty("/Grid", "visible", False)
