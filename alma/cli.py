@@ -55,6 +55,11 @@ def cmd_run(args) -> int:
         f"(real-time factor {m['real_time_factor']:.2f}); fell={m['fell']}, "
         f"height drift {m['max_base_height_drift_m'] * 1000:.1f} mm, max |τ|/limit {m['max_torque_ratio']:.2f}"
     )
+    extras = [f"{key} {m[key]:.4g}" for key in (
+        "com_rms_error_m", "torso_rms_error_rad", "gripper_rms_error_m", "gripper_rms_error_rad",
+        "wrench_tracking_rel_error", "velocity_tracking_rms_error", "qp_failures", "fallback_ticks") if key in m]
+    if extras:
+        print("  " + ", ".join(extras))
     for kind, path in result.outputs.items():
         print(f"  {kind:12s} {path}")
     if args.meshcat and not args.no_wait and sys.stdin.isatty():
