@@ -33,15 +33,18 @@ Conventions and subtleties:
   ~3x cheaper than an SVD at these sizes); |R_ii| ≤ rank_tol·‖√ω A_k‖_F counts as zero. The
   threshold is relative to the *unprojected* task, so a task already fixed by higher levels
   (A_k Z = round-off) gets rank 0 instead of amplifying noise.
-* **Regularisation** (full-QP path only): ε‖z‖² with ε = reg·max(1, ‖√ω A_k Z‖²_F / dim z)
-  (the 1 is the unit curvature of the slack block). It makes H strictly positive definite
-  (quadprog needs it) and selects the z closest to ξ*_{k−1}. Its bias (≤ ε‖z*‖² on the level's
-  value, ~ε‖z*‖ on A_kξ and w — which lower levels then inherit as constraints) is removed by
-  proximal refinements: re-solve with ε‖z − z_prev‖² (same H; bias × ε/(ε + curvature) per
-  step), up to ``prox_steps`` times until the step is below 1e-8 relative. No ε is used when
-  A_k Z has full column rank and is well conditioned (|R_rr|/|R_11| ≥ 1e-4), nor for
-  back-ends that accept a singular H (DAQP in proximal-point mode, ``needs_pd = False``).
-  The closed-form and least-distance paths are unregularised.
+* **Full QP in task-space coordinates**: with the factorisation above, z = T v + N t where
+  v are the (whitened) values of the level's equality rows, ‖√ω(A_k ξ − b_k)‖² = ‖v − c‖² +
+  const, and t spans N(A_k Z). The QP in (v, t, w) has H = diag(I, εI, I): perfectly scaled
+  however ill-conditioned A_k Z is (that moves into the constraint rows).
+* **Regularisation**: only the nullspace directions t — which the level's objective does
+  not see except through slacks — get ε = ``reg`` (relative to the unit curvature of v and
+  w), making H ≻ 0 for quadprog and choosing the t closest to ξ*_{k−1}. Its bias on the
+  slacks is removed by proximal refinement (re-solve with ε‖t − t_prev‖², same H) up to
+  ``prox_steps`` times until the step is below 1e-8 relative. DAQP gets ε = 0 and handles
+  the singular H with its own proximal-point iterations (``needs_pd = False``). The
+  closed-form and least-distance paths are unregularised.
+* **Repeated rows** are merged before calling quadprog (it can loop forever on them).
 * **Fast paths** (exact; ``fast_paths=True``): the minimisers of the equality part are
   exactly z_ls + N t (z_ls: minimum-norm least squares). (1) If z_ls satisfies every
   inequality (own rows within τ, higher rows exactly) it is optimal — in particular a level
@@ -130,17 +133,18 @@ class HierarchicalQP:
     """Strict-priority cascade solver for ξ ∈ Rⁿ (see the module docstring for the maths).
 
     ``solver``: "quadprog" | "daqp" | callable ``(H, f, G, h) -> (x | None, None | message)``
-    solving min ½xᵀHx + fᵀx s.t. Gx ≤ h. ``reg``: relative Tikhonov weight ε. ``rank_tol``:
+    solving min ½xᵀHx + fᵀx s.t. Gx ≤ h. ``reg``: Tikhonov weight ε on the nullspace
+    directions of a full-QP level (relative to the unit task-space curvature). ``rank_tol``:
     relative rank threshold. ``feas_tol``: inequality tolerance τ handed down the hierarchy.
     ``fast_paths``: exact closed-form / least-distance shortcuts (False: every level with
     inequalities goes through the full QP — useful to benchmark the back-ends).
     ``validate``: re-check finiteness at every solve (Tasks already check on creation).
     ``prox_steps``: at most this many proximal refinements of a full-QP level (re-solve
     with ε‖z − z_prev‖²; stops once the step is below 1e-8 relative).
-    The object only caches identity matrices; it is cheap and not thread-safe.
+    The object only caches small constant arrays; it is cheap and not thread-safe.
     """
 
-    def __init__(self, n: int, *, solver: Union[str, QPBackend] = "quadprog",
+    def __init__(self, n: int, *, solver: Union[str, QPBackend] = "daqp",
                  reg: float = 1e-9, rank_tol: float = 1e-9, feas_tol: float = 1e-8,
                  fast_paths: bool = True, validate: bool = True, prox_steps: int = 3):
         if isinstance(n, bool) or int(n) != n or n < 1:
@@ -282,17 +286,17 @@ class HierarchicalQP:
             if path is None:
                 z, msg = self._full_qp(fac, G, h, sc, Gacc, hacc, r)
                 if z is None:
-                    return self._fail(k, names, msg, xi, reports, t0, t_start, rank)
+                    return self._fail(k, names, msg, xi, reports, t0, t_start, rank, e, h, sa, sc)
                 path = "qp"
                 s = hall - Gall @ z
             # ---- verify: never hand out an unchecked point
             if not math.isfinite(float(z.sum())):
                 return self._fail(k, names, f"{path} step is not finite", xi, reports, t0,
-                                  t_start, rank)
+                                  t_start, rank, e, h, sa, sc)
             if macc and path != "closed-form" and float((s[mi:] + tacc).min()) < 0.0:
                 return self._fail(k, names, f"{path} step violates a higher-priority inequality"
                                   f" by {-float(s[mi:].min()):.3g}", xi, reports, t0,
-                                  t_start, rank)
+                                  t_start, rank, e, h, sa, sc)
             w = np.maximum(-s[:mi], 0.0) if mi else _EMPTY   # = max(0, C ξ*_k − d)
             xi = xi + (z if Z is None else Z @ z)
             ea = M @ z - e                                   # = A ξ*_k − b
@@ -433,9 +437,10 @@ class HierarchicalQP:
         w = np.bincount(inv, weights=np.ones(m) if sc is None else sc * sc)
         return G[first], h[first], np.sqrt(w)
 
-    def _fail(self, k, names, msg, xi, reports, t0, t_start, rank):
-        reports.append(LevelReport(k, names, "failed", None, rank, 0, None, _EMPTY,
-                                   time.perf_counter() - t0, msg))
+    def _fail(self, k, names, msg, xi, reports, t0, t_start, rank, e, h, sa, sc):
+        # the failed level's residual / slacks are those of the returned ξ (levels above)
+        reports.append(LevelReport(k, names, "failed", None, rank, 0, -e, np.maximum(-h, 0.0),
+                                   time.perf_counter() - t0, msg, sa, sc))
         above = f"levels 0..{k - 1}" if k else "no level (ξ = 0)"
         message = (f"level {k} (tasks: {', '.join(repr(s) for s in names)}) failed with "
                    f"solver {self.solver_name!r}: {msg}; returning the solution of {above}")
@@ -443,7 +448,7 @@ class HierarchicalQP:
 
 
 def solve(levels: Sequence[Sequence[Task]], n: int, *,
-          solver: Union[str, QPBackend] = "quadprog", reg: float = 1e-9,
+          solver: Union[str, QPBackend] = "daqp", reg: float = 1e-9,
           rank_tol: float = 1e-9, feas_tol: float = 1e-8, fast_paths: bool = True,
           validate: bool = True, prox_steps: int = 3) -> HQPResult:
     """One-shot wrapper around :class:`HierarchicalQP` (same parameters)."""

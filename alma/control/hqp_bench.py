@@ -103,6 +103,21 @@ def build_problem(rng: np.random.Generator, n_feet: int = 4, gripper_contact: bo
     return [level0, level1, level2], n
 
 
+def stack_levels(levels):
+    """One Task per level (what a controller that assembles its rows per level passes)."""
+    out = []
+    for k, level in enumerate(levels):
+        n = level[0].n
+        A = np.vstack([t.A for t in level])
+        b = np.concatenate([t.b for t in level])
+        C = np.vstack([t.C for t in level])
+        d = np.concatenate([t.d for t in level])
+        out.append([Task(f"level{k}", A=A if A.shape[0] else None, b=b if A.shape[0] else None,
+                         C=C if C.shape[0] else None, d=d if C.shape[0] else None)])
+        assert out[-1][0].n == n
+    return out
+
+
 def _stats(x):
     x = np.asarray(x) * 1e6
     return np.median(x), np.percentile(x, 99)
@@ -121,7 +136,8 @@ def _environment() -> str:
     return f"python {platform.python_version()}, {pkgs}; CPU: {cpu}"
 
 
-def run(problems=200, repeat=5, seed=0, scenarios=None, solvers=("quadprog", "daqp")):
+def run(problems=200, repeat=5, seed=0, scenarios=None, solvers=("quadprog", "daqp"),
+        stacked=False):
     print(_environment())
     print("times per level and total per solve(), wall clock incl. Python overhead [µs]")
     scenarios = scenarios or [("4 feet (n=36)", 4, False), ("2 feet, trot (n=30)", 2, False),
@@ -129,6 +145,8 @@ def run(problems=200, repeat=5, seed=0, scenarios=None, solvers=("quadprog", "da
     for title, n_feet, grip in scenarios:
         rng = np.random.default_rng(seed)
         probs = [build_problem(rng, n_feet, grip) for _ in range(problems)]
+        if stacked:
+            probs = [(stack_levels(lv), n) for lv, n in probs]
         n = probs[0][1]
         for fast in (True, False):
             hqps = {s: HierarchicalQP(n, solver=s, fast_paths=fast) for s in solvers}
@@ -173,8 +191,10 @@ def main(argv=None):
     ap.add_argument("--problems", type=int, default=200)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--stacked", action="store_true",
+                    help="pass one pre-stacked Task per level instead of one per task")
     args = ap.parse_args(argv)
-    run(args.problems, args.repeat, args.seed)
+    run(args.problems, args.repeat, args.seed, stacked=args.stacked)
 
 
 if __name__ == "__main__":

@@ -136,7 +136,8 @@ class LevelReport:
     ``slacks`` w_k = max(0, C_k ξ − d_k) (unweighted, stacked over the level's tasks).
     ``status``: "optimal" | "skipped" (nullspace of the levels above is empty) | "empty" |
     "failed"; ``path``: "closed-form" | "ldp" | "qp" | None; ``rank`` = rank of
-    √ω A_k Z_{k−1}; ``nullspace_dim`` = columns of Z_k after this level.
+    √ω A_k Z_{k−1}; ``nullspace_dim`` = columns of Z_k after this level. For a failed level
+    residual / slacks are those of the returned ξ (the solution of the levels above).
     """
 
     __slots__ = ("index", "task_names", "status", "path", "rank", "nullspace_dim",

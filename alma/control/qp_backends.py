@@ -4,17 +4,19 @@ Every back-end solves the same *internal* problem form::
 
     minimise   ½ xᵀ H x + fᵀ x      subject to   G x ≤ h
 
-with ``H`` symmetric, strictly positive definite (the caller guarantees it, see the
-regularisation in :mod:`alma.control.hqp`), ``G`` of shape (m, n), m ≥ 1. A back-end is
-a plain callable ``backend(H, f, G, h) -> (x, status)`` returning ``(x, None)`` on success
-and ``(None, "message")`` on any failure; it never raises for a numerical failure and
-never returns an unchecked iterate. Arrays are passed C-contiguous float64. A back-end may
-carry an ``ldp(G, h)`` attribute for the least-distance special case H = I, f = 0, a ``pd``
-variant for a well-conditioned H ≻ 0, and ``needs_pd = False`` if it accepts a singular
-(positive semi-definite) H, in which case the caller adds no regularisation.
+with ``H`` symmetric positive definite (semi-definite if the back-end says it copes, below)
+and ``G`` of shape (m, n), m ≥ 1. A back-end is a plain callable
+``backend(H, f, G, h) -> (x, status)`` returning ``(x, None)`` on success and
+``(None, "message")`` on any failure; it never raises for a numerical failure (the caller
+re-verifies every point it gets). Arrays are passed C-contiguous float64 and must not be
+modified. Optional attributes: ``ldp(G, h)`` for the least-distance case H = I, f = 0;
+``pd(H, f, G, h)`` for a well-conditioned H ≻ 0; ``needs_pd = False`` if a singular H is
+fine (the caller then adds no regularisation); ``merge_duplicates = False`` if repeated
+constraint rows are harmless (default True: the caller merges them first).
 
 * ``"quadprog"`` — Goldfarb–Idnani dual active set (``quadprog.solve_qp``; it minimises
-  ½xᵀGx − aᵀx s.t. Cᵀx ≥ b, so we pass a = −f, C = −Gᵀ, b = −h). Requires H ≻ 0.
+  ½xᵀGx − aᵀx s.t. Cᵀx ≥ b, so we pass a = −f, C = −Gᵀ, b = −h). Requires H ≻ 0; raises
+  ValueError for "constraints are inconsistent" / "G is not positive definite".
   The same algorithm ALMA uses on the robot (QuadProg++). It has no iteration limit and
   can loop forever on degenerate data (quadprog issues #32/#37; reproduced here with
   repeated constraint rows), so the hierarchy merges exactly repeated rows before calling
@@ -52,7 +54,7 @@ QPBackend = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
 
 #: Primal feasibility tolerance handed to DAQP (its default is 1e-6).
 DAQP_PRIMAL_TOL = 1e-9
-#: Relative proximal weight of DAQP's fallback solve (see ``solve_daqp``).
+#: Relative proximal weight ε' of DAQP's proximal-point mode (see ``solve_daqp``).
 DAQP_EPS_PROX = 1e-4
 #: Proximal-iteration stopping tolerance handed to DAQP (its default is 1e-6).
 DAQP_ETA_PROX = 1e-12

@@ -70,7 +70,7 @@ class Wbc:
     """Whole-body controller by hierarchical optimization over ξ = [u̇; λ] (Sec. IV)."""
 
     rate_hz: float = 400.0
-    solver: str = "quadprog"  # or "daqp"
+    solver: str = "daqp"  # or "quadprog" (Goldfarb–Idnani; can loop forever on degenerate rows, quadprog#32)
     levels: list[list[str]] = field(default_factory=_default_levels)
     gains: dict[str, TaskGains] = field(default_factory=_default_gains)
     friction_coefficient: float = 0.6  # the controller's μ (not told the ground's)

@@ -269,7 +269,8 @@ def _pinv_abs(M, tol):
 @settings(max_examples=150, deadline=None)
 @given(hier, st.sampled_from(SOLVERS))
 def test_equality_only_matches_pseudoinverse_cascade(params, solver):
-    """Siciliano–Slotine: x_k = x_{k−1} + (A_k N_{k−1})⁺(b_k − A_k x_{k−1}), N_k = N − (A_kN)⁺A_kN."""
+    """Siciliano–Slotine: x_k = x_{k−1} + (A_k N_{k−1})⁺(b_k − A_k x_{k−1}),
+    N_k = N_{k−1} − (A_k N_{k−1})⁺ A_k N_{k−1}."""
     seed, n, L = params
     rng = np.random.default_rng(seed)
     levels = []
@@ -407,6 +408,7 @@ def test_backend_failure_is_reported_with_solution_of_levels_above():
     np.testing.assert_allclose(res.xi, [1.0, 1.0], atol=1e-12)   # level 0's solution
     assert res.levels[0].status == "optimal" and res.levels[1].status == "failed"
     assert res.levels[1].message == "forced failure"
+    assert res.levels[1].residual == pytest.approx(2.0) and res.levels[1].slacks[0] == 6.0
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
