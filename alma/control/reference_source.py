@@ -8,7 +8,6 @@ at the context time.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from alma.control.reference_plan import ReferencePlan, ReferencePlanner
@@ -26,33 +25,45 @@ class ScriptedReferences(LeafSystem):
         self._terms = DynamicsTerms(plant, model)
         self._planner = ReferencePlanner(plan)
         self._state_port = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
-        self._hold = self.DeclareAbstractState(AbstractValue.Make(None))
-        self.DeclareInitializationUnrestrictedUpdateEvent(self._capture)
+        # The hold references as a vector (cheap to copy; an abstract value is deep-copied).
+        self._hold = self.DeclareDiscreteState(1 + sum(PORT_SIZES.values()))
+        self.DeclareInitializationDiscreteUpdateEvent(self._capture)
         for name, size in PORT_SIZES.items():
             self.DeclareVectorOutputPort(
                 name, size, lambda context, out, name=name: out.SetFromVector(self._refs(context)[name]),
-                prerequisites_of_calc={self.time_ticket(), self.abstract_state_ticket(self._hold)},
+                prerequisites_of_calc={self.time_ticket(), self.discrete_state_ticket(self._hold),
+                                       self.input_port_ticket(self._state_port.get_index())},
             )
         self._cache_key = None
         self._cache = None
 
     def _capture(self, context, state):
+        vectors = self._measured_hold(context).port_vectors()
+        state.get_mutable_vector(self._hold).SetFromVector(
+            np.concatenate([[1.0]] + [vectors[name] for name in PORT_SIZES]))
+
+    def _measured_hold(self, context):
         x = self._state_port.Eval(context)
         m = self._model
-        hold = hold_references(self._terms.update(x[: m.nq], x[m.nq :]), m.legs)
-        state.get_mutable_abstract_state(self._hold).set_value(hold)
+        return hold_references(self._terms.update(x[: m.nq], x[m.nq :]), m.legs)
 
     def _refs(self, context) -> dict[str, np.ndarray]:
-        hold = context.get_abstract_state(self._hold).get_value()
-        if hold is None:
+        v = context.get_discrete_state(self._hold).get_value()
+        t = context.get_time()
+        key = (t, v[0] > 0.5)
+        if self._cache_key == key and v[0] > 0.5:
+            return self._cache
+        if v[0] > 0.5:
+            from alma.control.wbc_system import _from_vectors
+
+            vectors, i = {}, 1
+            for name, size in PORT_SIZES.items():
+                vectors[name], i = v[i : i + size], i + size
+            hold = _from_vectors(vectors)
+        else:
             # Before (or during) initialization, e.g. evaluated by another system's
             # initialization event: the same hold references the capture will store.
-            x = self._state_port.Eval(context)
-            m = self._model
-            hold = hold_references(self._terms.update(x[: m.nq], x[m.nq :]), m.legs)
-        t = context.get_time()
-        key = (t, id(hold))
-        if self._cache_key != key:
-            self._cache = self._planner.evaluate(t, hold).port_vectors()
-            self._cache_key = key
+            hold = self._measured_hold(context)
+        self._cache = self._planner.evaluate(t, hold).port_vectors()
+        self._cache_key = key
         return self._cache

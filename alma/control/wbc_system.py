@@ -14,7 +14,6 @@ QP failures, fallback ticks, clamp ticks] — the last three are totals since th
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from alma.control.references import PORT_SIZES, WbcReferences, hold_references
@@ -23,6 +22,11 @@ from alma.control.wbc_config import TASK_NAMES, Wbc
 from alma.robot.model import load_robot_model
 
 STATUS_SIZE = 5
+
+
+def _from_vectors(v: dict) -> WbcReferences:
+    return WbcReferences.from_ports(v["contact_state"], v["com_ref"], v["torso_ref"], v["swing_feet_ref"],
+                                    v["gripper_ref"], v["gripper_wrench_ref"], v["gripper_mode"])
 
 
 class WholeBodyController(LeafSystem):
@@ -40,9 +44,11 @@ class WholeBodyController(LeafSystem):
         self._wrench = self.DeclareDiscreteState(3 * len(model.legs) + 6)
         self._errors = self.DeclareDiscreteState(len(TASK_NAMES))
         self._status = self.DeclareDiscreteState(STATUS_SIZE)
-        self._hold = self.DeclareAbstractState(AbstractValue.Make(None))
-        self.DeclareInitializationUnrestrictedUpdateEvent(self._capture)
-        self.DeclarePeriodicUnrestrictedUpdateEvent(1.0 / config.rate_hz, 0.0, self._update)
+        # The hold references as one vector ([valid; port vectors]): discrete state is cheap to
+        # copy at every update, where an abstract (Python) value would be deep-copied.
+        self._hold = self.DeclareDiscreteState(1 + sum(PORT_SIZES.values()))
+        self.DeclareInitializationDiscreteUpdateEvent(self._capture)
+        self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate_hz, 0.0, self._update)
         self.DeclareStateOutputPort("actuation", self._tau)
         self.DeclareStateOutputPort("contact_wrenches", self._wrench)
         self.DeclareStateOutputPort("task_errors", self._errors)
@@ -52,32 +58,42 @@ class WholeBodyController(LeafSystem):
     def _capture(self, context, state):
         """At initialization: the references that hold the measured configuration, and a
         first tick, so the torque output is meaningful before the first periodic update."""
-        x = self._state_port.Eval(context)
-        m = self.model
-        if np.all(np.isfinite(x)):
-            hold = hold_references(self.core.terms.update(x[: m.nq], x[m.nq :]), m.legs)
-            state.get_mutable_abstract_state(self._hold).set_value(hold)
+        hold = self._capture_hold(context, state)
+        if hold is not None:
             # Other systems' outputs are not initialized yet: the first tick holds.
             self._tick(context, state, hold, use_inputs=False)
+
+    def _capture_hold(self, context, state) -> WbcReferences | None:
+        x = self._state_port.Eval(context)
+        m = self.model
+        if not np.all(np.isfinite(x)):
+            return None
+        hold = hold_references(self.core.terms.update(x[: m.nq], x[m.nq :]), m.legs)
+        vectors = hold.port_vectors()
+        state.get_mutable_vector(self._hold).SetFromVector(
+            np.concatenate([[1.0]] + [vectors[name] for name in PORT_SIZES]))
+        return hold
+
+    def _stored_hold(self, context) -> WbcReferences | None:
+        v = context.get_discrete_state(self._hold).get_value()
+        if v[0] < 0.5:
+            return None
+        vectors, i = {}, 1
+        for name, size in PORT_SIZES.items():
+            vectors[name], i = v[i : i + size], i + size
+        return _from_vectors(vectors)
 
     def _references(self, context, hold, use_inputs: bool = True) -> WbcReferences:
         vectors = hold.port_vectors()
         for name, port in self._ref_ports.items():
             if use_inputs and port.HasValue(context):
                 vectors[name] = port.Eval(context)
-        return WbcReferences.from_ports(
-            vectors["contact_state"], vectors["com_ref"], vectors["torso_ref"], vectors["swing_feet_ref"],
-            vectors["gripper_ref"], vectors["gripper_wrench_ref"], vectors["gripper_mode"],
-        )
+        return _from_vectors(vectors)
 
     def _update(self, context, state):
-        hold = context.get_abstract_state(self._hold).get_value()
+        hold = self._stored_hold(context)
         if hold is None:  # the initial state was not finite: there is nothing to hold yet
-            x = self._state_port.Eval(context)
-            if np.all(np.isfinite(x)):
-                m = self.model
-                hold = hold_references(self.core.terms.update(x[: m.nq], x[m.nq :]), m.legs)
-                state.get_mutable_abstract_state(self._hold).set_value(hold)
+            hold = self._capture_hold(context, state)
         self._tick(context, state, hold)
 
     def _tick(self, context, state, hold, use_inputs: bool = True):
@@ -94,7 +110,7 @@ class WholeBodyController(LeafSystem):
         status[2] += out.status == STATUS_LOWER_LEVEL_FAILED or out.status == STATUS_FALLBACK and "failed" in out.message
         status[3] += out.status == STATUS_FALLBACK
         status[4] += out.clamped > 0
-        state.get_mutable_discrete_state(self._tau).set_value(out.tau)
-        state.get_mutable_discrete_state(self._wrench).set_value(out.wrenches)
-        state.get_mutable_discrete_state(self._errors).set_value(out.task_errors)
-        state.get_mutable_discrete_state(self._status).set_value(status)
+        state.get_mutable_vector(self._tau).SetFromVector(out.tau)
+        state.get_mutable_vector(self._wrench).SetFromVector(out.wrenches)
+        state.get_mutable_vector(self._errors).SetFromVector(out.task_errors)
+        state.get_mutable_vector(self._status).SetFromVector(status)
