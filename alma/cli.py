@@ -47,6 +47,7 @@ def cmd_run(args) -> int:
             record=record,
             metrics=metrics,
             diagram_dir=diagram_dir,
+            gamepad=args.gamepad,
         ),
     )
     m = result.metrics
@@ -119,6 +120,8 @@ def make_parser() -> argparse.ArgumentParser:
     s.add_argument("--meshcat", action="store_true", help="start Meshcat, print its URL and show the run live")
     s.add_argument("--no-wait", action="store_true", help="with --meshcat: exit at the end instead of waiting")
     s.add_argument("--realtime", action="store_true", help="pace the simulation at real time")
+    s.add_argument("--gamepad", action="store_true",
+                   help="with --meshcat and a locomotion scenario: sticks command vx, vy, yaw rate; button A toggles stand/gait")
     s.add_argument("--record", metavar="PATH.html", help="write a self-contained Meshcat replay")
     s.add_argument("--metrics", metavar="PATH.json", help="write the run's metrics as flat JSON")
     s.add_argument("--out", metavar="DIR", help="write replay.html, metrics.json and the diagram here")

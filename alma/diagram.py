@@ -44,7 +44,7 @@ def make_controller(scenario: Scenario, model):
     raise ValueError(f"controller type {type(c).__name__} is not supported")
 
 
-def build(scenario: Scenario, backend: str = "sim", meshcat=None) -> Built:
+def build(scenario: Scenario, backend: str = "sim", meshcat=None, gamepad: bool = False) -> Built:
     if backend != "sim":
         raise ValueError(f"backend {backend!r} is not available (known: sim)")
     builder = DiagramBuilder()
@@ -61,7 +61,7 @@ def build(scenario: Scenario, backend: str = "sim", meshcat=None) -> Built:
     period = 1.0 / scenario.controller.rate_hz
     logs, references = {}, None
     if isinstance(scenario.controller, Wbc):
-        references, logs = _wire_wbc(builder, scenario, station, controller, period, meshcat)
+        references, logs = _wire_wbc(builder, scenario, station, controller, period, meshcat, gamepad)
     if scenario.pushes:
         from alma.station.disturbances import PushGenerator
 
@@ -101,7 +101,7 @@ def _instance_names(plant):
     return [plant.GetModelInstanceName(ModelInstanceIndex(i)) for i in range(plant.num_model_instances())]
 
 
-def _wire_wbc(builder, scenario, station, controller, period, meshcat=None):
+def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, gamepad=False):
     """Scripted references (if any) into the WBC; logs of references and WBC outputs."""
     from alma.control.references import PORT_SIZES
     from alma.control.reference_source import ScriptedReferences
@@ -118,6 +118,16 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None):
             from alma.viz.overlays import LocomotionOverlay
 
             builder.AddSystem(LocomotionOverlay(meshcat, references, station.visualizer))
+        if gamepad:
+            if meshcat is None:
+                raise ValueError("the gamepad is read from the Meshcat page: use it with --meshcat")
+            from alma.planning.gamepad import GamepadCommand
+
+            names = references.gait_names
+            walk = scenario.locomotion.gait if scenario.locomotion.gait != "stand" else "trot"
+            pad = builder.AddSystem(GamepadCommand(meshcat, (names.index("stand"), names.index(walk))))
+            builder.Connect(pad.GetOutputPort("base_velocity_command"), references.GetInputPort("base_velocity_command"))
+            builder.Connect(pad.GetOutputPort("gait_command"), references.GetInputPort("gait_command"))
     elif not scenario.references.is_empty:
         references = builder.AddSystem(ScriptedReferences(scenario.references))
         builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))

@@ -23,6 +23,7 @@ class RunOptions:
     record: Path | None = None  # replay HTML path
     metrics: Path | None = None  # metrics JSON path
     diagram_dir: Path | None = None
+    gamepad: bool = False  # base velocity and gait from the gamepad on the Meshcat page
 
 
 @dataclass
@@ -41,7 +42,7 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
         from pydrake.geometry import Meshcat
 
         meshcat = Meshcat()
-    built = build(scenario, meshcat=meshcat)
+    built = build(scenario, meshcat=meshcat, gamepad=options.gamepad)
     simulator = Simulator(built.diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     if options.realtime:

@@ -74,3 +74,20 @@ def test_pushes_are_applied_only_in_their_window():
             assert list(forces[0].F_Bq_W.translational()) == [0.0, 10.0, 0.0]
     with pytest.raises(ValueError, match="pushes"):
         PushGenerator(plant, [Push(force=[float("nan"), 0, 0])])
+
+
+def test_gamepad_wiring_without_a_gamepad_stands_in_place():
+    """`alma run trot --meshcat --gamepad` with no gamepad on the page: zero command."""
+    from pydrake.geometry import Meshcat
+    from pydrake.systems.analysis import Simulator
+
+    from alma.diagram import build
+
+    built = build(load_scenario("trot"), meshcat=Meshcat(), gamepad=True)
+    sim = Simulator(built.diagram)
+    sim.Initialize()
+    sim.AdvanceTo(1.5)
+    x = built.state_log.FindLog(sim.get_context()).data()
+    assert abs(x[4, -1]) < 0.05 and x[6, -1] > 0.45  # trotting in place, not walking off
+    with pytest.raises(ValueError, match="--meshcat"):
+        build(load_scenario("trot"), gamepad=True)

@@ -37,6 +37,9 @@ class LocomotionPlanner(LeafSystem):
         self.core = LocomotionCore(config, model.legs)
         self._state_port = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
         self._command_port = self.DeclareVectorInputPort("base_velocity_command", 3)
+        # Optional: an index into `gait_names` (a gamepad's toggle); negative = no request.
+        self._gait_port = self.DeclareVectorInputPort("gait_command", 1)
+        self.gait_names = tuple(self.core.gaits)
         self._refs = {name: self.DeclareDiscreteState(PORT_SIZES[name]) for name in OUTPUTS}
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
@@ -56,11 +59,14 @@ class LocomotionPlanner(LeafSystem):
         if not np.all(np.isfinite(x)):
             return  # hold the last references; the WBC reports the bad state itself
         terms = self._terms.update(x[: m.nq], x[m.nq :])
+        command = self.core.command_at(t_ref)
         if self._command_port.HasValue(context):
             vx, vy, wz = self._command_port.Eval(context)
-            command = Command(float(vx), float(vy), float(wz), self.core.command_at(t_ref).gait)
-        else:
-            command = self.core.command_at(t_ref)
+            command = Command(float(vx), float(vy), float(wz), command.gait)
+        if self._gait_port.HasValue(context):
+            k = int(round(float(self._gait_port.Eval(context)[0])))
+            if 0 <= k < len(self.gait_names):
+                command.gait = self.gait_names[k]
         refs = self.core.step(t_ref, terms, command).port_vectors()
         for name in OUTPUTS:
             state.get_mutable_discrete_state(self._refs[name]).set_value(refs[name])
