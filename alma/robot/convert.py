@@ -295,8 +295,8 @@ def _fix_transmissions(robot: ET.Element) -> list[str]:
 
 def _close_fingers(robot: ET.Element, options: ConversionOptions) -> list[str]:
     """Rotates each fixed proximal finger joint's origin about its axis by a closing angle."""
-    from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
     from pydrake.common.eigen_geometry import AngleAxis
+    from pydrake.math import RollPitchYaw, RotationMatrix
 
     fixes = []
     for joint in robot.findall("joint"):
@@ -309,5 +309,4 @@ def _close_fingers(robot: ET.Element, options: ConversionOptions) -> list[str]:
         R = R0 @ RotationMatrix(AngleAxis(angle, _floats(axis.get("xyz")) / np.linalg.norm(_floats(axis.get("xyz")))))
         origin.set("rpy", " ".join(f"{x:.9g}" for x in RollPitchYaw(R).vector()))
         fixes.append(f"joint {name}: welded closed at {angle:.3f} rad about its axis")
-    del RigidTransform
     return fixes
