@@ -19,7 +19,8 @@ from alma.control.references import Orientation, Trajectory3, WbcReferences
 from alma.planning.com_planner import ComPlanner, ComPlannerParams
 from alma.planning.config import Locomotion
 from alma.planning.footholds import FootholdParams, arc_displacement, plan_footholds
-from alma.planning.gait import GaitSchedule, standard_gaits
+from alma.planning.gait import standard_gaits
+from alma.planning.gait_schedule import GaitSchedule
 from alma.planning.swing import SwingTrajectory
 
 

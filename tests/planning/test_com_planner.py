@@ -12,7 +12,8 @@ from alma.planning.com_planner import (ComPlanner, ComPlannerParams, PlanSegment
                                        build_segments)
 from alma.planning.com_problem import ComProblem
 from alma.planning.com_spline import HERMITE5, QuinticSpline, monomials
-from alma.planning.gait import GaitSchedule, standard_gaits
+from alma.planning.gait import standard_gaits
+from alma.planning.gait_schedule import GaitSchedule
 from alma.planning.support_polygon import centroid, support_polygon
 
 G = 9.81

@@ -6,13 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from alma.planning.gait import (
-    DEFAULT_GAIT_PARAMETERS,
-    Gait,
-    GaitSchedule,
-    standard_gaits,
-    support_type,
-)
+from alma.planning.gait import DEFAULT_GAIT_PARAMETERS, Gait, standard_gaits, support_type
+from alma.planning.gait_schedule import GaitSchedule
 
 GAITS = standard_gaits()
 LEGS = ("LF", "RF", "LH", "RH")
