@@ -76,9 +76,13 @@ class LocomotionCore:
             if c.gait and c.gait not in self.gaits:
                 raise ValueError(f"locomotion.commands[{i}].gait: unknown gait {c.gait!r}")
         self.schedule: GaitSchedule | None = None
+        # Gaits with flight phases need the height free (ballistic flight); the others plan at
+        # the nominal height, a linear problem solved exactly by one QP.
+        flight = any(g.has_flight_phase() for g in self.gaits.values()
+                     if g.name == config.gait or any(c.gait == g.name for c in config.commands))
         self.com = ComPlanner(ComPlannerParams(horizon=config.com_horizon, zmp_margin=config.zmp_margin,
-                                               w_vel=config.com_velocity_weight, height_mode="fixed", w_centroid=0.0,
-                                               solver=config.solver))
+                                               w_vel=config.com_velocity_weight, w_centroid=0.0,
+                                               height_mode="free" if flight else "fixed", solver=config.solver))
         self.foothold_params = FootholdParams(reach_half_extent=tuple(config.reach_half_extent),
                                               feedback_gain=config.foothold_feedback_gain, solver=config.solver)
         self.nominal: Nominal | None = None
