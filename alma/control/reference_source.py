@@ -11,7 +11,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from alma.control.reference_plan import ReferencePlan, ReferencePlanner
-from alma.control.references import PORT_SIZES, hold_references
+from alma.control.references import PACKED_SIZE, PORT_SIZES, hold_references, pack, unpack
 from alma.control.terms import DynamicsTerms
 from alma.robot.model import load_robot_model
 
@@ -26,7 +26,7 @@ class ScriptedReferences(LeafSystem):
         self._planner = ReferencePlanner(plan)
         self._state_port = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
         # The hold references as a vector (cheap to copy; an abstract value is deep-copied).
-        self._hold = self.DeclareDiscreteState(1 + sum(PORT_SIZES.values()))
+        self._hold = self.DeclareDiscreteState(PACKED_SIZE)
         self.DeclareInitializationDiscreteUpdateEvent(self._capture)
         for name, size in PORT_SIZES.items():
             self.DeclareVectorOutputPort(
@@ -38,9 +38,7 @@ class ScriptedReferences(LeafSystem):
         self._cache = None
 
     def _capture(self, context, state):
-        vectors = self._measured_hold(context).port_vectors()
-        state.get_mutable_vector(self._hold).SetFromVector(
-            np.concatenate([[1.0]] + [vectors[name] for name in PORT_SIZES]))
+        state.get_mutable_vector(self._hold).SetFromVector(pack(self._measured_hold(context)))
 
     def _measured_hold(self, context):
         x = self._state_port.Eval(context)
@@ -53,14 +51,8 @@ class ScriptedReferences(LeafSystem):
         key = (t, v[0] > 0.5)
         if self._cache_key == key and v[0] > 0.5:
             return self._cache
-        if v[0] > 0.5:
-            from alma.control.wbc_system import _from_vectors
-
-            vectors, i = {}, 1
-            for name, size in PORT_SIZES.items():
-                vectors[name], i = v[i : i + size], i + size
-            hold = _from_vectors(vectors)
-        else:
+        hold = unpack(v)
+        if hold is None:
             # Before (or during) initialization, e.g. evaluated by another system's
             # initialization event: the same hold references the capture will store.
             hold = self._measured_hold(context)

@@ -98,6 +98,30 @@ class WbcReferences:
         }
 
 
+PACKED_SIZE = 1 + sum(PORT_SIZES.values())
+
+
+def from_port_vectors(v: dict) -> WbcReferences:
+    return WbcReferences.from_ports(v["contact_state"], v["com_ref"], v["torso_ref"], v["swing_feet_ref"],
+                                    v["gripper_ref"], v["gripper_wrench_ref"], v["gripper_mode"])
+
+
+def pack(refs: WbcReferences) -> np.ndarray:
+    """[valid = 1; port vectors in PORT_SIZES order]: references as one discrete-state vector."""
+    vectors = refs.port_vectors()
+    return np.concatenate([[1.0]] + [vectors[name] for name in PORT_SIZES])
+
+
+def unpack(v: np.ndarray) -> WbcReferences | None:
+    """The inverse of `pack`; None for a vector not yet written (valid = 0)."""
+    if v[0] < 0.5:
+        return None
+    vectors, i = {}, 1
+    for name, size in PORT_SIZES.items():
+        vectors[name], i = v[i : i + size], i + size
+    return from_port_vectors(vectors)
+
+
 def hold_references(terms, legs) -> WbcReferences:
     """References that hold the measured configuration still (used for unconnected inputs)."""
     from pydrake.math import RotationMatrix

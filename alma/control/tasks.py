@@ -353,6 +353,8 @@ def contact_wrench_min(L: Layout, g: TaskGains) -> Rows | None:
 def build_tasks(name: str, t: Terms, L: Layout, r: WbcReferences, cfg: Wbc, ctx) -> Rows | None:
     """One task by name, or None when it does not apply this tick (e.g. no swing leg)."""
     g = cfg.gains.get(name, TaskGains())
+    # A commanded wrench needs the gripper in contact; without it the pose is tracked.
+    wrench_mode = r.gripper_mode == GRIPPER_WRENCH and L.gripper_contact
     if name == "eom":
         return eom(t, L, ctx.J_s)
     if name == "torque_limits":
@@ -372,9 +374,9 @@ def build_tasks(name: str, t: Terms, L: Layout, r: WbcReferences, cfg: Wbc, ctx)
     if name == "torso_adaptation":
         return torso_adaptation(t, L, g, cfg) if cfg.torso_adaptation else None
     if name == "gripper_motion":
-        return None if r.gripper_mode == GRIPPER_WRENCH else gripper_motion(t, L, r, g, ctx.J_limb)
+        return None if wrench_mode else gripper_motion(t, L, r, g, ctx.J_limb)
     if name == "gripper_wrench":
-        return gripper_wrench(L, r, g) if r.gripper_mode == GRIPPER_WRENCH else None
+        return gripper_wrench(L, r, g) if wrench_mode else None
     if name == "contact_wrench_min":
         return contact_wrench_min(L, g)
     if name == "singularity_damping":

@@ -17,7 +17,7 @@ import numpy as np
 
 from alma.control.gravity import contact_gravity_compensation
 from alma.control.hqp import HierarchicalQP
-from alma.control.references import GRIPPER_WRENCH, WbcReferences
+from alma.control.references import WbcReferences
 from alma.control.tasks import Layout, build_tasks, floor_limb_jacobians, stack_level, support_jacobian
 from alma.control.terms import DynamicsTerms, Terms
 from alma.control.wbc_config import TASK_NAMES, Wbc
@@ -89,8 +89,6 @@ class WholeBodyControl:
         legs = self.model.legs
         stance = tuple(leg for i, leg in enumerate(legs) if refs.contact[i])
         L = Layout(self.model.nv, stance, bool(refs.contact[len(legs)]))
-        if refs.gripper_mode == GRIPPER_WRENCH and not L.gripper_contact:
-            refs.gripper_mode = 0  # a wrench needs contact: track the pose instead
         J_s = support_jacobian(t, L)
         limbs = list(legs) + ["arm"]
         floored = floor_limb_jacobians([t.J_feet[leg] for leg in legs] + [t.J_G],

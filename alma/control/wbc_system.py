@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from alma.control.references import PORT_SIZES, WbcReferences, hold_references
+from alma.control.references import PACKED_SIZE, PORT_SIZES, WbcReferences, from_port_vectors, hold_references, pack, unpack
 from alma.control.wbc import STATUS_FALLBACK, STATUS_LOWER_LEVEL_FAILED, WholeBodyControl
 from alma.control.wbc_config import TASK_NAMES, Wbc
 from alma.robot.model import load_robot_model
@@ -24,9 +24,6 @@ from alma.robot.model import load_robot_model
 STATUS_SIZE = 5
 
 
-def _from_vectors(v: dict) -> WbcReferences:
-    return WbcReferences.from_ports(v["contact_state"], v["com_ref"], v["torso_ref"], v["swing_feet_ref"],
-                                    v["gripper_ref"], v["gripper_wrench_ref"], v["gripper_mode"])
 
 
 class WholeBodyController(LeafSystem):
@@ -46,7 +43,7 @@ class WholeBodyController(LeafSystem):
         self._status = self.DeclareDiscreteState(STATUS_SIZE)
         # The hold references as one vector ([valid; port vectors]): discrete state is cheap to
         # copy at every update, where an abstract (Python) value would be deep-copied.
-        self._hold = self.DeclareDiscreteState(1 + sum(PORT_SIZES.values()))
+        self._hold = self.DeclareDiscreteState(PACKED_SIZE)
         self.DeclareInitializationDiscreteUpdateEvent(self._capture)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate_hz, 0.0, self._update)
         self.DeclareStateOutputPort("actuation", self._tau)
@@ -69,26 +66,18 @@ class WholeBodyController(LeafSystem):
         if not np.all(np.isfinite(x)):
             return None
         hold = hold_references(self.core.terms.update(x[: m.nq], x[m.nq :]), m.legs)
-        vectors = hold.port_vectors()
-        state.get_mutable_vector(self._hold).SetFromVector(
-            np.concatenate([[1.0]] + [vectors[name] for name in PORT_SIZES]))
+        state.get_mutable_vector(self._hold).SetFromVector(pack(hold))
         return hold
 
     def _stored_hold(self, context) -> WbcReferences | None:
-        v = context.get_discrete_state(self._hold).get_value()
-        if v[0] < 0.5:
-            return None
-        vectors, i = {}, 1
-        for name, size in PORT_SIZES.items():
-            vectors[name], i = v[i : i + size], i + size
-        return _from_vectors(vectors)
+        return unpack(context.get_discrete_state(self._hold).get_value())
 
     def _references(self, context, hold, use_inputs: bool = True) -> WbcReferences:
         vectors = hold.port_vectors()
         for name, port in self._ref_ports.items():
             if use_inputs and port.HasValue(context):
                 vectors[name] = port.Eval(context)
-        return _from_vectors(vectors)
+        return from_port_vectors(vectors)
 
     def _update(self, context, state):
         hold = self._stored_hold(context)

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from alma.control.references import Orientation, Trajectory3, WbcReferences
 from alma.planning.com_planner import ComPlanner, ComPlannerParams
@@ -76,6 +77,7 @@ class LocomotionCore:
             if c.gait and c.gait not in self.gaits:
                 raise ValueError(f"locomotion.commands[{i}].gait: unknown gait {c.gait!r}")
         self.schedule: GaitSchedule | None = None
+        self._commands = sorted(config.commands, key=lambda c: c.t)
         # Gaits with flight phases need the height free (ballistic flight); the others plan at
         # the nominal height, a linear problem solved exactly by one QP.
         flight = any(g.has_flight_phase() for g in self.gaits.values()
@@ -105,8 +107,6 @@ class LocomotionCore:
         # The nominal stance around the base (the hip projections), base-yaw frame. Footholds
         # centre this stance on the whole-body COM (Sec. III-B: the arm shifts the COM).
         hips = {leg: Rz.T @ (terms.p_feet[leg][:2] - terms.p_WB[:2]) for leg in self.legs}
-        from pydrake.math import RigidTransform, RotationMatrix
-
         X_WB = RigidTransform(RotationMatrix(R), terms.p_WB)
         ground = min(p[2] for p in terms.p_feet.values())  # height of the stance contact points
         self.nominal = Nominal(terms.p_com[2] - ground, terms.p_WB[2], hips, X_WB.inverse() @ terms.X_WG, yaw)
@@ -121,7 +121,7 @@ class LocomotionCore:
     # ---- one tick -----------------------------------------------------------------------
     def command_at(self, t: float) -> Command:
         cmd = Command()
-        for c in sorted(self.config.commands, key=lambda c: c.t):
+        for c in self._commands:
             if t >= c.t:
                 cmd = Command(c.vx, c.vy, c.yaw_rate, c.gait or cmd.gait)
         return cmd
@@ -246,8 +246,6 @@ class LocomotionCore:
         return np.asarray(base, float) + v_w * (landed[-1] - t0)
 
     def _references(self, t: float, terms, command: Command) -> WbcReferences:
-        from pydrake.math import RigidTransform, RollPitchYaw
-
         p, v, a = self.plan.evaluate(t)
         contact = np.array([self.schedule.in_stance(leg) for leg in self.legs] + [False])
         feet = []
@@ -259,8 +257,6 @@ class LocomotionCore:
         q = RollPitchYaw(0.0, 0.0, self.yaw_des).ToQuaternion()
         torso = Orientation(np.array([q.w(), q.x(), q.y(), q.z()]), np.array([0.0, 0.0, command.yaw_rate]))
         # The gripper is carried: its initial pose held in the measured base frame.
-        from pydrake.math import RotationMatrix
-
         X_WB = RigidTransform(RotationMatrix(terms.R_WB), terms.p_WB)
         X_WG = X_WB @ self.nominal.X_BG
         qg = X_WG.rotation().ToQuaternion()

@@ -44,10 +44,10 @@ def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None 
     plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
     robot, urdf = add_robot(plant)
     _add_ground(plant, scenario.ground_friction)
-    q0, X_WG0 = initial_robot_configuration(scenario)
+    q0, X_WG0, gripper_frame = initial_robot_configuration(scenario)
     attached = []
     for obj in scenario.scene_objects:
-        attached += _add_scene_object(plant, robot, obj, X_WG0)
+        attached += _add_scene_object(plant, robot, obj, X_WG0, gripper_frame)
     plant.Finalize()
     model = RobotModel.from_plant(plant, robot, urdf)
     _set_robot_contact(plant, scene_graph, robot, scenario.ground_friction, attached)
@@ -87,7 +87,7 @@ def _add_ground(plant, mu: float) -> None:
     plant.RegisterVisualGeometry(world, RigidTransform([0, 0, -0.01]), Box(20, 20, 0.02), "ground", GROUND_COLOUR)
 
 
-def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform) -> list:
+def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform, gripper_frame: str) -> list:
     """Adds one scene object; returns the bodies that touch the robot by design (attached)."""
     parser = Parser(plant, obj.name or None)
     parser.SetAutoRenaming(True)
@@ -96,7 +96,7 @@ def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform) -> list:
     if obj.relative_to == "gripper":
         X = X_WG0 @ X
     body = plant.get_body(plant.GetBodyIndices(instances[0])[0])
-    gripper = plant.GetFrameByName(_gripper_frame_name(), robot)
+    gripper = plant.GetFrameByName(gripper_frame, robot)
     if obj.attach == "world":
         plant.WeldFrames(plant.world_frame(), body.body_frame(), X)
     elif obj.attach == "gripper":
@@ -110,15 +110,9 @@ def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform) -> list:
     return [body] if touching else []
 
 
-def _gripper_frame_name() -> str:
-    from alma.robot.model import load_robot_model
-
-    return load_robot_model()[2].gripper_frame
-
-
 def initial_robot_configuration(scenario: Scenario):
-    """The robot's q at t = 0 (nominal + overrides, yawed, `drop_height` above the ground)
-    and the gripper pose X_WG there, from the robot-alone model."""
+    """The robot's q at t = 0 (nominal + overrides, yawed, `drop_height` above the ground),
+    the gripper pose X_WG there and the gripper frame's name, from the robot-alone model."""
     from alma.robot.model import load_robot_model
 
     plant, _, model = load_robot_model()
@@ -139,7 +133,7 @@ def initial_robot_configuration(scenario: Scenario):
     q[0:4] = [quat.w(), quat.x(), quat.y(), quat.z()]
     q[4:7] = [pose.base_xy[0], pose.base_xy[1], q[6] - lowest + pose.drop_height]
     plant.SetPositions(context, q)
-    return q, plant.GetFrameByName(model.gripper_frame).CalcPoseInWorld(context)
+    return q, plant.GetFrameByName(model.gripper_frame).CalcPoseInWorld(context), model.gripper_frame
 
 
 def _set_robot_contact(plant, scene_graph, robot, mu: float, attached=()) -> None:

@@ -28,14 +28,17 @@ def integrate(plant, ctx, q, u, dt):
     return q2
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_com_terms_match_finite_differences(robot, seed):
+def setup(robot, seed):
+    """(plant, model, terms, q, u, terms at (q, u), a fresh plant context)."""
     plant, _, model = robot
     terms = DynamicsTerms(plant, model)
-    rng = np.random.default_rng(seed)
-    q, u = random_state(model, rng)
-    t0 = terms.update(q, u)
-    ctx = plant.CreateDefaultContext()
+    q, u = random_state(model, np.random.default_rng(seed))
+    return plant, model, terms, q, u, terms.update(q, u), plant.CreateDefaultContext()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_com_terms_match_finite_differences(robot, seed):
+    plant, model, terms, q, u, t0, ctx = setup(robot, seed)
     plant.SetPositionsAndVelocities(ctx, np.concatenate([q, u]))
     # J_com = M[3:6]/m equals the plant's own COM Jacobian.
     J_ref = plant.CalcJacobianCenterOfMassTranslationalVelocity(ctx, JacobianWrtVariable.kV, plant.world_frame(), plant.world_frame())
@@ -52,12 +55,7 @@ def test_com_terms_match_finite_differences(robot, seed):
 
 @pytest.mark.parametrize("seed", [3, 4])
 def test_jacobians_and_bias_match_finite_differences(robot, seed):
-    plant, _, model = robot
-    terms = DynamicsTerms(plant, model)
-    rng = np.random.default_rng(seed)
-    q, u = random_state(model, rng)
-    t0 = terms.update(q, u)
-    ctx = plant.CreateDefaultContext()
+    plant, model, terms, q, u, t0, ctx = setup(robot, seed)
     dt = 1e-6
     qp, qm = integrate(plant, ctx, q, u, dt), integrate(plant, ctx, q, u, -dt)
     tp, tm = terms.update(qp, u), terms.update(qm, u)
