@@ -6,6 +6,7 @@ import platform
 import statistics
 import time
 
+from alma.realtime import freeze_heap
 from alma.scenario import load_scenario
 
 
@@ -73,17 +74,24 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None) -> dict:
     simulator = Simulator(built.diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     simulator.Initialize()
+    freeze_heap()
     controller = built.controller
-    samples = {"terms": [], "tasks": [], "solve": [], "total": []}
+    samples = {"terms": [], "tasks": [], "solve": [], "total": [], "update": []}
     levels: list[list[float]] = []
+    paths: dict[str, int] = {}
     sizes = set()
+    level_rows: dict[tuple, int] = {}
     original = controller.core.step
 
     def timed_step(q, u, refs):
+        if controller.last_update_s is not None:  # (the previous periodic update, whole)
+            samples["update"].append(controller.last_update_s)
         out = original(q, u, refs)
-        for key in samples:
+        for key in ("terms", "tasks", "solve", "total"):
             samples[key].append(out.timing.get(key, 0.0))
         levels.append(out.timing.get("levels", []))
+        for k, path in enumerate(out.timing.get("paths", ())):
+            paths[f"level {k + 1}: {path}"] = paths.get(f"level {k + 1}: {path}", 0) + 1
         return out
 
     controller.core.step = timed_step
@@ -92,6 +100,9 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None) -> dict:
     controller.core.step = original
     for solver_obj in controller.core._solvers.values():
         sizes.add(solver_obj.n)
+    for assembled in controller.core._assemblies.values():
+        for k, lv in enumerate(assembled):
+            level_rows[(k + 1, lv.A.shape[0], lv.C.shape[0], lv.A.shape[1])] = 1
 
     def stats(values):
         v = np.asarray(values) * 1e6
@@ -110,15 +121,26 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None) -> dict:
         "tasks": stats(samples["tasks"]),
         "solve": stats(samples["solve"]),
         "levels": per_level,
+        "level_sizes": [{"level": k, "equalities": me, "inequalities": mi, "n": n}
+                        for (k, me, mi, n) in sorted(level_rows)],
+        "paths": paths,
+        "system_update": stats(samples["update"]),
         "tick_median_us": stats(samples["total"])["median_us"],
         "tick_p99_us": stats(samples["total"])["p99_us"],
     }
     print(f"alma bench wbc — {scenario.name}, {result['ticks']} ticks, solver {result['solver']}, "
           f"on {result['machine']}; ξ sizes {result['xi_sizes']}")
+    for size in result["level_sizes"]:
+        print(f"  level {size['level']}: {size['equalities']} equalities, {size['inequalities']} inequalities"
+              f" over n = {size['n']}")
     print(f"  {'part':18s} {'median µs':>10s} {'p99 µs':>10s}")
     for name in ("terms", "tasks", "solve"):
         print(f"  {name:18s} {result[name]['median_us']:10.1f} {result[name]['p99_us']:10.1f}")
     for k, lv in enumerate(per_level):
         print(f"  {'  level ' + str(k + 1):18s} {lv['median_us']:10.1f} {lv['p99_us']:10.1f}")
     print(f"  {'total tick':18s} {result['tick_median_us']:10.1f} {result['tick_p99_us']:10.1f}")
+    su = result["system_update"]
+    print(f"  {'LeafSystem update':18s} {su['median_us']:10.1f} {su['p99_us']:10.1f}"
+          "   (the tick + reading ports and references + writing state)")
+    print("  solve paths: " + ", ".join(f"{k} ×{v}" for k, v in sorted(paths.items())))
     return result

@@ -62,7 +62,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Sequence, Union
+from typing import Optional, Sequence, Union
 
 import numpy as np
 from scipy.linalg import lapack as _lapack
@@ -94,7 +94,7 @@ class _Factor:
 
     __slots__ = ("rank", "z", "N", "Q1", "U", "trans", "c")
 
-    def __init__(self, Mw: np.ndarray, ew: np.ndarray, tol: float):
+    def __init__(self, Mw: np.ndarray, ew: np.ndarray, tol: float, nullspace: bool = True):
         me, r = Mw.shape
         qr, jpvt, tau, _, info = _dgeqp3(Mw.T)
         if info != 0:
@@ -105,7 +105,10 @@ class _Factor:
         if rank == 0:
             self.z, self.N = np.zeros(r), None
             return
-        if me < r:
+        if not nullspace:   # only Q1 (the range): the last level needs no nullspace basis
+            a = qr[:, :rank]
+            tau = tau[:rank]
+        elif me < r:
             a = np.zeros((r, r), order="F")
             a[:, :me] = qr
         else:
@@ -121,12 +124,16 @@ class _Factor:
             U = lqr[:rank, :rank] * _triu_mask(rank, rank)
             self.U, self.trans, self.c = U, 1, U @ y
         self.Q1 = Q[:, :rank]
-        self.z, self.N = self.Q1 @ y, Q[:, rank:]
+        self.z, self.N = self.Q1 @ y, (Q[:, rank:] if nullspace else None)
 
     def T(self) -> np.ndarray:
         """T = Q1 K⁻¹ (r × rank), from one triangular solve."""
         X, info = _dtrtrs(self.U, np.ascontiguousarray(self.Q1.T), trans=self.trans)
         return X.T
+
+
+def _c_norm2(t: Task) -> np.ndarray:
+    return t.c_norm2 if t.c_norm2 is not None else np.einsum("ij,ij->i", t.C, t.C)
 
 
 class HierarchicalQP:
@@ -218,7 +225,7 @@ class HierarchicalQP:
             C, d, cn2, dsc = t.C, t.d, t.c_norm2, t.d_scale
         else:
             C, d = cat([t.C for t in iq]), cat([t.d for t in iq])
-            cn2, dsc = cat([t.c_norm2 for t in iq]), cat([t.d_scale for t in iq])
+            cn2, dsc = cat([_c_norm2(t) for t in iq]), cat([t.d_scale for t in iq])
         return tasks, (A, b, C, d, sa, sc, sum(t.fro2 for t in eq), cn2, dsc)
 
     def solve(self, levels: Sequence[Union[Task, Sequence[Task]]]) -> HQPResult:
@@ -227,13 +234,17 @@ class HierarchicalQP:
         trouble is reported in the result (``ok``, ``failed_level``, ``message``)."""
         t_start = time.perf_counter()
         n, ftol, fast = self.n, self.feas_tol, self.fast_paths
+        stacked = [self._stack(k, lv) for k, lv in enumerate(levels)]
+        if fast:
+            result = self._equality_cascade(stacked, t_start)
+            if result is not None:
+                return result
         rtol2 = self.rank_tol ** 2
         xi = np.zeros(n)
         Z = None                  # None ≡ identity, else n × r with orthonormal columns
         r = n
         Gacc = np.zeros((0, n))   # higher-level rows in z: Gacc z ≤ hacc (hacc includes τ)
         hacc = tacc = cacc = _EMPTY   # ... their τ, and rank_tol²·‖C_j‖² (dead-row pruning)
-        stacked = [self._stack(k, lv) for k, lv in enumerate(levels)]
         reports = []
         for k, (tasks, data) in enumerate(stacked):
             t0 = time.perf_counter()
@@ -243,6 +254,8 @@ class HierarchicalQP:
                                            time.perf_counter() - t0))
                 continue
             A, b, C, d, sa, sc, fro2, cn2, dscale = data
+            if cn2 is None:   # (a prebuilt Task leaves it to the general path)
+                cn2 = np.einsum("ij,ij->i", C, C)
             me, mi, macc = A.shape[0], C.shape[0], hacc.shape[0]
             e = b - A @ xi                                  # residual of z = 0
             h = d - C @ xi if mi else _EMPTY                # margin of z = 0
@@ -344,6 +357,76 @@ class HierarchicalQP:
             reports.append(LevelReport(k, names, "optimal", path, rank,
                                        r if N is None else N.shape[1], ea, w,
                                        time.perf_counter() - t0, "", sa, sc))
+        return HQPResult(xi, True, tuple(reports), None, "ok", time.perf_counter() - t_start)
+
+    def _equality_cascade(self, stacked, t_start) -> Optional[HQPResult]:
+        """Fast path (exact): the cascade of the equality parts alone, accepted when its ξ*
+        satisfies every level's inequalities (own rows within τ, as the closed form below).
+
+        The equality-only cascade minimises each level's residual over a superset of the
+        full problem's optimal set of the levels above; if its point is feasible for all
+        inequalities (zero slacks, the least possible), it attains every level's minimum of
+        the full problem, so it is lexicographically optimal. None: not accepted (or not
+        finite) — the general cascade decides. One factorisation per level and no
+        hand-down bookkeeping: this is the controller's common case.
+        """
+        n = self.n
+        xi = np.zeros(n)
+        Z, r = None, n            # None ≡ identity
+        ranks, dims, times = [], [], [t_start]
+        last = max((k for k, (_, data) in enumerate(stacked)
+                    if data is not None and data[0].shape[0]), default=-1)
+        for k, (tasks, data) in enumerate(stacked):
+            rank = 0
+            if data is not None and data[0].shape[0] and r:
+                A, b, _, _, sa, _, fro2, _, _ = data
+                e = b - A @ xi
+                M = A if Z is None else A @ Z
+                if sa is not None:
+                    M, e = M * sa[:, None], e * sa
+                fac = _Factor(M, e, self.rank_tol * math.sqrt(fro2), nullspace=k < last)
+                rank = fac.rank
+                if rank:
+                    xi = xi + (fac.z if Z is None else Z @ fac.z)
+                    N = fac.N
+                    if N is None:     # (the last level: no basis needed)
+                        r -= rank
+                    else:
+                        Z = N if Z is None else Z @ N
+                        r = N.shape[1]
+            ranks.append(rank)
+            dims.append(r)
+            times.append(time.perf_counter())
+        if not math.isfinite(float(xi.sum())):
+            return None
+        slacks = []
+        for tasks, data in stacked:
+            if data is None or data[2].shape[0] == 0:
+                slacks.append(_EMPTY)
+                continue
+            v = data[2] @ xi - data[3]
+            # every inequality at ξ*: C ξ* − d ≤ τ = feas_tol (1 + |d|)
+            if float((v - self.feas_tol * data[8]).max()) > 0.0:
+                return None
+            slacks.append(v)
+        reports = []
+        r = n
+        for k, (tasks, data) in enumerate(stacked):
+            dt = times[k + 1] - times[k]   # this level's factorisation (the final check is shared)
+            names = tuple(t.name for t in tasks)
+            if data is None or (data[0].shape[0] == 0 and data[2].shape[0] == 0):
+                reports.append(LevelReport(k, names, "empty", None, 0, r, _EMPTY, _EMPTY, dt))
+                continue
+            A, b, sa, sc = data[0], data[1], data[4], data[5]
+            ea = A @ xi - b
+            w = np.maximum(slacks[k], 0.0) if slacks[k].shape[0] else _EMPTY
+            if r == 0:
+                reports.append(LevelReport(k, names, "skipped", None, 0, 0, ea, w, dt,
+                                           "nullspace of the higher levels is empty", sa, sc))
+                continue
+            r = dims[k]
+            reports.append(LevelReport(k, names, "optimal", "closed-form", ranks[k], r, ea, w,
+                                       dt, "", sa, sc))
         return HQPResult(xi, True, tuple(reports), None, "ok", time.perf_counter() - t_start)
 
     def _full_qp(self, fac, G, h, sc, Gacc, hacc, r):

@@ -117,6 +117,24 @@ class Task:
         set_(self, "c_norm2", np.einsum("ij,ij->i", C, C))
         set_(self, "d_scale", 1.0 + np.abs(self.d))
 
+    @classmethod
+    def prebuilt(cls, name: str, A: np.ndarray, b: np.ndarray, C: np.ndarray, d: np.ndarray,
+                 weight, sw_eq, sw_ineq, fro2: float, c_norm2: np.ndarray,
+                 d_scale: np.ndarray) -> "Task":
+        """A Task from arrays whose invariants the caller guarantees — float64, C-contiguous,
+        matching shapes, finite, ω > 0 with √ω given (None where ω = 1) and the derived
+        values computed as in ``__post_init__`` (``c_norm2`` may be None: the solver then
+        computes it where it needs it) — with no checks and no copies. For a
+        controller that lays the same tasks out in preallocated arrays every tick (the
+        solver itself re-checks finiteness of what it computes)."""
+        t = object.__new__(cls)
+        set_ = object.__setattr__
+        for key, value in (("name", name), ("A", A), ("b", b), ("C", C), ("d", d),
+                           ("weight", weight), ("sw_eq", sw_eq), ("sw_ineq", sw_ineq),
+                           ("fro2", fro2), ("c_norm2", c_norm2), ("d_scale", d_scale)):
+            set_(t, key, value)
+        return t
+
     @property
     def n(self) -> int:
         """Number of columns (= dim ξ)."""

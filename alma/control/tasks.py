@@ -1,70 +1,28 @@
-"""The tasks of Table I, each a value (A, b, C, d) over ξ = [u̇; λ], built per tick.
-
-A builder returns `Rows` (a task's rows, unchecked and cheap); `stack_level` turns the tasks
-of one priority level into one checked `hqp.Task` with per-row weights, which is what the
-solver sees anyway (a level's tasks are stacked).
+"""The tasks of Table I, each a named block of rows (A, b, C, d) over ξ = [u̇; λ].
 
 ξ has n_u = 24 accelerations, then λ: 3-D forces of the stance feet (in `legs` order), then
 the gripper's 6-D wrench [moment; force] when it is in contact. `Layout` says where.
 Motion tasks use PD feedback ẍ_ref = ẍ_des + K_d(ẋ_des − ẋ) + K_p(x_des − x); orientation
-errors are rotation vectors log(R_des R_ᵀ) (Drake's AngleAxis).
+errors are rotation vectors log(R_des Rᵀ) (Drake's AngleAxis).
+
+A task is a `TaskSpec`: how many equality / inequality rows it has for a contact structure
+(`rows`), its constant entries (`init`, once per structure) and its per-tick entries (`fill`,
+written in place into its rows of the level's matrices). `alma.control.assembly` lays the
+tasks of each priority level out in preallocated arrays, so a tick writes numbers and
+allocates almost nothing.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 
-from alma.control.hqp_task import Task
 from alma.control.references import GRIPPER_WRENCH, WbcReferences
 from alma.control.terms import Terms
 from alma.control.wbc_config import TaskGains, Wbc
-
-
-class Rows(NamedTuple):
-    """One task's rows: equalities A ξ = b and/or inequalities C ξ ≤ d, weight ω."""
-
-    name: str
-    A: np.ndarray | None = None
-    b: np.ndarray | None = None
-    C: np.ndarray | None = None
-    d: np.ndarray | None = None
-    weight: float = 1.0
-
-
-@dataclass
-class StackedLevel:
-    """A level's tasks stacked into one `Task`; `spans` maps task name -> (eq rows, ineq rows)."""
-
-    task: Task
-    spans: dict
-
-
-def stack_level(rows: list[Rows], n: int) -> StackedLevel:
-    eqA, eqb, inC, ind, w_eq, w_in, spans = [], [], [], [], [], [], {}
-    ie = ii = 0
-    for r in rows:
-        me = 0 if r.A is None else r.A.shape[0]
-        mi = 0 if r.C is None else r.C.shape[0]
-        if me:
-            eqA.append(r.A), eqb.append(r.b), w_eq.append(np.full(me, r.weight))
-        if mi:
-            inC.append(r.C), ind.append(r.d), w_in.append(np.full(mi, r.weight))
-        spans[r.name] = (slice(ie, ie + me), slice(ii, ii + mi))
-        ie, ii = ie + me, ii + mi
-    name = "+".join(r.name for r in rows)
-    kwargs = {}
-    if eqA:
-        kwargs.update(A=np.vstack(eqA), b=np.concatenate(eqb))
-    if inC:
-        kwargs.update(C=np.vstack(inC), d=np.concatenate(ind))
-    weights = np.concatenate(w_eq + w_in) if (w_eq or w_in) else np.ones(0)
-    kwargs["weight"] = 1.0 if np.all(weights == 1.0) else weights
-    return StackedLevel(Task(name, **kwargs), spans)
 
 
 @dataclass(frozen=True)
@@ -93,13 +51,88 @@ class Layout:
         return slice(i, i + 6)
 
 
+@dataclass(frozen=True)
+class Structure:
+    """What fixes the shape of every task this tick (the assembly is cached per Structure)."""
+
+    L: Layout
+    legs: tuple[str, ...]  # all legs, in the robot's order
+    wrench_mode: bool  # the gripper wrench task replaces gripper motion tracking
+    adaptation: bool  # torso orientation adaptation (eq. 3) on
+    floored: tuple[int, ...]  # per limb (legs..., arm): number of floored singular directions
+
+    @property
+    def swing(self) -> tuple[int, ...]:
+        return tuple(i for i, leg in enumerate(self.legs) if leg not in self.L.stance)
+
+    @property
+    def stance_idx(self) -> tuple[int, ...]:
+        return tuple(self.legs.index(leg) for leg in self.L.stance)
+
+
+class Limb(NamedTuple):
+    """A limb's end-effector Jacobian with its singular values floored (Sec. IV-C).
+
+    J: (rows, nv); P: feedback scaling along floored directions (None: nothing floored);
+    S: (V, w) floored right singular vectors and their damping weights (None: none)."""
+
+    J: np.ndarray
+    P: np.ndarray | None
+    S: tuple | None
+
+
+@dataclass
+class Tick:
+    """What the task fills of one tick read."""
+
+    t: Terms
+    r: WbcReferences
+    J_s: np.ndarray  # (n_λ, nv) stacked contact Jacobians (support_jacobian)
+    limbs: list  # Limb per limb: legs in order, then the arm
+    tau_max: np.ndarray
+    q_nominal: np.ndarray  # (18,) joint positions of the nominal pose
+    cfg: Wbc
+
+
+class View(NamedTuple):
+    """A task's rows inside its level's arrays (basic slices: writes go to the level)."""
+
+    A: np.ndarray
+    b: np.ndarray
+    C: np.ndarray
+    d: np.ndarray
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    name: str
+    rows: Callable  # (Structure, limb_cols) -> (equality rows, inequality rows); (0, 0) = inactive
+    fill: Callable  # (View, Tick, TaskContext) -> None, every tick
+    init: Callable | None = None  # (View, Structure, TaskContext) -> None, once per structure
+
+
+@dataclass(frozen=True)
+class TaskContext:
+    """Per structure and task: the robot facts and gains a fill needs (resolved once)."""
+
+    S: Structure
+    gains: TaskGains
+    kp: np.ndarray | float
+    kd: np.ndarray | float
+    limb_cols: dict  # limb -> its joints' columns in u ("arm" and each leg)
+    n_u: int
+    mu: float = 0.0  # friction_cone: the pyramid's μ'
+    free_cols: np.ndarray | None = None  # joint_damping: u columns of the free limbs
+    f_min: float = 0.0  # friction_cone: the minimum normal force
+
+
 def floor_singular_values(J: np.ndarray, cols: np.ndarray, sigma_min: float) -> np.ndarray:
     """Sec. IV-C: the limb block J[:, cols] with its singular values floored at σ_min."""
     return floor_limb_jacobians([J], [cols], sigma_min)[0][0]
 
 
 def floor_limb_jacobians(Js: list, cols: list, sigma_min: float) -> list:
-    """Sec. IV-C for several limbs: [(J', P, S)] with the limb block of J' = U max(Σ, σ_min) Vᵀ.
+    """Sec. IV-C for several limbs: [Limb(J', P, S)] with the limb block of J' = U max(Σ, σ_min) Vᵀ.
 
     P = U diag(σ/σ') Uᵀ scales a task's feedback along the floored directions: there the
     limb cannot move the end effector, and an unscaled error would demand joint accelerations
@@ -107,9 +140,9 @@ def floor_limb_jacobians(Js: list, cols: list, sigma_min: float) -> list:
     (in the limb's joint coordinates) with weights 1 − σ/σ_min, for `singularity_damping`.
     P and S are None where nothing was floored.
     The SVD runs batched, and is skipped when a Cholesky factorization of BᵀB − σ_min² I
-    succeeds, which proves σ_min(B) > σ_floor (3x cheaper than the SVD).
+    succeeds, which proves σ_min(B) > σ_min (3x cheaper than the SVD).
     """
-    out = [(J, None, None) for J in Js]
+    out = [Limb(J, None, None) for J in Js]
     if sigma_min <= 0:
         return out
     by_shape: dict[tuple, list[int]] = {}
@@ -118,7 +151,8 @@ def floor_limb_jacobians(Js: list, cols: list, sigma_min: float) -> list:
     for (rows, n), idx in by_shape.items():
         blocks = np.stack([Js[i][:, cols[i]] for i in idx])
         if rows >= n:
-            gram = np.matmul(blocks.transpose(0, 2, 1), blocks) - sigma_min**2 * np.eye(n)
+            gram = np.matmul(blocks.transpose(0, 2, 1), blocks)
+            gram -= sigma_min**2 * np.eye(n)
             try:
                 np.linalg.cholesky(gram)
                 continue
@@ -131,35 +165,28 @@ def floor_limb_jacobians(Js: list, cols: list, sigma_min: float) -> list:
                 floored = np.maximum(s[k], sigma_min)
                 J = Js[i].copy()
                 J[:, cols[i]] = (U[k] * floored) @ Vt[k]
-                out[i] = (J, (U[k] * (s[k] / floored)) @ U[k].T, (Vt[k][low], 1.0 - s[k][low] / sigma_min))
+                out[i] = Limb(J, (U[k] * (s[k] / floored)) @ U[k].T, (Vt[k][low], 1.0 - s[k][low] / sigma_min))
     return out
-
-
-def _scaled(P, a: np.ndarray) -> np.ndarray:
-    return a if P is None else P @ a
 
 
 def support_jacobian(t: Terms, L: Layout) -> np.ndarray:
     """J_s: stacked contact Jacobians of the stance feet (and the gripper in contact)."""
-    rows = [t.J_feet[leg] for leg in L.stance]
+    if not L.gripper_contact and L.stance == t.legs:
+        return t.J_feet_all
+    J_feet = t.J_feet
+    rows = [J_feet[leg] for leg in L.stance]
     if L.gripper_contact:
         rows.append(t.J_G)
     return np.vstack(rows) if rows else np.zeros((0, L.n_u))
 
 
-def _gain(values, n: int) -> np.ndarray | float:
+def gain(values, n: int) -> np.ndarray | float:
     """A task's gain: a scalar (broadcast over rows) or one value per row."""
     if len(values) == 1:
         return float(values[0])
     if len(values) != n:
         raise ValueError(f"a gain has {len(values)} values for a task of {n} rows")
     return np.asarray(values, float)
-
-
-def pd(gains: TaskGains, e: np.ndarray, de: np.ndarray, a_des: np.ndarray) -> np.ndarray:
-    """ẍ_ref = ẍ_des + K_d ė + K_p e."""
-    n = e.size
-    return a_des + _gain(gains.kd, n) * de + _gain(gains.kp, n) * e
 
 
 def rotation_error(quat_des: np.ndarray, quat: Quaternion) -> np.ndarray:
@@ -169,218 +196,229 @@ def rotation_error(quat_des: np.ndarray, quat: Quaternion) -> np.ndarray:
     return aa.angle() * aa.axis()
 
 
-def _motion(L: Layout, J: np.ndarray, rhs: np.ndarray, name: str, weight: float) -> Rows:
-    A = np.zeros((J.shape[0], L.n))
-    A[:, : L.n_u] = J
-    return Rows(name, A=A, b=rhs, weight=weight)
+def _scaled(P, a: np.ndarray) -> np.ndarray:
+    return a if P is None else P @ a
+
+
+def _select(v: View, c: TaskContext, cols) -> None:
+    """Rows e_cᵀ over ξ for the columns `cols` (a constant task matrix)."""
+    v.A[np.arange(len(cols)), list(cols)] = 1.0
+
+
+def _n_joints(limb_cols: dict) -> int:
+    return sum(len(cols) for cols in limb_cols.values())
 
 
 # ---- priority 1 ---------------------------------------------------------------------------
 
 
-def eom(t: Terms, L: Layout, J_s: np.ndarray) -> Rows:
+def _eom(v: View, k: Tick, c: TaskContext) -> None:
     """The 6 unactuated rows: M_b u̇ − J_s,bᵀ λ = −h_b."""
-    A = np.hstack([t.M[:6], -J_s[:, :6].T])
-    return Rows("eom", A=A, b=-t.h[:6])
+    n_u = c.n_u
+    v.A[:, :n_u] = k.t.M[:6]
+    v.A[:, n_u:] = k.J_s[:, :6].T
+    v.A[:, n_u:] *= -1.0
+    np.negative(k.t.h[:6], out=v.b)
 
 
-def torque_limits(t: Terms, L: Layout, J_s: np.ndarray, tau_max: np.ndarray) -> Rows:
-    """−τ_max ≤ M_j u̇ + h_j − J_s,jᵀ λ ≤ τ_max."""
-    T = np.hstack([t.M[6:], -J_s[:, 6:].T])
-    return Rows("torque_limits", C=np.vstack([T, -T]),
-                d=np.concatenate([tau_max - t.h[6:], tau_max + t.h[6:]]))
+def _torque_limits(v: View, k: Tick, c: TaskContext) -> None:
+    """−τ_max ≤ M_j u̇ + h_j − J_s,jᵀ λ ≤ τ_max (upper rows, then lower rows)."""
+    n_u, nj = c.n_u, k.tau_max.shape[0]
+    T = v.C[:nj]
+    T[:, :n_u] = k.t.M[6:]
+    T[:, n_u:] = k.J_s[:, 6:].T
+    T[:, n_u:] *= -1.0
+    np.negative(T, out=v.C[nj:])
+    h_j = k.t.h[6:]
+    np.subtract(k.tau_max, h_j, out=v.d[:nj])
+    np.add(k.tau_max, h_j, out=v.d[nj:])
 
 
-def friction_cone(L: Layout, mu: float, f_min: float, inner: bool) -> Rows | None:
+def _friction_init(v: View, S: Structure, c: TaskContext) -> None:
     """Per stance foot, with normal z: |f_x|, |f_y| ≤ μ' f_z (pyramid), f_z ≥ f_min."""
-    if not L.stance:
-        return None
-    C, d = _friction_rows(L, mu / np.sqrt(2.0) if inner else mu, f_min)
-    return Rows("friction_cone", C=C, d=d)
+    mu = c.mu
+    face = np.array([[1, 0, -mu], [-1, 0, -mu], [0, 1, -mu], [0, -1, -mu], [0, 0, -1.0]])
+    for i, leg in enumerate(S.L.stance):
+        v.C[5 * i : 5 * i + 5, S.L.foot(leg)] = face
+        v.d[5 * i + 4] = -c.f_min
 
 
-@lru_cache(maxsize=64)
-def _friction_rows(L: Layout, m: float, f_min: float) -> tuple[np.ndarray, np.ndarray]:
-    """Constant per contact layout (read-only: the stacking copies them)."""
-    face = np.array([[1, 0, -m], [-1, 0, -m], [0, 1, -m], [0, -1, -m], [0, 0, -1.0]])
-    C = np.zeros((5 * len(L.stance), L.n))
-    d = np.zeros(5 * len(L.stance))
-    for i, leg in enumerate(L.stance):
-        C[5 * i : 5 * i + 5, L.foot(leg)] = face
-        d[5 * i + 4] = -f_min
-    C.flags.writeable = d.flags.writeable = False
-    return C, d
-
-
-@lru_cache(maxsize=64)
-def _selection(L: Layout, cols: tuple[int, ...]) -> np.ndarray:
-    """Rows e_cᵀ over ξ for the u̇ columns `cols` (constant per layout; read-only)."""
-    A = np.zeros((len(cols), L.n))
-    A[np.arange(len(cols)), list(cols)] = 1.0
-    A.flags.writeable = False
-    return A
-
-
-def no_contact_motion(t: Terms, L: Layout, J_limb: dict) -> Rows | None:
+def _no_contact_motion(v: View, k: Tick, c: TaskContext) -> None:
     """J_c u̇ = −J̇_c u for the stance feet (and the gripper in contact); J_c floored (IV-C)."""
-    J_rows, rhs = [], []
-    for leg in L.stance:
-        J_rows.append(J_limb[leg][0])
-        rhs.append(-t.Jdu_feet[leg])
-    if L.gripper_contact:
-        J_rows.append(J_limb["arm"][0])
-        rhs.append(-t.Jdu_G)
-    if not J_rows:
-        return None
-    return _motion(L, np.vstack(J_rows), np.concatenate(rhs), "no_contact_motion", 1.0)
+    n_u, t = c.n_u, k.t
+    for row, i in enumerate(c.S.stance_idx):
+        v.A[3 * row : 3 * row + 3, :n_u] = k.limbs[i].J
+        np.negative(t.Jdu_feet_all[3 * i : 3 * i + 3], out=v.b[3 * row : 3 * row + 3])
+    if c.S.L.gripper_contact:
+        v.A[-6:, :n_u] = k.limbs[-1].J
+        np.negative(t.Jdu_G, out=v.b[-6:])
 
 
 # ---- priority 2 ---------------------------------------------------------------------------
 
 
-def com_xy(t: Terms, L: Layout, r: WbcReferences, g: TaskGains) -> Rows:
-    a = pd(g, (r.com.p - t.p_com)[:2], (r.com.v - t.v_com)[:2], r.com.a[:2])
-    return _motion(L, t.J_com[:2], a - t.Jdu_com[:2], "com_xy", g.weight)
+def _com_xy(v: View, k: Tick, c: TaskContext) -> None:
+    t, ref = k.t, k.r.com
+    v.A[:, : c.n_u] = t.J_com[:2]
+    v.b[:] = ref.a[:2] + c.kd * (ref.v[:2] - t.v_com[:2]) + c.kp * (ref.p[:2] - t.p_com[:2]) - t.Jdu_com[:2]
 
 
-def torso_height(t: Terms, L: Layout, r: WbcReferences, g: TaskGains) -> Rows:
+def _torso_height(v: View, k: Tick, c: TaskContext) -> None:
     """v_WB,z is a generalized velocity (u[5]): J = e_5ᵀ, J̇ = 0."""
-    a = pd(g, np.array([r.height[0] - t.p_WB[2]]), np.array([r.height[1] - t.u[5]]), r.height[2:3])
-    return Rows("torso_height", A=_selection(L, (5,)), b=a, weight=g.weight)
+    t, h = k.t, k.r.height
+    v.b[0] = h[2] + c.kd * (h[1] - t.u[5]) + c.kp * (h[0] - t.p_WB[2])
 
 
-def torso_orientation(t: Terms, L: Layout, r: WbcReferences, g: TaskGains) -> Rows:
+def _torso_orientation(v: View, k: Tick, c: TaskContext) -> None:
     """ω_WB (world) is u[0:3]: J = [I 0], J̇ = 0."""
-    a = pd(g, rotation_error(r.torso.quat, t.quat_WB), r.torso.w - t.u[:3], r.torso.dw)
-    return Rows("torso_orientation", A=_selection(L, (0, 1, 2)), b=a, weight=g.weight)
+    t, ref = k.t, k.r.torso
+    v.b[:] = ref.dw + c.kd * (ref.w - t.u[:3]) + c.kp * rotation_error(ref.quat, t.quat_WB)
 
 
-def swing_foot(t: Terms, L: Layout, r: WbcReferences, g: TaskGains, legs, J_limb: dict) -> Rows | None:
-    J_rows, rhs = [], []
-    for i, leg in enumerate(legs):
-        if leg in L.stance:
-            continue
-        ref = r.feet[i]
+def _swing_foot(v: View, k: Tick, c: TaskContext) -> None:
+    t, n_u = k.t, c.n_u
+    for row, i in enumerate(c.S.swing):
+        ref = k.r.feet[i]
         # The velocity through the floored Jacobian: damping also acts along singular directions.
-        J, P, _ = J_limb[leg]
-        a = pd(g, ref.p - t.p_feet[leg], ref.v - J @ t.u, ref.a)
-        J_rows.append(J)
-        rhs.append(_scaled(P, a) - t.Jdu_feet[leg])
-    if not J_rows:
-        return None
-    return _motion(L, np.vstack(J_rows), np.concatenate(rhs), "swing_foot", g.weight)
+        J, P, _ = k.limbs[i]
+        a = ref.a + c.kd * (ref.v - J @ t.u) + c.kp * (ref.p - t.p_feet_all[i])
+        v.A[3 * row : 3 * row + 3, :n_u] = J
+        v.b[3 * row : 3 * row + 3] = _scaled(P, a) - t.Jdu_feet_all[3 * i : 3 * i + 3]
 
 
-def torso_adaptation(t: Terms, L: Layout, g: TaskGains, cfg: Wbc) -> Rows:
+def _torso_adaptation(v: View, k: Tick, c: TaskContext) -> None:
     """Eq. (3): shoulder velocity k_p r̂_SG mapped to base ω_x, ω_y; ω_z = c ω_x (frame B).
 
     ᴮω_des solves ᴮω × ᴮr_BS = ᴮv_S,des in the least-squares sense (the pseudo-inverse of
     the skew matrix, with the sign that makes the shoulder move towards the gripper), then
     ω_z is replaced by c·ω_x. Task: J_Br u̇ = k_d(ω_des − ω) with J_Br = R_WBᵀ [I 0] (J̇_Br u = 0).
     """
+    t = k.t
     R = t.R_WB
     r_SG = R.T @ (t.X_WG.translation() - t.p_WS)
-    r_BS = R.T @ (t.p_WS - t.p_WB)
-    v_des = float(g.kp[0]) * r_SG / max(np.sqrt(r_SG @ r_SG), 1e-9)
+    r = R.T @ (t.p_WS - t.p_WB)  # r_BS
+    v_des = c.kp * r_SG / max(np.sqrt(r_SG @ r_SG), 1e-9)
     # pinv(−S(r)) v = (r × v)/|r|²: the minimum-norm ω with ω × r = v (v's part ⊥ r).
-    r, v = r_BS, v_des
-    w = np.array([r[1] * v[2] - r[2] * v[1], r[2] * v[0] - r[0] * v[2], r[0] * v[1] - r[1] * v[0]]) / (r @ r)
-    w_des = np.array([w[0], w[1], cfg.adaptation_yaw_ratio * w[0]])
-    w_B = R.T @ t.u[:3]
-    J = np.zeros((3, L.n_u))
-    J[:, :3] = R.T
-    return _motion(L, J, _gain(g.kd, 3) * (w_des - w_B), "torso_adaptation", g.weight)
+    w = np.cross(r, v_des) / (r @ r)
+    w_des = np.array([w[0], w[1], k.cfg.adaptation_yaw_ratio * w[0]])
+    v.A[:, :3] = R.T
+    v.b[:] = c.kd * (w_des - R.T @ t.u[:3])
 
 
-def gripper_motion(t: Terms, L: Layout, r: WbcReferences, g: TaskGains, J_limb: dict) -> Rows:
+def _gripper_motion(v: View, k: Tick, c: TaskContext) -> None:
     """Eq. (2): [J_G 0] ξ = ẍ_ref − J̇_G u, rows [angular; linear]."""
-    e = np.concatenate([rotation_error(r.gripper_R.quat, t.quat_WG),
-                        r.gripper_p.p - t.X_WG.translation()])
+    t, r = k.t, k.r
+    J, P, _ = k.limbs[-1]
+    e = np.concatenate([rotation_error(r.gripper_R.quat, t.quat_WG), r.gripper_p.p - t.X_WG.translation()])
     # The velocity through the floored Jacobian: damping also acts along singular directions.
-    J, P, _ = J_limb["arm"]
     de = np.concatenate([r.gripper_R.w, r.gripper_p.v]) - J @ t.u
-    a = pd(g, e, de, np.concatenate([r.gripper_R.dw, r.gripper_p.a]))
-    return _motion(L, J, _scaled(P, a) - t.Jdu_G, "gripper_motion", g.weight)
+    a = np.concatenate([r.gripper_R.dw, r.gripper_p.a]) + c.kd * de + c.kp * e
+    v.A[:, : c.n_u] = J
+    v.b[:] = _scaled(P, a) - t.Jdu_G
 
 
-def gripper_wrench(L: Layout, r: WbcReferences, g: TaskGains) -> Rows | None:
+def _gripper_wrench_init(v: View, S: Structure, c: TaskContext) -> None:
+    _select(v, c, range(S.L.gripper.start, S.L.gripper.stop))
+
+
+def _gripper_wrench(v: View, k: Tick, c: TaskContext) -> None:
     """[0 S_G] ξ = w_ref (only with the gripper in contact)."""
-    if not L.gripper_contact:
-        return None
-    A = _selection(L, tuple(range(L.gripper.start, L.gripper.stop)))
-    return Rows("gripper_wrench", A=A, b=r.gripper_wrench, weight=g.weight)
+    v.b[:] = k.r.gripper_wrench
 
 
-def singularity_damping(t: Terms, L: Layout, g: TaskGains, J_limb: dict, limb_cols: dict) -> Rows | None:
+def _damped_limbs(S: Structure) -> list[int]:
+    """Limbs (index into legs..., arm) whose floored directions get singularity damping."""
+    n_legs = len(S.legs)
+    return [i for i, nf in enumerate(S.floored) if nf and (i == n_legs or S.legs[i] not in S.L.stance)]
+
+
+def _singularity_damping(v: View, k: Tick, c: TaskContext) -> None:
     """Along a singular limb's floored directions v_i (IV-C): w_i v_iᵀ u̇_limb = −w_i K_d v_iᵀ u_limb,
     w_i = 1 − σ_i/σ_min. There the end-effector tasks barely see joint motion, so without it
     nothing damps the limb. No rows (no task) away from singularities."""
-    rows, rhs = [], []
-    for limb, (_, _, S) in J_limb.items():
-        if S is None or (limb != "arm" and limb in L.stance):
-            continue
-        V, w = S
-        cols = limb_cols[limb]
-        A = np.zeros((len(w), L.n))
-        A[:, cols] = w[:, None] * V
-        rows.append(A)
-        rhs.append(-_gain(g.kd, 1) * w * (V @ t.u[cols]))
-    if not rows:
-        return None
-    return Rows("singularity_damping", A=np.vstack(rows), b=np.concatenate(rhs), weight=g.weight)
+    row = 0
+    names = list(c.S.legs) + ["arm"]
+    for i in _damped_limbs(c.S):
+        V, w = k.limbs[i].S
+        cols = c.limb_cols[names[i]]
+        m = len(w)
+        v.A[row : row + m] = 0.0
+        v.A[row : row + m, cols] = w[:, None] * V
+        v.b[row : row + m] = -c.kd * w * (V @ k.t.u[cols])
+        row += m
 
 
-def joint_damping(t: Terms, L: Layout, g: TaskGains, q_nominal: np.ndarray, limb_cols: dict) -> Rows | None:
-    """u̇_j = K_p (q_j,0 − q_j) − K_d q̇_j on the free limbs (arm, swing legs): a weak posture
-    damper (not in Table I). Stance legs are left out: the body's motion moves them."""
-    cols = [limb_cols["arm"]] + [limb_cols[leg] for leg in limb_cols if leg != "arm" and leg not in L.stance]
-    cols = np.concatenate(cols)
+def _free_cols(S: Structure, limb_cols: dict) -> np.ndarray:
+    """u columns of the free limbs (arm, swing legs). Stance legs are left out: the body's
+    motion moves them."""
+    cols = [limb_cols["arm"]] + [limb_cols[leg] for leg in S.legs if leg not in S.L.stance]
+    return np.concatenate(cols)
+
+
+def _joint_damping_init(v: View, S: Structure, c: TaskContext) -> None:
+    _select(v, c, _free_cols(S, c.limb_cols))
+
+
+def _joint_damping(v: View, k: Tick, c: TaskContext) -> None:
+    """u̇_j = K_p (q_j,0 − q_j) − K_d q̇_j on the free limbs: a weak posture damper (not in
+    Table I)."""
+    cols = c.free_cols
     j = cols - 6
-    a = pd(g, q_nominal[j] - t.q[7:][j], -t.u[cols], 0.0)
-    return Rows("joint_damping", A=_selection(L, tuple(int(c) for c in cols)), b=a, weight=g.weight)
+    v.b[:] = c.kp * (k.q_nominal[j] - k.t.q[7:][j]) - c.kd * k.t.u[cols]
 
 
 # ---- priority 3 ---------------------------------------------------------------------------
 
 
-def contact_wrench_min(L: Layout, g: TaskGains) -> Rows | None:
-    if L.n_lambda == 0:
-        return None
-    A = _selection(L, tuple(range(L.n_u, L.n)))
-    return Rows("contact_wrench_min", A=A, b=np.zeros(L.n_lambda), weight=g.weight)
+def _contact_wrench_min_init(v: View, S: Structure, c: TaskContext) -> None:
+    _select(v, c, range(S.L.n_u, S.L.n))
 
 
-def build_tasks(name: str, t: Terms, L: Layout, r: WbcReferences, cfg: Wbc, ctx) -> Rows | None:
-    """One task by name, or None when it does not apply this tick (e.g. no swing leg)."""
+def _nothing(v: View, k: Tick, c: TaskContext) -> None:
+    """A task with constant rows only."""
+
+
+def _rows_if(cond: bool, me: int = 0, mi: int = 0) -> tuple[int, int]:
+    return (me, mi) if cond else (0, 0)
+
+
+SPECS: dict[str, TaskSpec] = {
+    s.name: s
+    for s in (
+        TaskSpec("eom", lambda S, lc: (6, 0), _eom),
+        TaskSpec("torque_limits", lambda S, lc: (0, 2 * _n_joints(lc)), _torque_limits),
+        TaskSpec("friction_cone", lambda S, lc: _rows_if(bool(S.L.stance), 0, 5 * len(S.L.stance)), _nothing,
+                 _friction_init),
+        TaskSpec("no_contact_motion", lambda S, lc: (3 * len(S.L.stance) + 6 * S.L.gripper_contact, 0),
+                 _no_contact_motion),
+        TaskSpec("com_xy", lambda S, lc: (2, 0), _com_xy),
+        TaskSpec("torso_height", lambda S, lc: (1, 0), _torso_height, lambda v, S, c: _select(v, c, (5,))),
+        TaskSpec("torso_orientation", lambda S, lc: (3, 0), _torso_orientation,
+                 lambda v, S, c: _select(v, c, (0, 1, 2))),
+        TaskSpec("swing_foot", lambda S, lc: (3 * len(S.swing), 0), _swing_foot),
+        TaskSpec("torso_adaptation", lambda S, lc: _rows_if(S.adaptation, 3), _torso_adaptation),
+        TaskSpec("gripper_motion", lambda S, lc: _rows_if(not S.wrench_mode, 6), _gripper_motion),
+        TaskSpec("gripper_wrench", lambda S, lc: _rows_if(S.wrench_mode, 6), _gripper_wrench, _gripper_wrench_init),
+        TaskSpec("singularity_damping", lambda S, lc: (sum(S.floored[i] for i in _damped_limbs(S)), 0),
+                 _singularity_damping),
+        TaskSpec("joint_damping", lambda S, lc: (len(_free_cols(S, lc)), 0), _joint_damping, _joint_damping_init),
+        TaskSpec("contact_wrench_min", lambda S, lc: (S.L.n_lambda, 0), _nothing, _contact_wrench_min_init),
+    )
+}
+
+
+def task_context(name: str, S: Structure, cfg: Wbc, limb_cols: dict, rows: int) -> TaskContext:
+    """The resolved gains of one task for one structure (and friction's μ', f_min)."""
     g = cfg.gains.get(name, TaskGains())
-    # A commanded wrench needs the gripper in contact; without it the pose is tracked.
-    wrench_mode = r.gripper_mode == GRIPPER_WRENCH and L.gripper_contact
-    if name == "eom":
-        return eom(t, L, ctx.J_s)
-    if name == "torque_limits":
-        return torque_limits(t, L, ctx.J_s, ctx.tau_max)
-    if name == "friction_cone":
-        return friction_cone(L, cfg.friction_coefficient, cfg.min_normal_force, cfg.inner_pyramid)
-    if name == "no_contact_motion":
-        return no_contact_motion(t, L, ctx.J_limb)
-    if name == "com_xy":
-        return com_xy(t, L, r, g)
-    if name == "torso_height":
-        return torso_height(t, L, r, g)
-    if name == "torso_orientation":
-        return torso_orientation(t, L, r, g)
-    if name == "swing_foot":
-        return swing_foot(t, L, r, g, ctx.legs, ctx.J_limb)
-    if name == "torso_adaptation":
-        return torso_adaptation(t, L, g, cfg) if cfg.torso_adaptation else None
-    if name == "gripper_motion":
-        return None if wrench_mode else gripper_motion(t, L, r, g, ctx.J_limb)
-    if name == "gripper_wrench":
-        return gripper_wrench(L, r, g) if wrench_mode else None
-    if name == "contact_wrench_min":
-        return contact_wrench_min(L, g)
-    if name == "singularity_damping":
-        return singularity_damping(t, L, g, ctx.J_limb, ctx.limb_cols)
-    if name == "joint_damping":
-        return joint_damping(t, L, g, ctx.q_nominal, ctx.limb_cols)
-    raise ValueError(f"unknown task {name!r}")
+    mu = cfg.friction_coefficient / np.sqrt(2.0) if cfg.inner_pyramid else cfg.friction_coefficient
+    # rows one gain vector spans: a swing foot's 3 (the same for every swing leg)
+    n = {"swing_foot": 3, "torso_adaptation": 3, "singularity_damping": 1}.get(name, max(rows, 1))
+    kp = float(g.kp[0]) if name == "torso_adaptation" else gain(g.kp, n)
+    kd = gain(g.kd, n)
+    return TaskContext(S, g, kp, kd, limb_cols, S.L.n_u, float(mu), _free_cols(S, limb_cols),
+                       float(cfg.min_normal_force))
+
+
+def wrench_mode(r: WbcReferences, L: Layout) -> bool:
+    """A commanded wrench needs the gripper in contact; without it the pose is tracked."""
+    return r.gripper_mode == GRIPPER_WRENCH and L.gripper_contact

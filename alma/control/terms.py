@@ -41,16 +41,34 @@ class Terms:
     v_com: np.ndarray
     J_com: np.ndarray  # (3, nv)
     Jdu_com: np.ndarray  # (3,) J̇_com u
-    p_feet: dict  # leg -> (3,) contact point (foot sphere centre)
-    v_feet: dict
-    J_feet: dict  # leg -> (3, nv)
-    Jdu_feet: dict  # leg -> (3,)
     X_WG: object  # RigidTransform of the gripper frame G
     V_WG: np.ndarray  # (6,) [ω; v] of G
     J_G: np.ndarray  # (6, nv) rows [ω; v]
     Jdu_G: np.ndarray  # (6,)
     p_WS: np.ndarray  # (3,) shoulder (arm mount) origin
     mass: float
+    legs: tuple  # leg names, in the order of the stacked foot arrays below
+    J_feet_all: np.ndarray  # (3·n_legs, nv): foot contact-point Jacobians stacked in `legs` order
+    Jdu_feet_all: np.ndarray  # (3·n_legs,) J̇u of the same points
+    p_feet_all: np.ndarray  # (n_legs, 3) contact points (foot sphere centres)
+    v_feet_all: np.ndarray  # (3·n_legs,) their velocities J u
+
+    # Per-leg views of the stacked arrays (leg -> array), for readers that think in legs.
+    @property
+    def p_feet(self) -> dict:
+        return dict(zip(self.legs, self.p_feet_all))
+
+    @property
+    def v_feet(self) -> dict:
+        return {leg: self.v_feet_all[3 * i : 3 * i + 3] for i, leg in enumerate(self.legs)}
+
+    @property
+    def J_feet(self) -> dict:
+        return {leg: self.J_feet_all[3 * i : 3 * i + 3] for i, leg in enumerate(self.legs)}
+
+    @property
+    def Jdu_feet(self) -> dict:
+        return {leg: self.Jdu_feet_all[3 * i : 3 * i + 3] for i, leg in enumerate(self.legs)}
 
 
 class DynamicsTerms:
@@ -61,7 +79,7 @@ class DynamicsTerms:
         self.model = model
         self.context = plant.CreateDefaultContext()
         self._world = plant.world_frame()
-        self._feet = {leg: plant.GetFrameByName(f) for leg, f in model.foot_frames.items()}
+        self._feet = {leg: plant.GetFrameByName(model.foot_frames[leg]) for leg in model.legs}
         self._p_foot = np.array(model.foot_sphere_center, float)
         self._gripper = plant.GetFrameByName(model.gripper_frame)
         self._shoulder = plant.GetFrameByName(model.shoulder_frame)
@@ -69,51 +87,63 @@ class DynamicsTerms:
         self._zero3 = np.zeros(3)
         self.mass = float(model.total_mass)
         self._gravity = plant.gravity_field().gravity_vector()
+        self._kV = JacobianWrtVariable.kV
+        self._legs = tuple(model.legs)
+        self._x = np.zeros(plant.num_positions() + plant.num_velocities())
 
     def update(self, q: np.ndarray, u: np.ndarray) -> Terms:
-        plant, ctx, W = self.plant, self.context, self._world
-        plant.SetPositionsAndVelocities(ctx, np.concatenate([q, u]))
+        """All terms at (q, u): ~20 Drake queries, every array freshly allocated (a caller may
+        keep the Terms of several updates, e.g. for finite differences)."""
+        plant, ctx, W, kV, p_F = self.plant, self.context, self._world, self._kV, self._p_foot
+        x = self._x
+        x[: q.shape[0]] = q
+        x[q.shape[0] :] = u
+        plant.SetPositionsAndVelocities(ctx, x)
         M = plant.CalcMassMatrix(ctx)
         Cu = plant.CalcBiasTerm(ctx)
         m = self.mass
-        J_com = M[3:6] / m
+        M_lin = M[3:6]
+        J_com = M_lin / m
         # Gravity acts through the COM only: τ_g = J_comᵀ m g = M[3:6]ᵀ g.
-        g = -M[3:6].T @ self._gravity
+        g = self._gravity @ M_lin
+        g *= -1.0
         h = Cu + g
-        kV = JacobianWrtVariable.kV
-        J_feet, Jdu_feet, p_feet, v_feet = {}, {}, {}, {}
-        for leg, frame in self._feet.items():
-            J = plant.CalcJacobianTranslationalVelocity(ctx, kV, frame, self._p_foot, W, W)
-            J_feet[leg] = J
-            Jdu_feet[leg] = plant.CalcBiasTranslationalAcceleration(ctx, kV, frame, self._p_foot, W, W)[:, 0]
-            p_feet[leg] = frame.CalcPoseInWorld(ctx).multiply(self._p_foot)
-            v_feet[leg] = J @ u
+        n_f = len(self._feet)
+        J_all = np.empty((3 * n_f, M.shape[0]))
+        Jdu_all = np.empty(3 * n_f)
+        P_all = np.empty((n_f, 3))
+        for i, frame in enumerate(self._feet.values()):
+            J_all[3 * i : 3 * i + 3] = plant.CalcJacobianTranslationalVelocity(ctx, kV, frame, p_F, W, W)
+            Jdu_all[3 * i : 3 * i + 3] = plant.CalcBiasTranslationalAcceleration(ctx, kV, frame, p_F, W, W)[:, 0]
+            P_all[i] = plant.CalcPointsPositions(ctx, frame, p_F, W)[:, 0]
         J_G = plant.CalcJacobianSpatialVelocity(ctx, kV, self._gripper, self._zero3, W, W)
         A_bias = plant.CalcBiasSpatialAcceleration(ctx, kV, self._gripper, self._zero3, W, W)
         X_WB = self._base.EvalPoseInWorld(ctx)
         X_WG = self._gripper.CalcPoseInWorld(ctx)
+        R_WB = X_WB.rotation()
         return Terms(
             q=q,
             u=u,
             M=M,
             h=h,
             g=g,
-            R_WB=X_WB.rotation().matrix(),
-            quat_WB=X_WB.rotation().ToQuaternion(),
+            R_WB=R_WB.matrix(),
+            quat_WB=R_WB.ToQuaternion(),
             quat_WG=X_WG.rotation().ToQuaternion(),
             p_WB=X_WB.translation(),
             p_com=plant.CalcCenterOfMassPositionInWorld(ctx),
             v_com=J_com @ u,
             J_com=J_com,
             Jdu_com=Cu[3:6] / m,
-            p_feet=p_feet,
-            v_feet=v_feet,
-            J_feet=J_feet,
-            Jdu_feet=Jdu_feet,
             X_WG=X_WG,
             V_WG=J_G @ u,
             J_G=J_G,
             Jdu_G=np.concatenate([A_bias.rotational(), A_bias.translational()]),
-            p_WS=self._shoulder.CalcPoseInWorld(ctx).translation(),
+            p_WS=plant.CalcPointsPositions(ctx, self._shoulder, self._zero3, W)[:, 0],
             mass=m,
+            legs=self._legs,
+            J_feet_all=J_all,
+            Jdu_feet_all=Jdu_all,
+            p_feet_all=P_all,
+            v_feet_all=J_all @ u,
         )

@@ -10,15 +10,18 @@ damping — flagged and counted, never NaN.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg.lapack import dpotrf as _dpotrf
 
 from alma.control.gravity import contact_gravity_compensation
 from alma.control.hqp import HierarchicalQP
 from alma.control.references import WbcReferences
-from alma.control.tasks import Layout, build_tasks, floor_limb_jacobians, stack_level, support_jacobian
+from alma.control.assembly import assemble
+from alma.control.tasks import Layout, Limb, Structure, Tick, floor_limb_jacobians, support_jacobian, wrench_mode
 from alma.control.terms import DynamicsTerms, Terms
 from alma.control.wbc_config import TASK_NAMES, Wbc
 from alma.robot.model import RobotModel
@@ -27,18 +30,6 @@ STATUS_OK, STATUS_LOWER_LEVEL_FAILED, STATUS_FALLBACK = 0, 1, 2
 # The safe output: hold the last good joint posture with a soft PD + gravity compensation.
 FALLBACK_KP = 60.0  # N·m/rad
 FALLBACK_KD = 3.0  # N·m·s/rad
-
-
-@dataclass
-class TickContext:
-    """What several task builders share within one tick."""
-
-    J_s: np.ndarray
-    tau_max: np.ndarray
-    J_limb: dict  # limb -> (Jacobian with singular values floored, feedback scaling P | None)
-    legs: tuple
-    q_nominal: np.ndarray  # (18,) joint positions of the nominal pose
-    limb_cols: dict  # limb -> its joints' columns in u
 
 
 @dataclass
@@ -69,6 +60,25 @@ class WholeBodyControl:
         self.last_terms: Terms | None = None
         self._q_nominal = model.nominal_joint_positions
         self._q_hold = self._q_nominal.copy()  # the joint posture the fallback holds
+        self._tau_tol = self._tau_max * (1 + 1e-6) + 1e-6
+        self._cos_abort_tilt = float(np.cos(config.abort_tilt))
+        self._assemblies: dict = {}
+        self._layouts: dict = {}
+        self._wrench_index: dict = {}
+        # the legs' columns of the stacked foot Jacobians, and the mask of their diagonal blocks
+        self._leg_col_list = [self._limb_cols[leg] for leg in model.legs]
+        flat = np.concatenate(self._leg_col_list)
+        contiguous = np.array_equal(flat, np.arange(flat[0], flat[0] + len(flat)))
+        self._leg_cols_flat = slice(int(flat[0]), int(flat[0]) + len(flat)) if contiguous else flat
+        n_l = len(flat)
+        self._leg_mask = np.zeros((3 * len(model.legs), n_l))
+        c = 0
+        for k, cols in enumerate(self._leg_col_list):
+            self._leg_mask[3 * k : 3 * k + 3, c : c + len(cols)] = 1.0
+            c += len(cols)
+        s2 = config.sigma_min**2
+        self._s2I_legs = s2 * np.eye(n_l)
+        self._s2I_arm = s2 * np.eye(len(self._limb_cols["arm"]))
 
     def _solver(self, n: int) -> HierarchicalQP:
         s = self._solvers.get(n)
@@ -76,57 +86,92 @@ class WholeBodyControl:
             s = self._solvers[n] = HierarchicalQP(n, solver=self.config.solver, reg=self.config.regularization)
         return s
 
+    def _limbs(self, t: Terms) -> list:
+        """Limb Jacobians with singular values floored (IV-C): legs in order, then the arm.
+
+        The common case (nothing to floor) is proven by one Cholesky factorisation per limb
+        kind: the legs' blocks of the stacked foot Jacobians form a block-diagonal matrix
+        B (a foot does not move with another leg's joints), and BᵀB − σ_min² I is positive
+        definite iff every leg's σ_min exceeds the floor; likewise the arm's block of J_G."""
+        sigma = self.config.sigma_min
+        J = t.J_feet_all
+        legs = arm = None
+        if sigma > 0:
+            B = J[:, self._leg_cols_flat] * self._leg_mask
+            G = B.T @ B
+            G -= self._s2I_legs
+            if _dpotrf(G, overwrite_a=1)[1] != 0:
+                legs = floor_limb_jacobians(list(t.J_feet.values()), self._leg_col_list, sigma)
+            B = t.J_G[:, self._limb_cols["arm"]]
+            G = B.T @ B
+            G -= self._s2I_arm
+            if _dpotrf(G, overwrite_a=1)[1] != 0:
+                arm = floor_limb_jacobians([t.J_G], [self._limb_cols["arm"]], sigma)[0]
+        if legs is None:
+            legs = [Limb(J[3 * i : 3 * i + 3], None, None) for i in range(len(self.model.legs))]
+        legs.append(arm or Limb(t.J_G, None, None))
+        return legs
+
+    def _structure(self, S: Structure):
+        """The assembled hierarchy of a contact structure (cached: structures repeat)."""
+        a = self._assemblies.get(S)
+        if a is None:
+            if len(self._assemblies) > 256:  # (bounded: singular patterns could vary a lot)
+                self._assemblies.clear()
+            a = self._assemblies[S] = assemble(self.config.levels, S, self.config, self._limb_cols)
+        return a
+
     def step(self, q: np.ndarray, u: np.ndarray, refs: WbcReferences) -> WbcOutput:
         t0 = time.perf_counter()
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(u))):
+        if not (math.isfinite(float(q.sum())) and math.isfinite(float(u.sum()))):
             return self._fallback(None, "non-finite estimated state", t0)
         t = self.terms.update(q, u)
         self.last_terms = t
         t1 = time.perf_counter()
         cfg = self.config
-        if np.abs(u[6:]).max() > cfg.abort_joint_speed or t.R_WB[2, 2] < np.cos(cfg.abort_tilt):
+        if np.abs(u[6:]).max() > cfg.abort_joint_speed or t.R_WB[2, 2] < self._cos_abort_tilt:
             return self._fallback(t, "falling: joint speed or base tilt beyond the abort limits", t0)
-        legs = self.model.legs
-        stance = tuple(leg for i, leg in enumerate(legs) if refs.contact[i])
-        L = Layout(self.model.nv, stance, bool(refs.contact[len(legs)]))
+        contact = refs.contact
+        key = (tuple(bool(c) for c in contact), refs.gripper_mode)
+        layout = self._layouts.get(key)
+        if layout is None:
+            legs = self.model.legs
+            stance = tuple(leg for i, leg in enumerate(legs) if contact[i])
+            L = Layout(self.model.nv, stance, bool(contact[len(legs)]))
+            layout = self._layouts[key] = (L, wrench_mode(refs, L))
+        L, wm = layout
+        limbs = self._limbs(t)
+        floored = tuple(0 if limb.S is None else len(limb.S[1]) for limb in limbs)
+        S = Structure(L, self.model.legs, wm, bool(cfg.torso_adaptation), floored)
         J_s = support_jacobian(t, L)
-        limbs = list(legs) + ["arm"]
-        floored = floor_limb_jacobians([t.J_feet[leg] for leg in legs] + [t.J_G],
-                                       [self._limb_cols[k] for k in limbs], self.config.sigma_min)
-        ctx = TickContext(J_s, self._tau_max, dict(zip(limbs, floored)), legs, self._q_nominal, self._limb_cols)
+        tick = Tick(t, refs, J_s, limbs, self._tau_max, self._q_nominal, cfg)
         try:
-            stacked = []
-            for level in self.config.levels:
-                rows = [r for name in level if (r := build_tasks(name, t, L, refs, self.config, ctx)) is not None]
-                if rows:
-                    stacked.append(stack_level(rows, L.n))
-        except ValueError as e:  # a non-finite reference: say so, stay safe
+            assembled = self._structure(S)
+            tasks = [level.fill(tick) for level in assembled]
+        except ValueError as e:  # a non-finite reference (or bad gains): say so, stay safe
             return self._fallback(t, f"bad reference: {e}", t0)
-        levels = [[lv.task] for lv in stacked]
         t2 = time.perf_counter()
-        result = self._solver(L.n).solve(levels)
+        result = self._solver(L.n).solve([[task] for task in tasks])
         t3 = time.perf_counter()
         if not result.ok and result.failed_level == 0:
             return self._fallback(t, result.message, t0)
         xi = result.xi
-        udot, lam = xi[: L.n_u], xi[L.n_u :]
-        tau = t.M[6:] @ udot + t.h[6:] - J_s[:, 6:].T @ lam
-        if not np.all(np.isfinite(tau)):  # the last guard: NaN never leaves the controller
+        n_u = L.n_u
+        udot, lam = xi[:n_u], xi[n_u:]
+        tau = t.M[6:] @ udot + t.h[6:] - lam @ J_s[:, 6:]
+        if not math.isfinite(float(tau.sum())):  # the last guard: NaN never leaves the controller
             return self._fallback(t, f"non-finite torques from the solution ({result.message or 'ok'})", t0)
         # The torque-limit task lets τ sit on its limit up to the solver's tolerance; only a
         # real excess (a failed or softened level) counts as clamping.
-        clamped = int(np.sum(np.abs(tau) > self._tau_max * (1 + 1e-6) + 1e-6))
-        if self.config.torque_clamp:
+        over = np.abs(tau) > self._tau_tol
+        clamped = int(np.count_nonzero(over))
+        if clamped and cfg.torque_clamp:
             tau = np.clip(tau, -self._tau_max, self._tau_max)
-        errors = self._task_errors(stacked, xi)
+        errors = np.zeros(len(TASK_NAMES))
+        for level in assembled[: len(result.levels)]:
+            level.errors(xi, errors)
         self._q_hold = q[7:].copy()
-        timing = {
-            "terms": t1 - t0,
-            "tasks": t2 - t1,
-            "levels": [r.time_s for r in result.levels],
-            "solve": t3 - t2,
-            "total": time.perf_counter() - t0,
-        }
+        t4 = time.perf_counter()
         return WbcOutput(
             tau=tau,
             wrenches=self._wrenches(L, lam),
@@ -136,33 +181,22 @@ class WholeBodyControl:
             solve_time_s=t3 - t2,
             task_errors=errors,
             clamped=clamped,
-            timing=timing,
+            timing={"terms": t1 - t0, "tasks": t2 - t1, "levels": [r.time_s for r in result.levels],
+                    "paths": [r.path or r.status for r in result.levels], "solve": t3 - t2, "total": t4 - t0},
         )
 
     def _wrenches(self, L: Layout, lam: np.ndarray) -> np.ndarray:
+        """λ* in the output layout [LF f, RF f, LH f, RH f, gripper wrench], 0 where not in contact."""
+        idx = self._wrench_index.get(L)
+        if idx is None:
+            legs = self.model.legs
+            rows = [np.arange(3 * legs.index(leg), 3 * legs.index(leg) + 3) for leg in L.stance]
+            if L.gripper_contact:
+                rows.append(np.arange(3 * len(legs), 3 * len(legs) + 6))
+            idx = self._wrench_index[L] = np.concatenate(rows) if rows else np.zeros(0, dtype=np.intp)
         out = np.zeros(3 * len(self.model.legs) + 6)
-        for i, leg in enumerate(self.model.legs):
-            if leg in L.stance:
-                out[3 * i : 3 * i + 3] = lam[3 * L.stance.index(leg) : 3 * L.stance.index(leg) + 3]
-        if L.gripper_contact:
-            out[-6:] = lam[3 * len(L.stance) :]
+        out[idx] = lam
         return out
-
-    @staticmethod
-    def _task_errors(stacked, xi) -> np.ndarray:
-        """Per task: ‖A ξ* − b‖, or its worst inequality violation max(C ξ* − d, 0)."""
-        errors = np.zeros(len(TASK_NAMES))
-        for level in stacked:
-            task = level.task
-            r_eq = task.A @ xi - task.b
-            r_in = task.C @ xi - task.d
-            for name, (se, si) in level.spans.items():
-                e = r_eq[se]
-                err = float(np.sqrt(e @ e))
-                if si.stop > si.start:
-                    err = max(err, float(r_in[si].max()))
-                errors[TASK_NAMES.index(name)] = err
-        return errors
 
     def _fallback(self, t: Terms | None, message: str, t0: float) -> WbcOutput:
         """Safe output: hold the last good joint posture (soft PD) with gravity compensation

@@ -13,6 +13,8 @@ QP failures, fallback ticks, clamp ticks] — the last three are totals since th
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
@@ -51,6 +53,8 @@ class WholeBodyController(LeafSystem):
         self.DeclareStateOutputPort("task_errors", self._errors)
         self.DeclareStateOutputPort("status", self._status)
         self.last_output = None
+        self.last_update_s: float | None = None
+        self._hold_cache = None  # (packed hold vector, its WbcReferences)
 
     def _capture(self, context, state):
         """At initialization: the references that hold the measured configuration, and a
@@ -70,20 +74,31 @@ class WholeBodyController(LeafSystem):
         return hold
 
     def _stored_hold(self, context) -> WbcReferences | None:
-        return unpack(context.get_discrete_state(self._hold).get_value())
+        v = context.get_discrete_state(self._hold).get_value()
+        cached = self._hold_cache
+        if cached is not None and np.array_equal(cached[0], v):  # (unpacked once, not per tick)
+            return cached[1]
+        hold = unpack(v)
+        self._hold_cache = (v.copy(), hold)
+        return hold
 
     def _references(self, context, hold, use_inputs: bool = True) -> WbcReferences:
-        vectors = hold.port_vectors()
+        vectors, held = {}, None
         for name, port in self._ref_ports.items():
             if use_inputs and port.HasValue(context):
                 vectors[name] = port.Eval(context)
+            else:
+                held = held or hold.port_vectors()
+                vectors[name] = held[name]
         return from_port_vectors(vectors)
 
     def _update(self, context, state):
+        t0 = time.perf_counter()
         hold = self._stored_hold(context)
         if hold is None:  # the initial state was not finite: there is nothing to hold yet
             hold = self._capture_hold(context, state)
         self._tick(context, state, hold)
+        self.last_update_s = time.perf_counter() - t0  # the whole update, for `alma bench wbc`
 
     def _tick(self, context, state, hold, use_inputs: bool = True):
         x = self._state_port.Eval(context)

@@ -13,7 +13,7 @@ from pydrake.multibody.tree import MultibodyForces
 
 from alma.control import wbc as wbc_module
 from alma.control.references import GRIPPER_WRENCH, hold_references
-from alma.control.tasks import Layout, floor_singular_values
+from alma.control.tasks import Layout, floor_limb_jacobians, floor_singular_values
 from alma.control.wbc import STATUS_FALLBACK, STATUS_LOWER_LEVEL_FAILED, STATUS_OK, WholeBodyControl
 from alma.control.wbc_config import Wbc
 
@@ -175,3 +175,25 @@ def test_singular_value_floor(seed, sigma_min):
 def test_layout():
     L = Layout(24, ("LF", "RH"), True)
     assert L.n == 24 + 6 + 6 and L.foot("RH") == slice(27, 30) and L.gripper == slice(30, 36)
+
+
+@pytest.mark.parametrize("knee, singular", [(0.0, True), (-0.02, True), (-1.0, False)])
+def test_limb_floor_fast_check_agrees_with_the_svd(robot, knee, singular):
+    """The Cholesky shortcut of `_limbs` floors exactly what the SVD-based floor does: a
+    straight knee (singular leg) is floored, a bent one is passed through untouched."""
+    plant, _, model = robot
+    core = WholeBodyControl(plant, model, Wbc())
+    q = model.q_nominal.copy()
+    knee_joint = model.leg_joints["LF"][-1]
+    q[model.q_start[knee_joint]] = knee
+    t = core.terms.update(q, np.zeros(24))
+    limbs = core._limbs(t)
+    cols = [core._limb_cols[leg] for leg in model.legs] + [core._limb_cols["arm"]]
+    ref = floor_limb_jacobians(list(t.J_feet.values()) + [t.J_G], cols, core.config.sigma_min)
+    s = np.linalg.svd(t.J_feet["LF"][:, core._limb_cols["LF"]], compute_uv=False)
+    assert (s.min() < core.config.sigma_min) == singular  # (the premise: straight knee = singular)
+    assert (limbs[0].P is not None) == singular
+    assert all(limb.P is None for limb in limbs[1:])
+    for got, want in zip(limbs, ref):
+        assert np.allclose(got.J, want.J, atol=1e-12)
+        assert (got.P is None) == (want.P is None)
