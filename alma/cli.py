@@ -96,6 +96,11 @@ def cmd_bench(args) -> int:
             results["daqp_over_quadprog"] = ratio
         else:
             results = bench_wbc(args.ticks, args.solver)
+    elif args.what == "planner":
+        from alma.bench_planner import bench_planner
+
+        results = bench_planner(args.replans, tuple(args.horizons), args.trot_duration,
+                                args.foothold_calls, args.solver)
     else:  # pragma: no cover - argparse restricts choices
         return EXIT_USAGE
     if args.json:
@@ -134,14 +139,22 @@ def make_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_diagram)
 
     s = sub.add_parser("bench", help="benchmarks that print numbers (no pass/fail)")
-    s.add_argument("what", choices=["sim", "wbc"],
-                   help="sim: real-time factor of a scenario's simulation; wbc: per-tick cost of the whole-body controller")
+    s.add_argument("what", choices=["sim", "wbc", "planner"],
+                   help="sim: real-time factor of a scenario's simulation; wbc: per-tick cost of the whole-body controller; "
+                   "planner: COM re-plan cost against the horizon, foothold QP, trot real-time factor")
     s.add_argument("--scenario", default="stand")
     s.add_argument("--duration", type=float, default=5.0, help="simulated seconds per repeat")
     s.add_argument("--repeats", type=int, default=3)
     s.add_argument("--ticks", type=int, default=2000, help="wbc: controller ticks to time")
-    s.add_argument("--solver", choices=["quadprog", "daqp"], help="wbc: QP solver (default: the scenario's)")
+    s.add_argument("--solver", choices=["quadprog", "daqp"],
+                   help="wbc, planner: QP solver (default: the scenario's, the planner's)")
     s.add_argument("--compare-solvers", action="store_true", help="wbc: quadprog and daqp in the same run")
+    s.add_argument("--replans", type=int, default=200, help="planner: COM re-plans per horizon (50 Hz)")
+    s.add_argument("--horizons", type=float, nargs="+", default=[0.5, 1.0, 2.0, 4.0], metavar="CYCLES",
+                   help="planner: COM horizons in gait cycles")
+    s.add_argument("--trot-duration", type=float, default=4.0,
+                   help="planner: simulated seconds of the trot scenario (0: skip)")
+    s.add_argument("--foothold-calls", type=int, default=500, help="planner: foothold QP calls timed")
     s.add_argument("--json", metavar="PATH", help="also write the results as JSON")
     s.set_defaults(func=cmd_bench)
     return p

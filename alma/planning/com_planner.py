@@ -43,38 +43,50 @@ stance segments next to a flight segment, where F must reach 0 at lift-off / tou
 stance segment: the DCM ``p_xy + v_xy / sqrt(g / h_nom)`` inside the hull of the stance vertices
 of the last ``terminal_window`` seconds (a ZMP-feasible *fall* is thus infeasible, hence flagged).
 Point / line / area supports are handled alike through the half-planes of
-:func:`alma.planning.support_polygon.support_polygon`. Rows that do not depend on the variables
-(the sample at t_now, fixed by the measured p, v, a) are left out of the QP and reported as
-``initial_violation``. The QP is solved with hard constraints; if that fails (e.g. a large push)
-it is re-solved with one slack per sample (``row <= s_j``, cost ``slack_weight s_j^2``): the
-minimum-violation plan, returned with ``softened=True``, ``feasible=False``.
+:func:`alma.planning.support_polygon.support_polygon` (2..4 feet in general position through
+its faster equivalent :func:`alma.planning.com_geometry.fast_support_polygon`). Rows that do not
+depend on the variables (the sample at t_now, fixed by the measured p, v, a) are left out of the
+QP and reported as ``initial_violation``. The QP is solved with hard constraints; if that fails
+(e.g. a large push) it is re-solved with one slack per sample (``row <= s_j``, cost
+``slack_weight s_j^2``): the minimum-violation plan, returned with ``softened=True``,
+``feasible=False``.
 
 SQP: ``f`` is bilinear in (p_z, p''_z) x (p_xy, p''_xy); each iteration linearises it at the
 current iterate (first-order Taylor, exact where z is fixed) and solves the QP; iterations after
 the first use a backtracking line search on the merit function (cost + ``merit_weight`` L1 +
 ``slack_weight`` L2 of the exact per-sample violations). The linearisation point of a new solve
 is the previous plan evaluated at the new knots (warm start), else a cold guess. A warm-started
-solve runs ``sqp_iterations`` (1: a real-time iteration) and continues, up to
-``sqp_iterations_max``, while the violation exceeds ``feasibility_tol`` (e.g. after a push); a
-cold start runs up to ``sqp_iterations_max``; any solve stops early when the step is below
-``step_tol`` or no descent is found. Failure (exception, status, non-finite or
-constraint-violating QP answer) of the first QP returns the previous plan (its tail, absolute
-times; clamped beyond its end) or, without one, a constant-state plan at the measured position,
-with ``ok=False``; a later failure keeps the last good iterate.
+solve runs ``sqp_iterations`` (default 1: a real-time iteration, the receding horizon carries the
+convergence over to the next re-plan) and continues, up to ``sqp_iterations_max``, while the
+violation exceeds ``feasibility_tol`` (e.g. after a push); a cold start runs up to
+``sqp_iterations_max``; any solve stops early when the step is below ``step_tol``, no descent is
+found, or the violation stays above ``feasibility_tol`` while dropping by less than
+``1 - sqp_stall_ratio`` (a minimum-violation plan is not refined forever). Failure (exception,
+status, non-finite or constraint-violating QP answer) of the first QP returns the previous plan
+(its tail, absolute times; clamped beyond its end) or, without one, a constant-state plan at the
+measured position, with ``ok=False``; a later failure keeps the last good iterate.
+
+Cost per re-plan (``alma bench planner``): the transcription is condensed per axis and everything
+fixed by the segment durations (sample / quadrature maps, Hessian, scaling) is a
+:class:`alma.planning.com_problem.ComStructure`, cached (LRU, ``structure_cache`` entries) by the
+rounded durations: in a periodic gait re-planned at a fixed rate the durations repeat every cycle,
+so a re-plan is mostly the state-dependent offsets, the ZMP rows and one QP.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from alma.planning.com_problem import ComProblem
+from alma.planning.com_geometry import fast_support_polygon
+from alma.planning.com_problem import ComProblem, ComStructure, structure_key
 from alma.planning.com_spline import QuinticSpline
-from alma.planning.support_polygon import SupportPolygon, support_polygon
+from alma.planning.support_polygon import SupportPolygon
 
 
 @dataclass(frozen=True)
@@ -91,8 +103,9 @@ class ComPlannerParams:
     w_reg: float = 1e-8
     slack_weight: float = 1e6  # [1/m^2] quadratic penalty of the slacks (infeasible QPs only)
     merit_weight: float = 1e3  # [1/m] L1 weight of the violation in the line-search merit
-    sqp_iterations: int = 3  # per warm-started solve (1: real-time iteration) ...
+    sqp_iterations: int = 1  # per warm-started solve (1: real-time iteration) ...
     sqp_iterations_max: int = 8  # ... continued up to this while infeasible; cold starts
+    sqp_stall_ratio: float = 0.9  # ... unless the violation dropped by less than 10 %
     step_tol: float = 1e-7  # stop when max |y_k+1 - y_k| is below (m, m/s, m/s^2)
     feasibility_tol: float = 1e-4  # [m] sample violation above which feasible=False
     min_normal_acceleration: float = 0.5  # (z'' + g) / g >= this (0 in phases next to flight)
@@ -108,6 +121,7 @@ class ComPlannerParams:
     constrain_initial_acceleration: bool = True  # a(t_now) = com_a (else free)
     line_search: bool = True
     solver: str = "quadprog"  # "quadprog" | "daqp"
+    structure_cache: int = 128  # structures kept (LRU) by segment durations, ~0.1 MB each at 1.2 s
     gravity: float = 9.81
 
 
@@ -135,6 +149,7 @@ class ComPlan:
     message: str
     softened: bool = False  # some QP needed the slacks (constraints could not be met)
     solve_time: float = 0.0  # [s] wall time of solve()
+    qp_time: float = 0.0  # [s] of which in the QP solver
     iterations: int = 0  # QPs solved successfully
     max_zmp_violation: float = math.inf  # [m] max_j max_r f_r / g at the samples (>= 0)
     max_bound_violation: float = math.inf  # [m] unilateral / max force / height rows
@@ -205,7 +220,9 @@ def _as_polygon(poly, margin: float) -> SupportPolygon | None:
         return None if poly is None or poly.is_empty else poly
     if isinstance(poly, str):
         raise TypeError("phases need geometry: a SupportPolygon, contact points or None")
-    sp = support_polygon(poly, margin)
+    if len(poly) == 0:
+        return None
+    sp = fast_support_polygon(poly, margin)
     return None if sp.is_empty else sp
 
 
@@ -269,9 +286,30 @@ class ComPlanner:
                 or p.slack_weight <= 0.0 or p.merit_weight < 0.0:
             raise ValueError("weights must be >= 0 (w_reg, slack_weight > 0)")
         self.last_plan: ComPlan | None = None  # last successful (non-fallback) plan
+        self._structures: OrderedDict[tuple, ComStructure] = OrderedDict()
+        self.structure_hits = self.structure_misses = 0
+        self.last_problem_size = (0, 0)  # (variables, constraint rows) of the last solve
 
     def reset(self) -> None:
         self.last_plan = None
+
+    def _structure(self, segments) -> ComStructure:
+        """The :class:`ComStructure` of these segment durations / flight flags (LRU cache)."""
+        T = [s.t_end - s.t_start for s in segments]
+        flight = [s.is_flight for s in segments]
+        key = structure_key(T, flight)
+        st = self._structures.get(key)
+        if st is None:
+            self.structure_misses += 1
+            st = ComStructure(self.params, T, flight, self.params.height_mode == "fixed")
+            if self.params.structure_cache > 0:
+                self._structures[key] = st
+                if len(self._structures) > self.params.structure_cache:
+                    self._structures.popitem(last=False)
+        else:
+            self.structure_hits += 1
+            self._structures.move_to_end(key)
+        return st
 
     def solve(self, t_now: float, com_p, com_v, com_a, phases: Sequence,
               v_des_xy: Sequence[float] | Callable[[float], Sequence[float]],
@@ -294,9 +332,14 @@ class ComPlanner:
         if p.height_mode == "fixed" and any(s.is_flight for s in segments):
             raise ValueError("height_mode='fixed' cannot plan flight phases")
         prob = ComProblem(p, float(t_now), state, segments, v_des_xy,
-                          float(height_nominal) - ground_height, ground_height)
+                          float(height_nominal) - ground_height, ground_height,
+                          self._structure(segments))
+        self.last_problem_size = (prob.ny, prob.n_rows)
         prev = self.last_plan if warm_start else None
-        y = prob.warm_start(prev) if prev is not None else prob.cold_start()
+        if not prob.nonlinear:  # one exact QP: the linearisation point does not matter
+            y = np.zeros(prob.ny)
+        else:
+            y = prob.warm_start(prev) if prev is not None else prob.cold_start()
         n_iter = p.sqp_iterations if prev is not None else p.sqp_iterations_max
         y, iters, hist, msgs = prob.sqp(y, 1 if not prob.nonlinear else n_iter,
                                         1 if not prob.nonlinear else p.sqp_iterations_max)
@@ -316,7 +359,7 @@ class ComPlanner:
                        softened=softened, iterations=iters, max_zmp_violation=zmp_v,
                        max_bound_violation=bound_v, initial_violation=init_v,
                        violation_history=hist, sample_times=prob.sample_times,
-                       qp_messages=msgs)
+                       qp_messages=msgs, qp_time=prob.qp_time)
         plan.solve_time = time.perf_counter() - t0
         self.last_plan = plan
         return plan

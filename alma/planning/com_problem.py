@@ -1,19 +1,32 @@
 """QP/SQP transcription of the COM planning problem (see :mod:`alma.planning.com_planner`).
 
-Variables ``y``: the free knot states (p, v, a per axis; positions relative to ``origin`` = (COM
-x, COM y, ground height)), then one slack ``s_j`` per constraint sample. Every knot state is an
-affine function ``Ks[k, axis, d] @ y + K0[k, axis, d]`` (d = 0, 1, 2: p, v, a) of ``y``: fixed
-(measured knot 0, ballistic flight knots, prescribed z) or one variable. Every quantity sampled
-inside a segment is then affine in ``y`` through the quintic Hermite weights.
+Condensed per-axis variables. The knot states ``q_k = (p, v, a)_k`` (k = 0..K) of *one* axis are
+``q_k = L_k y_ax + q0_k``: ``L`` (K+1, 3, n) is the same map for every axis (one column per free
+knot state, ballistic propagation across flight segments) and the offsets ``q0`` (K+1, 3, 3 axes)
+hold what is fixed: the measured knot 0, the gravity acceleration a_b = (0, 0, -g) around flight,
+the prescribed z of ``height_mode="fixed"``. Variables ``y = (y_x, y_y[, y_z])`` (z only in the
+free-height mode), positions relative to ``origin`` = (COM x, COM y, ground height). A segment is
+the quintic Hermite interpolant of its two knot states, so at a sample (segment, s) every axis
+reads ``p_ax = M_p y_ax + p0_ax`` with one row ``M_p`` (n,) shared by the axes, and the cost is
+separable: ``H = blockdiag(H_xy, H_xy[, H_z])``.
+
+:class:`ComStructure` holds everything that depends only on the segment durations ``T_k`` and the
+flight pattern (sample and quadrature maps, Hessian, Jacobi scaling, bound rows); the planner
+caches it by the rounded durations, so the re-plans of a periodic gait reuse it. What depends on
+the measured state, the polygons and the command (offsets, ZMP rows, linear cost) is a handful of
+matrix products per re-plan (:class:`ComProblem`).
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
+from alma.planning.com_geometry import hull_halfplanes
 from alma.planning.com_spline import QuinticSpline, gauss_legendre01, hermite_coefficients, \
     hermite_weights
-from alma.planning.support_polygon import centroid, support_polygon
+from alma.planning.support_polygon import centroid
 
 QP_FEAS_TOL = 1e-6  # accepted primal infeasibility of a QP answer (constraints in metres)
 _DAQP_INF = 1e30
@@ -49,13 +62,111 @@ def solve_qp(H, f, A, b, solver: str):
     return x, f"{solver}: optimal"
 
 
-class ComProblem:
-    """One planning instance: parameterisation, cost, (linearised) constraints and the SQP."""
+def _cat(L):
+    """(K+1, 3, ...) knot quantities -> (K, 6, ...) per segment: (p, v, a) at both ends."""
+    return np.concatenate([L[:-1], L[1:]], axis=1)
 
-    def __init__(self, params, t_now, state, segments, v_des, h_rel, ground_height):
+
+class ComStructure:
+    """The part of the problem fixed by the durations ``T`` (K,) and ``flight`` (K,) flags.
+
+    Shared by every cached re-plan: nothing may write into its arrays (they are not flagged
+    read-only because quadprog / daqp reject read-only buffers)."""
+
+    def __init__(self, params, T, flight, fixed_z: bool):
+        P = params
+        self.T, self.flight = T, flight = np.asarray(T, float), np.asarray(flight, bool)
+        self.fixed_z, self.n_axes = fixed_z, 2 if fixed_z else 3
+        nseg, nk = len(T), len(T) + 1
+        # free knot states of one axis: p, v after every stance segment, a unless flight follows
+        nxt = np.append(flight[1:], False)
+        free = np.zeros((nk, 3), dtype=bool)
+        free[0, 2] = not flight[0] and not P.constrain_initial_acceleration
+        free[1:, :2] = ~flight[:, None]
+        free[1:, 2] = ~flight & ~nxt
+        self.free, self.kd = free, np.argwhere(free)  # kd (n, 2): (knot, derivative)
+        self.n = n = len(self.kd)
+        self.ny = n * self.n_axes
+        L = np.zeros((nk, 3, n))
+        L[self.kd[:, 0], self.kd[:, 1], np.arange(n)] = 1.0
+        for k in np.flatnonzero(flight):  # ballistic: the end knot follows the start knot
+            L[k + 1, 0] = L[k, 0] + T[k] * L[k, 1]
+            L[k + 1, 1] = L[k, 1]
+        self.L, Lc = L, _cat(L)
+        self._samples(P, Lc)
+        self._cost(P, Lc)
+        if fixed_z:  # prescribed z: weights of (z0, vz0, az0, h, 0, 0) at the knots
+            Tz = max(float(P.height_transition_time), 1e-3)
+            sz = np.clip(np.concatenate([[0.0], np.cumsum(T)]) / Tz, 0.0, 1.0)
+            self.Wz = np.stack(hermite_weights(sz, Tz), axis=1)  # (nk, 3, 6)
+
+    def _samples(self, P, Lc):
+        """ZMP / bound samples: ``samples_per_phase`` or more per stance segment, end points
+        included; maps ``M_p``, ``M_a`` (S, n) and the z bound rows (4 S, n_z)."""
+        T, flight = self.T, self.flight
+        stance = np.flatnonzero(~flight)
+        cnt = np.maximum(P.samples_per_phase,
+                         np.ceil(T[stance] / P.max_sample_spacing - 1e-9).astype(int) + 1)
+        seg = np.repeat(stance, cnt)
+        first = np.repeat(np.cumsum(cnt) - cnt, cnt)
+        s = (np.arange(len(seg)) - first) / np.repeat(cnt - 1, cnt)
+        self.seg, self.s, self.S = seg, s, len(seg)
+        self.stance, self.sample_stance = stance, np.repeat(np.arange(len(stance)), cnt)
+        w0, _, w2 = hermite_weights(s, T[seg])
+        self.Wp, self.Wa = w0, w2
+        self.Mp = np.einsum("si,sin->sn", w0, Lc[seg])
+        self.Ma = np.einsum("si,sin->sn", w2, Lc[seg])
+        fl = np.concatenate([[False], flight, [False]])
+        # F/g >= f_min (0 next to a flight phase, where F must reach 0)
+        self.f_min = np.where(fl[seg] | fl[seg + 2], 0.0, P.min_normal_acceleration)
+        self.fixed0 = bool(P.constrain_initial_acceleration) & (seg == 0) & (s == 0.0)
+
+    def _cost(self, P, Lc):
+        """Gauss-Legendre quadrature of the cost: H and the operators E (n, Nq) giving the
+        linear term ``f_ax = E_a a0_ax + E_v (v0_ax - v_des) + E_c (p0_ax - c) [+ E_h ...]``."""
+        T, nseg = self.T, len(self.T)
+        xq, wq = gauss_legendre01(P.quadrature_points)
+        self.segq = segq = np.repeat(np.arange(nseg), len(xq))
+        sq = np.tile(xq, nseg)
+        w = np.tile(wq, nseg) * T[segq]
+        self.Wq = hermite_weights(sq, T[segq])
+        Mp, Mv, Ma = (np.einsum("qi,qin->qn", wi, Lc[segq]) for wi in self.Wq)
+        st = ~self.flight[segq]
+        self.tq_rel = np.concatenate([[0.0], np.cumsum(T)])[segq] + sq * T[segq]
+        self.Ea = (2.0 * P.w_acc * w * Ma.T)
+        self.Ev = (2.0 * P.w_vel * w * Mv.T)
+        self.Ec = (2.0 * P.w_centroid * w * st * Mp.T)
+        reg = 2.0 * P.w_reg * np.eye(self.n)
+        Hxy = self.Ea @ Ma + self.Ev @ Mv + self.Ec @ Mp + reg
+        blocks = [Hxy, Hxy]
+        if not self.fixed_z:
+            self.Eaz = 2.0 * (P.w_acc + P.w_acc_z) * w * Ma.T
+            self.Eh = 2.0 * P.w_height * w * Mp.T
+            blocks.append(self.Eaz @ Ma + self.Eh @ Mp + reg)
+        H = np.zeros((self.ny, self.ny))
+        for i, b in enumerate(blocks):
+            H[i * self.n:(i + 1) * self.n, i * self.n:(i + 1) * self.n] = b
+        # QP variable scaling y = D x (Jacobi: unit Hessian diagonal; the knot accelerations
+        # are only weakly penalised, unscaled condition numbers reach 1e8..1e16 otherwise).
+        # Only the scaled Hessian Hs = D H D is kept (memory of the cached structures).
+        self.D = 1.0 / np.sqrt(np.diag(H))
+        self.Hs = H * np.outer(self.D, self.D)
+
+
+def structure_key(T, flight) -> tuple:
+    """Cache key of a :class:`ComStructure`: durations rounded to 1e-10 s, flight flags."""
+    return tuple(np.round(np.asarray(T, float) * 1e10).astype(np.int64).tolist()), \
+        tuple(bool(f) for f in flight)
+
+
+class ComProblem:
+    """One planning instance: offsets, ZMP rows, linear cost and the SQP (see module doc)."""
+
+    def __init__(self, params, t_now, state, segments, v_des, h_rel, ground_height,
+                 structure: ComStructure | None = None):
         self.params, self.t_now, self.segments = params, t_now, segments
-        self.g = g = float(params.gravity)
-        self.ab = np.array([0.0, 0.0, -g])
+        self.g = float(params.gravity)
+        self.ab = np.array([0.0, 0.0, -self.g])
         p0, v0, a0 = state
         self.origin = np.array([p0[0], p0[1], ground_height])
         self.h_rel = h_rel
@@ -63,202 +174,180 @@ class ComProblem:
         self.knot_t = np.array([segments[0].t_start] + [s.t_end for s in segments])
         self.flight = np.array([s.is_flight for s in segments])
         self.v_des = v_des if callable(v_des) else (lambda t, v=np.asarray(v_des, float): v)
-        self._parameterise(p0 - self.origin, v0, a0)
-        self._build_samples()
-        self._build_cost()
+        self._vd_const = None if callable(v_des) else np.asarray(v_des, float).reshape(2)
+        fixed_z = params.height_mode == "fixed"
+        self.st = st = structure or ComStructure(params, self.T, self.flight, fixed_z)
+        self.n, self.ny, self.D = st.n, st.ny, st.D
+        self.nonlinear = not fixed_z and st.n > 0
+        self.sample_times = self.knot_t[st.seg] + st.s * self.T[st.seg]
+        self.S = st.S
+        self._viol = None
+        self.qp_time = 0.0  # [s] spent in the QP solver (all iterations, slack QPs included)
+        self._offsets(p0 - self.origin, v0, a0)
+        self._zmp_rows()
+        self._bound_rows()
+        self._linear_cost()
 
-    # -- knot states as affine functions of y --------------------------------------------------
-    def _parameterise(self, p0, v0, a0):
-        P = self.params
-        nseg, nk = len(self.segments), len(self.segments) + 1
-        fixed_z = P.height_mode == "fixed"
-        zprof = self._z_profile(p0[2], v0[2], a0[2]) if fixed_z else None
-        Ks = np.zeros((nk, 3, 3, 9 * nk))
-        K0 = np.zeros((nk, 3, 3))
-        info: list[tuple[int, int, int]] = []
+    @property
+    def H(self) -> np.ndarray:
+        """Cost Hessian (unscaled): the cost is 1/2 y'Hy + f'y + const."""
+        return self.st.Hs / np.outer(self.D, self.D)
 
-        def var(k, ax, d):
-            Ks[k, ax, d, len(info)] = 1.0
-            info.append((k, ax, d))
+    @property
+    def n_rows(self) -> int:
+        """Constraint rows depending on the variables: ZMP, z bounds (free height), terminal."""
+        return len(self.rs) + len(self.b_B)
 
-        K0[0, :, 0], K0[0, :, 1] = p0, v0
-        for ax in range(3):
-            if self.flight[0]:
-                K0[0, ax, 2] = self.ab[ax]
-            elif P.constrain_initial_acceleration or (fixed_z and ax == 2):
-                K0[0, ax, 2] = a0[ax]
-            else:
-                var(0, ax, 2)
-        for k in range(nseg):
-            T = self.T[k]
-            if self.flight[k]:  # ballistic propagation, no new variables
-                Ks[k + 1, :, 0] = Ks[k, :, 0] + T * Ks[k, :, 1]
-                K0[k + 1, :, 0] = K0[k, :, 0] + T * K0[k, :, 1] + 0.5 * T * T * self.ab
-                Ks[k + 1, :, 1] = Ks[k, :, 1]
-                K0[k + 1, :, 1] = K0[k, :, 1] + T * self.ab
-                K0[k + 1, :, 2] = self.ab
-                continue
-            next_flight = k + 1 < nseg and self.flight[k + 1]
-            for ax in range(3):
-                if fixed_z and ax == 2:
-                    K0[k + 1, 2] = zprof[k + 1]
-                    continue
-                var(k + 1, ax, 0)
-                var(k + 1, ax, 1)
-                if next_flight:
-                    K0[k + 1, ax, 2] = self.ab[ax]
-                else:
-                    var(k + 1, ax, 2)
-        self.ny = len(info)
-        self.var_info = np.array(info, dtype=int).reshape(-1, 3)
-        self.Ks, self.K0 = Ks[..., : self.ny], K0
-        self.Kcat = np.concatenate([self.Ks[:-1], self.Ks[1:]], axis=2)  # (nseg, 3, 6, ny)
-        self.K0cat = np.concatenate([K0[:-1], K0[1:]], axis=2)  # (nseg, 3, 6)
-        self.nonlinear = not fixed_z and bool(np.any(self.var_info[:, 1] == 2))
+    @property
+    def var_info(self) -> np.ndarray:
+        """(ny, 3): (knot, axis, derivative) of every variable."""
+        kd = self.st.kd
+        return np.vstack([np.column_stack([kd[:, 0], np.full(len(kd), ax), kd[:, 1]])
+                          for ax in range(self.st.n_axes)])
 
-    def _z_profile(self, z0, vz0, az0):
-        """Fixed mode: (nk, 3) z states, quintic from the measured z state to the nominal."""
-        T = max(float(self.params.height_transition_time), 1e-3)
-        s = np.clip((self.knot_t - self.t_now) / T, 0.0, 1.0)
-        w = hermite_weights(s, T)
-        vec = np.array([z0, vz0, az0, self.h_rel, 0.0, 0.0])
-        out = np.stack([wi @ vec for wi in w], axis=1)
-        out[0] = (z0, vz0, az0)
-        return out
+    # -- what the measured state fixes ---------------------------------------------------------
+    def _offsets(self, p0, v0, a0):
+        """Knot offsets q0 (measured knot 0, a_b around flight, ballistic flight, prescribed z)
+        and the offsets they give at the samples (p0, a0) and quadrature points (p0, v0, a0)."""
+        st, T, ab = self.st, self.T, self.ab
+        K0 = np.zeros((len(T) + 1, 3, 3))  # (knot, derivative, axis)
+        K0[0, 0], K0[0, 1] = p0, v0
+        K0[0, 2] = ab if self.flight[0] else a0
+        K0[1:, 2][np.append(self.flight[1:], False) & ~self.flight] = ab  # lift-off knots
+        K0[st.free, :st.n_axes] = 0.0
+        for k in np.flatnonzero(self.flight):  # ballistic propagation
+            K0[k + 1, 0] = K0[k, 0] + T[k] * K0[k, 1] + 0.5 * T[k] ** 2 * ab
+            K0[k + 1, 1] = K0[k, 1] + T[k] * ab
+            K0[k + 1, 2] = ab
+        if st.fixed_z:
+            vec = np.array([p0[2], v0[2], a0[2], self.h_rel, 0.0, 0.0])
+            K0[:, :, 2] = st.Wz @ vec
+            K0[0, :, 2] = (p0[2], v0[2], a0[2])
+        self.K0, K0c = K0, _cat(K0)
+        self.Po = np.einsum("si,sia->sa", st.Wp, K0c[st.seg])
+        self.Ao = np.einsum("si,sia->sa", st.Wa, K0c[st.seg])
+        Kq = K0c[st.segq]
+        self.qo = [np.einsum("qi,qia->qa", w, Kq) for w in st.Wq]  # p, v, a offsets (Nq, 3)
 
-    def maps(self, seg, s):
-        """Affine maps of p, v, a at (segment, s) points: lin (N, 3, ny), off (N, 3) each."""
-        seg = np.asarray(seg, dtype=int)
-        Kc, K0c = self.Kcat[seg], self.K0cat[seg]
-        out = []
-        for w in hermite_weights(s, self.T[seg]):
-            out.append((np.einsum("si,sain->san", w, Kc), np.einsum("si,sai->sa", w, K0c)))
-        return out
+    def _zmp_rows(self):
+        """Half-planes (rn, rh) of each sample's polygon, relative to the origin; rs: sample."""
+        st = self.st
+        polys = [self.segments[k].polygon for k in st.stance]
+        m = np.array([len(p.h) for p in polys], dtype=int)
+        Gc = np.concatenate([p.G for p in polys]) if polys else np.zeros((0, 2))
+        hc = np.concatenate([p.h for p in polys]) if polys else np.zeros(0)
+        per = m[st.sample_stance]  # rows per sample
+        self.rs = rs = np.repeat(np.arange(st.S), per)
+        self.row_start = np.cumsum(per) - per
+        gi = (np.cumsum(m) - m)[st.sample_stance[rs]] + np.arange(len(rs)) - self.row_start[rs]
+        self.rn = Gc[gi]
+        self.rh = hc[gi] - self.rn @ self.origin[:2]
 
-    # -- samples and cost ----------------------------------------------------------------------
-    def _build_samples(self):
-        P = self.params
-        stance = [k for k in range(len(self.segments)) if not self.flight[k]]
-        n = [max(P.samples_per_phase, int(np.ceil(self.T[k] / P.max_sample_spacing - 1e-9)) + 1)
-             for k in stance]
-        seg = np.repeat(np.array(stance, dtype=int), n).astype(int)
-        s = np.concatenate([np.linspace(0.0, 1.0, m) for m in n]) if n else np.zeros(0)
-        self.sample_times = self.knot_t[seg] + s * self.T[seg]
-        (self.P, self.Po), _, (self.A, self.Ao) = self.maps(seg, s)
-        self.S = len(seg)
-        rs, rn, rh = [], [], []
-        for j, k in enumerate(seg):
-            poly = self.segments[k].polygon
-            rs.append(np.full(len(poly.h), j))
-            rn.append(poly.G)
-            rh.append(poly.h - poly.G @ self.origin[:2])
-        self.rs = np.concatenate(rs) if rs else np.zeros(0, dtype=int)
-        self.rn = np.concatenate(rn) if rn else np.zeros((0, 2))
-        self.rh = np.concatenate(rh) if rh else np.zeros(0)
-        # linear (iteration-independent) rows per sample, in metres: contact force
-        # F/g >= min_normal_acceleration (>= 0 next to a flight phase, where F must reach 0),
-        # F/g <= max_normal_acceleration, z in h_nom +- height_band
-        g, Az, Pz = self.g, self.A[:, 2, :], self.P[:, 2, :]
-        fl = np.concatenate([[False], self.flight, [False]])
-        f_min = np.where(fl[seg] | fl[seg + 2], 0.0, P.min_normal_acceleration)
+    def _bound_rows(self):
+        """Contact force f_min <= F/g <= max, height |z - h_nom| <= band (z block), and the
+        terminal DCM p_xy + v_xy / omega (omega = sqrt(g / h_nom)) inside the hull of the stance
+        vertices of the last ``terminal_window`` seconds (a fall is then infeasible, flagged)."""
+        P, st, g = self.params, self.st, self.g
         Fo = (self.Ao[:, 2] + g) / g
-        self.B = np.vstack([-Az / g, Az / g, Pz, -Pz])
-        self.b_B = np.concatenate([Fo - f_min, P.max_normal_acceleration - Fo,
-                                   self.h_rel + P.height_band - self.Po[:, 2],
-                                   self.Po[:, 2] - (self.h_rel - P.height_band)])
-        self.bs = np.tile(np.arange(self.S), 4)
-        if P.terminal_dcm and self.S:
-            self._terminal_rows(seg)
-        self.row_sample = np.concatenate([self.rs, self.bs])
-        # the sample at t_now is fixed by the measured state (unless a(t_now) is free)
-        fixed0 = (seg == 0) & (s == 0.0) & bool(P.constrain_initial_acceleration)
-        self.row_fixed = fixed0[self.row_sample]
-
-    def _terminal_rows(self, seg):
-        """Capturability at the end of the last stance segment: the DCM p_xy + v_xy / omega
-        (omega = sqrt(g / h_nom)) inside the hull of the stance vertices of the last
-        ``terminal_window`` seconds (a fall is then infeasible, hence flagged)."""
-        P = self.params
-        k = int(seg[-1])
+        Pz = self.Po[:, 2]
+        b = np.concatenate([Fo - st.f_min, P.max_normal_acceleration - Fo,
+                            self.h_rel + P.height_band - Pz, Pz - (self.h_rel - P.height_band)])
+        # rows of the QPs: B y <= b_B, sample bs; the fixed-height force / height rows do not
+        # depend on y (z, F prescribed): constants b_const (row residual -b_const), only checked
+        if st.fixed_z:
+            self.b_const, self.B, self.b_B = b, np.zeros((0, st.ny)), np.zeros(0)
+            self.bs = np.zeros(0, dtype=int)
+        else:  # the z block: -M_a / g, M_a / g, M_p, -M_p
+            self.b_const, self.B, self.b_B = np.zeros(0), np.zeros((4 * st.S, st.ny)), b
+            self.B[:, 2 * st.n:] = np.vstack([-st.Ma / g, st.Ma / g, st.Mp, -st.Mp])
+            self.bs = np.tile(np.arange(st.S), 4)
+        if not (P.terminal_dcm and st.S):
+            return
+        k = int(st.seg[-1])
         t_k = self.segments[k].t_end
-        pts = [s.polygon.vertices for s in self.segments
-               if not s.is_flight and s.t_end > t_k - P.terminal_window]
-        poly = support_polygon(np.unique(np.round(np.vstack(pts), 9), axis=0), 0.0)
-        om = np.sqrt(self.g / max(self.h_rel, 1e-3))
-        lin = self.Ks[k + 1, :2, 0] + self.Ks[k + 1, :2, 1] / om  # (2, ny)
-        off = self.K0[k + 1, :2, 0] + self.K0[k + 1, :2, 1] / om
-        self.B = np.vstack([self.B, poly.G @ lin])
-        self.b_B = np.concatenate([self.b_B, poly.h - poly.G @ (off + self.origin[:2])])
-        self.bs = np.concatenate([self.bs, np.full(len(poly.h), self.S - 1)])
+        pts = np.vstack([s.polygon.vertices for s in self.segments
+                         if not s.is_flight and s.t_end > t_k - P.terminal_window])
+        G, h = hull_halfplanes(pts)
+        om = np.sqrt(g / max(self.h_rel, 1e-3))
+        lin = st.L[k + 1, 0] + st.L[k + 1, 1] / om  # (n,), same for x and y
+        off = self.K0[k + 1, 0, :2] + self.K0[k + 1, 1, :2] / om
+        rows = np.zeros((len(h), st.ny))
+        rows[:, :st.n] = G[:, :1] * lin
+        rows[:, st.n:2 * st.n] = G[:, 1:] * lin
+        self.B = np.vstack([self.B, rows])
+        self.b_B = np.concatenate([self.b_B, h - G @ (off + self.origin[:2])])
+        self.bs = np.concatenate([self.bs, np.full(len(h), st.S - 1)])
 
-    def _build_cost(self):
-        P = self.params
-        xq, wq = gauss_legendre01(P.quadrature_points)
-        nseg = len(self.segments)
-        seg = np.repeat(np.arange(nseg), len(xq))
-        s = np.tile(xq, nseg)
-        w = np.tile(wq, nseg) * self.T[seg]
-        tq = self.knot_t[seg] + s * self.T[seg]
-        (Pq, Pqo), (Vq, Vqo), (Aq, Aqo) = self.maps(seg, s)
-        vd = np.array([np.asarray(self.v_des(t), dtype=float).reshape(2) for t in tq])
-        rows, tgt = [], []
-
-        def add(weight, lin, off, target):
-            sq = np.sqrt(weight)[:, None]
-            rows.append((sq[..., None] * lin).reshape(-1, self.ny) if lin.ndim == 3
-                        else sq * lin)
-            tgt.append((sq * (target - off)).ravel() if off.ndim == 2
-                       else (sq[:, 0] * (target - off)))
-
-        add(P.w_acc * w, Aq, Aqo, 0.0)
-        if P.w_acc_z > 0.0:
-            add(P.w_acc_z * w, Aq[:, 2], Aqo[:, 2], 0.0)
-        add(P.w_vel * w, Vq[:, :2], Vqo[:, :2], vd)
-        add(P.w_height * w, Pq[:, 2], Pqo[:, 2], self.h_rel)
-        st = ~self.flight[seg]
-        if P.w_centroid > 0.0 and np.any(st):
-            cseg = {k: centroid(self.segments[k].polygon.vertices) - self.origin[:2]
-                    for k in set(seg[st].tolist())}
-            cen = np.array([cseg[k] for k in seg[st]])
-            add(P.w_centroid * w[st], Pq[st, :2], Pqo[st, :2], cen)
-        self.R, self.t = np.vstack(rows), np.concatenate(tgt)
-        self.H = 2.0 * (self.R.T @ self.R + P.w_reg * np.eye(self.ny))
-        self.f = -2.0 * self.R.T @ self.t
-        # QP variable scaling y = D x (Jacobi: unit Hessian diagonal; the knot accelerations
-        # are only weakly penalised, unscaled condition numbers reach 1e8..1e16 otherwise)
-        self.D = 1.0 / np.sqrt(np.diag(self.H))
+    def _linear_cost(self):
+        P, st = self.params, self.st
+        (pq, vq, aq) = self.qo
+        if self._vd_const is not None:
+            vd = self._vd_const
+        else:
+            tq = self.t_now + st.tq_rel
+            vd = np.array([np.asarray(self.v_des(t), dtype=float).reshape(2) for t in tq])
+        fxy = st.Ea @ aq[:, :2] + st.Ev @ (vq[:, :2] - vd)
+        if P.w_centroid > 0.0 and len(st.stance):
+            cen = np.zeros((len(self.segments), 2))
+            for k in st.stance:
+                cen[k] = centroid(self.segments[k].polygon.vertices) - self.origin[:2]
+            fxy = fxy + st.Ec @ (pq[:, :2] - cen[st.segq])
+        parts = [fxy[:, 0], fxy[:, 1]]
+        if not st.fixed_z:
+            parts.append(st.Eaz @ aq[:, 2] + st.Eh @ (pq[:, 2] - self.h_rel))
+        self.f = np.concatenate(parts)
 
     # -- constraints ---------------------------------------------------------------------------
+    def _Y(self, y):
+        return np.asarray(y, dtype=float).reshape(self.st.n_axes, self.st.n).T
+
     def _zmp_terms(self, y):
-        p = self.P @ y + self.Po
-        a = self.A @ y + self.Ao
-        rs, rn = self.rs, self.rn
+        st, rs, rn = self.st, self.rs, self.rn
+        Y = self._Y(y)
+        p, a = self.Po.copy(), self.Ao.copy()
+        p[:, :st.n_axes] += st.Mp @ Y
+        a[:, :st.n_axes] += st.Ma @ Y
         F = a[:, 2] + self.g
         npx = np.einsum("rc,rc->r", rn, p[rs, :2]) - self.rh
         nax = np.einsum("rc,rc->r", rn, a[rs, :2])
         return p, a, F, npx, nax, F[rs] * npx - p[rs, 2] * nax
 
     def constraints(self, y):
-        """All constraint rows linearised at y: (C, c) with C y <= c (ZMP rows, then bounds)."""
+        """The QP's constraint rows linearised at y: (C, c) with C y <= c (ZMP rows, then the
+        bound rows depending on y, ``B``).
+
+        ``f = F (G p_xy - h) - p_z G a_xy``; its gradient has the x / y blocks
+        ``G_x,y (F M_p - p_z M_a)`` and (free height) the z block
+        ``(G p_xy - h) M_a - (G a_xy) M_p``.
+        """
+        st, rs, rn = self.st, self.rs, self.rn
         p, a, F, npx, nax, f = self._zmp_terms(y)
-        rs, rn = self.rs, self.rn
-        nP = np.einsum("rc,rcn->rn", rn, self.P[rs, :2, :])
-        nA = np.einsum("rc,rcn->rn", rn, self.A[rs, :2, :])
-        grad = (F[rs, None] * nP + npx[:, None] * self.A[rs, 2, :]
-                - nax[:, None] * self.P[rs, 2, :] - p[rs, 2, None] * nA)
+        Q = (F[:, None] * st.Mp - p[:, 2:3] * st.Ma)[rs]
+        blocks = [rn[:, :1] * Q, rn[:, 1:] * Q]
+        if not st.fixed_z:
+            blocks.append(npx[:, None] * st.Ma[rs] - nax[:, None] * st.Mp[rs])
+        grad = np.hstack(blocks)
         return (np.vstack([grad / self.g, self.B]),
                 np.concatenate([(grad @ y - f) / self.g, self.b_B]))
 
     def _row_residuals(self, y):
-        f = self._zmp_terms(y)[-1] / self.g
-        return f, self.B @ y - self.b_B
+        """ZMP rows f / g; bound rows in sample order: 4 S force / height rows, terminal rows."""
+        return (self._zmp_terms(y)[-1] / self.g,
+                np.concatenate([-self.b_const, self.B @ y - self.b_B]))
+
+    def _per_sample(self, fz, fb):
+        """Max over each sample's ZMP rows (S,) and bound rows (S,)."""
+        S = self.S
+        vz = np.maximum.reduceat(fz, self.row_start) if S else np.zeros(0)
+        vb = fb[:4 * S].reshape(4, S).max(axis=0) if S else np.zeros(0)
+        if len(fb) > 4 * S:
+            vb[-1] = max(vb[-1], fb[4 * S:].max())
+        return vz, vb
 
     def sample_violations(self, y):
         """Per-sample exact violation (S,) >= 0: max over its ZMP and bound rows [m]."""
-        fz, fb = self._row_residuals(y)
-        v = np.zeros(self.S)
-        np.maximum.at(v, self.row_sample, np.concatenate([fz, fb]))
-        return v
+        vz, vb = self._per_sample(*self._row_residuals(y))
+        return np.maximum(np.maximum(vz, vb), 0.0)
 
     def violations(self, y) -> tuple[float, float, float]:
         """Max violations at the samples, >= 0 [m]: (ZMP rows, bound rows, rows at t_now).
@@ -266,12 +355,14 @@ class ComProblem:
         The first two leave out the sample at t_now when it is fixed by the measured state
         (nothing the plan can change); the third is that sample alone (0 if not fixed).
         """
-        fz, fb = self._row_residuals(y)
-        r = np.concatenate([fz, fb])
-        nz, live = len(fz), ~self.row_fixed
-        return (float(np.max(fz[live[:nz]], initial=0.0)),
-                float(np.max(fb[live[nz:]], initial=0.0)),
-                float(np.max(r[self.row_fixed], initial=0.0)))
+        if self._viol is not None and self._viol[0] is y:
+            return self._viol[1]
+        vz, vb = self._per_sample(*self._row_residuals(y))
+        live, fixed = ~self.st.fixed0, self.st.fixed0
+        out = (float(np.max(vz[live], initial=0.0)), float(np.max(vb[live], initial=0.0)),
+               float(max(np.max(vz[fixed], initial=0.0), np.max(vb[fixed], initial=0.0))))
+        self._viol = (y, out)  # the SQP's last iterate is asked again by the planner
+        return out
 
     def solve_qp_at(self, y):
         """QP linearised at y: hard constraints first, per-sample slacks if infeasible.
@@ -283,10 +374,12 @@ class ComProblem:
         C, c = self.constraints(y)
         C = C * D
         live = np.max(np.abs(C), axis=1, initial=0.0) > 1e-12
-        C, c, rows = C[live], c[live], self.row_sample[live]
-        H = self.H * np.outer(D, D)
+        C, c = C[live], c[live]
+        rows = np.concatenate([self.rs, self.bs])[live]
         f = self.f * D
-        x, msg = solve_qp(H, f, C, c, P.solver)
+        t0 = time.perf_counter()
+        x, msg = solve_qp(self.st.Hs, f, C, c, P.solver)
+        self.qp_time += time.perf_counter() - t0
         if x is not None:
             return D * x, msg, False
         # infeasible: one slack per sample, f_r <= s_j, cost slack_weight s_j^2 (s_j >= 0 is
@@ -295,24 +388,29 @@ class ComProblem:
         E = np.zeros((len(rows), S))
         E[np.arange(len(rows)), rows] = ds
         Hs = np.eye(ny + S)
-        Hs[:ny, :ny] = H
+        Hs[:ny, :ny] = self.st.Hs
         fs = np.concatenate([f, np.zeros(S)])
+        t0 = time.perf_counter()
         xs, msg_s = solve_qp(Hs, fs, np.hstack([C, -E]), c, P.solver)
+        self.qp_time += time.perf_counter() - t0
         if xs is None:
             return None, f"{msg}; with slacks: {msg_s}", True
         return D * xs[:ny], f"{msg_s} (constraints softened)", True
 
     def merit(self, y) -> float:
-        """Cost + merit_weight * sum_j v_j + slack_weight * sum_j v_j^2 (exact violations)."""
+        """Cost + merit_weight * sum_j v_j + slack_weight * sum_j v_j^2 (exact violations);
+        the cost 1/2 y'Hy + f'y up to a constant."""
         P = self.params
-        r = self.R @ y - self.t
         v = self.sample_violations(y)
-        return float(r @ r + P.w_reg * y @ y + P.merit_weight * v.sum() + P.slack_weight * v @ v)
+        x = y / self.D
+        return float(0.5 * x @ self.st.Hs @ x + self.f @ y + P.merit_weight * v.sum()
+                     + P.slack_weight * v @ v)
 
     def sqp(self, y, n_iter, n_max=None):
         """Up to ``n_iter`` iterations, continued up to ``n_max`` while the violation exceeds
-        ``feasibility_tol``. -> (y or None if the first QP failed, QPs solved, violation
-        history, messages)."""
+        ``feasibility_tol`` and still drops (by more than ``1 - sqp_stall_ratio`` per
+        iteration: a minimum-violation plan is not refined forever). -> (y or None if the
+        first QP failed, QPs solved, violation history, messages)."""
         P = self.params
         msgs, hist, y_ok, iters = [], [], None, 0
         if self.ny == 0:
@@ -336,38 +434,47 @@ class ComProblem:
             y = y_ok = y_new
             iters += 1
             hist.append(max(self.violations(y)[:2]))
-            if stop or step < P.step_tol or (it + 1 >= n_iter
-                                             and hist[-1] <= P.feasibility_tol):
+            stalled = len(hist) >= 2 and hist[-1] > max(P.sqp_stall_ratio * hist[-2],
+                                                         P.feasibility_tol)
+            if stop or stalled or step < P.step_tol or (it + 1 >= n_iter
+                                                        and hist[-1] <= P.feasibility_tol):
                 break
         return y_ok, iters, hist, msgs
 
+    # -- linearisation points and the result ---------------------------------------------------
     def warm_start(self, prev) -> np.ndarray:
         """Linearisation point: the previous plan at the new knots; beyond its end, x-y moving
         on at its final velocity, z at the nominal height, zero acceleration."""
-        st = np.stack([prev.spline.evaluate(self.knot_t, d) for d in range(3)], axis=-1)
+        st = prev.spline.states(self.knot_t)  # (nk, axis, derivative)
         dt = self.knot_t - prev.end_time
         late = dt > 0.0
         if np.any(late):
-            pe, ve = prev.position(prev.end_time), prev.velocity(prev.end_time)
+            pe, ve = st[-1, :, 0].copy(), st[-1, :, 1].copy()  # clamped: the end state
             st[late, :2, 0] = pe[:2] + dt[late, None] * ve[:2]
             st[late, :2, 1] = ve[:2]
             st[late, 2, :] = (self.h_rel + self.origin[2], 0.0, 0.0)
             st[late, :, 2] = 0.0
-        k, ax, d = self.var_info.T
-        return st[k, ax, d] - np.where(d == 0, self.origin[ax], 0.0)
+        k, d = self.st.kd.T
+        na = self.st.n_axes
+        Y = st[k, :na, d] - np.where(d == 0, 1.0, 0.0)[:, None] * self.origin[:na]
+        return Y.T.ravel()
 
     def cold_start(self) -> np.ndarray:
         """Guess: x-y moving at v_des(t_now) from the measured position, z at the nominal."""
         vd = np.asarray(self.v_des(self.t_now), dtype=float).reshape(2)
-        y = np.zeros(self.ny)
-        for i, (k, ax, d) in enumerate(self.var_info):
-            if ax < 2 and d < 2:
-                y[i] = vd[ax] * (self.knot_t[k] - self.t_now if d == 0 else 1.0)
-            elif ax == 2 and d == 0:
-                y[i] = self.h_rel
-        return y
+        k, d = self.st.kd.T
+        dt = self.knot_t[k] - self.t_now
+        cols = [np.where(d == 0, vd[ax] * dt, np.where(d == 1, vd[ax], 0.0)) for ax in range(2)]
+        if not self.st.fixed_z:
+            cols.append(np.where(d == 0, self.h_rel, 0.0))
+        return np.concatenate(cols)
+
+    def knot_states(self, y) -> np.ndarray:
+        """(nk, axis, derivative) absolute knot states of the plan y."""
+        knots = self.K0.copy()
+        knots[:, :, :self.st.n_axes] += self.st.L @ self._Y(y)
+        knots[:, 0, :] += self.origin
+        return knots.transpose(0, 2, 1)
 
     def spline(self, y) -> QuinticSpline:
-        knots = self.Ks @ y + self.K0  # (nk, 3, 3)
-        knots[:, :, 0] += self.origin
-        return QuinticSpline(self.knot_t, hermite_coefficients(knots, self.T))
+        return QuinticSpline(self.knot_t, hermite_coefficients(self.knot_states(y), self.T))

@@ -13,6 +13,8 @@ construction, which is how :mod:`alma.planning.com_planner` parameterises the CO
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 # Columns: monomial coefficients (s^0..s^5) of the quintic Hermite basis functions multiplying
@@ -67,10 +69,13 @@ def hermite_coefficients(knots: np.ndarray, durations: np.ndarray) -> np.ndarray
     return np.einsum("ij,saj->sai", HERMITE5, vec)
 
 
+@lru_cache(maxsize=8)
 def gauss_legendre01(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss-Legendre nodes and weights on [0, 1] (exact for degree <= 2 n - 1)."""
+    """Gauss-Legendre nodes and weights on [0, 1] (exact for degree <= 2 n - 1); read-only."""
     x, w = np.polynomial.legendre.leggauss(n)
-    return 0.5 * (x + 1.0), 0.5 * w
+    x, w = 0.5 * (x + 1.0), 0.5 * w
+    x.flags.writeable = w.flags.writeable = False
+    return x, w
 
 
 class QuinticSpline:
@@ -114,6 +119,15 @@ class QuinticSpline:
         out = np.einsum("ni,nai->na", monomials(s, order), self.coefficients[k])
         out = out / (T ** order)[:, None]
         return out[0] if scalar else out
+
+    def states(self, t) -> np.ndarray:
+        """(p, v, a) at the (N,) times t in one pass: (N, n_axes, 3), clamped like evaluate."""
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), self.breaks[0], self.breaks[-1])
+        k = self.segment_index(t)
+        T = self.durations[k][:, None]
+        s = np.clip((t - self.breaks[k]) / T[:, 0], 0.0, 1.0)
+        m = np.stack([monomials(s, d) / T ** d for d in range(3)], axis=-1)  # (N, 6, 3)
+        return np.einsum("nid,nai->nad", m, self.coefficients[k])
 
     def to_piecewise_polynomial(self):
         """The same spline as a Drake ``PiecewisePolynomial`` (n_axes x 1, local-time coeffs)."""

@@ -101,6 +101,15 @@ def test_plan_matches_drake_piecewise_polynomial():
     assert pp.start_time() == plan.start_time and pp.end_time() == plan.end_time
 
 
+def test_spline_states_match_evaluate():
+    ph = gait_phases("pronk", 0.0, (0.3, 0.0))
+    plan = ComPlanner().solve(0.0, *start_state(ph, (0.3, 0.0)), ph, (0.3, 0.0), H_NOM)
+    ts = np.linspace(plan.start_time - 0.1, plan.end_time + 0.1, 57)
+    st_ = plan.spline.states(ts)
+    for order in range(3):
+        assert np.allclose(st_[:, :, order], plan.spline.evaluate(ts, order), atol=1e-12)
+
+
 def test_spline_clamps_outside_its_range():
     sp = QuinticSpline([0.0, 1.0], np.arange(18.0).reshape(1, 3, 6))
     assert np.array_equal(sp.evaluate(-5.0), sp.evaluate(0.0))
@@ -181,13 +190,13 @@ def test_trot_tracks_velocity_with_zmp_on_the_lines(vx, vy):
     assert np.abs(plan.position(dense_times(plan))[:, 2] - H_NOM).max() < 0.01
 
 
-def test_trot_receding_horizon_closed_loop_and_solve_time():
+def test_trot_receding_horizon_closed_loop():
     v = (0.5, 0.0)
     ph = gait_phases("trot", 0.0, v)
     planner = ComPlanner()
     plan = planner.solve(0.0, *start_state(ph, v), ph, v, H_NOM)
-    times = []
-    for i in range(1, 41):  # 25 Hz re-planning, warm-started (3 SQP iterations)
+    times, iters = [], []
+    for i in range(1, 41):  # 25 Hz re-planning, warm-started (real-time iteration)
         t = 0.04 * i
         p, vel, a = plan.evaluate(t)
         ph = gait_phases("trot", t, v)
@@ -195,11 +204,67 @@ def test_trot_receding_horizon_closed_loop_and_solve_time():
         assert plan.ok and plan.feasible and plan.iterations >= 1, plan.message
         assert_zmp_inside_dense(plan)
         times.append(plan.solve_time)
+        iters.append(plan.iterations)
     assert p[0] == pytest.approx(0.5 * t + centroid(gait_phases("trot", 0, v)[0][2].vertices)[0],
                                  abs=0.03)
+    # real-time iteration: one QP per re-plan unless the linearisation error exceeds the
+    # feasibility tolerance; the 0.8 s trot cycle is 20 re-plans, so structures repeat
+    assert np.median(iters) == 1 and max(iters) <= ComPlannerParams().sqp_iterations_max
+    assert planner.structure_hits > 0
     print(f"trot 1.2 s horizon ({len(plan.segments)} segments): median solve "
           f"{1e3 * np.median(times):.2f} ms, max {1e3 * np.max(times):.2f} ms")
-    assert np.median(times) < 0.025  # aim: < 10 ms (loose bound for loaded CI machines)
+
+
+def test_structure_cache_gives_the_same_plans():
+    v = (0.4, 0.05)
+    planners = [ComPlanner(ComPlannerParams(structure_cache=n)) for n in (256, 0)]
+    ph = gait_phases("trot", 0.0, v)
+    plans = [pl.solve(0.0, *start_state(ph, v), ph, v, H_NOM) for pl in planners]
+    rng = np.random.default_rng(1)
+    for i in range(1, 50):  # two trot cycles at 30 Hz: the durations repeat
+        t = i / 30.0
+        ph = gait_phases("trot", t, v)
+        p, vel, a = plans[0].evaluate(t)
+        vel = vel + rng.normal(0.0, 0.02, 3)
+        plans = [pl.solve(t, p, vel, a, ph, v, H_NOM) for pl in planners]
+        ts = dense_times(plans[0], 200)
+        assert np.abs(plans[0].position(ts) - plans[1].position(ts)).max() < 1e-8
+        assert plans[0].feasible == plans[1].feasible
+    assert planners[0].structure_hits > 10 and planners[1].structure_hits == 0
+
+
+def test_zmp_constraint_gradient_matches_finite_differences():
+    v = (0.5, 0.0)
+    ph = gait_phases("running_trot", 0.0, v)
+    P = ComPlannerParams()
+    prob = ComProblem(P, 0.0, list(start_state(ph, v)), build_segments(0.0, ph, P), v, H_NOM, 0.0)
+    assert prob.nonlinear
+    y = prob.cold_start() + np.random.default_rng(0).normal(0.0, 0.05, prob.ny)
+    C, c = prob.constraints(y)
+    nz = len(prob.rs)
+    f0 = prob._row_residuals(y)[0]
+    eps = 1e-6
+    J = np.column_stack([(prob._row_residuals(y + eps * e)[0] - f0) / eps
+                         for e in np.eye(prob.ny)])
+    assert np.abs(C[:nz] - J).max() < 1e-4 * max(1.0, np.abs(J).max())
+    assert np.allclose(C[:nz] @ y - c[:nz], f0, atol=1e-12)  # linearisation exact at y
+    # bound rows are linear: C y - c is the exact residual (all of them in the free mode)
+    assert len(prob.b_const) == 0
+    assert np.allclose(C[nz:] @ y - c[nz:], prob._row_residuals(y)[1], atol=1e-12)
+
+
+def test_push_with_stalled_violation_stops_early():
+    """A push no plan can absorb: the SQP stops when the violation no longer drops (instead of
+    spending sqp_iterations_max QPs on a minimum-violation plan)."""
+    planner = ComPlanner()
+    p_rest = np.array([*centroid(QUAD.vertices), H_NOM])
+    base = planner.solve(0.0, p_rest, np.zeros(3), np.zeros(3), [(0, 5, QUAD)], (0, 0), H_NOM)
+    p, v, a = base.evaluate(0.3)
+    plan = planner.solve(0.3, p, v + np.array([2.5, 0.0, 0.0]), a, [(0, 5, QUAD)], (0, 0), H_NOM)
+    assert plan.ok and plan.softened and not plan.feasible
+    h = plan.violation_history
+    assert plan.iterations < ComPlannerParams().sqp_iterations_max
+    assert len(h) == 1 or h[-1] > ComPlannerParams().sqp_stall_ratio * h[-2]
 
 
 def test_static_walk_triangles():
