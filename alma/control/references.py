@@ -70,16 +70,20 @@ class WbcReferences:
 
     @classmethod
     def from_ports(cls, contact, com, torso, feet, gripper, wrench, mode) -> WbcReferences:
-        torso, gripper = np.asarray(torso, float), np.asarray(gripper, float)
+        """References over port vectors. The fields are views of the given vectors (no
+        copies: a port's Eval is a fresh array already); replace a field rather than write
+        into it."""
+        torso, gripper, com, feet = (np.asarray(x, float) for x in (torso, gripper, com, feet))
         return cls(
             contact=np.asarray(contact) > 0.5,
-            com=Trajectory3.from_vector(com),
-            height=torso[0:3].copy(),
-            torso=Orientation(torso[3:7].copy(), torso[7:10].copy(), torso[10:13].copy()),
-            feet=[Trajectory3.from_vector(feet[9 * i : 9 * i + 9]) for i in range(4)],
-            gripper_p=Trajectory3(gripper[0:3].copy(), gripper[10:13].copy(), gripper[16:19].copy()),
-            gripper_R=Orientation(gripper[3:7].copy(), gripper[7:10].copy(), gripper[13:16].copy()),
-            gripper_wrench=np.asarray(wrench, float).copy(),
+            com=Trajectory3(com[0:3], com[3:6], com[6:9]),
+            height=torso[0:3],
+            torso=Orientation(torso[3:7], torso[7:10], torso[10:13]),
+            feet=[Trajectory3(feet[9 * i : 9 * i + 3], feet[9 * i + 3 : 9 * i + 6], feet[9 * i + 6 : 9 * i + 9])
+                  for i in range(4)],
+            gripper_p=Trajectory3(gripper[0:3], gripper[10:13], gripper[16:19]),
+            gripper_R=Orientation(gripper[3:7], gripper[7:10], gripper[13:16]),
+            gripper_wrench=np.asarray(wrench, float),
             gripper_mode=int(round(float(np.asarray(mode).reshape(-1)[0]))),
         )
 
@@ -116,6 +120,7 @@ def unpack(v: np.ndarray) -> WbcReferences | None:
     """The inverse of `pack`; None for a vector not yet written (valid = 0)."""
     if v[0] < 0.5:
         return None
+    v = np.array(v, float)  # one copy: the references are views of it (v may be a context's memory)
     vectors, i = {}, 1
     for name, size in PORT_SIZES.items():
         vectors[name], i = v[i : i + size], i + size

@@ -13,6 +13,7 @@ QP failures, fallback ticks, clamp ticks] — the last three are totals since th
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -55,6 +56,7 @@ class WholeBodyController(LeafSystem):
         self.last_output = None
         self.last_update_s: float | None = None
         self._hold_cache = None  # (packed hold vector, its WbcReferences)
+        self._connected_for = None  # (id of the context, which reference inputs have values)
 
     def _capture(self, context, state):
         """At initialization: the references that hold the measured configuration, and a
@@ -82,10 +84,17 @@ class WholeBodyController(LeafSystem):
         self._hold_cache = (v.copy(), hold)
         return hold
 
+    def _connected(self, context) -> tuple:
+        """Which reference inputs have a value (connected or fixed): asked once per context."""
+        if self._connected_for is None or self._connected_for[0] != id(context):
+            self._connected_for = (id(context), tuple(p.HasValue(context) for p in self._ref_ports.values()))
+        return self._connected_for[1]
+
     def _references(self, context, hold, use_inputs: bool = True) -> WbcReferences:
         vectors, held = {}, None
-        for name, port in self._ref_ports.items():
-            if use_inputs and port.HasValue(context):
+        connected = self._connected(context) if use_inputs else (False,) * len(self._ref_ports)
+        for (name, port), has_value in zip(self._ref_ports.items(), connected):
+            if has_value:
                 vectors[name] = port.Eval(context)
             else:
                 held = held or hold.port_vectors()
@@ -104,7 +113,7 @@ class WholeBodyController(LeafSystem):
         x = self._state_port.Eval(context)
         m = self.model
         q, u = x[: m.nq], x[m.nq :]
-        finite = bool(np.all(np.isfinite(x))) and hold is not None
+        finite = math.isfinite(float(x.sum())) and hold is not None
         refs = self._references(context, hold, use_inputs) if finite else None
         out = self.core.step(q, u, refs) if finite else self.core._fallback(None, "non-finite estimated state", 0.0)
         self.last_output = out
