@@ -3,9 +3,9 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-SCENARIO ?= wbc_stand
+SCENARIO ?= fixed_gripper_trot
 
-.PHONY: .venv demo test test-all diagrams bench clean
+.PHONY: .venv demo test test-all diagrams bench clean lcmtypes lcm-jar lcm-spy
 
 .venv: $(STAMP)
 
@@ -31,6 +31,23 @@ diagrams: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/alma bench sim
+
+# LCM types: regenerate the committed Python from alma/station/lcmtypes/*.lcm (a test checks it).
+lcmtypes: $(STAMP)
+	$(BIN)/python -c "from alma.station.lcmtypes import generate; generate()"
+
+# The types as Java classes for lcm-spy (needs a JDK): out/lcmtypes/alma_lcmt.jar.
+LCM_JAR = $(shell $(BIN)/python -c "from alma.station.lcmtypes import lcm_jar; print(lcm_jar())" 2>/dev/null)
+lcm-jar: $(STAMP)
+	rm -rf out/lcmtypes
+	$(BIN)/python -c "from alma.station.lcmtypes import generate; generate('out/lcmtypes/src', 'java')"
+	javac -nowarn -cp $(LCM_JAR) -d out/lcmtypes/classes out/lcmtypes/src/alma_lcmt/*.java
+	jar cf out/lcmtypes/alma_lcmt.jar -C out/lcmtypes/classes .
+
+# lcm-spy decoding our traffic (LCM_URL defaults to LCM's, as alma's does).
+LCM_URL ?= udpm://239.255.76.67:7667?ttl=0
+lcm-spy: lcm-jar
+	CLASSPATH=out/lcmtypes/alma_lcmt.jar $(BIN)/lcm-spy --lcm-url="$(LCM_URL)"
 
 clean:
 	rm -rf out .pytest_cache

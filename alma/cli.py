@@ -1,4 +1,4 @@
-"""`alma` command line: list | run | diagram | bench.  (`python -m alma` is the same.)"""
+"""`alma` command line: list | run | diagram | bench | robot-sim | replay.  (`python -m alma` is the same.)"""
 
 from __future__ import annotations
 
@@ -26,10 +26,17 @@ def cmd_list(args) -> int:
 
 def cmd_run(args) -> int:
     from alma.run import RunOptions, run
+    from alma.station import lcm_cli
 
     scenario = _scenario(args.scenario)
+    problem = lcm_cli.setup_run(scenario, args)
+    if problem:
+        print(f"alma run: {problem}", file=sys.stderr)
+        return EXIT_USAGE
     out = Path(args.out) if args.out else None
     record = Path(args.record) if args.record else (out / "replay.html" if out and scenario.outputs.record else None)
+    if scenario.backend == "lcm":
+        record = None  # no scene on this side: lcm-logger + `alma replay` record the robot
     metrics = Path(args.metrics) if args.metrics else (out / "metrics.json" if out and scenario.outputs.metrics else None)
     diagram_dir = out if out and scenario.outputs.diagram else None
     meshcat = None
@@ -58,7 +65,8 @@ def cmd_run(args) -> int:
     )
     extras = [f"{key} {m[key]:.4g}" for key in (
         "com_rms_error_m", "torso_rms_error_rad", "gripper_rms_error_m", "gripper_rms_error_rad",
-        "wrench_tracking_rel_error", "velocity_tracking_rms_error", "qp_failures", "fallback_ticks") if key in m]
+        "wrench_tracking_rel_error", "velocity_tracking_rms_error", "qp_failures", "fallback_ticks",
+        "lcm_ticks", "lcm_damping_ticks", "lcm_fallback_ticks", "lcm_tick_median_ms") if key in m]
     if extras:
         print("  " + ", ".join(extras))
     for kind, path in result.outputs.items():
@@ -76,10 +84,20 @@ def cmd_diagram(args) -> int:
     if not names or names == [None]:
         print("alma diagram: give a SCENARIO or --all", file=sys.stderr)
         return EXIT_USAGE
-    for name in names:
+    from alma.station.lcm_cli import LCM_DIAGRAMS
+
+    jobs = [(name, args.backend or None) for name in names]
+    if args.all and not args.backend:
+        jobs += [(name, "lcm") for name in LCM_DIAGRAMS]
+    for name, backend in jobs:
         scenario = _scenario(name)
-        dot, svg = write_diagram(build(scenario).diagram, Path(args.out), scenario.name)
-        print(f"{scenario.name}: {svg or dot}")
+        lcm, label = None, scenario.name
+        if (backend or scenario.backend) == "lcm":
+            from alma.station.lcm import offline_lcm
+
+            lcm, label = offline_lcm(scenario.lcm.url), f"{scenario.name}_lcm"
+        dot, svg = write_diagram(build(scenario, backend=backend, lcm=lcm).diagram, Path(args.out), label)
+        print(f"{label}: {svg or dot}")
     return 0
 
 
@@ -96,6 +114,12 @@ def cmd_bench(args) -> int:
             results["daqp_over_quadprog"] = ratio
         else:
             results = bench_wbc(args.ticks, args.solver)
+    elif args.what == "all":
+        from alma.bench_report import bench_all, write
+
+        results = bench_all(quick=args.quick)
+        print(write(results, None, Path(args.markdown) if args.markdown else None,
+                    Path(args.readme) if args.readme else None))
     elif args.what == "planner":
         from alma.bench_planner import bench_planner
 
@@ -109,6 +133,8 @@ def cmd_bench(args) -> int:
 
 
 def make_parser() -> argparse.ArgumentParser:
+    from alma.station import lcm_cli
+
     p = argparse.ArgumentParser(
         prog="alma",
         description="ALMA on Drake: locomotion and manipulation for ANYmal B + Kinova Jaco2 "
@@ -130,16 +156,20 @@ def make_parser() -> argparse.ArgumentParser:
     s.add_argument("--record", metavar="PATH.html", help="write a self-contained Meshcat replay")
     s.add_argument("--metrics", metavar="PATH.json", help="write the run's metrics as flat JSON")
     s.add_argument("--out", metavar="DIR", help="write replay.html, metrics.json and the diagram here")
+    lcm_cli.add_run_flags(s)
     s.set_defaults(func=cmd_run)
 
     s = sub.add_parser("diagram", help="export a scenario's diagram as NAME.dot and NAME.svg")
     s.add_argument("scenario", metavar="SCENARIO", nargs="?", help="shipped scenario name or YAML path")
     s.add_argument("--all", action="store_true", help="every shipped scenario")
     s.add_argument("--out", metavar="DIR", default="diagrams", help="output folder (default: diagrams)")
+    s.add_argument("--backend", choices=["sim", "lcm"],
+                   help="the station (default: the scenario's; --all adds the lcm diagram of "
+                        f"{', '.join(lcm_cli.LCM_DIAGRAMS)}); lcm diagrams are named NAME_lcm")
     s.set_defaults(func=cmd_diagram)
 
     s = sub.add_parser("bench", help="benchmarks that print numbers (no pass/fail)")
-    s.add_argument("what", choices=["sim", "wbc", "planner"],
+    s.add_argument("what", choices=["sim", "wbc", "planner", "all"],
                    help="sim: real-time factor of a scenario's simulation; wbc: per-tick cost of the whole-body controller; "
                    "planner: COM re-plan cost against the horizon, foothold QP, trot real-time factor")
     s.add_argument("--scenario", default="stand")
@@ -156,7 +186,16 @@ def make_parser() -> argparse.ArgumentParser:
                    help="planner: simulated seconds of the trot scenario (0: skip)")
     s.add_argument("--foothold-calls", type=int, default=500, help="planner: foothold QP calls timed")
     s.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+    s.add_argument("--markdown", metavar="PATH", help="all: also write the Markdown table")
+    s.add_argument("--readme", metavar="PATH", help="all: rewrite the performance block of this README")
+    s.add_argument("--quick", action="store_true", help="all: small sizes (a smoke run)")
     s.set_defaults(func=cmd_bench)
+
+    lcm_cli.add_commands(sub, _scenario)
+
+    from alma.campaign.command import add_command as add_campaign
+
+    add_campaign(sub)
     return p
 
 
@@ -169,6 +208,16 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as e:
         print(f"alma: {e}", file=sys.stderr)
         return EXIT_USAGE
+    except _lcm_errors() as e:
+        print(f"alma: {e}", file=sys.stderr)
+        return 1
+
+
+def _lcm_errors() -> tuple:
+    """Errors of the LCM link that deserve one line, not a traceback."""
+    from alma.station.lcm_loop import LcmTimeout
+
+    return (LcmTimeout,)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""One place builds the diagram: station (sim) + controller, wired by the port contract."""
+"""One place builds the diagram: station (sim or lcm) + controller, wired by the port contract."""
 
 from __future__ import annotations
 
@@ -25,6 +25,8 @@ class Built:
     torque_log: object  # VectorLogSink of the commanded torques, at the controller rate
     logs: dict = field(default_factory=dict)  # more VectorLogSinks by name (references, WBC status)
     references: object = None  # the reference source, when the scenario scripts references
+    manipulation: object = None  # `alma.manipulation.wiring.Manipulation`, with manipulation blocks
+    monitors: list = field(default_factory=list)  # Simulator monitors (sim-only grasps); `alma.run` installs them
 
 
 def make_controller(scenario: Scenario, model):
@@ -44,11 +46,12 @@ def make_controller(scenario: Scenario, model):
     raise ValueError(f"controller type {type(c).__name__} is not supported")
 
 
-def build(scenario: Scenario, backend: str = "sim", meshcat=None, gamepad: bool = False) -> Built:
-    if backend != "sim":
-        raise ValueError(f"backend {backend!r} is not available (known: sim)")
+def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad: bool = False, lcm=None) -> Built:
+    """The scenario's diagram on the `backend` station ("sim" or "lcm"; default: the scenario's).
+    `lcm`: the DrakeLcm the lcm station talks on (default: one on `scenario.lcm.url`)."""
+    backend = backend or scenario.backend
     builder = DiagramBuilder()
-    station = make_sim_station(scenario, meshcat=meshcat)
+    station = _make_station(scenario, backend, meshcat, lcm)
     builder.AddNamedSystem("station", station.diagram)
     ports.check_station(station.diagram, ports.PortSizes(station.model.nq, station.model.nv, station.model.n_joints))
     controller = builder.AddSystem(make_controller(scenario, station.model))
@@ -59,16 +62,27 @@ def build(scenario: Scenario, backend: str = "sim", meshcat=None, gamepad: bool 
     torque_port = controller.GetOutputPort("actuation") if controller.HasOutputPort("actuation") else controller.get_output_port(0)
     builder.Connect(torque_port, station.diagram.GetInputPort(ports.ACTUATION))
     period = 1.0 / scenario.controller.rate_hz
-    logs, references = {}, None
+    logs, references, manip = {}, None, None
     if isinstance(scenario.controller, Wbc):
-        references, logs = _wire_wbc(builder, scenario, station, controller, period, meshcat, gamepad)
-    if scenario.pushes:
+        references, logs, manip = _wire_wbc(builder, scenario, station, controller, period, meshcat, gamepad)
+    if backend == "lcm":
+        from alma.station.lcm import connect_controller_status
+
+        connect_controller_status(builder, station, controller)
+    forces = list(manip.force_sources) if manip is not None else []  # sim only: the human's pull
+    if scenario.pushes and station.plant is not None:  # sim only: robot-sim applies them over LCM
         from alma.station.disturbances import PushGenerator
 
         pusher = builder.AddSystem(PushGenerator(station.plant, scenario.pushes))
-        builder.Connect(pusher.GetOutputPort("spatial_forces"), station.diagram.GetInputPort(ports.SIM_APPLIED_SPATIAL_FORCE))
+        forces.append(pusher.GetOutputPort("spatial_forces"))
+    _connect_applied_forces(builder, station, forces)
+    monitors = []
+    if getattr(station, "grasps", None) and any(g.engage_distance > 0 or g.force_limit > 0 for g in station.grasps):
+        from alma.manipulation.grasp import GraspMonitor
+
+        monitors.append(GraspMonitor(station.plant, station.grasps))
     for obj in scenario.scene_objects:
-        if obj.attach == "world" and obj.grasp:
+        if obj.attach == "world" and obj.grasp and not obj.grasp_frame and station.plant is not None:  # a rigid handle
             logs[f"grasp_wrench_{obj.name}"] = _grasp_meter(builder, station, obj, period)
     state_log = LogVectorOutput(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), builder, period)
     state_log.set_name("state_log")
@@ -76,7 +90,37 @@ def build(scenario: Scenario, backend: str = "sim", meshcat=None, gamepad: bool 
     torque_log.set_name("torque_log")
     diagram = builder.Build()
     diagram.set_name(scenario.name or "alma")
-    return Built(diagram, station, controller, state_log, torque_log, logs, references)
+    return Built(diagram, station, controller, state_log, torque_log, logs, references, manip, monitors)
+
+
+def _connect_applied_forces(builder, station, sources) -> None:
+    """The sim-only applied-force sources (pushes, the human) into the station's one port."""
+    if not sources:
+        return
+    port = station.diagram.GetInputPort(ports.SIM_APPLIED_SPATIAL_FORCE)
+    if len(sources) == 1:
+        builder.Connect(sources[0], port)
+        return
+    from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
+
+    mux = builder.AddSystem(ExternallyAppliedSpatialForceMultiplexer(len(sources)))
+    mux.set_name("applied_force_mux")
+    for i, src in enumerate(sources):
+        builder.Connect(src, mux.get_input_port(i))
+    builder.Connect(mux.get_output_port(0), port)
+
+
+def _make_station(scenario: Scenario, backend: str, meshcat, lcm):
+    if backend == "sim":
+        return make_sim_station(scenario, meshcat=meshcat)
+    if backend == "lcm":
+        if meshcat is not None:
+            raise ValueError("the lcm backend has no scene to draw: watch the robot with "
+                             "`alma robot-sim --meshcat` or play a log with `alma replay`")
+        from alma.station.lcm import make_lcm_station
+
+        return make_lcm_station(scenario, lcm)
+    raise ValueError(f"backend {backend!r} is not available (known: sim, lcm)")
 
 
 def _grasp_meter(builder, station, obj, period):
@@ -112,8 +156,10 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
 
         references = builder.AddSystem(LocomotionPlanner(scenario.locomotion))
         builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))
+        manip = _add_manipulation(builder, scenario, station, controller, period, references)
         for name in OUTPUTS:
-            builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
+            if manip is None or name not in manip.owned:
+                builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
         if meshcat is not None:
             from alma.viz.overlays import LocomotionOverlay
 
@@ -131,18 +177,35 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
     elif not scenario.references.is_empty:
         references = builder.AddSystem(ScriptedReferences(scenario.references))
         builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))
+        manip = _add_manipulation(builder, scenario, station, controller, period, references)
         for name in PORT_SIZES:
-            builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
+            if manip is None or name not in manip.owned:
+                builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
+    else:
+        manip = _add_manipulation(builder, scenario, station, controller, period, None)
     logs = {}
     for name in ("status", "task_errors", "contact_wrenches"):
         logs[name] = LogVectorOutput(controller.GetOutputPort(name), builder, period)
         logs[name].set_name(f"{name}_log")
     if references is not None:
         for name in ("com_ref", "torso_ref", "gripper_ref", "gripper_wrench_ref", "gripper_mode", "contact_state"):
-            if references.HasOutputPort(name):
+            if references.HasOutputPort(name) and (manip is None or name not in manip.owned):
                 logs[name] = LogVectorOutput(references.GetOutputPort(name), builder, period)
                 logs[name].set_name(f"{name}_log")
-    return references, logs
+    if manip is not None:
+        manip.connect_references(references, controller, logs)
+        logs.update(manip.logs)
+    return references, logs, manip
+
+
+def _add_manipulation(builder, scenario, station, controller, period, references):
+    """The scenario's manipulation systems (`alma/manipulation/wiring.py`), or None without any."""
+    blocks = ("gripper", "contact_estimation", "force_walking", "door_opening", "human")
+    if all(getattr(scenario, b) is None for b in blocks):
+        return None
+    from alma.manipulation.wiring import add_manipulation
+
+    return add_manipulation(builder, scenario, station, controller, period, getattr(references, "gait_names", None))
 
 
 def canonical_dot(dot: str) -> str:
@@ -157,7 +220,7 @@ def canonical_dot(dot: str) -> str:
     def rename(m: re.Match) -> str:
         return m.group(1) + str(ids.setdefault(m.group(2), len(ids)))
 
-    text = re.sub(r"(\b_|\bclusters?|\bs)(\d+)", rename, dot)
+    text = re.sub(r"(\b_|\bclusters?|\bs|\bdrakelcminterface)(\d+)", rename, dot)  # (the last: an LCM's address)
     out, edges = [], []
     for line in text.splitlines():
         if " -> " in line:

@@ -2,7 +2,8 @@
 
 `metrics.json` is one flat JSON object. Keys every run writes:
 sim_time_s, wall_time_s, real_time_factor, base_position_final, max_base_height_drift_m,
-max_roll_rad, max_pitch_rad, max_torque_ratio, torque_limit_violations, nan_count, fell.
+max_roll_rad, max_pitch_rad, max_torque_ratio, torque_limit_violations, joint_limit_violations,
+max_joint_limit_excess_rad, nan_count, fell.
 """
 
 from __future__ import annotations
@@ -49,6 +50,10 @@ def compute_metrics(
         or np.nanmin(z) < fall_height_fraction * nominal
         or np.nanmax(np.abs(rp)) > fall_tilt_rad
     )
+    # joint positions beyond their limits (the plant's limits are compliant: 1 mrad tolerance)
+    q_j = states[7 : 7 + model.n_joints]
+    excess = np.maximum(q_j - model.q_upper[:, None], model.q_lower[:, None] - q_j)
+    excess = np.where(np.isfinite(excess), excess, 0.0)
     return {
         "sim_time_s": sim_time,
         "wall_time_s": float(wall_time_s),
@@ -59,6 +64,8 @@ def compute_metrics(
         "max_pitch_rad": float(np.nanmax(np.abs(rp[:, 1]))),
         "max_torque_ratio": float(np.nanmax(ratio)),
         "torque_limit_violations": int((ratio > 1 + 1e-9).sum()),
+        "joint_limit_violations": int((excess > 1e-3).sum()),
+        "max_joint_limit_excess_rad": float(max(excess.max(initial=0.0), 0.0)),
         "nan_count": nan_count,
         "fell": fell,
     }

@@ -9,6 +9,8 @@ from pathlib import Path
 
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
+from alma.realtime import freeze_heap
+
 from alma.diagram import build, write_diagram
 from alma.metrics import compute_metrics
 from alma.scenario import Scenario
@@ -45,6 +47,8 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
     built = build(scenario, meshcat=meshcat, gamepad=options.gamepad)
     simulator = Simulator(built.diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
+    for monitor in built.monitors:  # sim-only grasps (engage on reach, slip on overload)
+        monitor.attach(simulator)
     if options.realtime:
         simulator.set_target_realtime_rate(1.0)
     visualizer = built.station.visualizer
@@ -54,10 +58,17 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
             visualizer.StartRecording(set_transforms_while_recording=options.meshcat is not None)
     duration = options.duration if options.duration is not None else scenario.duration
     context = simulator.get_mutable_context()
-    simulator.Initialize()
-    start = time.perf_counter()
-    simulator.AdvanceTo(context.get_time() + duration)
-    wall = time.perf_counter() - start
+    lcm_metrics = {}
+    if getattr(built.station, "is_lcm", False):  # the robot is over LCM: its messages clock the run
+        from alma.station.lcm_loop import run_lcm
+
+        wall, lcm_metrics = run_lcm(built, simulator, duration)
+    else:
+        simulator.Initialize()
+        freeze_heap()
+        start = time.perf_counter()
+        simulator.AdvanceTo(context.get_time() + duration)
+        wall = time.perf_counter() - start
 
     state_log = built.state_log.FindLog(context)
     torque_log = built.torque_log.FindLog(context)
@@ -79,6 +90,11 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
 
         metrics.update(compute_locomotion_metrics(scenario, state_log.sample_times(), state_log.data()))
         metrics.update(built.references.core.diag.summary())
+    if built.manipulation is not None:
+        from alma.metrics_manipulation import compute_manipulation_metrics
+
+        metrics.update(compute_manipulation_metrics(scenario, built, context))
+    metrics.update(lcm_metrics)
     metrics["scenario"] = scenario.name
     outputs: dict[str, str] = {}
     if options.record is not None and visualizer is not None:

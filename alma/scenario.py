@@ -10,6 +10,7 @@ line naming the file and the field.
 """
 
 import dataclasses
+import math
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +22,13 @@ from pydrake.systems.analysis import SimulatorConfig
 from alma.control.reference_plan import ReferencePlan
 from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - part of the schema
 from alma.station.disturbances import Push
+from alma.station.sensing import Sensing
+from alma.station.lcm_config import LcmConfig
 from alma.control.wbc_config import TaskGains, Wbc  # noqa: F401 - part of the scenario schema
+from alma.manipulation.config import (  # noqa: F401 - part of the scenario schema
+    ContactEstimationConfig, DoorOpeningConfig, ForceWalkingConfig, GripperReferenceConfig)
+from alma.manipulation.door_model import DoorModel
+from alma.manipulation.human import HumanPull
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
@@ -73,6 +80,16 @@ class SceneObject:
     relative_to: str = "world"
     attach: str = "free"
     grasp: bool = False
+    # Grasping details (`grasp: true`). `grasp_frame`: a frame of the object the gripper frame G
+    # is welded onto (default: the initial relative pose). `grasp_engage_distance` > 0: the weld
+    # starts released and engages once G is within this distance (m) of `grasp_frame` (the
+    # gripper closing on a handle). `grip_force_limit` > 0: the grip slips (the weld releases)
+    # when the force it transmits exceeds this (N) — the object drops.
+    grasp_frame: str = ""
+    grasp_engage_distance: float = 0.0
+    grip_force_limit: float = 0.0
+    mass_kg: float = 0.0  # > 0: overrides the mass of the model's first link (inertia scaled)
+    door: typing.Optional[DoorModel] = None  # a parametric door (`file: door.sdf`): its geometry and hinge
 
 
 @dataclass
@@ -129,7 +146,19 @@ class Scenario:
     references: ReferencePlan = field(default_factory=ReferencePlan)  # scripted WBC references
     locomotion: typing.Optional[Locomotion] = None  # the locomotion planner (Sec. III)
     pushes: list[Push] = field(default_factory=list)  # sim-only disturbances on robot bodies
+    sensing: Sensing = field(default_factory=Sensing)  # sim-only measurement noise and actuation latency
+    # Manipulation (Sec. III-A, IV-A, V): the gripper reference, contact-force estimation from the
+    # joint torques, force-triggered walking, door opening; `human` is a sim-only puller.
+    gripper: typing.Optional[GripperReferenceConfig] = None
+    contact_estimation: typing.Optional[ContactEstimationConfig] = None
+    force_walking: typing.Optional[ForceWalkingConfig] = None
+    door_opening: typing.Optional[DoorOpeningConfig] = None
+    human: typing.Optional[HumanPull] = None
     outputs: Outputs = field(default_factory=Outputs)
+    # Where the robot is: "sim" (a MultibodyPlant in this process) or "lcm" (over LCM, e.g. a
+    # real robot's bridge or `alma robot-sim`); `lcm` configures the link (`station/lcm_config.py`).
+    backend: str = "sim"
+    lcm: LcmConfig = field(default_factory=LcmConfig)
     # Acceptance thresholds for `fell` in metrics.
     fall_height_fraction: float = 0.6  # base below this fraction of the nominal height
     fall_tilt_rad: float = 0.8
@@ -183,7 +212,32 @@ def load_scenario_text(text: str, source: str = "<string>") -> Scenario:
     return scenario
 
 
+def _non_finite(value, path: str):
+    """The first float anywhere in a scenario's dataclass tree that is NaN or ±inf."""
+    if isinstance(value, float):
+        return path if not math.isfinite(value) else None
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        for f in dataclasses.fields(value):
+            bad = _non_finite(getattr(value, f.name), f"{path}.{f.name}" if path else f.name)
+            if bad:
+                return bad
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            bad = _non_finite(v, f"{path}[{i}]")
+            if bad:
+                return bad
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            bad = _non_finite(v, f"{path}.{k}")
+            if bad:
+                return bad
+    return None
+
+
 def _check_values(s: Scenario, source: str) -> None:
+    bad = _non_finite(s, "")
+    if bad:
+        raise ScenarioError(f"{source}: {bad}: must be a finite number")
     problems = []
     if not s.duration > 0:
         problems.append(("duration", f"must be > 0, got {s.duration}"))
@@ -191,8 +245,8 @@ def _check_values(s: Scenario, source: str) -> None:
         problems.append(("ground_friction", f"must be in (0, 10), got {s.ground_friction}"))
     if not s.plant.time_step > 0:
         problems.append(("plant.time_step", f"must be > 0 (a discrete plant), got {s.plant.time_step}"))
-    if not s.controller.rate_hz > 0:
-        problems.append(("controller.rate_hz", f"must be > 0, got {s.controller.rate_hz}"))
+    if not 0 < s.controller.rate_hz <= 10_000:
+        problems.append(("controller.rate_hz", f"must be in (0, 10000] Hz, got {s.controller.rate_hz}"))
     if len(s.initial_pose.base_xy) != 2:
         problems.append(("initial_pose.base_xy", f"needs 2 values, got {len(s.initial_pose.base_xy)}"))
     for i, obj in enumerate(s.scene_objects):
@@ -208,10 +262,22 @@ def _check_values(s: Scenario, source: str) -> None:
             problems.append((f"scene_objects[{i}].attach", f"must be free, world or gripper, got {obj.attach!r}"))
         if obj.grasp and obj.attach == "gripper":
             problems.append((f"scene_objects[{i}].grasp", "an object welded to the gripper cannot also be grasped"))
+    try:
+        s.sensing.check()
+    except ValueError as e:
+        problems.append(("sensing", str(e).removeprefix("sensing.")))
+    if s.backend not in ("sim", "lcm"):
+        problems.append(("backend", f"must be sim or lcm, got {s.backend!r}"))
+    problems += s.lcm.problems()
     if s.locomotion is not None and not s.references.is_empty:
         problems.append(("locomotion", "cannot be combined with scripted `references` (both drive the WBC)"))
     if s.locomotion is not None and not isinstance(s.controller, Wbc):
         problems.append(("locomotion", "needs the whole-body controller (`controller: !Wbc`)"))
+    from alma.manipulation.config import manipulation_problems
+
+    problems += manipulation_problems(s)
+    if any(getattr(s, b) is not None for b in ("gripper", "force_walking", "door_opening")) and not isinstance(s.controller, Wbc):
+        problems.append(("gripper", "the manipulation blocks need the whole-body controller (`controller: !Wbc`)"))
     if problems:
         where, why = problems[0]
         raise ScenarioError(f"{source}: {where}: {why}")
@@ -237,10 +303,23 @@ def _locate(schema, raw, prefix: str) -> tuple[str, str]:
         if key not in hints:
             return path, f"unknown field (known: {', '.join(hints)})"
         sub = hints[key]
-        if dataclasses.is_dataclass(sub) and isinstance(value, dict):
-            where, why = _locate(sub, value, path)
+        inner = _dataclass_of(sub, value)
+        if inner is not None and isinstance(value, dict):
+            where, why = _locate(inner, {k: v for k, v in value.items() if k != "_tag"}, path)
             if why:
                 return where, why
+        item = _list_item_dataclass(sub)
+        if item is not None and isinstance(value, list):
+            for i, v in enumerate(value):
+                where, why = _locate(item, v, f"{path}[{i}]")
+                if why:
+                    return where, why
+        item = _dict_value_dataclass(sub)
+        if item is not None and isinstance(value, dict):
+            for k, v in value.items():
+                where, why = _locate(item, v, f"{path}.{k}")
+                if why:
+                    return where, why
         default = getattr(defaults, key)
         wrapper = dataclasses.make_dataclass("_Field", [("x", sub, field(default_factory=lambda: default))])
         try:
@@ -248,6 +327,34 @@ def _locate(schema, raw, prefix: str) -> tuple[str, str]:
         except Exception as e:  # noqa: BLE001
             return path, _one_line(e).replace("'x'", repr(key))
     return prefix, ""
+
+
+def _dataclass_of(hint, value):
+    """The dataclass a field's value is read as: the field's own type, the X of Optional[X],
+    or the member of a tagged union named by the value's `!Tag`."""
+    if dataclasses.is_dataclass(hint):
+        return hint
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    if typing.get_origin(hint) is typing.Union:
+        tag = value.get("_tag") if isinstance(value, dict) else None
+        for a in args:
+            if dataclasses.is_dataclass(a) and (tag == f"!{a.__name__}" or (tag is None and len(args) == 1)):
+                return a
+    return None
+
+
+def _list_item_dataclass(hint):
+    if typing.get_origin(hint) is list:
+        (item,) = typing.get_args(hint) or (None,)
+        return item if dataclasses.is_dataclass(item) else None
+    return None
+
+
+def _dict_value_dataclass(hint):
+    if typing.get_origin(hint) is dict:
+        args = typing.get_args(hint)
+        return args[1] if len(args) == 2 and dataclasses.is_dataclass(args[1]) else None
+    return None
 
 
 def _dump(value) -> str:

@@ -16,7 +16,7 @@ def achieved(metrics, t0):
 def test_trot_forward_short():
     """Short form of `trot`: the first 7 s (0.5 m/s forward)."""
     m = run(load_scenario("trot"), RunOptions(duration=7.0)).metrics
-    assert m["fell"] is False and m["nan_count"] == 0
+    assert m["fell"] is False and m["nan_count"] == 0 and m["joint_limit_violations"] == 0
     assert m["qp_failures"] == 0 and m["fallback_ticks"] == 0 and m["torque_limit_violations"] == 0
     vx, vy, wz = achieved(m, 3.0)
     assert vx == pytest.approx(0.5, abs=0.05) and abs(vy) < 0.05 and abs(wz) < 0.05

@@ -29,7 +29,7 @@ def test_shipped_scenarios_load():
         ("duration: [1, 2]", "duration", "float"),
         ("initial_pose: {base_xy: [1, 'a']}", "initial_pose.base_xy", "float"),
         ("controller: !Nope {}", "controller", "Nope"),
-        ("controller: !JointPd {kp_leg: [1]}", "controller", "kp_leg"),
+        ("controller: !JointPd {kp_leg: [1]}", "controller.kp_leg", "kp_leg"),
         ("duration: -1", "duration", "> 0"),
         ("scene_objects: [{name: b, file: no_such.sdf}]", "scene_objects[0].file", "no such model file"),
         ("plant: {time_step: 0}", "plant.time_step", "> 0"),

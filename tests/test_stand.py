@@ -13,7 +13,7 @@ def test_stand_holds_height_and_attitude(stand_run):
     assert m["max_base_height_drift_m"] < 0.01
     assert m["max_roll_rad"] < 0.02 and m["max_pitch_rad"] < 0.02
     assert m["max_torque_ratio"] <= 1.0 and m["torque_limit_violations"] == 0
-    assert m["nan_count"] == 0 and m["fell"] is False
+    assert m["nan_count"] == 0 and m["fell"] is False and m["joint_limit_violations"] == 0
 
 
 def test_metrics_json_is_flat_with_the_required_keys(stand_run):

@@ -30,7 +30,7 @@ def gripper_positions(result, t_from=0.0):
 
 
 def assert_healthy(m):
-    assert m["fell"] is False and m["nan_count"] == 0
+    assert m["fell"] is False and m["nan_count"] == 0 and m["joint_limit_violations"] == 0
     assert m["qp_failures"] == 0 and m["fallback_ticks"] == 0
     assert m["torque_limit_violations"] == 0 and m["max_torque_ratio"] <= 1.0 + 1e-9
 

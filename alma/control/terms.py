@@ -74,10 +74,18 @@ class Terms:
 class DynamicsTerms:
     """Computes `Terms` on a private context of the controller's model plant."""
 
-    def __init__(self, plant, model: RobotModel):
+    def __init__(self, plant, model: RobotModel, mass_scales: dict | None = None):
+        """`mass_scales`: body name -> factor on that body's mass in this model only (a
+        controller whose model is wrong: the robustness campaign's ±10 % mass errors). The
+        COM terms then use the model's own total mass."""
         self.plant = plant
         self.model = model
         self.context = plant.CreateDefaultContext()
+        for name, scale in (mass_scales or {}).items():
+            if not (np.isfinite(scale) and scale > 0):
+                raise ValueError(f"mass scale of body {name!r} must be finite and > 0, got {scale!r}")
+            body = plant.GetBodyByName(name)
+            body.SetMass(self.context, body.get_mass(self.context) * float(scale))
         self._world = plant.world_frame()
         self._feet = {leg: plant.GetFrameByName(model.foot_frames[leg]) for leg in model.legs}
         self._p_foot = np.array(model.foot_sphere_center, float)
@@ -85,7 +93,7 @@ class DynamicsTerms:
         self._shoulder = plant.GetFrameByName(model.shoulder_frame)
         self._base = plant.GetBodyByName(model.base_body)
         self._zero3 = np.zeros(3)
-        self.mass = float(model.total_mass)
+        self.mass = float(plant.CalcTotalMass(self.context)) if mass_scales else float(model.total_mass)
         self._gravity = plant.gravity_field().gravity_vector()
         self._kV = JacobianWrtVariable.kV
         self._legs = tuple(model.legs)

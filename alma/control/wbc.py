@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.multibody.tree import BodyIndex
 from scipy.linalg.lapack import dpotrf as _dpotrf
 
 from alma.control.gravity import contact_gravity_compensation
@@ -45,13 +46,42 @@ class WbcOutput:
     timing: dict = field(default_factory=dict)  # seconds: terms, tasks, levels (list), total
 
 
+def _priority_one_violation(report, task, tol: float = 1e-6) -> str:
+    """Why the top level's optimum is not an exact solution (empty: it is). Its equalities are
+    the equations of motion and contact constraints, its inequalities torque limits and
+    friction cones: a residual or slack beyond round-off means they conflict (e.g. a minimum
+    normal force the robot's weight cannot provide), and the minimum-violation compromise is
+    not a physically consistent command."""
+    if report.status != "optimal":
+        return ""
+    e = report.eq_error
+    if e.size and float(np.abs(e).max()) > tol * (1.0 + float(np.abs(task.b).max())):
+        return f"equality residual {float(np.abs(e).max()):.3g} (tasks {task.name})"
+    w = report.slacks
+    if w.size and float((w / (1.0 + np.abs(task.d))).max()) > tol:
+        return f"inequality violation {float(w.max()):.3g} (tasks {task.name})"
+    return ""
+
+
+def model_mass_scales(plant, config: Wbc) -> dict | None:
+    """Per-body mass factors 1 + U(−e, e) of a deliberately wrong controller model (None: exact)."""
+    e = float(config.model_mass_error)
+    if e == 0.0:
+        return None
+    if not (0.0 < e < 1.0):
+        raise ValueError(f"controller.model_mass_error must be in [0, 1), got {e!r}")
+    rng = np.random.default_rng(int(config.model_mass_seed))
+    bodies = [plant.get_body(BodyIndex(i)) for i in range(1, plant.num_bodies())]  # (0 is the world)
+    return {b.name(): 1.0 + rng.uniform(-e, e) for b in bodies if b.default_mass() > 0}
+
+
 class WholeBodyControl:
     def __init__(self, plant, model: RobotModel, config: Wbc):
         unknown = [n for level in config.levels for n in level if n not in TASK_NAMES]
         if unknown:
             raise ValueError(f"controller.levels: unknown task(s) {unknown} (known: {', '.join(TASK_NAMES)})")
         self.model, self.config = model, config
-        self.terms = DynamicsTerms(plant, model)
+        self.terms = DynamicsTerms(plant, model, model_mass_scales(plant, config))
         self._solvers: dict[int, HierarchicalQP] = {}
         self._tau_max = np.asarray(model.effort_limit, float)
         v = model.v_start
@@ -155,6 +185,9 @@ class WholeBodyControl:
         t3 = time.perf_counter()
         if not result.ok and result.failed_level == 0:
             return self._fallback(t, result.message, t0)
+        infeasible = _priority_one_violation(result.levels[0], tasks[0]) if result.levels else ""
+        if infeasible:  # the physics level cannot hold: no solution is consistent with it
+            return self._fallback(t, f"priority 1 infeasible: {infeasible}", t0)
         xi = result.xi
         n_u = L.n_u
         udot, lam = xi[:n_u], xi[n_u:]
@@ -165,8 +198,8 @@ class WholeBodyControl:
         # real excess (a failed or softened level) counts as clamping.
         over = np.abs(tau) > self._tau_tol
         clamped = int(np.count_nonzero(over))
-        if clamped and cfg.torque_clamp:
-            tau = np.clip(tau, -self._tau_max, self._tau_max)
+        if cfg.torque_clamp:  # (also the solver-tolerance excess below the count's threshold)
+            np.clip(tau, -self._tau_max, self._tau_max, out=tau)
         errors = np.zeros(len(TASK_NAMES))
         for level in assembled[: len(result.levels)]:
             level.errors(xi, errors)

@@ -86,3 +86,7 @@ class Wbc:
     # flailing: the safe damped output replaces the solution (and says so).
     abort_joint_speed: float = 25.0
     abort_tilt: float = 1.2
+    # A wrong model (robustness studies): every body's mass in the controller's model is
+    # scaled by 1 + U(−e, e), drawn from `model_mass_seed`. The simulated robot is unchanged.
+    model_mass_error: float = 0.0
+    model_mass_seed: int = 0

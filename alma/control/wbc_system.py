@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import time
+import weakref
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
@@ -56,7 +57,7 @@ class WholeBodyController(LeafSystem):
         self.last_output = None
         self.last_update_s: float | None = None
         self._hold_cache = None  # (packed hold vector, its WbcReferences)
-        self._connected_for = None  # (id of the context, which reference inputs have values)
+        self._connected_for = weakref.WeakKeyDictionary()  # context -> which reference inputs have values
 
     def _capture(self, context, state):
         """At initialization: the references that hold the measured configuration, and a
@@ -85,12 +86,16 @@ class WholeBodyController(LeafSystem):
         return hold
 
     def _connected(self, context) -> tuple:
-        """Which reference inputs have a value (connected or fixed): asked once per context."""
-        if self._connected_for is None or self._connected_for[0] != id(context):
-            self._connected_for = (id(context), tuple(p.HasValue(context) for p in self._ref_ports.values()))
-        return self._connected_for[1]
+        """Which reference inputs have a value (connected or fixed): asked once per context
+        (held weakly: a new context, even at a reused address, is asked again)."""
+        flags = self._connected_for.get(context)
+        if flags is None:
+            flags = self._connected_for[context] = tuple(p.HasValue(context) for p in self._ref_ports.values())
+        return flags
 
-    def _references(self, context, hold, use_inputs: bool = True) -> WbcReferences:
+    def _references(self, context, hold, use_inputs: bool = True) -> tuple[WbcReferences | None, str | None]:
+        """The references (inputs where they have values, else the hold) and the name of the
+        first input that is not finite (then no references)."""
         vectors, held = {}, None
         connected = self._connected(context) if use_inputs else (False,) * len(self._ref_ports)
         for (name, port), has_value in zip(self._ref_ports.items(), connected):
@@ -99,7 +104,9 @@ class WholeBodyController(LeafSystem):
             else:
                 held = held or hold.port_vectors()
                 vectors[name] = held[name]
-        return from_port_vectors(vectors)
+            if has_value and not math.isfinite(float(vectors[name].sum())):
+                return None, name
+        return from_port_vectors(vectors), None
 
     def _update(self, context, state):
         t0 = time.perf_counter()
@@ -114,8 +121,14 @@ class WholeBodyController(LeafSystem):
         m = self.model
         q, u = x[: m.nq], x[m.nq :]
         finite = math.isfinite(float(x.sum())) and hold is not None
-        refs = self._references(context, hold, use_inputs) if finite else None
-        out = self.core.step(q, u, refs) if finite else self.core._fallback(None, "non-finite estimated state", 0.0)
+        refs, bad = self._references(context, hold, use_inputs) if finite else (None, None)
+        if not finite:
+            out = self.core._fallback(None, "non-finite estimated state", time.perf_counter())
+        elif bad is not None:  # a reference input with NaN/inf: stay safe, say which
+            out = self.core._fallback(self.core.terms.update(q, u), f"non-finite input on port {bad!r}",
+                                      time.perf_counter())
+        else:
+            out = self.core.step(q, u, refs)
         self.last_output = out
         status = context.get_discrete_state(self._status).get_value().copy()
         status[0] = out.status

@@ -1,5 +1,7 @@
 """Typed configuration of the locomotion planner (a scenario's `locomotion:`)."""
 
+import dataclasses
+import typing
 from dataclasses import dataclass, field
 
 
@@ -12,6 +14,60 @@ class VelocityCommand:
     vy: float = 0.0  # m/s, left
     yaw_rate: float = 0.0  # rad/s
     gait: str = ""  # "" keeps the current gait; else one of gait.standard_gaits()
+
+
+@dataclass
+class GaitParameters:
+    """Per-gait planning parameters; a field left out (None) takes `GAIT_DEFAULTS`, else the
+    gait pattern's default (`gait.DEFAULT_GAIT_PARAMETERS`) or the locomotion-wide setting."""
+
+    cycle_time: typing.Optional[float] = None  # s
+    duty_factor: typing.Optional[float] = None  # stance fraction of the cycle, in (0, 1]
+    # Full support [s] between the switch to this gait and its first lift-off (the schedule's
+    # lead-in): time for the COM plan to build up the motion the gait needs from a standing
+    # start or from another gait (a pace's lateral sway, a pronk's push-off).
+    lead_in: typing.Optional[float] = None
+    # Inverted-pendulum foothold feedback gain (default: the locomotion's `foothold_feedback_gain`)
+    # on the measured minus the commanded velocity.
+    foothold_feedback_gain: typing.Optional[float] = None
+    # The velocity that feedback acts on: False, the measured COM velocity; True, its mean over the
+    # last gait cycle (the COM displacement over one cycle time). A pace sways by +-0.4 m/s
+    # laterally: feedback on the measured velocity throws its footholds about and it falls.
+    feedback_on_cycle_mean: typing.Optional[bool] = None
+    # Vertical foot speed [m/s] at lift-off (up) and touchdown (down) of the swing splines
+    # (default 0): with flight phases the feet must leave and reach the ground decidedly.
+    swing_liftoff_speed: typing.Optional[float] = None
+    swing_touchdown_speed: typing.Optional[float] = None
+
+
+# Planning defaults per gait, found with the closed-loop scenarios `pace`, `running_trot`,
+# `pronk` (tests/test_gaits.py). (A trot started from stand or from a pace also plans better with a 0.3 s lead-in -- no
+# infeasible start-up plans -- but the shipped trot scenarios start without one: set it per
+# scenario, as `gait_transitions` does.)
+GAIT_DEFAULTS: dict[str, GaitParameters] = {
+    "pace": GaitParameters(lead_in=0.4, feedback_on_cycle_mean=True),
+    "running_trot": GaitParameters(lead_in=0.5, swing_liftoff_speed=0.5, swing_touchdown_speed=0.5),
+    "pronk": GaitParameters(lead_in=0.3, swing_liftoff_speed=0.5, swing_touchdown_speed=0.5),
+}
+
+
+def resolve_gait_parameters(config: "Locomotion", name: str) -> GaitParameters:
+    """The effective parameters of gait `name`: the config's, then `GAIT_DEFAULTS`, then the
+    locomotion-wide values (cycle time / duty factor stay None: the pattern's defaults)."""
+    own = config.gaits.get(name, GaitParameters())
+    base = GAIT_DEFAULTS.get(name, GaitParameters())
+    out = GaitParameters(**{f.name: getattr(own, f.name) if getattr(own, f.name) is not None
+                            else getattr(base, f.name) for f in dataclasses.fields(GaitParameters)})
+    if out.lead_in is None:
+        out.lead_in = 0.0
+    if out.foothold_feedback_gain is None:
+        out.foothold_feedback_gain = config.foothold_feedback_gain
+    for key in ("swing_liftoff_speed", "swing_touchdown_speed"):
+        if getattr(out, key) is None:
+            setattr(out, key, 0.0)
+    if out.feedback_on_cycle_mean is None:
+        out.feedback_on_cycle_mean = False
+    return out
 
 
 @dataclass
@@ -31,3 +87,7 @@ class Locomotion:
     com_velocity_weight: float = 1.0
     solver: str = "quadprog"
     gripper_follows_base: bool = True  # hold the gripper's initial pose in the base frame
+    gaits: dict[str, GaitParameters] = field(default_factory=dict)  # per-gait overrides, by name
+    # Numeric COM planner parameters (`com_planner.ComPlannerParams` fields) overriding its
+    # defaults, e.g. {w_height: 100}. "height_mode" is chosen by the gaits (free with flight).
+    com_planner: dict[str, float] = field(default_factory=dict)

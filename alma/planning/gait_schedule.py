@@ -14,6 +14,12 @@ executed swing is a nominal swing of the gait active at its lift-off, and no tra
 is weaker than A's or B's. Requesting the active gait cancels a pending switch (A's lift-offs
 resume); a new request replaces a pending one (keeping an already reached cycle start).
 
+Lead-in (``request_gait(B, lead_in=s)``): B's phase 0 is put ``s`` seconds after the switch, so
+the robot first stands on all legs for ``s`` seconds (no lift-off before B's phase 0). A planner
+looking ahead sees B's first supports coming and can build up the motion B needs from a standing
+start (the lateral sway of a pace, the push-off of a pronk) instead of being thrown into B's
+first swing with the COM at rest.
+
 Early touchdown (:meth:`GaitSchedule.report_touchdown`) ends the current swing; the leg stays in
 stance until its next scheduled lift-off. Late touchdown is not modelled.
 """
@@ -76,6 +82,7 @@ class GaitSchedule:
         self._t0 = float(t_start)  # cycle origin of the active gait (phase 0)
         self._t = float(t_start)
         self._pending: Gait | None = None
+        self._pending_lead_in = 0.0
         self._requested_at = math.nan
         self._armed = False  # A reached its cycle start while a switch is pending
         self._rec: list | None = None  # (time, stance tuple) recorder used for prediction
@@ -166,10 +173,15 @@ class GaitSchedule:
         out.append(SupportPhase(start, t_end, cur))
         return out
 
-    def request_gait(self, gait: Gait) -> None:
-        """Request a switch to ``gait``; it happens at the next safe instant (module doc)."""
+    def request_gait(self, gait: Gait, lead_in: float = 0.0) -> None:
+        """Request a switch to ``gait``; it happens at the next safe instant (module doc).
+
+        ``lead_in`` [s] >= 0: full support after the switch before ``gait``'s phase 0.
+        """
         if set(gait.legs) != set(self.legs):
             raise ValueError(f"gait legs {gait.legs} differ from schedule legs {self.legs}")
+        if not (math.isfinite(lead_in) and lead_in >= 0.0):
+            raise ValueError(f"lead_in must be finite and >= 0, got {lead_in}")
         if gait == self._gait:
             self._pending = None
             if self._armed:  # cancelled while waiting: resume A's lift-offs from now on
@@ -177,7 +189,7 @@ class GaitSchedule:
                 self._reschedule_stance(self._t)
                 self._liftoffs(self._t)
             return
-        self._pending, self._requested_at = gait, self._t
+        self._pending, self._requested_at, self._pending_lead_in = gait, self._t, float(lead_in)
         if self._try_switch(self._t):
             self._liftoffs(self._t)
 
@@ -287,7 +299,7 @@ class GaitSchedule:
         if not (a.is_static or b.is_static or self._armed):
             return False
         self.switch_log.append(SwitchEvent(tau, a.name, b.name, self._requested_at))
-        self._gait, self._t0, self._pending, self._armed = b, tau, None, False
+        self._gait, self._t0, self._pending, self._armed = b, tau + self._pending_lead_in, None, False
         self._reschedule_stance(tau)
         for s in self._leg.values():
             if not math.isfinite(s.t_last):  # unbounded stance (stand): phase from here
@@ -295,10 +307,13 @@ class GaitSchedule:
         return True
 
     def _reschedule_stance(self, tau: float) -> None:
-        """Stance legs wait for the active gait's first lift-off >= tau (> tau if just landed)."""
+        """Stance legs wait for the active gait's first lift-off >= tau (> tau if just landed),
+        and not before its phase 0 (a lead-in puts the cycle origin after tau)."""
+        start = max(tau, self._t0)
         for leg, s in self._leg.items():
             if s.stance:
-                s.t_next = self._next_liftoff(leg, tau, strict=abs(s.t_last - tau) <= TIME_TOL)
+                just_landed = abs(s.t_last - tau) <= TIME_TOL and start - tau <= TIME_TOL
+                s.t_next = self._next_liftoff(leg, start, strict=just_landed)
 
     def _lookahead(self) -> float:  # covers switch wait + one cycle of the next gait
         return 3.0 * self._gait.cycle_time + 2.0 * getattr(self._pending, "cycle_time", 0.0)

@@ -3,13 +3,20 @@
 `LocomotionCore.step(t, terms, command)` advances the gait schedule, plans the footholds of
 the legs about to swing on the whole-body COM (foothold QP), starts and re-targets the swing
 trajectories, re-plans the COM over a receding horizon from the *measured* COM state (at a
-fixed rate and at every touchdown; the support polygons are the stance feet now and the
+fixed rate and at every support change; the support polygons are the stance feet now and the
 planned footholds after touchdown), and returns the WBC's references for time t.
+Per gait (`config.GaitParameters`): cycle time and duty factor, a full-support lead-in after
+switching to it, the foothold feedback (gain; on the measured or the cycle-mean velocity) and
+the swing feet's lift-off / touchdown speeds. With flight phases the COM height is planned free
+and the torso height reference follows it. Every plan's ZMP is checked at its samples
+(`diag.zmp_violations`).
 No Drake systems: the LeafSystem adapter is `alma/planning/system.py`.
 """
 
 from __future__ import annotations
 
+import collections
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -18,10 +25,11 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from alma.control.references import Orientation, Trajectory3, WbcReferences
 from alma.planning.com_planner import ComPlanner, ComPlannerParams
-from alma.planning.config import Locomotion
+from alma.planning.config import Locomotion, resolve_gait_parameters
 from alma.planning.footholds import FootholdParams, arc_displacement, plan_footholds
 from alma.planning.gait import standard_gaits
 from alma.planning.gait_schedule import GaitSchedule
+from alma.planning.support_polygon import support_polygon
 from alma.planning.swing import SwingTrajectory
 
 
@@ -54,6 +62,12 @@ class PlannerDiagnostics:
     footholds: dict = field(default_factory=dict)  # leg -> (2,) planned
     polygons: list = field(default_factory=list)  # upcoming support polygons (phases)
     com_solve_times: list = field(default_factory=list)
+    # The planned ZMP checked at every constraint sample after t_now of every plan (the sample
+    # at t_now is fixed by the measured state): samples farther than ZMP_TOL outside their
+    # (margin-eroded) support polygon, the number of samples checked, the worst distance.
+    zmp_samples: int = 0
+    zmp_violations: int = 0
+    zmp_max_violation_m: float = -math.inf
 
     def summary(self) -> dict:
         times = np.asarray(self.com_solve_times) * 1e3
@@ -63,14 +77,40 @@ class PlannerDiagnostics:
             "com_plan_infeasible": self.com_infeasible,
             "foothold_failures": self.foothold_failures,
             "com_plan_solve_ms_median": float(np.median(times)) if times.size else 0.0,
+            "zmp_samples_checked": self.zmp_samples,
+            "zmp_violations": self.zmp_violations,
+            "zmp_max_violation_m": float(self.zmp_max_violation_m) if self.zmp_samples else 0.0,
         }
+
+
+ZMP_TOL = 1e-3  # [m] a planned ZMP sample this far outside its margin-eroded polygon is a violation
+REPLAN_DEFER_S = 0.01  # [s] a periodic COM re-plan this close before a support change waits for it
+
+
+def com_planner_params(config: Locomotion, height_mode: str) -> ComPlannerParams:
+    """The COM planner's parameters: the locomotion config's, then its `com_planner` overrides."""
+    params = ComPlannerParams(horizon=config.com_horizon, zmp_margin=config.zmp_margin,
+                              w_vel=config.com_velocity_weight, w_centroid=0.0,
+                              height_mode=height_mode, solver=config.solver)
+    known = {f.name: getattr(params, f.name) for f in dataclasses.fields(ComPlannerParams)}
+    overrides = {}
+    for key, value in config.com_planner.items():
+        if key not in known or key in ("height_mode", "solver"):
+            raise ValueError(f"locomotion.com_planner: unknown or not overridable parameter {key!r} "
+                             f"(known: {', '.join(k for k in known if k not in ('height_mode', 'solver'))})")
+        kind = type(known[key])
+        if kind is int and float(value) != int(value):
+            raise ValueError(f"locomotion.com_planner.{key}: needs an integer, got {value}")
+        overrides[key] = kind(value)
+    return dataclasses.replace(params, **overrides)
 
 
 class LocomotionCore:
     def __init__(self, config: Locomotion, legs: tuple[str, ...]):
         self.config = config
         self.legs = legs
-        self.gaits = standard_gaits(legs)
+        self.gait_params = _gait_parameters(config, legs)
+        self.gaits = _configured_gaits(self.gait_params, legs)
         if config.gait not in self.gaits:
             raise ValueError(f"locomotion.gait: unknown gait {config.gait!r} (known: {', '.join(self.gaits)})")
         for i, c in enumerate(config.commands):
@@ -82,9 +122,7 @@ class LocomotionCore:
         # the nominal height, a linear problem solved exactly by one QP.
         flight = any(g.has_flight_phase() for g in self.gaits.values()
                      if g.name == config.gait or any(c.gait == g.name for c in config.commands))
-        self.com = ComPlanner(ComPlannerParams(horizon=config.com_horizon, zmp_margin=config.zmp_margin,
-                                               w_vel=config.com_velocity_weight, w_centroid=0.0,
-                                               height_mode="free" if flight else "fixed", solver=config.solver))
+        self.com = ComPlanner(com_planner_params(config, "free" if flight else "fixed"))
         self.foothold_params = FootholdParams(reach_half_extent=tuple(config.reach_half_extent),
                                               feedback_gain=config.foothold_feedback_gain, solver=config.solver)
         self.nominal: Nominal | None = None
@@ -98,6 +136,8 @@ class LocomotionCore:
         self.t_last = None
         self.t_last_com = -math.inf
         self.diag = PlannerDiagnostics()
+        self._com_history: collections.deque = collections.deque()  # (t, COM x-y), one cycle back
+        self._history_span = max(g.cycle_time for g in self.gaits.values())
 
     # ---- setup --------------------------------------------------------------------------
     def start(self, t: float, terms) -> None:
@@ -110,10 +150,10 @@ class LocomotionCore:
         X_WB = RigidTransform(RotationMatrix(R), terms.p_WB)
         ground = min(p[2] for p in terms.p_feet.values())  # height of the stance contact points
         self.nominal = Nominal(terms.p_com[2] - ground, terms.p_WB[2], hips, X_WB.inverse() @ terms.X_WG, yaw)
-        self.ground = ground
+        self.ground = self.ground0 = ground
         self.schedule = GaitSchedule(self.gaits["stand"], t)
         if self.config.gait != "stand":
-            self.schedule.request_gait(self.gaits[self.config.gait])
+            self._request(self.config.gait)
         self.stance_points = {leg: terms.p_feet[leg].copy() for leg in self.legs}
         self.yaw_des = yaw
         self.t_last = t
@@ -131,9 +171,12 @@ class LocomotionCore:
             self.start(t, terms)
         dt = max(0.0, t - self.t_last)
         self.t_last = t
+        self._com_history.append((t, terms.p_com[:2].copy()))
+        while len(self._com_history) > 2 and t - self._com_history[1][0] >= self._history_span:
+            self._com_history.popleft()
         if command.gait and command.gait != self.schedule.gait.name and (
                 self.schedule.pending_gait is None or self.schedule.pending_gait.name != command.gait):
-            self.schedule.request_gait(self.gaits[command.gait])
+            self._request(command.gait)
         was_stance = {leg: self.schedule.in_stance(leg) for leg in self.legs}
         self.schedule.advance_to(t)
         self.yaw_des += command.yaw_rate * dt
@@ -150,11 +193,46 @@ class LocomotionCore:
                 self.swings.pop(leg, None)
             if now_stance and leg not in self.swings:
                 self.stance_points[leg] = terms.p_feet[leg].copy()
-        replan = touchdown or (t - self.t_last_com) >= 1.0 / self.config.com_replan_hz or self.plan is None
+        # Re-plan at every support change and at the fixed rate -- but not just before a support
+        # change: the COM planner merges a first phase shorter than its min_phase_duration into
+        # the next one, so a plan started a few ms before a lift-off would have to satisfy the
+        # coming (smaller) polygon already at the measured state, and is infeasible. Such a
+        # re-plan is deferred to the change itself.
+        changed = any(was_stance[leg] != self.schedule.in_stance(leg) for leg in self.legs)
+        due = (t - self.t_last_com) >= 1.0 / self.config.com_replan_hz
+        if due and not changed and self.plan is not None and self.schedule.upcoming_events(REPLAN_DEFER_S):
+            due = False
+        replan = touchdown or changed or due or self.plan is None
         if replan:
             self._plan_footholds(t, terms, command)
             self._plan_com(t, terms, command)
         return self._references(t, terms, command)
+
+    def _request(self, name: str) -> None:
+        """Ask the schedule for gait `name` (switch at its next safe instant, then the lead-in)."""
+        self.schedule.request_gait(self.gaits[name], lead_in=self.gait_params[name].lead_in)
+
+    def _foothold_params(self, gait_name: str) -> FootholdParams:
+        gain = self.gait_params[gait_name].foothold_feedback_gain
+        if gain == self.foothold_params.feedback_gain:
+            return self.foothold_params
+        return dataclasses.replace(self.foothold_params, feedback_gain=gain)
+
+    def _feedback_velocity(self, gait, terms) -> np.ndarray:
+        """The COM velocity the foothold feedback acts on: measured, or (`feedback_on_cycle_mean`)
+        the mean over the last cycle of `gait` (over the history there is, at the start)."""
+        if not self.gait_params[gait.name].feedback_on_cycle_mean:
+            return terms.v_com[:2]
+        t_now, p_now = self._com_history[-1]
+        t_from = t_now - gait.cycle_time
+        t0, p0 = self._com_history[0]
+        for tk, pk in self._com_history:
+            if tk > t_from:
+                break
+            t0, p0 = tk, pk
+        if t_now - t0 < 0.1:
+            return np.zeros(2)  # no history yet: no feedback
+        return (p_now - p0) / (t_now - t0)
 
     def _v_des_world(self, command: Command) -> np.ndarray:
         return _rot2(self.yaw_des) @ np.array([command.vx, command.vy])
@@ -166,8 +244,11 @@ class LocomotionCore:
         if target is None:
             target = terms.p_feet[leg][:2]
         # Flat ground: the target contact point (foot sphere centre) is at the stance height.
+        gp = self.gait_params[self.schedule.gait.name]
         self.swings[leg] = SwingTrajectory(terms.p_feet[leg], np.array([target[0], target[1]]), t0, t1 - t0,
-                                           self.config.swing_apex_height, ground_height=self.ground)
+                                           self.config.swing_apex_height, ground_height=self.ground,
+                                           liftoff_speed=gp.swing_liftoff_speed,
+                                           touchdown_speed=gp.swing_touchdown_speed)
 
     def _plan_footholds(self, t: float, terms, command: Command) -> None:
         """Footholds of the legs swinging or about to swing, on the whole-body COM predicted
@@ -188,10 +269,10 @@ class LocomotionCore:
                 p_td = terms.p_com[:2] + terms.v_com[:2] * t_td
             com_arg = p_td - arc_displacement(v_cmd, self.yaw_des, command.yaw_rate, t_td)
             plan = plan_footholds(
-                [leg], {leg: self.nominal.hip_offsets_B[leg]}, com_arg, terms.v_com[:2],
+                [leg], {leg: self.nominal.hip_offsets_B[leg]}, com_arg, self._feedback_velocity(gait, terms),
                 self.nominal.com_height, self.yaw_des, v_cmd, command.yaw_rate, {leg: t_td},
                 {leg: max(gait.duty(leg) * gait.cycle_time, 1e-3)},
-                {leg: self.footholds[leg]} if leg in self.footholds else None, self.foothold_params,
+                {leg: self.footholds[leg]} if leg in self.footholds else None, self._foothold_params(gait.name),
             )
             if not plan.ok:
                 self.diag.foothold_failures += 1
@@ -215,9 +296,10 @@ class LocomotionCore:
             phases.append((ph.t_start, ph.t_end, np.array(pts) if pts else None))
         a0 = self.plan.acceleration(t) if self.plan is not None else np.zeros(3)
         v = self._v_des_world(command)
-        plan = self.com.solve(t, terms.p_com, terms.v_com, a0, phases, v,
+        plan = self.com.solve(t, terms.p_com, terms.v_com, a0, _with_margins(phases, self.config.zmp_margin), v,
                               self.nominal.com_height + self.ground, ground_height=self.ground)
         self.diag.com_solves += 1
+        self._check_zmp(t, plan)
         self.diag.last_com_solve_s = plan.solve_time
         self.diag.com_solve_times.append(plan.solve_time)
         if not plan.ok:
@@ -227,6 +309,26 @@ class LocomotionCore:
         self.plan = plan
         self.t_last_com = t
         self.diag.polygons = phases
+
+    def _torso_height(self, p, v, a) -> np.ndarray:
+        """Torso height reference (z, z', z''). With the height fixed, the nominal base height; with
+        it free (flight gaits), the planned COM's vertical motion carried over to the base (the
+        nominal COM-to-base height offset kept): the WBC tracks the base height, not the COM's, so
+        without this the planned push-off and ballistic flight would never be executed."""
+        if self.com.params.height_mode != "free":
+            return np.array([self.nominal.base_height, 0.0, 0.0])
+        offset = self.nominal.com_height + self.ground0 - self.nominal.base_height
+        return np.array([float(p[2]) - offset, float(v[2]), float(a[2])])
+
+    def _check_zmp(self, t: float, plan) -> None:
+        """Evaluate the plan's ZMP at its constraint samples after t (not the solver's own claim)."""
+        if not plan.ok:
+            return
+        v = planned_zmp_violations(plan, t, self.ground)
+        self.diag.zmp_samples += int(v.size)
+        if v.size:
+            self.diag.zmp_violations += int(np.count_nonzero(v > ZMP_TOL))
+            self.diag.zmp_max_violation_m = max(self.diag.zmp_max_violation_m, float(v.max()))
 
     def _contact_point(self, leg, t_phase, t, touchdowns, liftoffs, v_w, terms) -> np.ndarray:
         """Where `leg` stands during a phase starting at t_phase: its stance point until it
@@ -265,7 +367,7 @@ class LocomotionCore:
         return WbcReferences(
             contact=contact,
             com=Trajectory3(np.asarray(p, float), np.asarray(v, float), np.asarray(a, float)),
-            height=np.array([self.nominal.base_height, 0.0, 0.0]),
+            height=self._torso_height(p, v, a),
             torso=torso,
             feet=feet,
             gripper_p=Trajectory3(X_WG.translation(), v_B + np.cross(w_B, r)),
@@ -273,6 +375,123 @@ class LocomotionCore:
             gripper_wrench=np.zeros(6),
             gripper_mode=0,
         )
+
+
+def planned_zmp_violations(plan, t_now: float, ground: float) -> np.ndarray:
+    """Force-weighted ZMP violation [m] (<= 0 inside) of a COM plan at its constraint samples
+    after t_now, against the polygon of every stance segment holding the sample (both segments at
+    a boundary): ``max_r (F (G p_xy - h) - (p_z - ground) G p''_xy) / g`` with F = z'' + g, i.e.
+    the ZMP's distance outside the polygon scaled by F / g (well defined as F -> 0 near flight).
+    Heights are taken above ``ground`` (the plan's absolute z minus the ground height)."""
+    ts = np.asarray(plan.sample_times, float)
+    ts = ts[ts > t_now + 1e-9]
+    out = []
+    g = plan.gravity
+    for seg in plan.segments:
+        poly = seg.polygon
+        if poly is None or poly.is_empty:
+            continue  # flight: no support, no ZMP
+        k = ts[(ts >= seg.t_start - 1e-9) & (ts <= seg.t_end + 1e-9)]
+        if k.size == 0:
+            continue
+        p, a = np.atleast_2d(plan.position(k)), np.atleast_2d(plan.acceleration(k))
+        F = a[:, 2:3] + g
+        f = F * (p[:, :2] @ poly.G.T - poly.h) - (p[:, 2:3] - ground) * (a[:, :2] @ poly.G.T)
+        out.append(np.max(f, axis=1) / g)
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def _hull(points) -> list:
+    """CCW convex hull of a few (x, y) points (monotone chain)."""
+    pts = sorted((float(x), float(y)) for x, y in points)
+    if len(pts) <= 2:
+        return pts
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    out = []
+    for seq in (pts, pts[::-1]):
+        chain = []
+        for q in seq:
+            while len(chain) >= 2 and cross(chain[-2], chain[-1], q) <= 1e-12:
+                chain.pop()
+            chain.append(q)
+        out.extend(chain[:-1])
+    return out
+
+
+def _clearance(hull: list, q) -> float:
+    """Signed distance of q inside the CCW polygon `hull` (> 0 inside)."""
+    d = math.inf
+    for (ax, ay), (bx, by) in zip(hull, hull[1:] + hull[:1]):
+        ln = math.hypot(bx - ax, by - ay)
+        d = min(d, ((bx - ax) * (q[1] - ay) - (by - ay) * (q[0] - ax)) / ln)
+    return d
+
+
+def _with_margins(phases: list, margin: float) -> list:
+    """The phases for the COM planner, with the ZMP margin of an area support reduced where it
+    would separate it from a neighbouring line support.
+
+    At a phase boundary the ZMP (continuous: the COM spline is C2) must lie in both supports. A
+    line support has no lateral margin, so an area support next to it must keep the line within
+    its margin-eroded polygon: true for a trot (the diagonal crosses the middle of the 4-foot
+    polygon), false for a pace, whose lateral lines are *edges* of the 4-foot polygon: with a
+    margin every pace plan is infeasible. Such a polygon gets the largest margin (<= ``margin``)
+    that still reaches the line, down to 0; other phases are passed on as contact points and get
+    the planner's margin.
+    """
+    out = list(phases)
+    for k, (t0, t1, pts) in enumerate(phases):
+        if pts is None or len(pts) < 3:
+            continue
+        hull = _hull(np.asarray(pts)[:, :2])
+        if len(hull) < 3:
+            continue
+        reach = margin
+        for j in (k - 1, k + 1):
+            if not 0 <= j < len(phases) or phases[j][2] is None or len(phases[j][2]) != 2:
+                continue
+            a, b = np.asarray(phases[j][2], float)[:, :2]
+            ln = float(np.linalg.norm(b - a))
+            if ln < 1e-9:
+                continue
+            u = (b - a) / ln
+            s = min(margin, 0.5 * ln)  # the line's end caps are shrunk by the margin
+            best = max(_clearance(hull, a + u * (s + x * (ln - 2.0 * s))) for x in np.linspace(0.0, 1.0, 9))
+            reach = min(reach, max(best, 0.0))
+        if reach < margin - 1e-12:
+            out[k] = (t0, t1, support_polygon(np.asarray(pts), reach))
+    return out
+
+
+def _gait_parameters(config: Locomotion, legs) -> dict:
+    """{gait name: effective GaitParameters} (config overrides, gait defaults), validated."""
+    names = standard_gaits(legs)
+    unknown = sorted(set(config.gaits) - set(names))
+    if unknown:
+        raise ValueError(f"locomotion.gaits: unknown gait {unknown[0]!r} (known: {', '.join(names)})")
+    out = {name: resolve_gait_parameters(config, name) for name in names}
+    for name, gp in out.items():
+        for key in ("cycle_time", "duty_factor"):
+            value = getattr(gp, key)
+            if value is not None and not (value > 0.0 and (key != "duty_factor" or value <= 1.0)):
+                raise ValueError(f"locomotion.gaits.{name}.{key}: must be > 0 (duty <= 1), got {value}")
+        if not (math.isfinite(gp.lead_in) and gp.lead_in >= 0.0):
+            raise ValueError(f"locomotion.gaits.{name}.lead_in: must be >= 0, got {gp.lead_in}")
+        for key in ("foothold_feedback_gain", "swing_liftoff_speed", "swing_touchdown_speed"):
+            value = getattr(gp, key)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"locomotion.gaits.{name}.{key}: must be >= 0, got {value}")
+    return out
+
+
+def _configured_gaits(params: dict, legs) -> dict:
+    """The standard gaits with the per-gait cycle time / duty factor overrides."""
+    cycle = {n: gp.cycle_time for n, gp in params.items() if gp.cycle_time is not None}
+    duty = {n: gp.duty_factor for n, gp in params.items() if gp.duty_factor is not None}
+    return standard_gaits(legs, cycle_time=cycle, duty_factor=duty)
 
 
 def _rot2(yaw: float) -> np.ndarray:

@@ -5,11 +5,15 @@ the swing ``[t_liftoff, t_touchdown]`` (world frame, metres, seconds). It is one
 ``PiecewisePolynomial.CubicHermite`` (C^1, exact values and velocities at the knots):
 
 * x-y: a single cubic from (p_liftoff, v = 0) to (p_target, v = 0);
-* z: lift-off height -> apex -> target height, zero vertical velocity at lift-off, apex and
-  touchdown; the apex is at ``t_liftoff + apex_phase * duration`` with height
-  ``apex_z = max(ground_height, z_liftoff, z_target) + apex_height``. Each z piece is monotone,
-  so the maximum height is exactly ``apex_z``. (With equal end heights and ``apex_phase = 0.5``
-  the acceleration is continuous at the apex too.)
+* z: lift-off height -> apex -> target height, vertical velocity ``liftoff_speed`` (up) at
+  lift-off, 0 at the apex and ``touchdown_speed`` (down) at touchdown (both 0 by default); the
+  apex is at ``t_liftoff + apex_phase * duration`` with height
+  ``apex_z = max(ground_height, z_liftoff, z_target) + apex_height``. Each z piece is monotone
+  (the end speeds are capped at 3 x the piece's mean slope), so the maximum height is exactly
+  ``apex_z``. (With equal end heights, zero end speeds and ``apex_phase = 0.5`` the acceleration
+  is continuous at the apex too.) Non-zero end speeds are for gaits with flight phases: the foot
+  leaves and reaches the ground decidedly instead of creeping along it for the first and last
+  tens of milliseconds of the swing (which eats the planned flight).
 
 Outside the swing the trajectory holds: before lift-off p_liftoff, after touchdown the end point,
 both with zero velocity and acceleration.
@@ -51,7 +55,7 @@ class SwingTrajectory:
 
     def __init__(self, p_liftoff, p_target, t_liftoff: float, duration: float,
                  apex_height: float, ground_height: float = 0.0, apex_phase: float = 0.5,
-                 *, _start=None):
+                 liftoff_speed: float = 0.0, touchdown_speed: float = 0.0, *, _start=None):
         if not (math.isfinite(duration) and duration > 0.0):
             raise ValueError(f"duration must be > 0, got {duration}")
         if not (math.isfinite(apex_height) and apex_height >= 0.0):
@@ -60,6 +64,9 @@ class SwingTrajectory:
             raise ValueError(f"apex_phase must be in (0, 1), got {apex_phase}")
         if not (math.isfinite(t_liftoff) and math.isfinite(ground_height)):
             raise ValueError("t_liftoff and ground_height must be finite")
+        if not (math.isfinite(liftoff_speed) and liftoff_speed >= 0.0
+                and math.isfinite(touchdown_speed) and touchdown_speed >= 0.0):
+            raise ValueError("liftoff_speed and touchdown_speed must be finite and >= 0")
         self.ground_height = float(ground_height)
         self.p_liftoff = _p3(p_liftoff, self.ground_height, "p_liftoff")
         self.p_target = _p3(p_target, self.ground_height, "p_target")
@@ -70,9 +77,14 @@ class SwingTrajectory:
         self.apex_phase = float(apex_phase)
         self.t_apex = self.t_liftoff + self.apex_phase * self.duration
         self.apex_z = max(self.ground_height, self.p_liftoff[2], self.p_target[2]) + apex_height
+        # Monotone cubic Hermite pieces: an end slope of at most 3 x the mean slope.
+        rise = (self.apex_z - self.p_liftoff[2]) / max(self.t_apex - self.t_liftoff, _MIN_DT)
+        fall = (self.apex_z - self.p_target[2]) / max(self.t_touchdown - self.t_apex, _MIN_DT)
+        self.liftoff_speed = min(float(liftoff_speed), 3.0 * rise)
+        self.touchdown_speed = min(float(touchdown_speed), 3.0 * fall)
         # Segment start: lift-off at rest, or (t_now, p_now, v_now) after a retarget.
         if _start is None:
-            t0, p0, v0 = self.t_liftoff, self.p_liftoff, np.zeros(3)
+            t0, p0, v0 = self.t_liftoff, self.p_liftoff, np.array([0.0, 0.0, self.liftoff_speed])
         else:
             t0, p0, v0 = _start
         self.t_segment_start = float(t0)
@@ -93,7 +105,7 @@ class SwingTrajectory:
             vel.append(np.r_[xy.EvalDerivative(ta, 1)[:, 0], 0.0])
         breaks.append(t1)
         pos.append(p1)
-        vel.append(np.zeros(3))
+        vel.append(np.array([0.0, 0.0, -self.touchdown_speed]))
         return PiecewisePolynomial.CubicHermite(breaks, np.column_stack(pos),
                                                 np.column_stack(vel))
 
@@ -134,7 +146,8 @@ class SwingTrajectory:
         if remaining <= max(min_remaining, _MIN_DT):
             return self
         kw = dict(t_liftoff=self.t_liftoff, duration=self.duration,
-                  apex_height=self.apex_height, ground_height=gh, apex_phase=self.apex_phase)
+                  apex_height=self.apex_height, ground_height=gh, apex_phase=self.apex_phase,
+                  liftoff_speed=self.liftoff_speed, touchdown_speed=self.touchdown_speed)
         if t_now <= self.t_liftoff:
             return SwingTrajectory(self.p_liftoff, p_target_new, **kw)
         p, v, _ = self.evaluate(t_now)

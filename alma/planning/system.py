@@ -13,6 +13,8 @@ Context: one Simulator per planner instance; it restarts at every initialization
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
@@ -21,6 +23,8 @@ from alma.control.terms import DynamicsTerms
 from alma.planning.config import Locomotion
 from alma.planning.locomotion import Command, LocomotionCore
 from alma.robot.model import load_robot_model
+
+COMMAND_LIMIT = 1.5
 
 OUTPUTS = ("contact_state", "com_ref", "torso_ref", "swing_feet_ref", "gripper_ref")
 
@@ -35,6 +39,10 @@ class LocomotionPlanner(LeafSystem):
         self._terms = DynamicsTerms(plant, model)
         self._period = 1.0 / config.rate_hz
         self.core = LocomotionCore(config, model.legs)
+        # Commands beyond this (m/s, rad/s) are clipped; non-finite ones stop the robot. Both
+        # kinds of bad input are counted in `rejected_commands`.
+        self._command_limit = COMMAND_LIMIT
+        self.rejected_commands = 0
         self._state_port = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
         self._command_port = self.DeclareVectorInputPort("base_velocity_command", 3)
         # Optional: an index into `gait_names` (a gamepad's toggle); negative = no request.
@@ -61,12 +69,20 @@ class LocomotionPlanner(LeafSystem):
         terms = self._terms.update(x[: m.nq], x[m.nq :])
         command = self.core.command_at(t_ref)
         if self._command_port.HasValue(context):
-            vx, vy, wz = self._command_port.Eval(context)
-            command = Command(float(vx), float(vy), float(wz), command.gait)
+            v = self._command_port.Eval(context)
+            if np.all(np.isfinite(v)):
+                vx, vy, wz = np.clip(v, -self._command_limit, self._command_limit)
+                command = Command(float(vx), float(vy), float(wz), command.gait)
+            else:  # a bad command (a wire, a gamepad): stop, and count it
+                self.rejected_commands += 1
+                command = Command(0.0, 0.0, 0.0, command.gait)
         if self._gait_port.HasValue(context):
-            k = int(round(float(self._gait_port.Eval(context)[0])))
+            g = float(self._gait_port.Eval(context)[0])
+            k = int(round(g)) if math.isfinite(g) else -1
             if 0 <= k < len(self.gait_names):
                 command.gait = self.gait_names[k]
+            elif not (math.isfinite(g) and g < 0):  # (negative: no request)
+                self.rejected_commands += 1
         refs = self.core.step(t_ref, terms, command).port_vectors()
         for name in OUTPUTS:
             state.get_mutable_discrete_state(self._refs[name]).set_value(refs[name])

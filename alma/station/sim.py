@@ -3,7 +3,7 @@ the ground and the scenario's scene objects, exporting the ports of `ports.py`."
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.geometry import (
@@ -23,8 +23,9 @@ from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction
 from pydrake.systems.framework import DiagramBuilder
 
 from alma.robot.model import RobotModel, add_robot
-from alma.scenario import Scenario, resolve_model_file
+from alma.scenario import Scenario, ScenarioError, resolve_model_file
 from alma.station import ports
+from alma.station.sensing import add_sensing
 
 GROUND_COLOUR = np.array([0.78, 0.78, 0.74, 1.0])
 
@@ -37,6 +38,7 @@ class SimStation:
     robot: object  # ModelInstanceIndex of the robot
     model: RobotModel
     visualizer: object | None = None  # MeshcatVisualizer (illustration) when meshcat was given
+    grasps: list = field(default_factory=list)  # GraspSpec of each grasped scene object (sim only)
 
 
 def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None = None) -> SimStation:
@@ -45,17 +47,23 @@ def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None 
     robot, urdf = add_robot(plant)
     _add_ground(plant, scenario.ground_friction)
     q0, X_WG0, gripper_frame = initial_robot_configuration(scenario)
-    attached = []
-    for obj in scenario.scene_objects:
-        attached += _add_scene_object(plant, robot, obj, X_WG0, gripper_frame)
+    attached, grasps = [], []
+    for i, obj in enumerate(scenario.scene_objects):
+        try:
+            attached += _add_scene_object(plant, robot, obj, X_WG0, gripper_frame, grasps)
+        except RuntimeError as e:  # Drake's parser: a broken model file is the user's input
+            raise ScenarioError(f"{scenario.name or 'scenario'}: scene_objects[{i}].file: cannot load "
+                                f"{obj.file!r}: {' '.join(str(e).split())[:300]}") from None
     plant.Finalize()
     model = RobotModel.from_plant(plant, robot, urdf)
     _set_robot_contact(plant, scene_graph, robot, scenario.ground_friction, attached)
     _set_default_robot_pose(plant, robot, model, q0)
 
-    builder.ExportInput(plant.get_actuation_input_port(robot), ports.ACTUATION)
-    builder.ExportOutput(plant.get_state_output_port(robot), ports.ESTIMATED_STATE)
-    builder.ExportOutput(plant.get_net_actuation_output_port(robot), ports.MEASURED_JOINT_TORQUES)
+    # measurement noise and actuation latency (scenario.sensing; none by default)
+    actuation, state, torques = add_sensing(builder, plant, robot, scenario.sensing, scenario.controller.rate_hz)
+    builder.ExportInput(actuation, ports.ACTUATION)
+    builder.ExportOutput(state, ports.ESTIMATED_STATE)
+    builder.ExportOutput(torques, ports.MEASURED_JOINT_TORQUES)
     builder.ExportInput(plant.get_applied_spatial_force_input_port(), ports.SIM_APPLIED_SPATIAL_FORCE)
     builder.ExportOutput(plant.get_contact_results_output_port(), ports.SIM_CONTACT_RESULTS)
     builder.ExportOutput(scene_graph.get_query_output_port(), ports.SIM_QUERY_OBJECT)
@@ -78,7 +86,7 @@ def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None 
         )
     diagram = builder.Build()
     diagram.set_name("station")
-    return SimStation(diagram, plant, scene_graph, robot, model, visualizer)
+    return SimStation(diagram, plant, scene_graph, robot, model, visualizer, grasps)
 
 
 def _add_ground(plant, mu: float) -> None:
@@ -87,11 +95,18 @@ def _add_ground(plant, mu: float) -> None:
     plant.RegisterVisualGeometry(world, RigidTransform([0, 0, -0.01]), Box(20, 20, 0.02), "ground", GROUND_COLOUR)
 
 
-def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform, gripper_frame: str) -> list:
-    """Adds one scene object; returns the bodies that touch the robot by design (attached)."""
+def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform, gripper_frame: str, grasps: list) -> list:
+    """Adds one scene object; returns the bodies that touch the robot by design (attached).
+    A grasp's weld constraint is appended to `grasps` (a `GraspSpec`)."""
+    from alma.manipulation.scene_models import needs_generated_model, scene_object_sdf
+
     parser = Parser(plant, obj.name or None)
     parser.SetAutoRenaming(True)
-    instances = parser.AddModels(str(resolve_model_file(obj.file)))
+    path = resolve_model_file(obj.file)
+    if needs_generated_model(obj):  # a parametric door, or a mass override
+        instances = parser.AddModelsFromString(scene_object_sdf(obj, path), "sdf")
+    else:
+        instances = parser.AddModels(str(path))
     X = RigidTransform(RollPitchYaw(np.radians(obj.rpy_deg)), obj.xyz)
     if obj.relative_to == "gripper":
         X = X_WG0 @ X
@@ -104,8 +119,18 @@ def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform, gripper_frame: s
     else:
         plant.SetDefaultFloatingBaseBodyPose(body, X)
     if obj.grasp:
-        plant.AddWeldConstraint(gripper.body(), gripper.GetFixedPoseInBodyFrame() @ X_WG0.inverse() @ X,
-                                body, RigidTransform())
+        from alma.manipulation.grasp import GraspSpec
+
+        if obj.grasp_frame:  # G welded onto a frame of the object (a handle)
+            target = plant.GetFrameByName(obj.grasp_frame, instances[0])
+            grasped, X_GB = target.body(), target.GetFixedPoseInBodyFrame()
+            X_BG_gripper = gripper.GetFixedPoseInBodyFrame()
+        else:  # at the initial relative pose
+            target, grasped, X_GB = body.body_frame(), body, RigidTransform()
+            X_BG_gripper = gripper.GetFixedPoseInBodyFrame() @ X_WG0.inverse() @ X
+        cid = plant.AddWeldConstraint(gripper.body(), X_BG_gripper, grasped, X_GB)
+        grasps.append(GraspSpec(obj.name, cid, gripper, target, grasped, instances[0], obj.grasp_engage_distance,
+                                force_limit=obj.grip_force_limit, free_body=obj.attach == "free"))
     touching = obj.attach == "gripper" or obj.grasp or obj.relative_to == "gripper"
     return [body] if touching else []
 

@@ -197,3 +197,29 @@ def test_limb_floor_fast_check_agrees_with_the_svd(robot, knee, singular):
     for got, want in zip(limbs, ref):
         assert np.allclose(got.J, want.J, atol=1e-12)
         assert (got.P is None) == (want.P is None)
+
+
+def test_wrong_model_masses_change_the_model_only(robot):
+    """`model_mass_error` scales the controller's model (its total mass moves, within ±e) and
+    it still stands the robot: the solution carries the model's weight."""
+    plant, _, model = robot
+    core = WholeBodyControl(plant, model, Wbc(model_mass_error=0.1, model_mass_seed=3))
+    assert core.terms.mass != pytest.approx(model.total_mass, rel=1e-6)
+    assert abs(core.terms.mass / model.total_mass - 1.0) < 0.1
+    q, u = model.q_nominal.copy(), np.zeros(24)
+    out = core.step(q, u, hold_references(core.terms.update(q, u), model.legs))
+    assert out.status == STATUS_OK
+    assert out.wrenches[2:12:3].sum() == pytest.approx(core.terms.mass * 9.81, rel=0.05)
+    with pytest.raises(ValueError, match="model_mass_error"):
+        WholeBodyControl(plant, model, Wbc(model_mass_error=1.5))
+
+
+def test_an_infeasible_top_level_engages_the_fallback_and_says_why(robot):
+    """A minimum normal force the robot's weight cannot provide (4 × 3000 N): priority 1 has no
+    exact solution; the minimum-violation compromise is not sent, the safe output is."""
+    plant, _, model = robot
+    core = WholeBodyControl(plant, model, Wbc(min_normal_force=3000.0))
+    q, u = model.q_nominal.copy(), np.zeros(24)
+    out = core.step(q, u, hold_references(core.terms.update(q, u), model.legs))
+    assert out.status == STATUS_FALLBACK and "priority 1 infeasible" in out.message
+    assert np.all(np.isfinite(out.tau)) and np.all(np.abs(out.tau) <= model.effort_limit)

@@ -1,0 +1,1 @@
+"""Randomized robustness campaigns over the shipped scenarios (`alma campaign`)."""

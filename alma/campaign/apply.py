@@ -1,0 +1,39 @@
+"""A trial as a scenario: the shipped scenario with the trial's perturbations applied."""
+
+from __future__ import annotations
+
+import math
+
+from alma.campaign.trials import Trial
+from alma.control.wbc_config import Wbc
+from alma.scenario import SceneObject, load_scenario
+from alma.station.disturbances import Push
+from alma.station.sensing import Sensing
+
+PAYLOAD_NAME = "campaign_payload"
+
+
+def trial_scenario(trial: Trial, duration: float | None = None):
+    """The scenario of a trial (outputs off: a campaign writes metrics, not replays)."""
+    s = load_scenario(trial.scenario)
+    s.name = f"{s.name}-trial{trial.index}"
+    if duration is not None:
+        s.duration = float(duration)
+    s.ground_friction = float(trial.friction)
+    if trial.payload_kg > 0:
+        s.scene_objects.append(SceneObject(
+            name=PAYLOAD_NAME, file="payload_3kg.sdf", relative_to="gripper", xyz=[0.07, 0.0, 0.0],
+            attach="gripper", mass_kg=float(trial.payload_kg)))
+    if trial.push_impulse_ns > 0 and trial.push_time_s < s.duration:
+        a = math.radians(trial.push_direction_deg)
+        f = trial.push_force_n
+        s.pushes.append(Push(t=float(trial.push_time_s), duration=float(trial.push_duration_s),
+                             force=[f * math.cos(a), f * math.sin(a), 0.0]))
+    s.sensing = Sensing(base_angle_noise=trial.base_angle_noise, velocity_noise=trial.velocity_noise,
+                        joint_position_noise=trial.joint_noise, torque_noise=trial.torque_noise,
+                        latency_ticks=int(trial.latency_ticks), seed=int(trial.mass_seed))
+    if isinstance(s.controller, Wbc):
+        s.controller.model_mass_error = float(trial.mass_error)
+        s.controller.model_mass_seed = int(trial.mass_seed)
+    s.outputs.record = s.outputs.diagram = False
+    return s

@@ -1,0 +1,261 @@
+"""Opening a spring-loaded door by a commanded gripper force while trotting through (Sec. V-C).
+
+The behaviour knows the handle's pose X_WH and nothing else of the door — not its width, hinge
+side, stiffness or damping. Phases (`DoorOpeningCore.step`):
+
+- WAIT until `approach_start`;
+- APPROACH: a twist command drives the gripper reference to X_WH,
+  w = sat(k [log(R_H R_refᵀ); p_H − p_ref]) (the `GripperReference` ⊞-integrates it);
+- CLOSING: the *measured* gripper pose is within `grasp_tolerance` of the handle; after
+  `grasp_dwell` s there (the gripper has closed) the gripper goes to wrench mode;
+- PUSH: the door angle is estimated from the measured gripper orientation — the gripper is rigid
+  on the handle, so it turns with the door about the vertical: R_WG R_WG0ᵀ = R_z(θ̂), θ̂ =
+  atan2(M₁₀, M₀₀) (signed: either hinge side). The push direction is the handle's initial x axis
+  turned by θ̂, d = R_z(θ̂) d₀ (the door's normal: tangent to the handle's arc up to its stand-off).
+  The magnitude comes from the error between a desired handle speed v_des along d and the
+  measured one (J_G u · d), through a PI with anti-windup:
+      f = clamp(f_ff + K_p e + K_i ∫e, f_min, f_max),   e = v_des − v·d,
+  rate-limited. v_des ramps up to `open_speed`, tapers to 0 over the last 15° before
+  `target_angle_deg` (the integral then holds the door against its unknown spring). The command to
+  the WBC's contact wrench task is λ_G = [0; −f d] (the door's wrench on the gripper).
+- Walking: once |θ̂| ≥ `walk_start_angle_deg`, a forward base velocity (base-yaw frame) in the
+  walking gait until the base has travelled `walk_distance` along its heading at the start;
+  then stand. The door pushes the robot sideways (its reaction on the gripper): the lateral drift
+  from the walking line and the heading error are fed back (`walk_command`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import LeafSystem
+
+from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
+
+WAIT, APPROACH, CLOSING, PUSH = 0, 1, 2, 3
+WALK_NOT_YET, WALKING, WALKED = 0, 1, 2
+TAPER_RAD = math.radians(15.0)
+ANGLE_TOLERANCE = 0.05  # rad, for the grasp check
+
+
+def rotation_log(R: np.ndarray) -> np.ndarray:
+    """The rotation vector of a rotation matrix (Drake's AngleAxis)."""
+    aa = RotationMatrix(np.asarray(R, float)).ToAngleAxis()
+    return aa.angle() * aa.axis()
+
+
+def door_angle(R_WG: np.ndarray, R_WG0: np.ndarray) -> float:
+    """θ̂: the gripper's rotation about the world vertical since the grasp."""
+    M = np.asarray(R_WG) @ np.asarray(R_WG0).T
+    return math.atan2(M[1, 0], M[0, 0])
+
+
+def push_direction(d0: np.ndarray, theta: float) -> np.ndarray:
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([c * d0[0] - s * d0[1], s * d0[0] + c * d0[1], 0.0])
+
+
+def saturate(v: np.ndarray, limit: float) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v if n <= limit or n == 0.0 else v * (limit / n)
+
+
+@dataclass
+class DoorState:
+    phase: int = WAIT
+    t_phase: float = 0.0  # when the phase (or the dwell) started
+    theta: float = 0.0
+    force: float = 0.0
+    integral: float = 0.0
+    v_des: float = 0.0
+    v_along: float = 0.0
+    walk: int = WALK_NOT_YET
+    walk_origin: tuple = (0.0, 0.0, 0.0)  # base x, y, heading at the walk's start
+    walked: float = 0.0
+    R_WG0: np.ndarray | None = None  # measured at the grasp
+    t_push: float = 0.0
+    line_integral: float = 0.0  # ∫ lateral drift dt (m·s)
+
+
+@dataclass
+class DoorCommand:
+    twist: np.ndarray  # (6,) [ω; v] in I for the GripperReference
+    mode: int
+    wrench: np.ndarray  # (6,) λ_G reference [moment; force]
+    base_velocity: np.ndarray  # (3,) base-yaw frame
+    walk_gait: bool
+
+
+class DoorOpeningCore:
+    def __init__(self, config, X_WH: RigidTransform):
+        c = config
+        for name in ("rate_hz", "approach_speed", "approach_gain", "grasp_tolerance", "force_max"):
+            if not getattr(c, name) > 0:
+                raise ValueError(f"door_opening.{name}: must be > 0, got {getattr(c, name)}")
+        if not 0 <= c.force_min <= c.force_max:
+            raise ValueError(f"door_opening: need 0 <= force_min <= force_max, got {c.force_min}, {c.force_max}")
+        self.config = c
+        self.dt = 1.0 / c.rate_hz
+        self.X_WH = X_WH
+        x = X_WH.rotation().matrix()[:, 0]
+        if np.hypot(x[0], x[1]) < 1e-6:
+            raise ValueError("door_opening: the handle frame's x axis (the push direction) is vertical")
+        self.d0 = np.array([x[0], x[1]]) / np.hypot(x[0], x[1])
+        self.target = math.radians(c.target_angle_deg)
+
+    def desired_speed(self, t: float, s: DoorState) -> float:
+        c = self.config
+        ramp = 1.0 if c.speed_ramp <= 0 else min(1.0, max(0.0, (t - s.t_push) / c.speed_ramp))
+        taper = min(1.0, max(0.0, (self.target - abs(s.theta)) / TAPER_RAD))
+        return c.open_speed * ramp * taper
+
+    def walk_command(self, along: float, lateral: float, heading_error: float, integral: float = 0.0) -> np.ndarray:
+        """[vx, vy, yaw rate] (base-yaw frame) on the walking line: forward at `walk_speed`, the
+        lateral drift from the line (which itself runs at `walk_lateral_speed` sideways; PI, the
+        drift's `integral` given) and the heading error fed back."""
+        c = self.config
+        e_h = math.atan2(math.sin(heading_error), math.cos(heading_error))
+        lim = c.walk_max_correction
+        line = c.walk_lateral_speed * along / c.walk_speed if c.walk_speed > 0 else 0.0
+        vy = c.walk_lateral_speed + float(np.clip(-c.walk_line_gain * (lateral - line) - c.walk_line_ki * integral,
+                                                  -lim, lim))
+        wz = float(np.clip(-c.walk_heading_gain * e_h, -lim, lim))
+        return np.array([c.walk_speed, vy, wz])
+
+    def step(self, s: DoorState, t: float, X_ref: RigidTransform, X_WG: RigidTransform, v_WG: np.ndarray,
+             base_xy_yaw: tuple[float, float, float]) -> tuple[DoorState, DoorCommand]:
+        """One tick: the gripper reference pose X_ref (world), the measured gripper pose X_WG and
+        its velocity v_WG (3, world), the base's measured (x, y, yaw)."""
+        c = self.config
+        s = DoorState(**s.__dict__)
+        twist, wrench = np.zeros(6), np.zeros(6)
+        if s.phase == WAIT and t >= c.approach_start:
+            s.phase, s.t_phase = APPROACH, t
+        if s.phase in (APPROACH, CLOSING):
+            e_R = rotation_log(self.X_WH.rotation().matrix() @ X_ref.rotation().matrix().T)
+            e_p = self.X_WH.translation() - X_ref.translation()
+            twist = np.concatenate([saturate(c.approach_gain * e_R, 0.5), saturate(c.approach_gain * e_p, c.approach_speed)])
+            X_err = self.X_WH.inverse() @ X_WG
+            close = (np.linalg.norm(X_err.translation()) <= c.grasp_tolerance
+                     and abs(X_err.rotation().ToAngleAxis().angle()) <= ANGLE_TOLERANCE)
+            if s.phase == APPROACH and close:
+                s.phase, s.t_phase = CLOSING, t
+            elif s.phase == CLOSING and not close:
+                s.phase, s.t_phase = APPROACH, t
+            elif s.phase == CLOSING and t - s.t_phase >= c.grasp_dwell:
+                s.phase, s.t_phase, s.t_push = PUSH, t, t
+                s.R_WG0 = X_WG.rotation().matrix().copy()
+                s.force = c.force_feedforward
+                twist = np.zeros(6)
+        if s.phase == PUSH:
+            s.theta = door_angle(X_WG.rotation().matrix(), s.R_WG0)
+            d = push_direction(self.d0, s.theta)
+            s.v_des = self.desired_speed(t, s)
+            s.v_along = float(np.dot(v_WG, d))
+            e = s.v_des - s.v_along
+            integral = s.integral + e * self.dt
+            raw = c.force_feedforward + c.force_kp * e + c.force_ki * integral
+            if not ((raw > c.force_max and e > 0) or (raw < c.force_min and e < 0)):  # anti-windup
+                s.integral = integral
+            target = float(np.clip(raw, c.force_min, c.force_max))
+            step = c.force_rate_limit * self.dt if c.force_rate_limit > 0 else math.inf
+            s.force = float(s.force + np.clip(target - s.force, -step, step))
+            wrench[3:] = -s.force * d
+        velocity, walk_gait = np.zeros(3), False
+        if s.walk == WALK_NOT_YET and s.phase == PUSH and abs(s.theta) >= math.radians(c.walk_start_angle_deg):
+            s.walk, s.walk_origin = WALKING, tuple(float(v) for v in base_xy_yaw)
+        if s.walk == WALKING:
+            x0, y0, h0 = s.walk_origin
+            dx, dy = base_xy_yaw[0] - x0, base_xy_yaw[1] - y0
+            s.walked = math.cos(h0) * dx + math.sin(h0) * dy
+            if s.walked >= c.walk_distance:
+                s.walk = WALKED
+            else:
+                lateral = -math.sin(h0) * dx + math.cos(h0) * dy
+                line = c.walk_lateral_speed * s.walked / c.walk_speed if c.walk_speed > 0 else 0.0
+                s.line_integral += (lateral - line) * self.dt
+                velocity = self.walk_command(s.walked, lateral, base_xy_yaw[2] - h0, s.line_integral)
+                walk_gait = True
+        mode = GRIPPER_WRENCH if s.phase == PUSH else GRIPPER_MOTION
+        return s, DoorCommand(twist, mode, wrench, velocity, walk_gait)
+
+
+STATUS = ("phase", "door_angle_rad", "force_N", "desired_speed", "measured_speed", "walk", "walked_m", "push_start_s")
+_R0 = slice(13, 22)  # R_WG0 in the state vector
+_OUT = 23  # where the commands start in it
+
+
+class DoorOpening(LeafSystem):
+    """Inputs: `estimated_state` (49), `gripper_ref` (19, the GripperReference's world reference).
+    Outputs: `twist_command` (6), `mode_command` (1), `wrench_command` (6) for the
+    GripperReference; `base_velocity_command` (3), `gait_command` (1) for the planner; `status`
+    (the `STATUS` names)."""
+
+    def __init__(self, config, X_WH: RigidTransform, gait_names):
+        super().__init__()
+        self.set_name("door_opening")
+        self.core = DoorOpeningCore(config, X_WH)
+        names = list(gait_names)
+        for g in (config.walk_gait, config.stand_gait):
+            if g not in names:
+                raise ValueError(f"door_opening: unknown gait {g!r} (known: {', '.join(names)})")
+        self._gaits = (float(names.index(config.stand_gait)), float(names.index(config.walk_gait)))
+        from alma.robot.model import load_robot_model
+
+        plant, _, model = load_robot_model()
+        self._plant, self._model = plant, model
+        self._fk = plant.CreateDefaultContext()
+        self._G = plant.GetFrameByName(model.gripper_frame)
+        self._x = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
+        self._ref = self.DeclareVectorInputPort("gripper_ref", 19)
+        # [phase, t_phase, theta, force, integral, v_des, v_along, walk, x0, y0, h0, walked, t_push, R_WG0 (9),
+        #  line_integral] + outputs [twist (6), mode, wrench (6), velocity (3), gait]
+        self._state = self.DeclareDiscreteState(_OUT + 17)
+        self.DeclareInitializationDiscreteUpdateEvent(self._init)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.core.dt, 0.0, self._update)
+        ticket = {self.discrete_state_ticket(self._state)}
+        for name, sl in (("twist_command", slice(_OUT, _OUT + 6)), ("mode_command", slice(_OUT + 6, _OUT + 7)),
+                         ("wrench_command", slice(_OUT + 7, _OUT + 13)),
+                         ("base_velocity_command", slice(_OUT + 13, _OUT + 16)), ("gait_command", slice(_OUT + 16, _OUT + 17))):
+            self.DeclareVectorOutputPort(name, sl.stop - sl.start,
+                                         lambda c, o, sl=sl: o.SetFromVector(self._s(c)[sl]), prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("status", len(STATUS), lambda c, o: o.SetFromVector(self._s(c)[[0, 2, 3, 5, 6, 7, 11, 12]]),
+                                     prerequisites_of_calc=ticket)
+
+    def _s(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._state).get_value()
+
+    def _init(self, context, state):
+        x = np.zeros(_OUT + 17)
+        x[_R0] = np.eye(3).ravel()
+        x[_OUT + 16] = self._gaits[0]
+        state.get_mutable_vector(self._state).SetFromVector(x)
+
+    def _update(self, context, state):
+        x = self._s(context)
+        X = self._x.Eval(context)
+        m = self._model
+        if not np.all(np.isfinite(X)):
+            return  # hold the last commands
+        s = DoorState(int(x[0]), x[1], x[2], x[3], x[4], x[5], x[6], int(x[7]), (x[8], x[9], x[10]), x[11],
+                      x[_R0].reshape(3, 3).copy(), x[12], x[22])
+        self._plant.SetPositionsAndVelocities(self._fk, X)
+        X_WG = self._G.CalcPoseInWorld(self._fk)
+        v_WG = self._G.CalcSpatialVelocityInWorld(self._fk).translational()
+        ref = self._ref.Eval(context)
+        from alma.manipulation.pose_integration import pose_from_vector
+
+        X_ref = pose_from_vector(ref[:7]) if np.all(np.isfinite(ref[:7])) else X_WG
+        q = X[: m.nq]
+        from alma.manipulation.force_walking import base_yaw
+
+        s, cmd = self.core.step(s, context.get_time(), X_ref, X_WG, v_WG, (q[4], q[5], base_yaw(q[0:4])))
+        R0 = s.R_WG0 if s.R_WG0 is not None else np.eye(3)
+        out = np.concatenate([
+            [s.phase, s.t_phase, s.theta, s.force, s.integral, s.v_des, s.v_along, s.walk, *s.walk_origin, s.walked,
+             s.t_push], R0.ravel(), [s.line_integral], cmd.twist, [cmd.mode], cmd.wrench, cmd.base_velocity,
+            [self._gaits[int(cmd.walk_gait)]]])
+        state.get_mutable_vector(self._state).SetFromVector(out)

@@ -1,0 +1,143 @@
+"""Force-triggered walking (Sec. V-B, Fig. 6): the robot walks where the gripper is pulled.
+
+The input is the *estimated* contact wrench on the gripper (`ContactForceEstimator`, from the
+measured joint torques — never the simulator's truth). Each tick of `ForceWalkingCore.step`:
+
+1. f = the horizontal (x–y, world) part of the gripper force, minus a bias, low-passed with
+   time constant τ_f;
+2. trigger: ‖f‖ > `threshold` starts walking (gait `walk_gait`) — from `enable_after` on (the
+   landing and a payload settling in the grip look like pulls);
+3. speed: s = min(`gain`·(‖f‖ − `deadband`), `max_speed`) for ‖f‖ > `deadband`, else 0, in the
+   direction of f, rotated into the base-yaw frame (the planner's command frame); optionally a
+   yaw rate `yaw_gain`·∠f (turn to face the pull), limited to `max_yaw_rate`;
+4. smoothing: the command moves towards that target at most `max_acceleration` (m/s², and the
+   same number in rad/s² for the yaw rate);
+5. timeout: after ‖f‖ stayed ≤ `deadband` (no speed asked) for `timeout` s and the command has
+   come to rest, the gait goes back to `stand_gait`.
+
+The force λ_G is the environment's on the gripper, i.e. the direction the human pulls.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+GRIPPER_FORCE = slice(15, 18)  # λ layout of `contact_estimation`: 12 foot forces, gripper [moment; force]
+
+
+@dataclass
+class ForceWalkingState:
+    force: np.ndarray  # (2,) filtered horizontal force, W
+    command: np.ndarray  # (3,) [vx, vy, yaw rate], base-yaw frame
+    walking: bool = False
+    quiet_since: float = 0.0  # last time the force asked for motion
+
+
+class ForceWalkingCore:
+    def __init__(self, config):
+        c = config
+        if not 0 <= c.deadband <= c.threshold:
+            raise ValueError(f"force_walking: need 0 <= deadband <= threshold, got {c.deadband}, {c.threshold}")
+        for name in ("gain", "max_speed", "max_acceleration", "rate_hz"):
+            if not getattr(c, name) > 0:
+                raise ValueError(f"force_walking.{name}: must be > 0, got {getattr(c, name)}")
+        if c.timeout < 0 or c.force_time_constant < 0:
+            raise ValueError("force_walking: timeout and force_time_constant must be >= 0")
+        if len(c.force_offset) != 2:
+            raise ValueError(f"force_walking.force_offset: needs 2 values, got {len(c.force_offset)}")
+        self.config = c
+        self.dt = 1.0 / c.rate_hz
+
+    def initial(self) -> ForceWalkingState:
+        return ForceWalkingState(np.zeros(2), np.zeros(3))
+
+    def target(self, force: np.ndarray, yaw: float) -> np.ndarray:
+        """The unsmoothed command [vx, vy, yaw rate] (base-yaw frame) for a filtered force (W)."""
+        c = self.config
+        n = float(np.linalg.norm(force))
+        if n <= c.deadband or n == 0.0:
+            return np.zeros(3)
+        speed = min(c.gain * (n - c.deadband), c.max_speed)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        d = np.array([cy * force[0] + sy * force[1], -sy * force[0] + cy * force[1]]) / n
+        wz = float(np.clip(c.yaw_gain * math.atan2(d[1], d[0]), -c.max_yaw_rate, c.max_yaw_rate))
+        return np.array([speed * d[0], speed * d[1], wz])
+
+    def step(self, s: ForceWalkingState, t: float, gripper_force_w, yaw: float) -> ForceWalkingState:
+        """One tick at time t; `gripper_force_w` is the estimated force on the gripper (3, W)."""
+        c = self.config
+        f = np.asarray(gripper_force_w, float)[:2] - np.asarray(c.force_offset, float)
+        if not np.all(np.isfinite(f)) or not math.isfinite(yaw):
+            f = s.force  # hold the last estimate
+        a = 1.0 if c.force_time_constant <= 0 else min(1.0, self.dt / c.force_time_constant)
+        force = (1 - a) * s.force + a * f
+        n = float(np.linalg.norm(force))
+        walking, quiet_since = s.walking, s.quiet_since
+        if t < c.enable_after:
+            walking = False
+        elif n > c.threshold or (walking and n > c.deadband):
+            walking, quiet_since = True, t
+        target = self.target(force, yaw) if walking else np.zeros(3)
+        step = c.max_acceleration * self.dt
+        command = s.command + np.clip(target - s.command, -step, step)
+        if walking and t - quiet_since >= c.timeout and np.all(np.abs(command) < 1e-9):
+            walking = False
+        return ForceWalkingState(force, command, walking, quiet_since)
+
+
+class ForceTriggeredWalking(LeafSystem):
+    """Inputs: `contact_forces` (18, the estimator's λ), `estimated_state` (for the base yaw).
+    Outputs: `base_velocity_command` (3) and `gait_command` (1: an index into the planner's
+    `gait_names`) for the `LocomotionPlanner`; `status` (4): [walking, ‖f‖ filtered, f_x, f_y]."""
+
+    def __init__(self, config, gait_names):
+        super().__init__()
+        self.set_name("force_triggered_walking")
+        self.core = ForceWalkingCore(config)
+        names = list(gait_names)
+        for g in (config.walk_gait, config.stand_gait):
+            if g not in names:
+                raise ValueError(f"force_walking: unknown gait {g!r} (known: {', '.join(names)})")
+        self._gaits = (float(names.index(config.stand_gait)), float(names.index(config.walk_gait)))
+        from alma.robot.model import load_robot_model
+
+        _, _, model = load_robot_model()
+        self._nq = model.nq
+        self._forces = self.DeclareVectorInputPort("contact_forces", 18)
+        self._x = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
+        # [force (2); command (3); walking; quiet_since]
+        self._state = self.DeclareDiscreteState(7)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.core.dt, 0.0, self._update)
+        ticket = {self.discrete_state_ticket(self._state)}
+        self.DeclareVectorOutputPort("base_velocity_command", 3, lambda c, o: o.SetFromVector(self._s(c)[2:5]),
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("gait_command", 1,
+                                     lambda c, o: o.SetFromVector([self._gaits[int(self._s(c)[5] > 0.5)]]),
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("status", 4, self._status, prerequisites_of_calc=ticket)
+
+    def _s(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._state).get_value()
+
+    def _status(self, context, out):
+        x = self._s(context)
+        out.SetFromVector([x[5], np.linalg.norm(x[0:2]), x[0], x[1]])
+
+    def _update(self, context, state):
+        x = self._s(context)
+        s = ForceWalkingState(x[0:2].copy(), x[2:5].copy(), bool(x[5] > 0.5), float(x[6]))
+        q = self._x.Eval(context)[: self._nq]
+        yaw = base_yaw(q[0:4]) if np.all(np.isfinite(q[0:4])) else float("nan")
+        s = self.core.step(s, context.get_time(), self._forces.Eval(context)[GRIPPER_FORCE], yaw)
+        state.get_mutable_vector(self._state).SetFromVector(
+            np.concatenate([s.force, s.command, [float(s.walking), s.quiet_since]]))
+
+
+def base_yaw(q_wxyz) -> float:
+    """Yaw of the base from its quaternion (w, x, y, z): the heading of its x axis."""
+    w, x, y, z = (float(v) for v in q_wxyz)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

@@ -1,0 +1,90 @@
+"""The robustness campaign: trial drawing, application to scenarios, judging, both runners."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from alma.campaign.apply import PAYLOAD_NAME, trial_scenario
+from alma.campaign.report import summarize, write_report
+from alma.campaign.runner import TrialResult, judge, run_local, run_ray
+from alma.campaign.trials import Envelope, draw_trial, draw_trials
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(0, 10_000))
+def test_trials_are_reproducible_independent_and_inside_the_ranges(seed, index):
+    env = Envelope()
+    t = draw_trial(seed, index, ["trot", "stand"], env)
+    assert t == draw_trial(seed, index, ["trot", "stand"], env)  # (seed, i) alone fixes trial i
+    assert t.scenario == ["trot", "stand"][index % 2]
+    assert env.friction.lo <= t.friction <= env.friction.hi
+    assert env.payload_kg.lo <= t.payload_kg <= env.payload_kg.hi
+    assert env.push_impulse_ns.lo <= t.push_impulse_ns <= env.push_impulse_ns.hi
+    assert t.latency_ticks in env.latency_ticks and 0 <= t.push_direction_deg < 360
+    assert t.nominal(env) == (t.friction >= 0.6 and t.payload_kg <= 3.3 and t.push_impulse_ns <= 22.5)
+
+
+def test_the_nth_trial_does_not_depend_on_the_campaign_size():
+    env = Envelope()
+    assert draw_trials(7, 5, ["stand"], env)[3] == draw_trials(7, 50, ["stand"], env)[3]
+    with pytest.raises(ValueError, match="scenario"):
+        draw_trial(0, 0, [], env)
+
+
+def test_a_trial_scenario_carries_every_perturbation():
+    t = draw_trial(3, 1, ["payload_stand"], Envelope())
+    s = trial_scenario(t, duration=5.0)
+    assert s.ground_friction == t.friction and s.duration == 5.0
+    payload = [o for o in s.scene_objects if o.name == PAYLOAD_NAME]
+    assert len(payload) == 1 and payload[0].mass_kg == pytest.approx(t.payload_kg) and payload[0].attach == "gripper"
+    push = s.pushes[-1]
+    assert math.hypot(*push.force[:2]) * push.duration == pytest.approx(t.push_impulse_ns)
+    assert math.degrees(math.atan2(push.force[1], push.force[0])) % 360 == pytest.approx(t.push_direction_deg)
+    assert s.sensing.latency_ticks == t.latency_ticks and s.sensing.torque_noise == t.torque_noise
+    assert s.controller.model_mass_error == t.mass_error and s.controller.model_mass_seed == t.mass_seed
+    assert not s.outputs.record
+
+
+def test_judging_and_the_summary():
+    assert judge("trot", {"fell": False, "nan_count": 0}) == []
+    assert judge("trot", {"fell": True, "torque_limit_violations": 3}) == ["fell", "torque limits"]
+    assert judge("door", {"door_angle_max_deg": 40.0}) == ["door not opened"]
+    env = Envelope()
+    trials = draw_trials(0, 4, ["stand"], env)
+    results = [TrialResult(t.to_dict(), i % 2 == 0, [] if i % 2 == 0 else ["fell"]) for i, t in enumerate(trials)]
+    s = summarize(results, env)
+    assert s["all"] == {"trials": 4, "successes": 2, "success_rate": 0.5}
+    assert s["failure_reasons"] == {"fell": 2}
+    assert s["nominal"]["trials"] + s["outside_nominal"]["trials"] == 4
+
+
+def _check_report(tmp_path, results):
+    assert len(results) == 2 and all(r.error == "" for r in results), [r.error for r in results]
+    assert all(r.success for r in results), [r.reasons for r in results]
+    assert all(r.metrics["sim_time_s"] == pytest.approx(0.25, abs=0.01) for r in results)
+    summary = write_report(tmp_path, results, Envelope(), {"seed": 0, "scenarios": ["stand"]})
+    data = json.loads((tmp_path / "campaign.json").read_text())
+    assert data["summary"] == json.loads(json.dumps(summary)) and len(data["trials"]) == 2
+    assert "| all: 2 | 2 |" in (tmp_path / "campaign.md").read_text()
+    assert (tmp_path / "campaign_outcomes.png").stat().st_size > 1000
+
+
+def _gentle_trials():
+    # stand (joint PD) with small perturbations: both runners must return real, successful runs
+    env = Envelope()
+    env.payload_kg.hi = 1.0
+    env.push_impulse_ns.hi = 2.0
+    return draw_trials(11, 2, ["stand"], env)
+
+
+def test_local_pool_runs_trials_in_worker_processes(tmp_path):
+    _check_report(tmp_path, run_local(_gentle_trials(), duration=0.25, workers=2))
+
+
+def test_ray_runs_the_same_trials_on_a_local_instance(tmp_path):
+    _check_report(tmp_path, run_ray(_gentle_trials(), duration=0.25, address="local"))

@@ -1,0 +1,111 @@
+"""The paper's experiments (experiments/*.py) with their metrics asserted. The default suite runs
+each one's short form; `--run-slow` (make test-all) the full form.
+
+Measured (full form, see README): fixed_gripper_trot torso 0.61 m / gripper 1.6 mm;
+door 84°, base 0.48 m past the door plane, force error 8 %."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+
+def outputs_written(out, name, replays=("replay.html",)):
+    metrics = json.loads((out / "metrics.json").read_text())
+    png = out / f"{name}.png"
+    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    for replay in replays:
+        html = (out / replay).read_text()
+        assert "<html" in html.lower() and len(html) > 100_000
+    return metrics
+
+
+def healthy(m):
+    assert m["fell"] is False
+    assert m.get("qp_failures", 0) == 0 and m.get("fallback_ticks", 0) == 0
+
+
+def test_fixed_gripper_trot_short(tmp_path):
+    """The trot away (5.5 s): the torso travels ≥ 0.55 m, the gripper stays within 1 cm."""
+    from experiments.fixed_gripper_trot import run_experiment
+
+    m = run_experiment(tmp_path, short=True)
+    healthy(m)
+    assert m["torso_travel_m"] >= 0.55
+    assert m["gripper_max_deviation_m"] <= 0.01  # paper: 0.02; measured 1.6 mm
+    written = outputs_written(tmp_path, "fixed_gripper_trot")
+    assert written["paper_torso_travel_m"] == 0.55 and written["torso_travel_m"] == m["torso_travel_m"]
+
+
+@pytest.mark.slow
+def test_fixed_gripper_trot_full(tmp_path):
+    from experiments.fixed_gripper_trot import run_experiment
+
+    m = run_experiment(tmp_path)
+    healthy(m)
+    assert m["torso_travel_m"] >= 0.55 and m["torso_path_length_m"] >= 1.1  # away and back
+    assert m["gripper_max_deviation_m"] <= 0.01
+    outputs_written(tmp_path, "fixed_gripper_trot")
+
+
+def test_reach_torso_adaptation_short(tmp_path):
+    """The front target only, with and without the adaptation task."""
+    from experiments.reach_torso_adaptation import run_experiment
+
+    m = run_experiment(tmp_path, short=True)
+    healthy(m)
+    assert len(m["distance_with_adaptation_m"]) == 1
+    assert m["reach_gain_m"] > 0.05
+    outputs_written(tmp_path, "reach_torso_adaptation",
+                    ("replay_with_adaptation.html", "replay_without_adaptation.html"))
+
+
+@pytest.mark.slow
+def test_reach_torso_adaptation_full(tmp_path):
+    from experiments.reach_torso_adaptation import run_experiment
+
+    m = run_experiment(tmp_path)
+    healthy(m)
+    assert len(m["reach_gain_per_target_m"]) == 2 and min(m["reach_gain_per_target_m"]) > 0.0
+    assert m["reach_gain_m"] >= 0.10  # paper: 0.15
+
+
+def test_payload_human_short(tmp_path):
+    """3.3 kg, the straight part of the path (9 s): the robot walks where it is pulled."""
+    from experiments.payload_human import run_experiment
+
+    m = run_experiment(tmp_path, short=True)
+    healthy(m)
+    assert m["box_dropped"] is False and m["grip_force_max_N"] < 120.0
+    assert m["distance_travelled_m"] >= 0.7  # the human leads 1 m
+    assert m["walking_time_s"] >= 3.0
+    assert m["human_path_tracking_error_m"] <= 0.1
+    outputs_written(tmp_path, "payload_human")
+
+
+@pytest.mark.slow
+def test_payload_human_full(tmp_path):
+    from experiments.payload_human import run_experiment
+
+    m = run_experiment(tmp_path)
+    for suffix in ("", "_5kg"):
+        assert m[f"fell{suffix}"] is False and m[f"box_dropped{suffix}"] is False
+        assert m[f"distance_travelled_m{suffix}"] >= 1.5  # the path is 1.8 m
+        assert m[f"human_path_tracking_error_m{suffix}"] <= 0.1
+        assert m[f"human_path_final_error_m{suffix}"] <= 0.1
+    assert m["box_mass_kg_5kg"] == 5.0
+
+
+def test_door(tmp_path):
+    """The whole push through the door (the short form is the experiment)."""
+    from experiments.door import run_experiment
+
+    m = run_experiment(tmp_path, short=True)
+    healthy(m)
+    assert m["door_angle_max_deg"] >= 70.0
+    assert m["base_passed_door"] is True and m["base_past_door_plane_m"] >= 0.3
+    assert m["gripper_force_rel_error"] <= 0.2
+    assert m["door_angle_estimate_max_error_deg"] < 2.0
+    assert m["grasp_engaged_s"] < m["push_start_s"]  # the weld closed before force control started
+    outputs_written(tmp_path, "door")
