@@ -193,7 +193,7 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
                 logs[name] = LogVectorOutput(references.GetOutputPort(name), builder, period)
                 logs[name].set_name(f"{name}_log")
     if manip is not None:
-        manip.connect_references(references, controller, logs)
+        manip.connect_references(references, logs)
         logs.update(manip.logs)
     return references, logs, manip
 

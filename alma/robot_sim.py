@@ -15,6 +15,12 @@ reaches its end, with the newest command — a command received during a step ac
 step. After `command_timeout_s` without a valid command the joints are damped, and they
 recover when commands resume (`lcm_applier.CommandApplier`).
 
+The summary's loop latency is "state sent → its command back on the robot" in wall-clock
+time: each state's send time is noted as it is serialized for publishing (`SendTimes`), and a
+command's latency is its arrival time minus the send time of the state it names
+(`state_utime`). (The robot's clock would not do: it moves in 1 ms plant steps, and a state
+stamped at a 2.5 ms tick between two steps goes out at the end of the step.)
+
 `realtime_rate` < 1 slows the robot down on a machine too slow for real time (the controller
 follows the robot's clock, so the loop stays consistent); `wall` and `realtime` are
 injectable so that tests can step the robot in lock step with a controller on one `memq://` LCM.
@@ -49,6 +55,8 @@ log = logging.getLogger("alma.robot_sim")
 
 _COMMAND_FINGERPRINT = joint_command_t._get_packed_fingerprint()
 MAX_LAG_S = 0.01  # behind real time by more than this: do not catch up in a burst
+SEND_TIMES_KEPT = 64  # states whose send times are kept (a command names a recent one)
+MAX_LATENCY_SAMPLES = 1_000_000
 
 
 @dataclass
@@ -60,10 +68,12 @@ class RobotSimParts:
     encoder: StateEncoder
     state_publisher: object
     channels: Channels
+    send_times: SendTimes
 
 
-def make_robot_sim_diagram(scenario: Scenario, lcm, meshcat=None) -> RobotSimParts:
-    """The robot-side diagram: the scenario's sim station behind the LCM channels."""
+def make_robot_sim_diagram(scenario: Scenario, lcm, meshcat=None, wall=time.monotonic) -> RobotSimParts:
+    """The robot-side diagram: the scenario's sim station behind the LCM channels (`wall`
+    stamps the states' send times)."""
     config = scenario.lcm
     channels = Channels.from_config(config)
     builder = DiagramBuilder()
@@ -87,9 +97,10 @@ def make_robot_sim_diagram(scenario: Scenario, lcm, meshcat=None) -> RobotSimPar
                     encoder.GetInputPort("measured_joint_torques"))
     builder.Connect(station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS), encoder.GetInputPort("contact_results"))
     builder.Connect(applier.GetOutputPort("mode"), encoder.GetInputPort("mode"))
+    send_times = SendTimes(wall)
     state_publisher = builder.AddNamedSystem(
         "state_publisher",
-        LcmPublisherSystem(channels.state, PySerializer(robot_state_t), interface,
+        LcmPublisherSystem(channels.state, send_times, interface,
                            publish_triggers={TriggerType.kForced, TriggerType.kPeriodic},
                            publish_period=1.0 / config.state_rate_hz),
     )
@@ -101,14 +112,39 @@ def make_robot_sim_diagram(scenario: Scenario, lcm, meshcat=None) -> RobotSimPar
         builder.Connect(pusher.GetOutputPort("spatial_forces"), station.diagram.GetInputPort(ports.SIM_APPLIED_SPATIAL_FORCE))
     diagram = builder.Build()
     diagram.set_name(f"robot_sim_{scenario.name}" if scenario.name else "robot_sim")
-    return RobotSimParts(diagram, station, subscriber, applier, encoder, state_publisher, channels)
+    return RobotSimParts(diagram, station, subscriber, applier, encoder, state_publisher, channels, send_times)
+
+
+class SendTimes(PySerializer):
+    """The state publisher's serializer: notes the wall time each state goes out (it is
+    serialized right before it is published), by its utime, for the last SEND_TIMES_KEPT states."""
+
+    def __init__(self, wall):
+        super().__init__(robot_state_t)
+        self._wall = wall
+        self._times: dict[int, float] = {}
+
+    def __repr__(self):
+        return "SendTimes(robot_state_t)"
+
+    def Serialize(self, abstract_value):
+        data = super().Serialize(abstract_value)
+        times = self._times
+        times.setdefault(abstract_value.get_value().utime, self._wall())  # (a resend keeps the first)
+        if len(times) > SEND_TIMES_KEPT:
+            del times[next(iter(times))]  # (dicts keep insertion order: the oldest)
+        return data
+
+    def get(self, utime: int) -> float | None:
+        return self._times.get(utime)
 
 
 class CommandWatch:
     """Notices command messages as they arrive, and the loop latency they report."""
 
-    def __init__(self, lcm, channel: str, robot_clock):
-        self._robot_clock = robot_clock
+    def __init__(self, lcm, channel: str, sent: SendTimes, wall):
+        self._sent = sent
+        self._wall = wall
         self.new = False
         self.count = 0
         self.data: bytes | None = None
@@ -119,10 +155,10 @@ class CommandWatch:
         self.count += 1
         self.new = True
         self.data = bytes(data)
-        if len(data) >= 32 and data[:8] == _COMMAND_FINGERPRINT and len(self.latencies_s) < 1_000_000:
-            state_utime = struct.unpack(">q", data[16:24])[0]
-            if state_utime > 0:
-                self.latencies_s.append(self._robot_clock() - state_utime * 1e-6)
+        if len(data) >= 32 and data[:8] == _COMMAND_FINGERPRINT and len(self.latencies_s) < MAX_LATENCY_SAMPLES:
+            sent = self._sent.get(struct.unpack(">q", data[16:24])[0])  # (bytes 16:24: state_utime)
+            if sent is not None:
+                self.latencies_s.append(self._wall() - sent)
 
     def take(self) -> bool:
         new, self.new = self.new, False
@@ -140,7 +176,7 @@ class RobotSim:
             lcm = DrakeLcm(scenario.lcm.url)
         self.scenario = scenario
         self.lcm = lcm
-        self.parts = make_robot_sim_diagram(scenario, lcm, meshcat)
+        self.parts = make_robot_sim_diagram(scenario, lcm, meshcat, wall)
         self.model = self.parts.station.model
         self.simulator = Simulator(self.parts.diagram)
         self.simulator.set_target_realtime_rate(0.0)  # paced by `step`
@@ -153,7 +189,7 @@ class RobotSim:
         self._ctx = {name: s.GetMyMutableContextFromRoot(self._root) for name, s in (
             ("subscriber", self.parts.subscriber), ("encoder", self.parts.encoder),
             ("publisher", self.parts.state_publisher), ("applier", self.parts.applier))}
-        self.commands = CommandWatch(lcm, self.parts.channels.command, self.clock)
+        self.commands = CommandWatch(lcm, self.parts.channels.command, self.parts.send_times, wall)
         self.started = False
         self._wall_start = 0.0
         self.mode_steps = {name: 0 for name in MODE_NAMES}
@@ -280,6 +316,7 @@ class RobotSim:
             "overruns": self.overruns,
             "fraction_commanded": self.mode_steps[COMMANDED] / steps,
             "fraction_damping": (self.mode_steps[DAMPING] + self.mode_steps[TIMEOUT_DAMPING]) / steps,
+            "loop_latency_samples": len(self.commands.latencies_s),
             "loop_latency_median_ms": float(np.median(lat) * 1e3),
             "loop_latency_p99_ms": float(np.percentile(lat, 99) * 1e3),
             "base_height_final_m": float(x[6]),

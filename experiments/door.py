@@ -24,8 +24,8 @@ from experiments.common import figure, parser, report, run_scenario, save, write
 NAME = "door"
 PAPER = {"door_angle_max_deg": 70.0, "base_passed_door": True}
 KEYS = ("door_angle_max_deg", "door_angle_final_deg", "door_angle_estimate_max_error_deg", "base_passed_door",
-        "base_past_door_plane_m", "gripper_force_rel_error", "gripper_force_commanded_max_N", "grasp_engaged_s",
-        "push_start_s", "fell", "qp_failures", "fallback_ticks", "torque_limit_violations")
+        "base_past_door_plane_m", "gripper_force_rel_error", "door_torque_rel_error", "gripper_force_commanded_max_N",
+        "grasp_engaged_s", "push_start_s", "fell", "qp_failures", "fallback_ticks", "torque_limit_violations")
 
 
 def run_experiment(out: Path, short: bool = False, scenario_path: str | None = None) -> dict:

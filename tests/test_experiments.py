@@ -1,8 +1,9 @@
 """The paper's experiments (experiments/*.py) with their metrics asserted. The default suite runs
 each one's short form; `--run-slow` (make test-all) the full form.
 
-Measured (full form, see README): fixed_gripper_trot torso 0.61 m / gripper 1.6 mm;
-door 84°, base 0.48 m past the door plane, force error 8 %."""
+Measured (full forms, see README): fixed_gripper_trot torso 0.61 m / gripper 1.7 mm; reach gain
+0.16 m; payload_human 1.8 m walked, 3.8 cm path error, box kept (3.3 and 5 kg); door 84°, base
+0.48 m past the door plane, force estimate 8 %, door torque 1.6 %."""
 
 from __future__ import annotations
 
@@ -105,7 +106,8 @@ def test_door(tmp_path):
     healthy(m)
     assert m["door_angle_max_deg"] >= 70.0
     assert m["base_passed_door"] is True and m["base_past_door_plane_m"] >= 0.3
-    assert m["gripper_force_rel_error"] <= 0.2
+    assert m["gripper_force_rel_error"] <= 0.2  # the estimate (measured 8 %)
+    assert m["door_torque_rel_error"] <= 0.1  # the door's truth vs the command (measured 1.6 %)
     assert m["door_angle_estimate_max_error_deg"] < 2.0
     assert m["grasp_engaged_s"] < m["push_start_s"]  # the weld closed before force control started
     outputs_written(tmp_path, "door")

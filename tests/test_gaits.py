@@ -221,7 +221,7 @@ def check_run(result, v_tol=0.05):
     assert X[6].min() > 0.75 * model.nominal_base_height
     assert m["max_roll_rad"] < 0.1 and m["max_pitch_rad"] < 0.1
     assert m["max_torque_ratio"] <= 1.0 + 1e-6
-    assert m["fallback_ticks"] == 0
+    assert m["fallback_ticks"] == 0 and m["qp_failures"] == 0 and m["joint_limit_violations"] == 0
     assert m["com_plan_failures"] == 0 and m["com_plan_infeasible"] == 0
     assert m["zmp_samples_checked"] > 1000 and m["zmp_violations"] == 0
     assert m["velocity_segments"], "no command segment long enough to measure"

@@ -147,7 +147,33 @@ def solve_daqp_pd(H: np.ndarray, f: np.ndarray, G: np.ndarray, h: np.ndarray):
         return None, "daqp is not installed"
     lo, sense = _daqp_buffers(h.shape[0])
     x, _fval, flag, _info = _daqp.solve(H, f, G, h, lo, sense, primal_tol=DAQP_PRIMAL_TOL)
-    return (x, None) if flag == 1 else solve_daqp(H, f, G, h)
+    if flag == 1:
+        return x, None
+    x, msg = solve_daqp(H, f, G, h)
+    if x is not None or not np.all(h >= 0.0):
+        return x, msg
+    # DAQP can call a feasible problem infeasible when many rows are active at x = 0 with
+    # margins ~1e-10 (a level deep in the hierarchy, seen in `pace`). x = 0 is feasible here
+    # (h ≥ 0), so the verdict is wrong: Goldfarb–Idnani decides instead (H ≻ 0), counted.
+    x2, msg2 = solve_quadprog(H, f, *_unique_rows(G, h))
+    if x2 is None:
+        return None, f"{msg}; quadprog: {msg2}"
+    RESCUES["quadprog"] += 1
+    return x2, None
+
+
+#: How often quadprog has solved a level QP that DAQP wrongly called infeasible (this process).
+RESCUES = {"quadprog": 0}
+
+
+def _unique_rows(G: np.ndarray, h: np.ndarray):
+    """Exactly repeated rows merged, keeping the tightest bound (quadprog may cycle on them)."""
+    Gu, inv = np.unique(G, axis=0, return_inverse=True)
+    if Gu.shape[0] == G.shape[0]:
+        return G, h
+    hu = np.full(Gu.shape[0], np.inf)
+    np.minimum.at(hu, inv.reshape(-1), h)
+    return Gu, hu
 
 
 solve_daqp.ldp = solve_daqp_ldp

@@ -64,8 +64,9 @@ class Manipulation:
     builder: object = None
     station: object = None
     period: float = 0.0025
+    logs: dict = field(default_factory=dict)  # VectorLogSinks by name, merged into `Built.logs`
 
-    def connect_references(self, references, controller, logs: dict) -> None:
+    def connect_references(self, references, logs: dict) -> None:
         """The reference source's contact state into the merge; the walking behaviours' commands
         into a `LocomotionPlanner`."""
         b = self.builder
@@ -90,10 +91,9 @@ def _log(builder, port, period, name):
 
 
 def add_manipulation(builder, scenario, station, controller, period: float, gait_names=None) -> Manipulation:
-    """Adds the scenario's manipulation systems (see the module docstring) and their logs to `logs`
-    later (`Manipulation.logs`)."""
+    """Adds the scenario's manipulation systems (see the module docstring); their logs are in
+    `Manipulation.logs`. `gait_names`: the planner's (for the walking behaviours' gait commands)."""
     m = Manipulation(builder=builder, station=station, period=period)
-    m.logs = {}
     state = station.diagram.GetOutputPort(ports.ESTIMATED_STATE)
     plant = station.plant
     if scenario.gripper is not None:
@@ -184,8 +184,6 @@ def _add_sim_parts(m: Manipulation, builder, scenario, station, period: float) -
         builder.Connect(station.diagram.GetOutputPort(ports.SIM_BODY_POSES), m.human.GetInputPort("body_poses"))
         m.force_sources.append(m.human.GetOutputPort("spatial_forces"))
         m.logs["human"] = _log(builder, m.human.GetOutputPort("hand"), period, "human")
-    if scenario.gripper is None and scenario.contact_estimation is None:
-        return
     from alma.manipulation.ground_truth import BodyPoseMeter
 
     for obj in scenario.scene_objects:

@@ -11,8 +11,9 @@ for the last valid command while it is fresh (mode COMMANDED, or DAMPING when th
 controller sent its damping command); after `command_timeout` without a valid command it
 is τ = −kd_damping q̇ (mode TIMEOUT_DAMPING); before the first command τ = 0 (WAITING).
 A new controller (any sequence number) is accepted while the link is timed out. Like the
-controller's receiver, the output sees a command that arrived just before the update, and
-rejection kinds and mode changes are logged once.
+controller's receiver (both are `lcm_gated.GatedReceiver`s: one judgement of the current
+message, shared by the outputs and the update), the output sees a command that arrived just
+before the update, and rejection kinds and mode changes are logged once.
 
 Outputs: `actuation` (joint_names order), `mode` (robot_state_t.MODE_*), `book` (the gate's
 book, for the summary).
@@ -23,13 +24,11 @@ from __future__ import annotations
 import logging
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
 
 from alma.robot.model import RobotModel
-from alma.station.lcm_codec import JointCommand, Rejection, decode_command
-from alma.station.lcm_safety import GateBook, gate
-from alma.station.lcm_serializer import Received
+from alma.station.lcm_codec import decode_command
+from alma.station.lcm_gated import GatedReceiver
+from alma.station.lcm_safety import GateBook
 from alma.station.lcmtypes import joint_command_t, robot_state_t
 
 log = logging.getLogger("alma.robot_sim")
@@ -43,38 +42,23 @@ MODE_NAMES = {WAITING: "waiting for the first command", COMMANDED: "commanded",
 _FIELDS = ("torque", "position", "velocity", "kp", "kd")
 
 
-def decode_received_command(received: Received, model: RobotModel) -> JointCommand | Rejection | None:
-    if received.message is None:
-        return Rejection("undecodable", received.error) if received.error else None
-    if not isinstance(received.message, joint_command_t):
-        return Rejection("undecodable", f"not a joint_command_t: {type(received.message).__name__}")
-    return decode_command(received.message, model)
-
-
 def joint_torques(command: np.ndarray, q: np.ndarray, qd: np.ndarray, limit: np.ndarray) -> np.ndarray:
     """τ of a stored command (rows: torque, position, velocity, kp, kd), clamped to ±limit."""
     torque, position, velocity, kp, kd = command
     return np.clip(torque + kp * (position - q) + kd * (velocity - qd), -limit, limit)
 
 
-class CommandApplier(LeafSystem):
+class CommandApplier(GatedReceiver):
     def __init__(self, model: RobotModel, period: float, command_timeout: float, damping_kd: np.ndarray,
                  channel: str = ""):
-        super().__init__()
-        self.set_name("command_applier")
-        self._model = model
-        self._timeout = float(command_timeout)
+        super().__init__("command_applier", model, joint_command_t, decode_command, command_timeout, "command",
+                         channel, log)
         self._kd = np.asarray(damping_kd, float)
         self._limit = np.asarray(model.effort_limit, float)
         self._qj, self._vj = model.joint_q_indices, model.joint_v_indices
-        self._channel = channel
-        self._logged: set[str] = set()
         self._last_mode = WAITING
-        self._memo = None
         n = model.n_joints
-        self._message = self.DeclareAbstractInputPort("lcm_message", AbstractValue.Make(Received()))
         self._state = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
-        self._book = self.DeclareDiscreteState(GateBook().to_vector())
         self._command = self.DeclareDiscreteState(len(_FIELDS) * n)
         self._command_mode = self.DeclareDiscreteState(1)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
@@ -82,21 +66,8 @@ class CommandApplier(LeafSystem):
         self.DeclareVectorOutputPort("mode", 1, lambda c, out: out.SetAtIndex(0, self._evaluate(c)[2]))
         self.DeclareVectorOutputPort("book", GateBook.SIZE, lambda c, out: out.SetFromVector(self._evaluate(c)[0].to_vector()))
 
-    def _evaluate(self, context):
-        """(book, verdict, mode, command rows (5, n), decoded) after judging the current message."""
-        received = self._message.Eval(context)
-        stored = context.get_discrete_state(self._book).get_value()
-        t = context.get_time()
-        key = (received.tag, stored.tobytes(), t)
-        if self._memo is not None and self._memo[0] == key:
-            return self._memo[1]
-        book = GateBook.from_vector(stored)
-        decoded = decode_received_command(received, self._model) if received.tag != book.tag else None
-        verdict = None
-        if decoded is not None:
-            kind = decoded.kind if isinstance(decoded, Rejection) else None
-            seq = decoded.seq if isinstance(decoded, JointCommand) else 0
-            book, verdict = gate(book, received.tag, seq, kind, t, self._timeout)
+    def _values(self, context, book, verdict, decoded):
+        """(mode, command rows (5, n)): `_evaluate` returns (book, verdict, mode, rows, decoded)."""
         if verdict is not None and verdict.accepted:
             rows = np.array([getattr(decoded, f) for f in _FIELDS])
             command_mode = decoded.mode
@@ -106,13 +77,11 @@ class CommandApplier(LeafSystem):
             command_mode = int(ds.get_value(self._command_mode)[0])
         if book.accepted == 0:
             mode = WAITING
-        elif book.stale(t, self._timeout):
+        elif book.stale(context.get_time(), self._max_age):
             mode = TIMEOUT_DAMPING
         else:
             mode = DAMPING if command_mode == joint_command_t.MODE_DAMPING else COMMANDED
-        result = (book, verdict, mode, rows, decoded)
-        self._memo = (key, result)
-        return result
+        return mode, rows
 
     def _calc_actuation(self, context, output):
         _, _, mode, rows, _ = self._evaluate(context)
@@ -129,15 +98,10 @@ class CommandApplier(LeafSystem):
 
     def _update(self, context, state):
         book, verdict, mode, rows, decoded = self._evaluate(context)
-        state.get_mutable_vector(self._book).SetFromVector(book.to_vector())
+        self._record(state, book, verdict, decoded)
         if verdict is not None and verdict.accepted:
             state.get_mutable_vector(self._command).SetFromVector(rows.reshape(-1))
             state.get_mutable_vector(self._command_mode).SetFromVector([decoded.mode])
-        if verdict is not None and verdict.kind is not None and verdict.kind not in self._logged:
-            self._logged.add(verdict.kind)
-            detail = decoded.detail if isinstance(decoded, Rejection) else "sequence number not increasing"
-            log.warning("command%s rejected (%s): %s; further %s rejections are only counted",
-                        f" on {self._channel}" if self._channel else "", verdict.kind, detail, verdict.kind)
         if mode != self._last_mode:
             level = logging.INFO if mode == COMMANDED else logging.WARNING
             log.log(level, "robot t=%.3f s: %s", context.get_time(), MODE_NAMES[mode])

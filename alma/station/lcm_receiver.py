@@ -8,7 +8,8 @@ arrives (so every message is judged and counted), and a periodic one at the cont
 (which also ages the state). The outputs are computed from that state *and* the current
 message, so a controller tick at the same instant as the update already sees a message that
 arrived just before it (no extra tick of delay), and the values are never NaN: before the
-first accepted message they are the robot's nominal standing state.
+first accepted message they are the robot's nominal standing state. (Judging and logging are
+`lcm_gated.GatedReceiver`'s, which the robot's `CommandApplier` shares.)
 
 Outputs: `estimated_state` ([q; v]), `measured_joint_torques`, `foot_contacts` (model.legs
 order) and `safety` = [mode, state age s (−1 before the first message), utime of the state
@@ -21,13 +22,11 @@ from __future__ import annotations
 import logging
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
 
 from alma.robot.model import RobotModel
-from alma.station.lcm_codec import Rejection, RobotState, decode_state
-from alma.station.lcm_safety import REJECT_KINDS, GateBook, gate
-from alma.station.lcm_serializer import Received
+from alma.station.lcm_codec import decode_state
+from alma.station.lcm_gated import GatedReceiver
+from alma.station.lcm_safety import REJECT_KINDS, GateBook
 from alma.station.lcmtypes import controller_status_t, robot_state_t
 
 log = logging.getLogger("alma.lcm")
@@ -42,29 +41,11 @@ MODE_NAMES = {RUNNING: "running", DAMPING_STALE: "damping (stale state)",
               DAMPING_SEQUENCE: "damping (state out of sequence)"}
 
 
-def decode_received(received: Received, model: RobotModel) -> RobotState | Rejection | None:
-    """The received value as a validated state, a rejection, or None when there is none yet."""
-    if received.message is None:
-        return Rejection("undecodable", received.error) if received.error else None
-    if not isinstance(received.message, robot_state_t):
-        return Rejection("undecodable", f"not a robot_state_t: {type(received.message).__name__}")
-    return decode_state(received.message, model)
-
-
-class StateReceiver(LeafSystem):
+class StateReceiver(GatedReceiver):
     def __init__(self, model: RobotModel, period: float, max_state_age: float, channel: str = ""):
-        super().__init__()
-        self.set_name("state_receiver")
-        self._model = model
-        self._max_age = float(max_state_age)
-        self._channel = channel
-        self._logged: set[str] = set()
+        super().__init__("state_receiver", model, robot_state_t, decode_state, max_state_age, "state", channel, log)
         self._last_mode = None
-        self._memo: tuple | None = None
-        self._message = self.DeclareAbstractInputPort("lcm_message", AbstractValue.Make(Received()))
-        x0 = np.concatenate([model.q_nominal, np.zeros(model.nv)])
-        self._book = self.DeclareDiscreteState(GateBook().to_vector())
-        self._x = self.DeclareDiscreteState(x0)
+        self._x = self.DeclareDiscreteState(np.concatenate([model.q_nominal, np.zeros(model.nv)]))
         self._tau = self.DeclareDiscreteState(model.n_joints)
         self._contacts = self.DeclareDiscreteState(np.ones(len(model.legs)))
         self._utime = self.DeclareDiscreteState(1)
@@ -78,28 +59,13 @@ class StateReceiver(LeafSystem):
                                      lambda c, out: out.SetFromVector(self._evaluate(c)[4]))
         self.DeclareVectorOutputPort("safety", SAFETY_SIZE, lambda c, out: out.SetFromVector(self._safety(c)))
 
-    def _evaluate(self, context):
-        """(book, verdict, x, τ, contacts, utime, decoded) after judging the current message."""
-        received = self._message.Eval(context)
-        stored = context.get_discrete_state(self._book).get_value()
-        t = context.get_time()
-        key = (received.tag, stored.tobytes(), t)
-        if self._memo is not None and self._memo[0] == key:
-            return self._memo[1]
-        book = GateBook.from_vector(stored)
-        decoded = decode_received(received, self._model) if received.tag != book.tag else None
-        kind = decoded.kind if isinstance(decoded, Rejection) else None
-        seq = decoded.seq if isinstance(decoded, RobotState) else 0
-        book, verdict = gate(book, received.tag, seq, kind, t, self._max_age) if decoded is not None else (book, None)
+    def _values(self, context, book, verdict, decoded):
+        """(x, τ, contacts, utime): `_evaluate` returns (book, verdict, x, τ, contacts, utime, decoded)."""
         if verdict is not None and verdict.accepted:
-            values = (decoded.x, decoded.joint_torques, decoded.foot_contacts, float(decoded.utime))
-        else:
-            ds = context.get_discrete_state()
-            values = (ds.get_value(self._x).copy(), ds.get_value(self._tau).copy(),
-                      ds.get_value(self._contacts).copy(), float(ds.get_value(self._utime)[0]))
-        result = (book, verdict, *values, decoded)
-        self._memo = (key, result)
-        return result
+            return decoded.x, decoded.joint_torques, decoded.foot_contacts, float(decoded.utime)
+        ds = context.get_discrete_state()
+        return (ds.get_value(self._x).copy(), ds.get_value(self._tau).copy(), ds.get_value(self._contacts).copy(),
+                float(ds.get_value(self._utime)[0]))
 
     def mode(self, book: GateBook, t: float) -> int:
         if book.stale(t, self._max_age):
@@ -113,17 +79,12 @@ class StateReceiver(LeafSystem):
 
     def _update(self, context, state):
         book, verdict, x, tau, contacts, utime, decoded = self._evaluate(context)
-        state.get_mutable_vector(self._book).SetFromVector(book.to_vector())
+        self._record(state, book, verdict, decoded)
         if verdict is not None and verdict.accepted:
             state.get_mutable_vector(self._x).SetFromVector(x)
             state.get_mutable_vector(self._tau).SetFromVector(tau)
             state.get_mutable_vector(self._contacts).SetFromVector(contacts)
             state.get_mutable_vector(self._utime).SetFromVector([utime])
-        if verdict is not None and verdict.kind is not None and verdict.kind not in self._logged:
-            self._logged.add(verdict.kind)
-            detail = decoded.detail if isinstance(decoded, Rejection) else "sequence number not increasing"
-            log.warning("state%s rejected (%s): %s; further %s rejections are only counted",
-                        f" on {self._channel}" if self._channel else "", verdict.kind, detail, verdict.kind)
         mode = self.mode(book, context.get_time())
         if mode != self._last_mode:
             level = logging.INFO if mode == RUNNING else logging.WARNING

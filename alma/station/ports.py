@@ -1,9 +1,10 @@
 """The station's port contract: every port a station exports, by name.
 
-The sim station (MultibodyPlant + SceneGraph) and the LCM station (a later issue) export
-exactly the controller-facing ports below with the same sizes, so one function builds the
-controller diagram against either. Sim-only ports exist for disturbances and evaluation;
-controllers never read them.
+The sim station (`station/sim.py`: MultibodyPlant + SceneGraph) and the LCM station
+(`station/lcm.py`: the link to a robot, or to `alma robot-sim`) export exactly the
+controller-facing ports below with the same sizes, so one function builds the controller
+diagram against either. Sim-only ports (`sim_*`) exist for disturbances and evaluation, as
+the LCM station has its `lcm_*` extras (`station/lcm.py`); controllers never read them.
 """
 
 from __future__ import annotations

@@ -459,3 +459,31 @@ def test_input_validation_names_the_task():
         solve([[Task("ok", C=[[1.0, 0.0]], d=[1.0])], [t]], 2)
     with pytest.raises(ValueError, match="unknown QP solver"):
         HierarchicalQP(2, solver="cvxopt")
+
+
+def test_a_feasible_level_daqp_calls_infeasible_is_solved_exactly():
+    """A hierarchy recorded in the `pace` scenario: DAQP declares the lowest level's QP
+    infeasible although z = 0 is feasible (44 rows active at margins ~1e-10). The backend
+    hands it to Goldfarb–Idnani; the result is lexicographically optimal."""
+    from pathlib import Path
+
+    from alma.control import qp_backends
+
+    data = np.load(Path(__file__).parent / "data" / "pace_daqp_false_infeasible.npz")
+    n = int(data["n"])
+    levels = []
+    for k in range(3):
+        w = data[f"w{k}"]
+        levels.append([Task(str(data[f"name{k}"]), A=data[f"A{k}"], b=data[f"b{k}"], C=data[f"C{k}"], d=data[f"d{k}"],
+                            weight=float(w[0]) if w.size == 1 else w)])
+    before = qp_backends.RESCUES["quadprog"]
+    rd = solve(levels, n, solver="daqp", reg=float(data["reg"]))
+    rq = solve(levels, n, solver="quadprog", reg=float(data["reg"]))
+    assert rd.ok and rq.ok, rd.message
+    assert qp_backends.RESCUES["quadprog"] > before
+    assert_lexicographic(levels, n, rd)
+    # quadprog alone gets within 1e-4 of the second level's optimum (its ε-regularised H leaves
+    # a small bias that 3 proximal steps do not remove on this degenerate level)
+    for a, b in zip(rd.levels[:2], rq.levels[:2]):
+        assert a.objective == pytest.approx(b.objective, rel=1e-4, abs=1e-9)
+        assert a.objective <= b.objective + 1e-9
