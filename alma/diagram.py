@@ -150,12 +150,17 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
     from alma.control.references import PORT_SIZES
     from alma.control.reference_source import ScriptedReferences
 
-    references = None
+    references = pad = None
+    if gamepad and meshcat is None:
+        raise ValueError("the gamepad is read from the Meshcat page: use it with --meshcat")
     if scenario.locomotion is not None:
         from alma.planning.system import OUTPUTS, LocomotionPlanner
 
         references = builder.AddSystem(LocomotionPlanner(scenario.locomotion))
         builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))
+        if station.diagram.HasOutputPort(ports.MEASURED_JOINT_TORQUES):  # foot forces: early touchdown
+            builder.Connect(station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
+                            references.GetInputPort("measured_joint_torques"))
         manip = _add_manipulation(builder, scenario, station, controller, period, references)
         for name in OUTPUTS:
             if manip is None or name not in manip.owned:
@@ -165,13 +170,15 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
 
             builder.AddSystem(LocomotionOverlay(meshcat, references, station.visualizer))
         if gamepad:
-            if meshcat is None:
-                raise ValueError("the gamepad is read from the Meshcat page: use it with --meshcat")
             from alma.planning.gamepad import GamepadCommand
 
             names = references.gait_names
             walk = scenario.locomotion.gait if scenario.locomotion.gait != "stand" else "trot"
-            pad = builder.AddSystem(GamepadCommand(meshcat, (names.index("stand"), names.index(walk))))
+            from alma.manipulation.pose_integration import frame_index
+
+            frame0 = frame_index(scenario.gripper.frame) if scenario.gripper is not None else 0
+            pad = builder.AddSystem(GamepadCommand(meshcat, (names.index("stand"), names.index(walk)),
+                                                   gripper_frame=frame0))
             builder.Connect(pad.GetOutputPort("base_velocity_command"), references.GetInputPort("base_velocity_command"))
             builder.Connect(pad.GetOutputPort("gait_command"), references.GetInputPort("gait_command"))
     elif not scenario.references.is_empty:
@@ -183,6 +190,16 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
                 builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
     else:
         manip = _add_manipulation(builder, scenario, station, controller, period, None)
+    if gamepad and manip is not None and manip.gripper is not None and manip.door is None:
+        # arm mode of the gamepad (button B) drives the gripper reference's twist, X its frame
+        from alma.manipulation.pose_integration import frame_index
+
+        if pad is None:
+            from alma.planning.gamepad import GamepadCommand
+
+            pad = builder.AddSystem(GamepadCommand(meshcat, (0, 0), gripper_frame=frame_index(scenario.gripper.frame)))
+        builder.Connect(pad.GetOutputPort("gripper_twist"), manip.gripper.GetInputPort("twist_command"))
+        builder.Connect(pad.GetOutputPort("gripper_frame"), manip.gripper.GetInputPort("frame_command"))
     logs = {}
     for name in ("status", "task_errors", "contact_wrenches"):
         logs[name] = LogVectorOutput(controller.GetOutputPort(name), builder, period)

@@ -79,10 +79,4 @@ def test_payload_stand_keeps_standing():
     assert m["max_roll_rad"] < 0.05 and m["max_pitch_rad"] < 0.05
 
 
-def test_reach_ground_torso_adaptation_extends_the_reach():
-    from experiments.reach_ground import reach_distances
-
-    with_adaptation = reach_distances(adaptation=True)
-    without = reach_distances(adaptation=False)
-    gain = np.mean(without) - np.mean(with_adaptation)
-    assert gain > 0.03, (with_adaptation, without)
+# reach_ground with/without torso adaptation: tests/test_experiments.py (reach_torso_adaptation).

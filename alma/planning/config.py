@@ -40,11 +40,12 @@ class GaitParameters:
     swing_touchdown_speed: typing.Optional[float] = None
 
 
-# Planning defaults per gait, found with the closed-loop scenarios `pace`, `running_trot`,
-# `pronk` (tests/test_gaits.py). (A trot started from stand or from a pace also plans better with a 0.3 s lead-in -- no
-# infeasible start-up plans -- but the shipped trot scenarios start without one: set it per
-# scenario, as `gait_transitions` does.)
+# Planning defaults per gait, found with the closed-loop scenarios `trot`, `push_recovery`, `pace`,
+# `running_trot`, `pronk` (tests/test_locomotion.py, tests/test_gaits.py). A trot started from
+# stand without a lead-in has infeasible start-up COM plans (planned ZMP outside the first
+# diagonal): 0.3 s of full support lets the plan shift the COM first.
 GAIT_DEFAULTS: dict[str, GaitParameters] = {
+    "trot": GaitParameters(lead_in=0.3),
     "pace": GaitParameters(lead_in=0.4, feedback_on_cycle_mean=True),
     "running_trot": GaitParameters(lead_in=0.5, swing_liftoff_speed=0.5, swing_touchdown_speed=0.5),
     "pronk": GaitParameters(lead_in=0.3, swing_liftoff_speed=0.5, swing_touchdown_speed=0.5),
@@ -71,6 +72,33 @@ def resolve_gait_parameters(config: "Locomotion", name: str) -> GaitParameters:
 
 
 @dataclass
+class EarlyTouchdown:
+    """Early touchdown detection (`touchdown.py`): a swing foot that meets the ground before its
+    planned touchdown is switched to stance in the schedule, and the planner re-plans. Evidence
+    comes only from what the controller measures (`estimated_state`, `measured_joint_torques`):
+    the foot's estimated vertical contact force, corroborated by the foot kinematics (it stopped
+    following its descending reference). Gated to the descending half of the swing and to swings
+    with at least `min_remaining` s left (the schedule's own touchdown takes the rest)."""
+
+    enabled: bool = True
+    min_phase: float = 0.5  # swing progress in [0, 1] before which no contact is believed
+    # s: a contact closer than this to the planned touchdown is not "early": on flat ground the
+    # unloaded foot touches ~12 ms before the planned instant (it is aimed at the loaded stance
+    # feet's height, a few mm of contact penetration lower), up to ~22 ms with sensor noise
+    min_remaining: float = 0.03
+    force_threshold: float = 40.0  # N, estimated upward force on the foot
+    # m/s: the foot's vertical velocity exceeds its reference's by this much -- it stopped
+    # descending (or bounced): the kinematic corroboration of a force, robust to force noise
+    stall_speed: float = 0.3
+    # Without torque measurements (the port unconnected), stalling counts as contact if the foot
+    # is within `height_tolerance` of the stance ground or `track_tolerance` above its reference.
+    height_tolerance: float = 0.01  # m
+    track_tolerance: float = 0.01  # m
+    confirm_ticks: int = 2  # consecutive ticks with evidence
+    observer_gain: float = 100.0  # 1/s, bandwidth of the momentum observer of the foot forces
+
+
+@dataclass
 class Locomotion:
     """Gait schedule -> footholds -> receding-horizon ZMP COM plan -> swing legs (Sec. III)."""
 
@@ -91,3 +119,4 @@ class Locomotion:
     # Numeric COM planner parameters (`com_planner.ComPlannerParams` fields) overriding its
     # defaults, e.g. {w_height: 100}. "height_mode" is chosen by the gaits (free with flight).
     com_planner: dict[str, float] = field(default_factory=dict)
+    early_touchdown: EarlyTouchdown = field(default_factory=EarlyTouchdown)

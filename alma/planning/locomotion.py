@@ -31,6 +31,7 @@ from alma.planning.gait import standard_gaits
 from alma.planning.gait_schedule import GaitSchedule
 from alma.planning.support_polygon import support_polygon
 from alma.planning.swing import SwingTrajectory
+from alma.planning.touchdown import TouchdownDetector
 
 
 @dataclass
@@ -68,6 +69,8 @@ class PlannerDiagnostics:
     zmp_samples: int = 0
     zmp_violations: int = 0
     zmp_max_violation_m: float = -math.inf
+    # Swings ended early by contact evidence (`touchdown.py`): `touchdown.EarlyTouchdownEvent`s.
+    early_touchdowns: list = field(default_factory=list)
 
     def summary(self) -> dict:
         times = np.asarray(self.com_solve_times) * 1e3
@@ -80,6 +83,8 @@ class PlannerDiagnostics:
             "zmp_samples_checked": self.zmp_samples,
             "zmp_violations": self.zmp_violations,
             "zmp_max_violation_m": float(self.zmp_max_violation_m) if self.zmp_samples else 0.0,
+            "early_touchdowns": len(self.early_touchdowns),
+            "early_touchdown_events": [dataclasses.asdict(e) for e in self.early_touchdowns],
         }
 
 
@@ -136,6 +141,7 @@ class LocomotionCore:
         self.t_last = None
         self.t_last_com = -math.inf
         self.diag = PlannerDiagnostics()
+        self.touchdown = TouchdownDetector(config.early_touchdown, legs)
         self._com_history: collections.deque = collections.deque()  # (t, COM x-y), one cycle back
         self._history_span = max(g.cycle_time for g in self.gaits.values())
 
@@ -166,7 +172,10 @@ class LocomotionCore:
                 cmd = Command(c.vx, c.vy, c.yaw_rate, c.gait or cmd.gait)
         return cmd
 
-    def step(self, t: float, terms, command: Command) -> WbcReferences:
+    def step(self, t: float, terms, command: Command, foot_forces: dict | None = None) -> WbcReferences:
+        """References for time t from the measured `terms`; `foot_forces` (leg -> (3,) estimated
+        force of the environment on the foot, world frame; None: not measured) is contact
+        evidence for the early touchdown detection, with the foot kinematics of `terms`."""
         if self.nominal is None:
             self.start(t, terms)
         dt = max(0.0, t - self.t_last)
@@ -184,6 +193,7 @@ class LocomotionCore:
         stance_z = [terms.p_feet[leg][2] for leg in self.legs if self.schedule.in_stance(leg) and was_stance[leg]]
         if stance_z:  # flat ground at the height of the stance contact points
             self.ground = min(stance_z)
+        self._detect_touchdowns(t, terms, foot_forces)
         for leg in self.legs:
             now_stance = self.schedule.in_stance(leg)
             if not now_stance and leg not in self.swings:  # lift-off: a new swing
@@ -207,6 +217,23 @@ class LocomotionCore:
             self._plan_footholds(t, terms, command)
             self._plan_com(t, terms, command)
         return self._references(t, terms, command)
+
+    def _detect_touchdowns(self, t: float, terms, foot_forces) -> None:
+        """Early touchdown: a swinging foot with contact evidence is put in stance now (the loop in
+        `step` then treats it as a touchdown: stance point measured, re-plan)."""
+        for leg in self.legs:
+            if self.schedule.in_stance(leg) or leg not in self.swings:
+                self.touchdown.reset(leg)
+                continue
+            sw = self.swings[leg]
+            fz = None if foot_forces is None else float(foot_forces[leg][2])
+            i = self.legs.index(leg)
+            z, vz = float(terms.p_feet_all[i, 2]), float(terms.v_feet_all[3 * i + 2])
+            p_ref, v_ref, _ = sw.evaluate(t)
+            ev = self.touchdown.check(t, leg, sw.phase(t), sw.t_touchdown - t, z - self.ground,
+                                      z - float(p_ref[2]), vz - float(v_ref[2]), fz)
+            if ev is not None and self.schedule.report_touchdown(leg):
+                self.diag.early_touchdowns.append(ev)
 
     def _request(self, name: str) -> None:
         """Ask the schedule for gait `name` (switch at its next safe instant, then the lead-in)."""

@@ -7,6 +7,11 @@ schedule), steps the core and stores the WBC references, output as state (zero-o
 `alma/control/references.py`. References are computed for the next tick's time, so the WBC,
 which reads them one tick later, tracks them without lag.
 
+The optional `measured_joint_torques` input (n_τ, actuator order; the station's) feeds a
+momentum observer of the foot contact forces (`touchdown.FootForceObserver`), the force evidence
+of the early touchdown detection; unconnected, only the foot kinematics are used. The planner
+never reads the simulator's contact results.
+
 The planner's runtime (schedule, plans, swing splines) lives in the system, not in the
 Context: one Simulator per planner instance; it restarts at every initialization.
 """
@@ -22,6 +27,7 @@ from alma.control.references import PORT_SIZES
 from alma.control.terms import DynamicsTerms
 from alma.planning.config import Locomotion
 from alma.planning.locomotion import Command, LocomotionCore
+from alma.planning.touchdown import FootForceObserver
 from alma.robot.model import load_robot_model
 
 COMMAND_LIMIT = 1.5
@@ -47,6 +53,10 @@ class LocomotionPlanner(LeafSystem):
         self._command_port = self.DeclareVectorInputPort("base_velocity_command", 3)
         # Optional: an index into `gait_names` (a gamepad's toggle); negative = no request.
         self._gait_port = self.DeclareVectorInputPort("gait_command", 1)
+        self._torque_port = self.DeclareVectorInputPort("measured_joint_torques", model.n_joints)
+        self._tau_rows = np.array([model.v_start[j] for j in model.joint_names])  # τ -> u layout (Sᵀτ)
+        self._observer = FootForceObserver({leg: [model.v_start[j] for j in model.leg_joints[leg]] for leg in model.legs},
+                                           config.early_touchdown.observer_gain)
         self.gait_names = tuple(self.core.gaits)
         self._refs = {name: self.DeclareDiscreteState(PORT_SIZES[name]) for name in OUTPUTS}
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
@@ -56,6 +66,7 @@ class LocomotionPlanner(LeafSystem):
 
     def _initialize(self, context, state):
         self.core = LocomotionCore(self.config, self.model.legs)
+        self._observer.reset()
         self._step(context, state, context.get_time())
 
     def _update(self, context, state):
@@ -83,6 +94,23 @@ class LocomotionPlanner(LeafSystem):
                 command.gait = self.gait_names[k]
             elif not (math.isfinite(g) and g < 0):  # (negative: no request)
                 self.rejected_commands += 1
-        refs = self.core.step(t_ref, terms, command).port_vectors()
+        refs = self.core.step(t_ref, terms, command, self._foot_forces(context, terms)).port_vectors()
         for name in OUTPUTS:
             state.get_mutable_discrete_state(self._refs[name]).set_value(refs[name])
+
+    def _foot_forces(self, context, terms) -> dict | None:
+        """Estimated foot forces from the measured joint torques (None: port not connected, a
+        non-finite sample, or the observer's first tick)."""
+        if not self._torque_port.HasValue(context):
+            return None
+        tau = self._torque_port.Eval(context)
+        if not np.all(np.isfinite(tau)):
+            self._observer.reset()
+            return None
+        tau_u = np.zeros(self.model.nv)
+        tau_u[self._tau_rows] = tau[[self.model.actuator_index[j] for j in self.model.joint_names]]
+        started = self._observer.running
+        self._observer.update(context.get_time(), terms.M, terms.h, terms.u, tau_u)
+        if not started:
+            return None
+        return {leg: self._observer.force(leg, terms.J_feet_all[3 * i : 3 * i + 3]) for i, leg in enumerate(self.model.legs)}

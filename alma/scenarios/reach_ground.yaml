@@ -1,7 +1,7 @@
 # Reaching for ground targets in front of and beside the robot, gripper pointing down. The
 # targets lie beyond what the arm reaches from a level torso; torso orientation adaptation
-# (eq. 3) tilts the base towards the gripper. experiments/reach_ground.py runs it with and
-# without the adaptation task and reports the reach gained.
+# (eq. 3) tilts the base towards the gripper. `python -m experiments.reach_torso_adaptation
+# --scenario reach_ground` runs it with and without the adaptation task and reports the reach gained.
 name: reach_ground
 description: WBC standing - reach ground targets in front and beside (torso orientation adaptation)
 duration: 12.0

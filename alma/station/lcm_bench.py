@@ -11,7 +11,7 @@ time, for `QUICK_S` (2 s) or `FULL_S` (10 s) of the robot's time.
   millisecond before each plant step and takes a command that came meanwhile just before the
   step (so it acts on the same step, but is counted as arriving then).
 - `wire_round_trip_*`: the same pairs as seen by a third process, lcm's `lcm-logger`
-  recording the two channels (its receive timestamps, taken by LCM's receive thread in C):
+  recording the two channels (its receive timestamps, taken in C as the datagrams arrive):
   the link plus the controller, without robot-sim's polling. None when the lcm wheel has no
   lcm-logger.
 - `controller_tick_*`: the controller's compute time per state (`lcm_tick_*`).
@@ -69,6 +69,8 @@ def bench_lcm(quick: bool = False) -> dict:
         "controller_tick_median_ms": metrics["lcm_tick_median_ms"],
         "controller_tick_p99_ms": metrics["lcm_tick_p99_ms"],
         "controller_ticks": metrics["lcm_ticks"],
+        "robot_commands_received": summary["commands_received"],
+        "robot_fraction_commanded": summary["fraction_commanded"],
         "robot_overruns": summary["overruns"],
         "controller_resyncs": metrics["lcm_resyncs"],
         "controller_damping_ticks": metrics["lcm_damping_ticks"],
@@ -153,10 +155,10 @@ def _run_pair(out: Path, prefix: str, duration: float) -> tuple[dict, dict]:
         return proc
 
     try:
-        logger = _lcm_logger()
-        if logger is not None:
-            start("lcm-logger", [str(logger), f"--lcm-url={DEFAULT_LCM_URL}", f"--channel={prefix}.*", "-q",
-                                 "-f", str(out / "run.lcmlog")])
+        logger_binary, logger = _lcm_logger(), None
+        if logger_binary is not None:
+            logger = start("lcm-logger", [str(logger_binary), f"--lcm-url={DEFAULT_LCM_URL}", f"--channel={prefix}.*",
+                                          "-q", "-f", str(out / "run.lcmlog")])
         robot = start("robot-sim", _alma("robot-sim", SCENARIO, "--channel-prefix", prefix, "--duration",
                                          str(ROBOT_BOUND_S), "--wait-timeout", str(START_TIMEOUT_S),
                                          "--summary", str(summary_file)))
@@ -173,8 +175,8 @@ def _run_pair(out: Path, prefix: str, duration: float) -> tuple[dict, dict]:
         robot.wait(timeout=30)
         if logger is not None:
             time.sleep(0.2)  # lcm-logger flushes every 100 ms
-            started[0].terminate()
-            started[0].wait(timeout=10)
+            logger.terminate()
+            logger.wait(timeout=10)
         if not summary_file.is_file() or not metrics_file.is_file():
             raise RuntimeError("robot-sim or the controller wrote no results\n" + _tails(out))
         return json.loads(summary_file.read_text()), json.loads(metrics_file.read_text())

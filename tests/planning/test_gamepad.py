@@ -56,3 +56,30 @@ def test_gamepad_system_commands_and_toggles_the_gait():
     meshcat.pad.button_values = [1.0]
     sim.AdvanceTo(0.51)
     assert system.GetOutputPort("gait_command").Eval(ctx)[0] == 2  # pressed again: walk
+
+
+def test_arm_mode_moves_the_gripper_instead_of_the_base_and_x_switches_the_frame():
+    from alma.planning.gamepad import gamepad_to_twist
+
+    lim = GamepadLimits()
+    assert np.allclose(gamepad_to_twist([0.0, -1.0, 0.0, 1.0], lim), [0, 0, 0, lim.gripper_speed, 0, -lim.gripper_speed])
+    meshcat = FakeMeshcat()
+    system = GamepadCommand(meshcat, toggle=(0, 2), rate_hz=20.0)
+    ctx = system.CreateDefaultContext()
+    sim = Simulator(system, ctx)
+    meshcat.pad = SimpleNamespace(index=0, axes=[0.0, -1.0, 0.0, 0.0], button_values=[0.0, 1.0, 0.0])  # B: arm mode
+    sim.AdvanceTo(0.06)
+    assert np.allclose(system.GetOutputPort("base_velocity_command").Eval(ctx), 0)  # the base stops
+    assert system.GetOutputPort("gripper_twist").Eval(ctx)[3] == pytest.approx(lim.gripper_speed)
+    assert system.GetOutputPort("gripper_frame").Eval(ctx)[0] == 0
+    meshcat.pad.button_values = [0.0, 0.0, 1.0]  # X: the gripper reference's frame I → B
+    sim.AdvanceTo(0.11)
+    assert system.GetOutputPort("gripper_frame").Eval(ctx)[0] == 1
+    meshcat.pad.button_values = [0.0, 1.0, 0.0]  # B again: back to walking
+    sim.AdvanceTo(0.16)
+    assert system.GetOutputPort("base_velocity_command").Eval(ctx)[0] == pytest.approx(0.5)
+    assert np.allclose(system.GetOutputPort("gripper_twist").Eval(ctx), 0)
+    meshcat.pad = SimpleNamespace(index=0, axes=[np.nan, np.inf], button_values=[np.nan, np.nan])
+    sim.AdvanceTo(0.3)
+    assert np.all(np.isfinite(system.GetOutputPort("gripper_twist").Eval(ctx)))
+    assert np.all(np.isfinite(system.GetOutputPort("base_velocity_command").Eval(ctx)))

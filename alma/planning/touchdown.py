@@ -1,0 +1,159 @@
+"""Early touchdown detection (Sec. III, swing legs) from what the controller measures (no Drake).
+
+A swing foot that meets the ground before its planned touchdown (a step up, a bump, a body lower
+than planned) is switched to stance in the gait schedule (`GaitSchedule.report_touchdown`), and
+the planner re-plans the footholds and the COM on the new support. The evidence comes from the
+robot's `estimated_state` and `measured_joint_torques` only -- never from the simulator's contact
+results -- through two channels:
+
+* **Foot force** (`FootForceObserver`): the generalized-momentum observer (De Luca's residual, as
+  in `alma/manipulation/contact_estimation.py`) on the rows of one leg's joints. With
+  ``M u' + h = S^T tau + sum_i J_i^T lambda_i`` and every foot Jacobian zero outside the base and its
+  own leg's joint columns, the rows of leg i's joints hold that foot's force alone,
+  ``r_i = J_i,j^T lambda_i`` (J_i,j: 3 x 3, invertible away from a stretched knee). Discretised over
+  the tick Delta t (Mu' ~ M_{k-1}(u_k - u_{k-1})/Delta t, M and h of the previous tick),
+  ``r_k = (1 - a) r_{k-1} + a [M_{k-1}(u_k - u_{k-1})/Delta t + h_{k-1} - S^T tau_k]``,
+  ``a = K_O Delta t``: a first-order low-pass of bandwidth K_O on the force the environment applies.
+  A swing foot's estimate is ~0 (the leg's own inertia is in M and h); its vertical component
+  rising past a threshold is contact.
+* **Kinematics** (no torques needed): the foot's contact point within a tolerance of the stance
+  ground estimate and no longer descending (it stands on the ground it was heading for).
+
+`TouchdownDetector` gates the evidence (`touchdown_evidence`): only in the descending part of the
+swing (phase >= `min_phase`: right after lift-off the foot is still unloading and the estimate
+lags), only with at least `min_remaining` s of the swing left (the schedule's own touchdown takes
+the rest), and only after `confirm_ticks` consecutive ticks with evidence (a noise spike is not a
+contact). Parameters: `config.EarlyTouchdown`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from alma.planning.config import EarlyTouchdown
+from alma.planning.swing import detect_touchdown
+
+
+class FootForceObserver:
+    """Per-leg contact force estimates from the measured state and joint torques.
+
+    ``leg_rows``: leg -> indices (3,) of the leg's joints in the generalized velocity u.
+    `update` takes one tick's (t, M, h, u, tau_u) -- tau_u the measured joint torques placed in
+    u's layout (S^T tau) -- and `force(leg, J_foot)` returns the estimated force (3,) of the
+    environment on the foot, world frame, from the leg's residual and its foot Jacobian (3 x nv)
+    at the current tick. Before two ticks have been seen the estimate is zero.
+    """
+
+    def __init__(self, leg_rows: dict[str, np.ndarray], gain: float):
+        if not (math.isfinite(gain) and gain > 0.0):
+            raise ValueError(f"observer gain must be > 0, got {gain}")
+        self.gain = float(gain)
+        self.leg_rows = {leg: np.asarray(rows, int) for leg, rows in leg_rows.items()}
+        self.reset()
+
+    def reset(self) -> None:
+        self._t = None
+        self._M = self._h = self._u = None
+        self.r = {leg: np.zeros(3) for leg in self.leg_rows}
+
+    @property
+    def running(self) -> bool:
+        return self._M is not None
+
+    def update(self, t: float, M: np.ndarray, h: np.ndarray, u: np.ndarray, tau_u: np.ndarray) -> None:
+        """One tick; a repeated (non-advancing) t only refreshes the stored state."""
+        if self._t is not None and t > self._t + 1e-9:
+            dt = t - self._t
+            alpha = min(self.gain * dt, 1.0)
+            du = (u - self._u) / dt
+            for leg, idx in self.leg_rows.items():
+                raw = self._M[leg] @ du + self._h[idx] - tau_u[idx]
+                self.r[leg] = (1.0 - alpha) * self.r[leg] + alpha * raw
+        self._t = float(t)
+        self._M = {leg: M[idx].copy() for leg, idx in self.leg_rows.items()}  # the legs' rows only
+        self._h = np.asarray(h, float).copy()
+        self._u = np.asarray(u, float).copy()
+
+    def force(self, leg: str, J_foot: np.ndarray) -> np.ndarray:
+        """Estimated force (3,) of the environment on `leg`'s foot (world frame)."""
+        A = np.asarray(J_foot, float)[:, self.leg_rows[leg]].T  # J_j^T, 3 x 3
+        try:
+            f = np.linalg.solve(A, self.r[leg])
+        except np.linalg.LinAlgError:
+            return np.zeros(3)
+        return f if np.all(np.isfinite(f)) else np.zeros(3)
+
+
+
+def touchdown_evidence(params: EarlyTouchdown, phase: float, remaining: float, height: float,
+                       above_ref: float, vz_error: float, fz: float | None) -> bool:
+    """One tick's evidence that a swinging foot has touched down early.
+
+    ``phase`` in [0, 1] of the swing, ``remaining`` [s] to its planned touchdown, ``height`` [m]
+    of the foot's contact point above the stance ground estimate, ``above_ref`` [m] its height
+    above its swing reference, ``vz_error`` [m/s] its vertical velocity minus the reference's,
+    ``fz`` [N] the estimated upward force on it (None: no torque measurement).
+
+    True iff the gates hold (phase >= min_phase, remaining >= min_remaining), the foot has
+    *stalled* (vz_error >= stall_speed: it stopped following its descending reference, or
+    bounced), and there is contact: fz >= force_threshold, or -- without a force estimate --
+    the foot within height_tolerance of the stance ground or track_tolerance above its reference.
+    """
+    if not (math.isfinite(remaining) and remaining >= params.min_remaining):
+        return False
+    if not (math.isfinite(vz_error) and vz_error >= params.stall_speed):
+        return False
+    if fz is not None:
+        return detect_touchdown(phase, False, fz, min_phase=params.min_phase, force_threshold=params.force_threshold)
+    kinematic = bool((math.isfinite(height) and height <= params.height_tolerance)
+                     or (math.isfinite(above_ref) and above_ref >= params.track_tolerance))
+    return detect_touchdown(phase, kinematic, None, min_phase=params.min_phase)
+
+
+@dataclass
+class EarlyTouchdownEvent:
+    time: float
+    leg: str
+    remaining: float  # s before the planned touchdown
+    height: float  # m above the stance ground
+    force: float  # N, estimated vertical force (nan: not measured)
+    source: str  # "force" | "kinematics"
+
+
+class TouchdownDetector:
+    """Confirms `touchdown_evidence` over `confirm_ticks` consecutive ticks, per leg; `reset(leg)`
+    at every lift-off and touchdown. `check` returns an event when the leg is to be switched
+    to stance now (the caller reports it to the schedule), else None."""
+
+    def __init__(self, params: EarlyTouchdown, legs):
+        if params.confirm_ticks < 1:
+            raise ValueError(f"early_touchdown.confirm_ticks must be >= 1, got {params.confirm_ticks}")
+        for key in ("min_remaining", "force_threshold", "stall_speed", "height_tolerance", "track_tolerance",
+                    "observer_gain"):
+            v = getattr(params, key)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"early_touchdown.{key} must be finite and >= 0, got {v}")
+        if not 0.0 <= params.min_phase <= 1.0:
+            raise ValueError(f"early_touchdown.min_phase must be in [0, 1], got {params.min_phase}")
+        self.params = params
+        self._count = {leg: 0 for leg in legs}
+
+    def reset(self, leg: str) -> None:
+        self._count[leg] = 0
+
+    def check(self, t: float, leg: str, phase: float, remaining: float, height: float, above_ref: float,
+              vz_error: float, fz: float | None) -> EarlyTouchdownEvent | None:
+        """Feed one tick of a swinging leg (`touchdown_evidence`'s arguments)."""
+        if not self.params.enabled or not touchdown_evidence(self.params, phase, remaining, height, above_ref,
+                                                             vz_error, fz):
+            self._count[leg] = 0
+            return None
+        self._count[leg] += 1
+        if self._count[leg] < self.params.confirm_ticks:
+            return None
+        self._count[leg] = 0
+        return EarlyTouchdownEvent(float(t), leg, float(remaining), float(height),
+                                   math.nan if fz is None else float(fz), "kinematics" if fz is None else "force")
