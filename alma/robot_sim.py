@@ -17,9 +17,11 @@ recover when commands resume (`lcm_applier.CommandApplier`).
 
 The summary's loop latency is "state sent → its command back on the robot" in wall-clock
 time: each state's send time is noted as it is serialized for publishing (`SendTimes`), and a
-command's latency is its arrival time minus the send time of the state it names
-(`state_utime`). (The robot's clock would not do: it moves in 1 ms plant steps, and a state
-stamped at a 2.5 ms tick between two steps goes out at the end of the step.)
+command's latency is the time the robot takes it minus the send time of the state it names
+(`state_utime`). The robot takes commands between plant steps (see `_wait_until`), so this
+includes the wait for the next step, when the command can act. (The robot's clock would not
+do: it moves in 1 ms plant steps, and a state stamped at a 2.5 ms tick between two steps goes
+out at the end of the step.)
 
 `realtime_rate` < 1 slows the robot down on a machine too slow for real time (the controller
 follows the robot's clock, so the loop stays consistent); `wall` and `realtime` are
@@ -325,7 +327,9 @@ class RobotSim:
     def _wait_until(self, due: float) -> None:
         """Waits for the wall clock to reach `due`, handling LCM meanwhile: DrakeLcm queues at
         most one unhandled message per subscription (a newer one is dropped), so the robot
-        blocks on the socket rather than sleeping."""
+        blocks on the socket — for whole milliseconds (HandleSubscriptions' unit); it sleeps
+        the remainder, which after a step's computation is all of the wait, and takes what
+        arrived meanwhile just before the next step."""
         while True:
             remaining = due - self._wall()
             if remaining <= 0:

@@ -76,3 +76,11 @@ def report(out: Path, metrics: dict, keys) -> None:
         if k in metrics:
             print(f"  {k:34s} {metrics[k]}" + (f"   (paper: {metrics['paper_' + k]})" if "paper_" + k in metrics else ""))
     print(f"wrote {out}/metrics.json, the plot and the replay")
+
+
+def experiment_main(doc: str, name: str, run_experiment, keys, argv=None) -> int:
+    """The command line every experiment script shares: [--out DIR] [--short] [--scenario YAML]."""
+    args = parser(doc).parse_args(argv)
+    out = Path(args.out or f"out/{name}")
+    report(out, run_experiment(out, args.short, args.scenario), keys)
+    return 0

@@ -19,7 +19,7 @@ import numpy as np
 
 from alma.manipulation.door import STATUS
 from alma.scenario import load_scenario
-from experiments.common import figure, parser, report, run_scenario, save, write_metrics
+from experiments.common import experiment_main, figure, run_scenario, save, write_metrics
 
 NAME = "door"
 PAPER = {"door_angle_max_deg": 70.0, "base_passed_door": True}
@@ -87,11 +87,7 @@ def plot(scenario, result, path: Path) -> Path:
 
 
 def main(argv=None) -> int:
-    args = parser(__doc__).parse_args(argv)
-    out = Path(args.out or f"out/{NAME}")
-    m = run_experiment(out, args.short, args.scenario)
-    report(out, m, KEYS)
-    return 0
+    return experiment_main(__doc__, NAME, run_experiment, KEYS, argv)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ import numpy as np
 
 from alma.metrics_manipulation import gripper_positions
 from alma.scenario import load_scenario
-from experiments.common import figure, parser, report, run_scenario, save, write_metrics
+from experiments.common import experiment_main, figure, run_scenario, save, write_metrics
 
 NAME = "fixed_gripper_trot"
 PAPER = {"torso_travel_m": 0.55, "gripper_max_deviation_m": 0.02}
@@ -59,12 +59,8 @@ def plot(t, X, path: Path, metrics: dict) -> Path:
 
 
 def main(argv=None) -> int:
-    args = parser(__doc__).parse_args(argv)
-    out = Path(args.out or f"out/{NAME}")
-    m = run_experiment(out, args.short, args.scenario)
-    report(out, m, ("torso_travel_m", "torso_path_length_m", "gripper_max_deviation_m", "gripper_rms_deviation_m",
-                    "fell", "qp_failures", "fallback_ticks"))
-    return 0
+    return experiment_main(__doc__, NAME, run_experiment, ("torso_travel_m", "torso_path_length_m", "gripper_max_deviation_m",
+                                                                  "gripper_rms_deviation_m", "fell", "qp_failures", "fallback_ticks"), argv)
 
 
 if __name__ == "__main__":

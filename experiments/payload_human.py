@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from alma.scenario import load_scenario
-from experiments.common import parser, report, run_scenario, save, write_metrics
+from experiments.common import experiment_main, run_scenario, save, write_metrics
 
 NAME = "payload_human"
 MASSES = (3.3, 5.0)
@@ -124,11 +124,7 @@ def plot(runs, path: Path) -> Path:
 
 
 def main(argv=None) -> int:
-    args = parser(__doc__).parse_args(argv)
-    out = Path(args.out or f"out/{NAME}")
-    m = run_experiment(out, args.short, args.scenario)
-    report(out, m, [k + s for s in ("", "_5kg") for k in KEYS])
-    return 0
+    return experiment_main(__doc__, NAME, run_experiment, [k + s for s in ("", "_5kg") for k in KEYS], argv)
 
 
 if __name__ == "__main__":

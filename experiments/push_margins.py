@@ -56,7 +56,8 @@ def trial(direction: str, phase: float, impulse: float, duration: float, settle:
     return {"direction": direction, "phase": phase, "impulse_Ns": impulse, "force_N": float(np.linalg.norm(force)),
             "t_push": t_push, "survived": bool(survived), "fell": bool(m["fell"]),
             "fallback_ticks": m["fallback_ticks"], "max_roll_rad": m["max_roll_rad"],
-            "max_pitch_rad": m["max_pitch_rad"], "wall_s": time.perf_counter() - start}
+            "max_pitch_rad": m["max_pitch_rad"], "early_touchdowns": m["early_touchdowns"],
+            "wall_s": time.perf_counter() - start}
 
 
 def margin(direction: str, phase: float, args, log) -> dict:

@@ -21,7 +21,7 @@ from pydrake.math import RollPitchYaw
 from alma.control.wbc_config import _default_gains
 from alma.metrics_manipulation import gripper_positions
 from alma.scenario import load_scenario
-from experiments.common import figure, parser, report, run_scenario, save, write_metrics
+from experiments.common import experiment_main, figure, run_scenario, save, write_metrics
 
 NAME = "reach_torso_adaptation"
 PAPER = {"reach_gain_m": 0.15}
@@ -112,11 +112,8 @@ def plot(runs, path: Path, metrics: dict) -> Path:
 
 
 def main(argv=None) -> int:
-    args = parser(__doc__).parse_args(argv)
-    out = Path(args.out or f"out/{NAME}")
-    m = run_experiment(out, args.short, args.scenario)
-    report(out, m, ("reach_gain_m", "reach_gain_per_target_m", "distance_with_adaptation_m",
-                    "distance_without_adaptation_m", "fell"))
+    return experiment_main(__doc__, NAME, run_experiment, ("reach_gain_m", "reach_gain_per_target_m", "distance_with_adaptation_m",
+                                                                  "distance_without_adaptation_m", "fell"), argv)
     return 0
 
 

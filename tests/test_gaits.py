@@ -2,13 +2,15 @@
 `pronk` and `gait_transitions`, plus the planning pieces they need (schedule lead-in, ZMP margins
 next to a pace's lateral lines, swing end speeds, per-gait parameters, flight metrics).
 
-Every closed-loop run asserts (`check_run`): no fall (the base stays above 0.75 of its nominal
-height, roll and pitch below 0.1 rad), no NaN, torques within limits (max |tau|/limit <= 1 + 1e-6,
-the WBC's QP tolerance), no WBC fallback, every planned ZMP sample inside its support polygon
-(after t_now, 1 mm tolerance, `LocomotionCore._check_zmp`), no infeasible COM plan, and the
-achieved mean velocity of each command segment within 0.05 m/s of the command
-(`velocity_rms_error` < 0.03 m/s over the segments). The default runs are the scenarios' first
-seconds; the full-length runs are marked `slow` (`pytest --run-slow`).
+Every closed-loop run asserts `tests/locomotion_checks.check_run` (shared with
+tests/test_locomotion.py): no fall (the base stays above 0.75 of its nominal height, roll and pitch
+below 0.1 rad), no NaN, torques within limits (max |tau|/limit <= 1 + 1e-6, the WBC's QP
+tolerance), no WBC fallback or QP failure, no joint-limit violation, every planned ZMP sample
+inside its support polygon (after t_now, 1 mm tolerance, `LocomotionCore._check_zmp`), no
+infeasible COM plan, the achieved mean velocity of each command segment within 0.05 m/s of the
+command (`velocity_rms_error` < 0.03 m/s over the segments), and no (spurious) early touchdown on
+the flat ground. The default runs are the scenarios' first seconds; the full-length runs are marked
+`slow` (`pytest --run-slow`).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from alma.planning.config import GAIT_DEFAULTS, GaitParameters, Locomotion, reso
 from alma.planning.gait import standard_gaits
 from alma.planning.gait_schedule import GaitSchedule
 from alma.scenario import load_scenario
+from tests.locomotion_checks import check_run, contacts, run_scenario, segment
 
 GAITS = standard_gaits()
 LEGS = ("LF", "RF", "LH", "RH")
@@ -143,7 +146,8 @@ def test_gait_parameters_resolution_and_validation():
     gp = resolve_gait_parameters(cfg, "pace")
     assert gp.cycle_time == 0.7 and gp.lead_in == 0.2 and gp.feedback_on_cycle_mean is True  # default kept
     assert resolve_gait_parameters(cfg, "running_trot").swing_liftoff_speed == GAIT_DEFAULTS["running_trot"].swing_liftoff_speed
-    assert resolve_gait_parameters(cfg, "trot").lead_in == 0.0 and resolve_gait_parameters(cfg, "trot").foothold_feedback_gain == 1.0
+    assert resolve_gait_parameters(cfg, "trot").lead_in == GAIT_DEFAULTS["trot"].lead_in == 0.3
+    assert resolve_gait_parameters(cfg, "trot").foothold_feedback_gain == 1.0
     core = LocomotionCore(cfg, LEGS)
     assert core.gaits["pace"].cycle_time == 0.7 and core.gaits["trot"].cycle_time == GAITS["trot"].cycle_time
     params = com_planner_params(cfg, "fixed")
@@ -207,38 +211,6 @@ def _cmd(t, vx, gait=""):
 
 
 # ------------------------------------------------------------------ closed loop
-def run_scenario(name, duration=None):
-    from alma.run import RunOptions, run
-
-    return run(load_scenario(name), RunOptions(duration=duration))
-
-
-def check_run(result, v_tol=0.05):
-    m = result.metrics
-    model = result.built.station.model
-    X = result.built.state_log.FindLog(result.simulator.get_context()).data()
-    assert m["nan_count"] == 0 and m["fell"] is False
-    assert X[6].min() > 0.75 * model.nominal_base_height
-    assert m["max_roll_rad"] < 0.1 and m["max_pitch_rad"] < 0.1
-    assert m["max_torque_ratio"] <= 1.0 + 1e-6
-    assert m["fallback_ticks"] == 0 and m["qp_failures"] == 0 and m["joint_limit_violations"] == 0
-    assert m["com_plan_failures"] == 0 and m["com_plan_infeasible"] == 0
-    assert m["zmp_samples_checked"] > 1000 and m["zmp_violations"] == 0
-    assert m["velocity_segments"], "no command segment long enough to measure"
-    for seg in m["velocity_segments"]:
-        assert np.allclose(seg["achieved"][:2], seg["commanded"][:2], atol=v_tol), seg
-    assert m["velocity_rms_error"] < 0.03
-    return m
-
-
-def contacts(result):
-    return result.built.logs["contact_state"].FindLog(result.simulator.get_context()).data()[:4] > 0.5
-
-
-def segment(m, t0):
-    return next(s for s in m["velocity_segments"] if abs(s["t0"] - t0) < 1e-6)["achieved"]
-
-
 def test_pace_short():
     """`pace`, first 5 s: 0.5 m/s from t = 2 s, measured over [3, 4.6] s (two cycles)."""
     r = run_scenario("pace", 5.0)

@@ -1,62 +1,93 @@
 """Closed-loop locomotion: the planner (gait schedule, footholds, ZMP COM plan, swing legs)
-drives the WBC on the simulated robot and the base follows the velocity commands."""
+drives the WBC on the simulated robot and the base follows the velocity commands.
+
+Every closed-loop run asserts `tests/locomotion_checks.check_run` (shared with tests/test_gaits.py):
+no fall, no NaN, torques within limits, no WBC fallback / QP failure / joint-limit violation,
+every planned ZMP sample inside its support polygon, no failed or infeasible COM plan, the
+velocity of each command segment within 0.05 m/s (`velocity_rms_error` < 0.03 m/s), and no early
+touchdown on flat ground. `trot_step_up` checks the early touchdown detection where it must fire.
+"""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
-from alma.run import RunOptions, run
 from alma.scenario import load_scenario
-
-
-def achieved(metrics, t0):
-    return next(s for s in metrics["velocity_segments"] if abs(s["t0"] - t0) < 1e-6)["achieved"]
+from tests.locomotion_checks import check_run, contacts, run_scenario, segment
 
 
 def test_trot_forward_short():
-    """Short form of `trot`: the first 7 s (0.5 m/s forward)."""
-    m = run(load_scenario("trot"), RunOptions(duration=7.0)).metrics
-    assert m["fell"] is False and m["nan_count"] == 0 and m["joint_limit_violations"] == 0
-    assert m["qp_failures"] == 0 and m["fallback_ticks"] == 0 and m["torque_limit_violations"] == 0
-    vx, vy, wz = achieved(m, 3.0)
+    """Short form of `trot`: the first 7 s (0.5 m/s forward from t = 2 s, after the 0.3 s
+    lead-in from stand)."""
+    m = check_run(run_scenario("trot", 7.0))
+    assert m["torque_limit_violations"] == 0
+    vx, vy, wz = segment(m, 3.0)
     assert vx == pytest.approx(0.5, abs=0.05) and abs(vy) < 0.05 and abs(wz) < 0.05
     assert m["max_roll_rad"] < 0.05 and m["max_pitch_rad"] < 0.05
-    assert m["com_plan_failures"] == 0
 
 
 @pytest.mark.slow
 def test_trot_full():
-    m = run(load_scenario("trot"), RunOptions()).metrics
-    assert m["fell"] is False and m["fallback_ticks"] == 0
+    m = check_run(run_scenario("trot"))
     assert m["velocity_tracking_rms_error"] < 0.05 and m["yaw_rate_tracking_rms_error"] < 0.05
-    vx, vy, wz = achieved(m, 8.0)
+    vx, vy, wz = segment(m, 8.0)
     assert vy == pytest.approx(0.3, abs=0.05)
-    vx, vy, wz = achieved(m, 12.0)
+    vx, vy, wz = segment(m, 12.0)
     assert wz == pytest.approx(0.5, abs=0.05)
 
 
 def test_static_walk_short():
     """Short form of `static_walk`: 6 s at 0.2 m/s, never fewer than three feet down."""
-    result = run(load_scenario("static_walk"), RunOptions(duration=6.0))
-    m = result.metrics
-    assert m["fell"] is False and m["fallback_ticks"] == 0 and m["qp_failures"] == 0
-    vx, vy, _ = achieved(m, 2.0)
+    result = run_scenario("static_walk", 6.0)
+    m = check_run(result)
+    vx, vy, _ = segment(m, 2.0)
     assert vx == pytest.approx(0.2, abs=0.03) and abs(vy) < 0.03
-    contact = result.built.logs["contact_state"].FindLog(result.simulator.get_context()).data()[:4]
-    assert contact.sum(axis=0).min() >= 3
+    assert contacts(result).sum(axis=0).min() >= 3
 
 
 def test_push_recovery():
     """150 N for 0.15 s (22.5 N·s) on the base from the front, side and back while trotting:
     the plan restarts from the measured state and the robot catches itself."""
-    result = run(load_scenario("push_recovery"), RunOptions())
-    m = result.metrics
-    assert m["fell"] is False and m["fallback_ticks"] == 0 and m["qp_failures"] == 0
-    assert m["max_roll_rad"] < 0.2 and m["max_pitch_rad"] < 0.2
-    # The pushes really moved it: the base ends displaced, and then stands its ground.
-    X = result.built.state_log.FindLog(result.simulator.get_context()).data()
-    assert abs(X[4, -1]) + abs(X[5, -1]) > 0.1
+    result = run_scenario("push_recovery")
+    m = check_run(result)
+    assert m["torque_limit_violations"] == 0
+    # The pushes really moved it: within 2 s of each push the base is carried > 5 cm off (a
+    # 22.5 N·s push on the 55 kg robot is a 0.4 m/s kick; measured 9, 20, 9 cm), and then it
+    # stands its ground (the command is zero throughout).
+    log = result.built.state_log.FindLog(result.simulator.get_context())
+    X, t = log.data(), log.sample_times()
+    for push in load_scenario("push_recovery").pushes:
+        k0 = np.searchsorted(t, push.t)
+        window = (t >= push.t) & (t < push.t + 2.0)
+        assert np.hypot(X[4, window] - X[4, k0], X[5, window] - X[5, k0]).max() > 0.05, push
     assert abs(X[4, -1] - X[4, -400]) < 0.02 and abs(X[5, -1] - X[5, -400]) < 0.02
+
+
+def test_trot_step_up_detects_early_touchdowns():
+    """`trot_step_up`: trotting at 0.3 m/s onto an unseen 4 cm step. Every swing aims at the
+    ground the stance feet stand on; a foot coming down on the step meets it > 50 ms early.
+    The detector sees it in the estimated foot force (from the measured joint torques) and the
+    stalled foot, and the schedule puts the leg in stance at once -- only over the step."""
+    result = run_scenario("trot_step_up", 5.5)  # all four feet are up by t = 4.7 s
+    m = check_run(result, early_touchdowns=None)
+    events = m["early_touchdown_events"]
+    edge = 1.57 - 1.0  # the step's near edge (scenario: 2 m long, centred at x = 1.57)
+    assert len(events) >= 6, events  # measured: 9 (front feet climbing, then a hind foot)
+    assert {e["leg"] for e in events} >= {"LF", "RF"} and {e["leg"] for e in events} & {"LH", "RH"}
+    for e in events:
+        assert e["source"] == "force" and e["force"] >= 40.0
+        assert e["position"][0] > edge - 0.02 and e["height"] > 0.03  # on the step, 4 cm up
+        assert e["remaining"] > 0.05  # well before the planned touchdown
+    # The schedule switched: the leg's planned contact is on from the detection on.
+    c = contacts(result)
+    times = result.built.logs["contact_state"].FindLog(result.simulator.get_context()).sample_times()
+    legs = result.built.references.model.legs
+    for e in events:
+        k = np.searchsorted(times, e["time"] - 1e-9)
+        assert not c[legs.index(e["leg"]), k - 2] and c[legs.index(e["leg"]), k + 1 : k + 8].all(), e
+    core = result.built.references.core  # it ends with all four feet up on the step
+    assert all(p[2] > core.ground0 + 0.03 for p in core.stance_points.values()), core.stance_points
 
 
 def test_pushes_are_applied_only_in_their_window():

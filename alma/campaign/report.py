@@ -51,8 +51,9 @@ def write_report(out: Path, results: list[TrialResult], env: Envelope, meta: dic
     worst = sorted(results, key=_severity, reverse=True)[:10]
     seed = meta.get("seed", 0)
     lines = [f"# Robustness campaign: {len(results)} trials, seed {seed}", "",
-             f"Scenarios: {', '.join(meta.get('scenarios', []))}; simulated {meta.get('duration', 'full')} s per "
-             f"trial; {meta.get('backend', 'local')} on {meta.get('machine', '')}.", "",
+             f"Scenarios: {', '.join(meta.get('scenarios', []))}; "
+             + (f"simulated {meta['duration']} s per trial" if meta.get("duration") else "each scenario's full duration")
+             + f"; {meta.get('backend', 'local')} on {meta.get('machine', '')}.", "",
              "| trials | success | rate |", "|---|---|---|"]
     for key, label in (("all", "all"), ("nominal", "nominal envelope"), ("outside_nominal", "outside it")):
         s = summary[key]

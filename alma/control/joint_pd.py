@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from alma.control.gravity import contact_gravity_compensation, joint_pd
 from alma.robot.model import RobotModel, load_robot_model

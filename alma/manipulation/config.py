@@ -173,3 +173,13 @@ def manipulation_problems(s) -> list[tuple[str, str]]:
         if o.door is not None:
             out += [(f"scene_objects[{i}].door.{k}", why) for k, why in o.door.problems()]
     return out
+
+
+def stand_walk_indices(who: str, config, gait_names) -> tuple[float, float]:
+    """The planner's gait indices of `config.stand_gait` and `config.walk_gait` (as the
+    planner's `gait_command` values); a clear error naming `who` for an unknown gait."""
+    names = list(gait_names)
+    for g in (config.walk_gait, config.stand_gait):
+        if g not in names:
+            raise ValueError(f"{who}: unknown gait {g!r} (known: {', '.join(names)})")
+    return float(names.index(config.stand_gait)), float(names.index(config.walk_gait))

@@ -34,6 +34,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
 from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
+from alma.manipulation.config import stand_walk_indices
 
 WAIT, APPROACH, CLOSING, PUSH = 0, 1, 2, 3
 WALK_NOT_YET, WALKING, WALKED = 0, 1, 2
@@ -198,11 +199,7 @@ class DoorOpening(LeafSystem):
         super().__init__()
         self.set_name("door_opening")
         self.core = DoorOpeningCore(config, X_WH)
-        names = list(gait_names)
-        for g in (config.walk_gait, config.stand_gait):
-            if g not in names:
-                raise ValueError(f"door_opening: unknown gait {g!r} (known: {', '.join(names)})")
-        self._gaits = (float(names.index(config.stand_gait)), float(names.index(config.walk_gait)))
+        self._gaits = stand_walk_indices("door_opening", config, gait_names)
         from alma.robot.model import load_robot_model
 
         plant, _, model = load_robot_model()

@@ -24,6 +24,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from alma.manipulation.config import stand_walk_indices
 from pydrake.systems.framework import LeafSystem
 
 GRIPPER_FORCE = slice(15, 18)  # λ layout of `contact_estimation`: 12 foot forces, gripper [moment; force]
@@ -98,11 +99,7 @@ class ForceTriggeredWalking(LeafSystem):
         super().__init__()
         self.set_name("force_triggered_walking")
         self.core = ForceWalkingCore(config)
-        names = list(gait_names)
-        for g in (config.walk_gait, config.stand_gait):
-            if g not in names:
-                raise ValueError(f"force_walking: unknown gait {g!r} (known: {', '.join(names)})")
-        self._gaits = (float(names.index(config.stand_gait)), float(names.index(config.walk_gait)))
+        self._gaits = stand_walk_indices("force_walking", config, gait_names)
         from alma.robot.model import load_robot_model
 
         _, _, model = load_robot_model()

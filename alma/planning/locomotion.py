@@ -9,7 +9,10 @@ Per gait (`config.GaitParameters`): cycle time and duty factor, a full-support l
 switching to it, the foothold feedback (gain; on the measured or the cycle-mean velocity) and
 the swing feet's lift-off / touchdown speeds. With flight phases the COM height is planned free
 and the torso height reference follows it. Every plan's ZMP is checked at its samples
-(`diag.zmp_violations`).
+(`diag.zmp_violations`). Early touchdown (`touchdown.py`): a swinging foot with contact evidence
+from the measured state and the estimated foot force (`step`'s `foot_forces`) is reported to the
+schedule, which puts it in stance at once; that is a support change, so the stance point is
+measured and the footholds and the COM are re-planned (`diag.early_touchdowns`).
 No Drake systems: the LeafSystem adapter is `alma/planning/system.py`.
 """
 
@@ -231,7 +234,7 @@ class LocomotionCore:
             z, vz = float(terms.p_feet_all[i, 2]), float(terms.v_feet_all[3 * i + 2])
             p_ref, v_ref, _ = sw.evaluate(t)
             ev = self.touchdown.check(t, leg, sw.phase(t), sw.t_touchdown - t, z - self.ground,
-                                      z - float(p_ref[2]), vz - float(v_ref[2]), fz)
+                                      z - float(p_ref[2]), vz - float(v_ref[2]), fz, terms.p_feet_all[i])
             if ev is not None and self.schedule.report_touchdown(leg):
                 self.diag.early_touchdowns.append(ev)
 

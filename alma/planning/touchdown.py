@@ -16,14 +16,20 @@ results -- through two channels:
   ``a = K_O Delta t``: a first-order low-pass of bandwidth K_O on the force the environment applies.
   A swing foot's estimate is ~0 (the leg's own inertia is in M and h); its vertical component
   rising past a threshold is contact.
-* **Kinematics** (no torques needed): the foot's contact point within a tolerance of the stance
-  ground estimate and no longer descending (it stands on the ground it was heading for).
+* **Kinematics**: the foot *stalls* -- its measured vertical velocity exceeds its swing
+  reference's by `stall_speed` (it stopped descending, or bounced) -- the corroboration a force
+  estimate needs under sensor noise (the observer differentiates the measured velocities: with
+  the robustness campaign's noise a free swing foot's estimate peaks near 100 N). Without torque
+  measurements, a stalled foot within `height_tolerance` of the stance ground estimate or
+  `track_tolerance` above its reference counts as contact by itself.
 
 `TouchdownDetector` gates the evidence (`touchdown_evidence`): only in the descending part of the
 swing (phase >= `min_phase`: right after lift-off the foot is still unloading and the estimate
 lags), only with at least `min_remaining` s of the swing left (the schedule's own touchdown takes
-the rest), and only after `confirm_ticks` consecutive ticks with evidence (a noise spike is not a
-contact). Parameters: `config.EarlyTouchdown`.
+the rest: on flat ground the unloaded foot meets the ground ~12 ms before the planned instant,
+aimed at the loaded stance feet's height), and only after `confirm_ticks` consecutive ticks with
+evidence. Parameters: `config.EarlyTouchdown`; `LocomotionCore._detect_touchdowns` feeds it and
+reports to the schedule; `LocomotionPlanner` runs the observer on its inputs.
 """
 
 from __future__ import annotations
@@ -87,7 +93,6 @@ class FootForceObserver:
         return f if np.all(np.isfinite(f)) else np.zeros(3)
 
 
-
 def touchdown_evidence(params: EarlyTouchdown, phase: float, remaining: float, height: float,
                        above_ref: float, vz_error: float, fz: float | None) -> bool:
     """One tick's evidence that a swinging foot has touched down early.
@@ -121,6 +126,7 @@ class EarlyTouchdownEvent:
     height: float  # m above the stance ground
     force: float  # N, estimated vertical force (nan: not measured)
     source: str  # "force" | "kinematics"
+    position: tuple = ()  # (x, y, z) of the foot's contact point (world) when detected
 
 
 class TouchdownDetector:
@@ -145,8 +151,9 @@ class TouchdownDetector:
         self._count[leg] = 0
 
     def check(self, t: float, leg: str, phase: float, remaining: float, height: float, above_ref: float,
-              vz_error: float, fz: float | None) -> EarlyTouchdownEvent | None:
-        """Feed one tick of a swinging leg (`touchdown_evidence`'s arguments)."""
+              vz_error: float, fz: float | None, position=()) -> EarlyTouchdownEvent | None:
+        """Feed one tick of a swinging leg (`touchdown_evidence`'s arguments; `position`, the
+        foot's, is only recorded in the event)."""
         if not self.params.enabled or not touchdown_evidence(self.params, phase, remaining, height, above_ref,
                                                              vz_error, fz):
             self._count[leg] = 0
@@ -156,4 +163,5 @@ class TouchdownDetector:
             return None
         self._count[leg] = 0
         return EarlyTouchdownEvent(float(t), leg, float(remaining), float(height),
-                                   math.nan if fz is None else float(fz), "kinematics" if fz is None else "force")
+                                   math.nan if fz is None else float(fz), "kinematics" if fz is None else "force",
+                                   tuple(float(x) for x in position))

@@ -5,15 +5,10 @@ and `alma run gripper_circle --backend lcm` as two processes on the default udpm
 this machine only) with a channel prefix of their own, both at `--rt-priority 10`, in real
 time, for `QUICK_S` (2 s) or `FULL_S` (10 s) of the robot's time.
 
-- `round_trip_*`: the robot's figure — from a state going out to the command computed from
-  it arriving back on the robot, in wall-clock time (robot-sim's `loop_latency_*`, see
-  `alma.robot_sim`). It includes robot-sim's own polling: it sleeps the last fraction of a
-  millisecond before each plant step and takes a command that came meanwhile just before the
-  step (so it acts on the same step, but is counted as arriving then).
-- `wire_round_trip_*`: the same pairs as seen by a third process, lcm's `lcm-logger`
-  recording the two channels (its receive timestamps, taken in C as the datagrams arrive):
-  the link plus the controller, without robot-sim's polling. None when the lcm wheel has no
-  lcm-logger.
+- `round_trip_*`: from a state going out to the command computed from it being taken on
+  the robot, in wall-clock time (robot-sim's `loop_latency_*`, see `alma.robot_sim`).
+  robot-sim takes commands between its 1 ms plant steps, so this includes the wait for the
+  next step, when the command can act — up to 1 ms more than the datagram's own trip.
 - `controller_tick_*`: the controller's compute time per state (`lcm_tick_*`).
 
 Every process is killed on the way out, whatever happens. A benchmark: it prints numbers
@@ -54,7 +49,6 @@ def bench_lcm(quick: bool = False) -> dict:
     with tempfile.TemporaryDirectory(prefix="alma_lcm_bench_") as tmp:
         out = Path(tmp)
         summary, metrics = _run_pair(out, prefix, duration)
-        wire = wire_round_trips(out / "run.lcmlog", prefix) if (out / "run.lcmlog").is_file() else None
     results = {
         "machine": machine(),
         "scenario": SCENARIO,
@@ -63,9 +57,6 @@ def bench_lcm(quick: bool = False) -> dict:
         "round_trip_median_ms": summary["loop_latency_median_ms"],
         "round_trip_p99_ms": summary["loop_latency_p99_ms"],
         "round_trip_samples": summary["loop_latency_samples"],
-        "wire_round_trip_median_ms": _percentile(wire, 50),
-        "wire_round_trip_p99_ms": _percentile(wire, 99),
-        "wire_round_trip_samples": None if wire is None else len(wire),
         "controller_tick_median_ms": metrics["lcm_tick_median_ms"],
         "controller_tick_p99_ms": metrics["lcm_tick_p99_ms"],
         "controller_ticks": metrics["lcm_ticks"],
@@ -79,50 +70,9 @@ def bench_lcm(quick: bool = False) -> dict:
     return results
 
 
-def _percentile(values: list[float] | None, q: float) -> float | None:
-    import numpy as np
-
-    return float(np.percentile(values, q)) if values else None
-
-
-def wire_round_trips(log_file: Path, prefix: str) -> list[float]:
-    """Round trips (ms) in an lcm-logger log: each command's receive time minus that of the
-    state it names, for states among the last SEND_TIMES_KEPT (as robot-sim counts them)."""
-    import struct
-
-    import lcm
-
-    from alma.robot_sim import SEND_TIMES_KEPT
-
-    state, command = f"{prefix}STATE", f"{prefix}COMMAND"
-    received: dict[int, int] = {}  # state utime → receive time (µs)
-    out = []
-    for event in lcm.EventLog(str(log_file), "r"):
-        if event.channel == state and len(event.data) >= 16:
-            received.setdefault(struct.unpack(">q", event.data[8:16])[0], event.timestamp)
-            if len(received) > SEND_TIMES_KEPT:
-                del received[next(iter(received))]
-        elif event.channel == command and len(event.data) >= 24:
-            sent = received.get(struct.unpack(">q", event.data[16:24])[0])
-            if sent is not None:
-                out.append((event.timestamp - sent) * 1e-3)
-    return out
-
-
-def _lcm_logger() -> Path | None:
-    """The lcm-logger binary of the lcm wheel (not its Python wrapper, which would outlive a kill)."""
-    try:
-        import lcm
-    except ImportError:
-        return None
-    path = Path(lcm.__file__).resolve().parents[1] / "bin" / "lcm-logger"
-    return path if path.is_file() else None
-
-
 def table(r: dict) -> str:
     kept = r["robot_overruns"] == 0 and r["controller_resyncs"] == 0
-    rows = (("round trip: state sent → its command back", "round_trip"),
-            ("  the same on the wire (lcm-logger)", "wire_round_trip"), ("controller tick", "controller_tick"))
+    rows = (("round trip: state sent → its command taken", "round_trip"), ("controller tick", "controller_tick"))
     return "\n".join([
         f"LCM loop: {r['scenario']} over {r['lcm_url']}, {r['duration_s']:g} s in real time, "
         f"{r['round_trip_samples']} round trips; robot overruns {r['robot_overruns']}, controller re-anchors "
@@ -155,10 +105,6 @@ def _run_pair(out: Path, prefix: str, duration: float) -> tuple[dict, dict]:
         return proc
 
     try:
-        logger_binary, logger = _lcm_logger(), None
-        if logger_binary is not None:
-            logger = start("lcm-logger", [str(logger_binary), f"--lcm-url={DEFAULT_LCM_URL}", f"--channel={prefix}.*",
-                                          "-q", "-f", str(out / "run.lcmlog")])
         robot = start("robot-sim", _alma("robot-sim", SCENARIO, "--channel-prefix", prefix, "--duration",
                                          str(ROBOT_BOUND_S), "--wait-timeout", str(START_TIMEOUT_S),
                                          "--summary", str(summary_file)))
@@ -173,10 +119,6 @@ def _run_pair(out: Path, prefix: str, duration: float) -> tuple[dict, dict]:
                                + _tails(out))
         robot.terminate()  # SIGTERM: robot-sim ends its run and writes its summary
         robot.wait(timeout=30)
-        if logger is not None:
-            time.sleep(0.2)  # lcm-logger flushes every 100 ms
-            logger.terminate()
-            logger.wait(timeout=10)
         if not summary_file.is_file() or not metrics_file.is_file():
             raise RuntimeError("robot-sim or the controller wrote no results\n" + _tails(out))
         return json.loads(summary_file.read_text()), json.loads(metrics_file.read_text())
