@@ -65,71 +65,14 @@ import time
 from typing import Optional, Sequence, Union
 
 import numpy as np
-from scipy.linalg import lapack as _lapack
 
+from alma.control.hqp_factor import LevelFactor
 from alma.control.hqp_task import HQPResult, LevelReport, Task
 from alma.control.qp_backends import QPBackend, get_backend
 
 __all__ = ["Task", "LevelReport", "HQPResult", "HierarchicalQP", "solve"]
 
-_dgeqp3, _dorgqr, _dtrtrs, _dgels = (_lapack.dgeqp3, _lapack.dorgqr, _lapack.dtrtrs,
-                                     _lapack.dgels)
 _EMPTY = np.zeros(0)
-_TRIU = {}
-
-
-def _triu_mask(rows: int, cols: int) -> np.ndarray:
-    m = _TRIU.get((rows, cols))
-    if m is None:
-        m = _TRIU[(rows, cols)] = np.triu(np.ones((rows, cols)))
-    return m
-
-
-class _Factor:
-    """Pivoted QR of Mwᵀ (Mwᵀ P = Q R): rank, minimum-norm least-squares z of Mw z ≈ ew,
-    orthonormal nullspace basis N = Q[:, rank:] (None ≡ identity when rank = 0; possibly 0
-    columns), and the *task-space* coordinates used by the full QP: with z = T v + N t,
-    ‖Mw z − ew‖² = ‖v − c‖² + const, i.e. T = Q1 K⁻¹ whitens the equality part.
-    K = R11ᵀ if the rows are independent (rank = rows), else the R of a QR of R1ᵀ."""
-
-    __slots__ = ("rank", "z", "N", "Q1", "U", "trans", "c")
-
-    def __init__(self, Mw: np.ndarray, ew: np.ndarray, tol: float, nullspace: bool = True):
-        me, r = Mw.shape
-        qr, jpvt, tau, _, info = _dgeqp3(Mw.T)
-        if info != 0:
-            raise np.linalg.LinAlgError(f"dgeqp3 failed (info={info})")
-        dg = np.abs(qr.diagonal())          # non-increasing (column pivoting)
-        rank = dg.shape[0] if dg[-1] > tol else int(np.count_nonzero(dg > tol))
-        self.rank = rank
-        if rank == 0:
-            self.z, self.N = np.zeros(r), None
-            return
-        if not nullspace:   # only Q1 (the range): the last level needs no nullspace basis
-            a = qr[:, :rank]
-            tau = tau[:rank]
-        elif me < r:
-            a = np.zeros((r, r), order="F")
-            a[:, :me] = qr
-        else:
-            a = qr[:, :r]
-        Q, _, info = _dorgqr(a, tau)
-        ep = ew[jpvt - 1]
-        if rank == me:   # independent rows: R11ᵀ y = ep (triangular); v = R11ᵀ y, c = ep
-            y, info = _dtrtrs(qr[:me, :me], ep, trans=1)
-            self.U, self.trans, self.c = qr[:me, :me], 0, ep
-        else:            # conflicting rows: least squares with R1ᵀ (me × rank) = Q̃ R̃
-            lqr, y, info = _dgels((qr[:rank] * _triu_mask(rank, me)).T, ep)
-            y = y[:rank]
-            U = lqr[:rank, :rank] * _triu_mask(rank, rank)
-            self.U, self.trans, self.c = U, 1, U @ y
-        self.Q1 = Q[:, :rank]
-        self.z, self.N = self.Q1 @ y, (Q[:, rank:] if nullspace else None)
-
-    def T(self) -> np.ndarray:
-        """T = Q1 K⁻¹ (r × rank), from one triangular solve."""
-        X, info = _dtrtrs(self.U, np.ascontiguousarray(self.Q1.T), trans=self.trans)
-        return X.T
 
 
 def _c_norm2(t: Task) -> np.ndarray:
@@ -273,7 +216,7 @@ class HierarchicalQP:
             M = A if Z is None else A @ Z
             if me:
                 Mw, ew = (M, e) if sa is None else (M * sa[:, None], e * sa)
-                fac = _Factor(Mw, ew, self.rank_tol * math.sqrt(fro2))
+                fac = LevelFactor(Mw, ew, self.rank_tol * math.sqrt(fro2))
                 rank, z, N = fac.rank, fac.z, fac.N
             else:
                 fac, rank, z, N = None, 0, np.zeros(r), None
@@ -327,7 +270,7 @@ class HierarchicalQP:
                         # direction from the nullspace instead of keeping a degenerate row
                         Gv = G[~keep] if N is None else G[~keep] @ N
                         if Gv.shape[1]:
-                            Nv = _Factor(Gv, np.zeros(Gv.shape[0]), self.rank_tol
+                            Nv = LevelFactor(Gv, np.zeros(Gv.shape[0]), self.rank_tol
                                          * math.sqrt(float(cn2[~keep].sum()))).N
                             if Nv is not None:
                                 N = Nv if N is None else N @ Nv
@@ -384,7 +327,7 @@ class HierarchicalQP:
                 M = A if Z is None else A @ Z
                 if sa is not None:
                     M, e = M * sa[:, None], e * sa
-                fac = _Factor(M, e, self.rank_tol * math.sqrt(fro2), nullspace=k < last)
+                fac = LevelFactor(M, e, self.rank_tol * math.sqrt(fro2), nullspace=k < last)
                 rank = fac.rank
                 if rank:
                     xi = xi + (fac.z if Z is None else Z @ fac.z)
@@ -430,7 +373,7 @@ class HierarchicalQP:
         return HQPResult(xi, True, tuple(reports), None, "ok", time.perf_counter() - t_start)
 
     def _full_qp(self, fac, G, h, sc, Gacc, hacc, r):
-        """The level QP in task-space coordinates z = T v + N t (see :class:`_Factor`):
+        """The level QP in task-space coordinates z = T v + N t (see :class:`LevelFactor`):
 
             min ½‖v − c‖² + ½‖w‖² + ½ε‖t‖²  s.t.  Gs(Tv + Nt) − w ≤ hs,  Gacc(Tv + Nt) ≤ hacc
 
