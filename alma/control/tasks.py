@@ -15,6 +15,7 @@ allocates almost nothing.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Callable, NamedTuple
 
 import numpy as np
@@ -61,11 +62,12 @@ class Structure:
     adaptation: bool  # torso orientation adaptation (eq. 3) on
     floored: tuple[int, ...]  # per limb (legs..., arm): number of floored singular directions
 
-    @property
+    # (cached: the fills read them every tick from the structure their assembly was built for)
+    @cached_property
     def swing(self) -> tuple[int, ...]:
         return tuple(i for i, leg in enumerate(self.legs) if leg not in self.L.stance)
 
-    @property
+    @cached_property
     def stance_idx(self) -> tuple[int, ...]:
         return tuple(self.legs.index(leg) for leg in self.L.stance)
 

@@ -77,7 +77,7 @@ class ComStructure:
         P = params
         self.T, self.flight = T, flight = np.asarray(T, float), np.asarray(flight, bool)
         self.fixed_z, self.n_axes = fixed_z, 2 if fixed_z else 3
-        nseg, nk = len(T), len(T) + 1
+        nk = len(T) + 1
         # free knot states of one axis: p, v after every stance segment, a unless flight follows
         nxt = np.append(flight[1:], False)
         free = np.zeros((nk, 3), dtype=bool)

@@ -113,10 +113,7 @@ class VectorNoise(LeafSystem):
     def _sample(self, context, state):
         k = int(round(context.get_time() * self._rate))
         rng = np.random.default_rng([self._seed, self._stream, k])
-        state.get_mutable_vector(self._noise).SetFromVector(rng.normal(0.0, self._sigma, self._noise_size()))
-
-    def _noise_size(self) -> int:
-        return self._in.size()
+        state.get_mutable_vector(self._noise).SetFromVector(rng.normal(0.0, self._sigma, self._in.size()))
 
     def _output(self, context, output: BasicVector):
         output.SetFromVector(self._in.Eval(context) + context.get_discrete_state(self._noise).value())

@@ -9,7 +9,6 @@ import numpy as np
 from pydrake.geometry import (
     Box,
     CollisionFilterDeclaration,
-    GeometrySet,
     HalfSpace,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
