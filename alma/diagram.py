@@ -55,6 +55,9 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
     builder.AddNamedSystem("station", station.diagram)
     ports.check_station(station.diagram, ports.PortSizes(station.model.nq, station.model.nv, station.model.n_joints))
     controller = builder.AddSystem(make_controller(scenario, station.model))
+    if controller.HasInputPort(ports.MEASURED_JOINT_TORQUES) and station.diagram.HasOutputPort(ports.MEASURED_JOINT_TORQUES):
+        builder.Connect(station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
+                        controller.GetInputPort(ports.MEASURED_JOINT_TORQUES))
     if controller.HasInputPort("estimated_state"):
         builder.Connect(
             station.diagram.GetOutputPort(ports.ESTIMATED_STATE), controller.GetInputPort("estimated_state")

@@ -5,7 +5,8 @@ controller's counters.
 Keys: com_rms_error_m (horizontal), torso_height_rms_error_m, torso_rms_error_rad,
 gripper_rms_error_m, gripper_max_error_m, gripper_rms_error_rad, gripper_oscillation_m
 (peak-to-peak about the trend over the last 2 s), qp_failures,
-fallback_ticks, clamp_ticks, wbc_solve_time_median_us, and with a grasped world-fixed
+fallback_ticks, fallback_engagements / fallback_first_s / fallback_first_reason (when it
+engaged), clamp_ticks, wbc_solve_time_median_us, and with a grasped world-fixed
 object wrench_tracking_rel_error (judged by the plant's weld reaction, not the controller).
 Errors skip the first `settle_s`.
 """
@@ -65,6 +66,10 @@ def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
         out["fallback_ticks"] = int(status[3, -1])
         out["clamp_ticks"] = int(status[4, -1])
         out["wbc_solve_time_median_us"] = float(np.median(status[1, 1:]) * 1e6) if status.shape[1] > 1 else 0.0
+    events = getattr(built.controller, "fallback_events", None)
+    if events:
+        out["fallback_engagements"] = len(events)
+        out["fallback_first_s"], out["fallback_first_reason"] = events[0]
     for name, log in logs.items():
         if name.startswith("grasp_wrench_") and "gripper_wrench_ref" in logs:
             out["wrench_tracking_rel_error"] = wrench_tracking_error(

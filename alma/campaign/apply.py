@@ -14,13 +14,20 @@ PAYLOAD_NAME = "campaign_payload"
 
 
 def trial_scenario(trial: Trial, duration: float | None = None):
-    """The scenario of a trial (outputs off: a campaign writes metrics, not replays)."""
+    """The scenario of a trial (outputs off: a campaign writes metrics, not replays).
+
+    The payload is unmodelled mass at the gripper: the mass of the object a scenario carries
+    (a grasped free object, as `payload_human`'s box), else a 12 cm cube welded 7 cm ahead of
+    the gripper frame."""
     s = load_scenario(trial.scenario)
     s.name = f"{s.name}-trial{trial.index}"
     if duration is not None:
         s.duration = float(duration)
     s.ground_friction = float(trial.friction)
-    if trial.payload_kg > 0:
+    carried = [o for o in s.scene_objects if o.grasp and o.attach == "free"]
+    if carried and trial.payload_kg > 0:  # the scenario carries an object: the trial's payload is its mass
+        carried[0].mass_kg = float(trial.payload_kg)
+    elif trial.payload_kg > 0:  # else a payload welded to the gripper
         s.scene_objects.append(SceneObject(
             name=PAYLOAD_NAME, file="payload_3kg.sdf", relative_to="gripper", xyz=[0.07, 0.0, 0.0],
             attach="gripper", mass_kg=float(trial.payload_kg)))

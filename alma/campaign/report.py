@@ -11,6 +11,11 @@ from alma.campaign.runner import TrialResult
 from alma.campaign.trials import Envelope, Trial
 
 
+# The acceptance: none of these inside the nominal envelope (a fallback tick or a task
+# criterion missed is a failure of the trial, not of this check).
+SAFETY_REASONS = ("fell", "nan", "torque limits", "joint limits", "error")
+
+
 def summarize(results: list[TrialResult], env: Envelope) -> dict:
     def rate(rs):
         return {"trials": len(rs), "successes": sum(r.success for r in rs),
@@ -32,6 +37,7 @@ def summarize(results: list[TrialResult], env: Envelope) -> dict:
         "by_scenario": {k: rate(v) for k, v in sorted(by_scenario.items())},
         "failure_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
         "nominal_failures": [r.trial["index"] for r in nominal if not r.success],
+        "nominal_safety_failures": [r.trial["index"] for r in nominal if set(r.reasons) & set(SAFETY_REASONS)],
     }
 
 
@@ -59,8 +65,12 @@ def write_report(out: Path, results: list[TrialResult], env: Envelope, meta: dic
         s = summary[key]
         rate = "–" if s["success_rate"] is None else f"{100 * s['success_rate']:.1f} %"
         lines.append(f"| {label}: {s['trials']} | {s['successes']} | {rate} |")
+    unsafe = summary["nominal_safety_failures"]
     lines += ["", f"Nominal envelope: μ ≥ {env.nominal_friction_min}, payload ≤ {env.nominal_payload_max_kg} kg, "
-              f"push impulse ≤ {env.nominal_push_impulse_max_ns} N·s.", "", "| scenario | trials | success rate |",
+              f"push impulse ≤ {env.nominal_push_impulse_max_ns} N·s.", "",
+              f"**Acceptance** (no fall, NaN, error, torque- or joint-limit violation inside the nominal envelope): "
+              + ("met." if not unsafe else f"not met, trials {unsafe}."),
+              "", "| scenario | trials | success rate |",
               "|---|---|---|"]
     for name, s in summary["by_scenario"].items():
         lines.append(f"| {name} | {s['trials']} | {100 * s['success_rate']:.1f} % |")

@@ -25,9 +25,10 @@ class TrialResult:
     error: str = ""
 
 
-def judge(scenario: str, metrics: dict) -> list[str]:
+def judge(scenario: str, metrics: dict, full_length: bool = True) -> list[str]:
     """Why a run failed (empty: success). Every scenario: no fall, no NaN, no torque-limit
-    violation, no solver failure or fallback; plus the scenario's own criterion."""
+    violation, no solver failure or fallback; plus the scenario's own criterion (the door's
+    opening only over the scenario's full duration: a shortened trial cannot open it)."""
     reasons = []
     if metrics.get("fell"):
         reasons.append("fell")
@@ -43,7 +44,7 @@ def judge(scenario: str, metrics: dict) -> list[str]:
         reasons.append("fallback")
     if metrics.get("box_dropped"):
         reasons.append("box dropped")
-    if "door_angle_max_deg" in metrics and metrics["door_angle_max_deg"] < 70.0:
+    if full_length and "door_angle_max_deg" in metrics and metrics["door_angle_max_deg"] < 70.0:
         reasons.append("door not opened")
     if "gripper_max_deviation_m" in metrics and metrics["gripper_max_deviation_m"] > 0.05:
         reasons.append("gripper lost its pose")
@@ -58,8 +59,12 @@ def run_trial(trial_dict: dict, duration: float | None = None) -> TrialResult:
         from alma.run import RunOptions, run
 
         trial = Trial(**trial_dict)
-        metrics = run(trial_scenario(trial, duration), RunOptions()).metrics
-        reasons = judge(trial.scenario, metrics)
+        scenario = trial_scenario(trial)
+        full_length = duration is None or duration >= scenario.duration
+        if duration is not None:
+            scenario.duration = float(duration)
+        metrics = run(scenario, RunOptions()).metrics
+        reasons = judge(trial.scenario, metrics, full_length)
         return TrialResult(trial_dict, not reasons, reasons, _plain(metrics), time.perf_counter() - t0)
     except Exception as e:  # a broken trial is a failed trial, reported with its traceback
         return TrialResult(trial_dict, False, ["error"], {}, time.perf_counter() - t0,

@@ -20,11 +20,13 @@ from scipy.linalg.lapack import dpotrf as _dpotrf
 
 from alma.control.gravity import contact_gravity_compensation
 from alma.control.hqp import HierarchicalQP
-from alma.control.references import WbcReferences
+from alma.control.references import GRIPPER_MOTION, WbcReferences
 from alma.control.assembly import assemble
 from alma.control.tasks import Layout, Limb, Structure, Tick, floor_limb_jacobians, support_jacobian, wrench_mode
 from alma.control.terms import DynamicsTerms, Terms
 from alma.control.wbc_config import TASK_NAMES, Wbc
+from alma.estimation.limb_observer import LimbForceObserver
+from alma.estimation.payload import PayloadIdentifier, add_point_mass, point_mass_terms
 from alma.robot.model import RobotModel
 
 STATUS_OK, STATUS_LOWER_LEVEL_FAILED, STATUS_FALLBACK = 0, 1, 2
@@ -106,6 +108,16 @@ class WholeBodyControl:
         for k, cols in enumerate(self._leg_col_list):
             self._leg_mask[3 * k : 3 * k + 3, c : c + len(cols)] = 1.0
             c += len(cols)
+        # An unmodelled gripper payload, identified from the arm's torques and carried (config.payload)
+        pc = config.payload
+        self._arm_act = np.array([model.actuator_index[j] for j in model.arm_joints])
+        self._tau_u = np.zeros(model.nv)  # Sᵀτ on the arm's rows
+        self._tau_last = np.zeros(model.n_joints)  # the last command: τ_meas when none is given
+        self._ticks = 0
+        self.payload = self._arm_observer = None
+        if pc.enabled:
+            self._arm_observer = LimbForceObserver({"arm": self._limb_cols["arm"]}, pc.observer_gain, damping=0.02)
+            self.payload = PayloadIdentifier(pc.time_constant_s, pc.max_mass_kg, pc.max_offset_m, pc.until_s)
         s2 = config.sigma_min**2
         self._s2I_legs = s2 * np.eye(n_l)
         self._s2I_arm = s2 * np.eye(len(self._limb_cols["arm"]))
@@ -151,16 +163,39 @@ class WholeBodyControl:
             a = self._assemblies[S] = assemble(self.config.levels, S, self.config, self._limb_cols)
         return a
 
-    def step(self, q: np.ndarray, u: np.ndarray, refs: WbcReferences) -> WbcOutput:
+    def _carry_payload(self, t: Terms, refs: WbcReferences, tau_measured, now: float) -> None:
+        """Identify the gripper payload (arm momentum observer → `PayloadIdentifier`) and put its
+        point mass into M, h and g (alma.estimation.payload)."""
+        tau = self._tau_last if tau_measured is None else tau_measured
+        if not math.isfinite(float(np.sum(tau))):
+            tau = self._tau_last
+        rows = self._limb_cols["arm"]
+        self._tau_u[rows] = tau[self._arm_act]
+        obs = self._arm_observer
+        obs.update(now, t.M, t.h, t.u, self._tau_u)
+        R_WG = t.X_WG.rotation().matrix()
+        free = refs.gripper_mode == GRIPPER_MOTION and not refs.contact[len(self.model.legs)]
+        self.payload.update(now, obs.force("arm", t.J_G), R_WG, active=free)
+        if self.payload.mass > 0.0:
+            J_p, Jdu_p = point_mass_terms(t.J_G, t.Jdu_G, t.V_WG, R_WG, self.payload.c_G)
+            t.M, t.h, t.g = add_point_mass(t.M, t.h, t.g, self.payload.mass, J_p, Jdu_p)
+
+    def step(self, q: np.ndarray, u: np.ndarray, refs: WbcReferences, tau_measured: np.ndarray | None = None,
+             now: float | None = None) -> WbcOutput:
+        """One tick at (q, u) with the references; `tau_measured`: the joint torques measured
+        over the last period (default: the last command), `now`: the time (default: ticks / rate)."""
         t0 = time.perf_counter()
+        self._ticks += 1
         if not (math.isfinite(float(q.sum())) and math.isfinite(float(u.sum()))):
             return self._fallback(None, "non-finite estimated state", t0)
         t = self.terms.update(q, u)
         self.last_terms = t
-        t1 = time.perf_counter()
         cfg = self.config
         if np.abs(u[6:]).max() > cfg.abort_joint_speed or t.R_WB[2, 2] < self._cos_abort_tilt:
             return self._fallback(t, "falling: joint speed or base tilt beyond the abort limits", t0)
+        if self.payload is not None:
+            self._carry_payload(t, refs, tau_measured, (self._ticks - 1) / cfg.rate_hz if now is None else now)
+        t1 = time.perf_counter()
         contact = refs.contact
         key = (tuple(bool(c) for c in contact), refs.gripper_mode)
         layout = self._layouts.get(key)
@@ -204,6 +239,7 @@ class WholeBodyControl:
         for level in assembled[: len(result.levels)]:
             level.errors(xi, errors)
         self._q_hold = q[7:].copy()
+        self._tau_last = tau
         t4 = time.perf_counter()
         return WbcOutput(
             tau=tau,
@@ -241,6 +277,7 @@ class WholeBodyControl:
             tau_g, _ = contact_gravity_compensation(t.g, J_c)
             tau = tau_g + FALLBACK_KP * (self._q_hold - t.q[7:]) - FALLBACK_KD * t.u[6:]
             tau = np.clip(np.nan_to_num(tau, nan=0.0, posinf=0.0, neginf=0.0), -self._tau_max, self._tau_max)
+        self._tau_last = tau
         return WbcOutput(
             tau=tau,
             wrenches=np.zeros(3 * len(self.model.legs) + 6),

@@ -66,6 +66,20 @@ def _default_levels() -> list[list[str]]:
 
 
 @dataclass
+class PayloadCompensation:
+    """An unmodelled gripper payload identified from the arm's measured joint torques, its weight
+    then carried as a known external wrench (`alma.estimation.payload`). Identification runs in
+    gripper motion mode from the start until `until_s` (`.inf`: always), then the estimate is held."""
+
+    enabled: bool = True
+    until_s: float = 2.0
+    observer_gain: float = 25.0  # K_O (1/s) of the arm's momentum observer (low: velocity noise)
+    time_constant_s: float = 0.15  # low-pass of m̂ and ĉ
+    max_mass_kg: float = 6.0
+    max_offset_m: float = 0.3  # |ĉ| bound (gripper frame)
+
+
+@dataclass
 class Wbc:
     """Whole-body controller by hierarchical optimization over ξ = [u̇; λ] (Sec. IV)."""
 
@@ -90,3 +104,4 @@ class Wbc:
     # scaled by 1 + U(−e, e), drawn from `model_mass_seed`. The simulated robot is unchanged.
     model_mass_error: float = 0.0
     model_mass_seed: int = 0
+    payload: PayloadCompensation = field(default_factory=PayloadCompensation)

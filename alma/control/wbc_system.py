@@ -6,6 +6,7 @@ are held until the next tick. Reference inputs that are not connected hold the c
 measured at the first tick (a WBC with no references stands still); an unconnected
 `contact_state` means all feet in contact and the gripper free.
 
+Optional input: `measured_joint_torques` (18; the payload observer's, else the last command).
 Outputs: `actuation` (18 τ_d), `contact_wrenches` (λ*: 4 × 3 foot forces + gripper wrench),
 `task_errors` (one per name in `wbc_config.TASK_NAMES`), `status` ([status code, solve time s,
 QP failures, fallback ticks, clamp ticks] — the last three are totals since the start).
@@ -26,7 +27,7 @@ from alma.control.wbc_config import TASK_NAMES, Wbc
 from alma.robot.model import load_robot_model
 
 STATUS_SIZE = 5
-
+MAX_EVENTS = 100  # fallback engagements kept for the metrics
 
 
 
@@ -40,6 +41,9 @@ class WholeBodyController(LeafSystem):
         self._config = config
         self._state_port = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
         self._ref_ports = {name: self.DeclareVectorInputPort(name, size) for name, size in PORT_SIZES.items()}
+        # optional: the joint torques measured over the last period (the payload observer's
+        # input; unconnected, the controller's own last command stands in)
+        self._tau_port = self.DeclareVectorInputPort("measured_joint_torques", model.n_joints)
         n = model.n_joints
         self._tau = self.DeclareDiscreteState(n)
         self._wrench = self.DeclareDiscreteState(3 * len(model.legs) + 6)
@@ -56,6 +60,9 @@ class WholeBodyController(LeafSystem):
         self.DeclareStateOutputPort("status", self._status)
         self.last_output = None
         self.last_update_s: float | None = None
+        # (time, message) each time the fallback engages: why the controller went safe
+        self.fallback_events: list[tuple[float, str]] = []
+        self._in_fallback = False
         self._hold_cache = None  # (packed hold vector, its WbcReferences)
         self._connected_for = weakref.WeakKeyDictionary()  # context -> which reference inputs have values
 
@@ -128,8 +135,13 @@ class WholeBodyController(LeafSystem):
             out = self.core._fallback(self.core.terms.update(q, u), f"non-finite input on port {bad!r}",
                                       time.perf_counter())
         else:
-            out = self.core.step(q, u, refs)
+            tau_m = self._tau_port.Eval(context) if self._tau_port.HasValue(context) else None
+            out = self.core.step(q, u, refs, tau_m, float(context.get_time()))
         self.last_output = out
+        fallback = out.status == STATUS_FALLBACK
+        if fallback and not self._in_fallback and len(self.fallback_events) < MAX_EVENTS:
+            self.fallback_events.append((float(context.get_time()), out.message))
+        self._in_fallback = fallback
         status = context.get_discrete_state(self._status).get_value().copy()
         status[0] = out.status
         status[1] = out.solve_time_s

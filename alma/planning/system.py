@@ -8,7 +8,7 @@ schedule), steps the core and stores the WBC references, output as state (zero-o
 which reads them one tick later, tracks them without lag.
 
 The optional `measured_joint_torques` input (n_τ, actuator order; the station's) feeds a
-momentum observer of the foot contact forces (`touchdown.FootForceObserver`), the force evidence
+momentum observer of the foot contact forces (`estimation.limb_observer.LimbForceObserver`), the force evidence
 of the early touchdown detection; unconnected, only the foot kinematics are used. The planner
 never reads the simulator's contact results.
 
@@ -27,7 +27,7 @@ from alma.control.references import PORT_SIZES
 from alma.control.terms import DynamicsTerms
 from alma.planning.config import Locomotion
 from alma.planning.locomotion import Command, LocomotionCore
-from alma.planning.touchdown import FootForceObserver
+from alma.estimation.limb_observer import LimbForceObserver
 from alma.robot.model import load_robot_model
 
 COMMAND_LIMIT = 1.5
@@ -55,7 +55,7 @@ class LocomotionPlanner(LeafSystem):
         self._gait_port = self.DeclareVectorInputPort("gait_command", 1)
         self._torque_port = self.DeclareVectorInputPort("measured_joint_torques", model.n_joints)
         self._tau_rows = np.array([model.v_start[j] for j in model.joint_names])  # τ -> u layout (Sᵀτ)
-        self._observer = FootForceObserver({leg: [model.v_start[j] for j in model.leg_joints[leg]] for leg in model.legs},
+        self._observer = LimbForceObserver({leg: [model.v_start[j] for j in model.leg_joints[leg]] for leg in model.legs},
                                            config.early_touchdown.observer_gain)
         self.gait_names = tuple(self.core.gaits)
         self._refs = {name: self.DeclareDiscreteState(PORT_SIZES[name]) for name in OUTPUTS}

@@ -6,8 +6,8 @@ the planner re-plans the footholds and the COM on the new support. The evidence 
 robot's `estimated_state` and `measured_joint_torques` only -- never from the simulator's contact
 results -- through two channels:
 
-* **Foot force** (`FootForceObserver`): the generalized-momentum observer (De Luca's residual, as
-  in `alma/manipulation/contact_estimation.py`) on the rows of one leg's joints. With
+* **Foot force** (`alma.estimation.limb_observer.LimbForceObserver`): the generalized-momentum
+  observer (De Luca's residual) on the rows of one leg's joints. With
   ``M u' + h = S^T tau + sum_i J_i^T lambda_i`` and every foot Jacobian zero outside the base and its
   own leg's joint columns, the rows of leg i's joints hold that foot's force alone,
   ``r_i = J_i,j^T lambda_i`` (J_i,j: 3 x 3, invertible away from a stretched knee). Discretised over
@@ -41,56 +41,6 @@ import numpy as np
 
 from alma.planning.config import EarlyTouchdown
 from alma.planning.swing import detect_touchdown
-
-
-class FootForceObserver:
-    """Per-leg contact force estimates from the measured state and joint torques.
-
-    ``leg_rows``: leg -> indices (3,) of the leg's joints in the generalized velocity u.
-    `update` takes one tick's (t, M, h, u, tau_u) -- tau_u the measured joint torques placed in
-    u's layout (S^T tau) -- and `force(leg, J_foot)` returns the estimated force (3,) of the
-    environment on the foot, world frame, from the leg's residual and its foot Jacobian (3 x nv)
-    at the current tick. Before two ticks have been seen the estimate is zero.
-    """
-
-    def __init__(self, leg_rows: dict[str, np.ndarray], gain: float):
-        if not (math.isfinite(gain) and gain > 0.0):
-            raise ValueError(f"observer gain must be > 0, got {gain}")
-        self.gain = float(gain)
-        self.leg_rows = {leg: np.asarray(rows, int) for leg, rows in leg_rows.items()}
-        self.reset()
-
-    def reset(self) -> None:
-        self._t = None
-        self._M = self._h = self._u = None
-        self.r = {leg: np.zeros(3) for leg in self.leg_rows}
-
-    @property
-    def running(self) -> bool:
-        return self._M is not None
-
-    def update(self, t: float, M: np.ndarray, h: np.ndarray, u: np.ndarray, tau_u: np.ndarray) -> None:
-        """One tick; a repeated (non-advancing) t only refreshes the stored state."""
-        if self._t is not None and t > self._t + 1e-9:
-            dt = t - self._t
-            alpha = min(self.gain * dt, 1.0)
-            du = (u - self._u) / dt
-            for leg, idx in self.leg_rows.items():
-                raw = self._M[leg] @ du + self._h[idx] - tau_u[idx]
-                self.r[leg] = (1.0 - alpha) * self.r[leg] + alpha * raw
-        self._t = float(t)
-        self._M = {leg: M[idx].copy() for leg, idx in self.leg_rows.items()}  # the legs' rows only
-        self._h = np.asarray(h, float).copy()
-        self._u = np.asarray(u, float).copy()
-
-    def force(self, leg: str, J_foot: np.ndarray) -> np.ndarray:
-        """Estimated force (3,) of the environment on `leg`'s foot (world frame)."""
-        A = np.asarray(J_foot, float)[:, self.leg_rows[leg]].T  # J_j^T, 3 x 3
-        try:
-            f = np.linalg.solve(A, self.r[leg])
-        except np.linalg.LinAlgError:
-            return np.zeros(3)
-        return f if np.all(np.isfinite(f)) else np.zeros(3)
 
 
 def touchdown_evidence(params: EarlyTouchdown, phase: float, remaining: float, height: float,

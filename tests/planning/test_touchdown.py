@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from alma.planning.config import EarlyTouchdown
-from alma.planning.touchdown import FootForceObserver, TouchdownDetector, touchdown_evidence
+from alma.estimation.limb_observer import LimbForceObserver
+from alma.planning.touchdown import TouchdownDetector, touchdown_evidence
 
 
 # ------------------------------------------------------------------ observer
@@ -42,7 +43,7 @@ def test_observer_recovers_each_foot_force_from_its_leg_rows(robot):
     udot = np.linalg.solve(t.M, tau_u + ext - t.h)  # M u' + h = S^T tau + J^T lambda
     dt = 0.0025
     for gain, ticks, tol in ((1.0 / dt, 2, 1e-6), (100.0, 120, 1e-3)):
-        obs = FootForceObserver(_leg_rows(model), gain)
+        obs = LimbForceObserver(_leg_rows(model), gain)
         u = t.u.copy()
         for k in range(ticks):  # the same (q, M, h) each tick: a consistent discrete trajectory
             obs.update(k * dt, t.M, t.h, u, tau_u)
@@ -50,7 +51,7 @@ def test_observer_recovers_each_foot_force_from_its_leg_rows(robot):
         for leg in model.legs:
             np.testing.assert_allclose(obs.force(leg, t.J_feet[leg]), lam[leg], rtol=tol, atol=tol * 200)
     # the first-order filter: after one tick at a = K_O dt = 0.25, a quarter of the step
-    obs = FootForceObserver(_leg_rows(model), 100.0)
+    obs = LimbForceObserver(_leg_rows(model), 100.0)
     obs.update(0.0, t.M, t.h, t.u, tau_u)
     assert not np.any(obs.force("LF", t.J_feet["LF"]))
     obs.update(dt, t.M, t.h, t.u + dt * udot, tau_u)
@@ -58,7 +59,7 @@ def test_observer_recovers_each_foot_force_from_its_leg_rows(robot):
     obs.reset()
     assert not obs.running and not np.any(obs.r["LF"])
     with pytest.raises(ValueError, match="gain"):
-        FootForceObserver(_leg_rows(model), 0.0)
+        LimbForceObserver(_leg_rows(model), 0.0)
 
 
 def test_observer_is_zero_for_a_free_swing(robot):
@@ -66,7 +67,7 @@ def test_observer_is_zero_for_a_free_swing(robot):
     model, t = _robot_terms(robot)
     tau_u = np.zeros(model.nv)
     tau_u[[model.v_start[j] for j in model.joint_names]] = 5.0
-    obs = FootForceObserver(_leg_rows(model), 100.0)
+    obs = LimbForceObserver(_leg_rows(model), 100.0)
     udot = np.linalg.solve(t.M, tau_u - t.h)
     for k in range(40):
         obs.update(k * 0.0025, t.M, t.h, t.u + k * 0.0025 * udot, tau_u)
