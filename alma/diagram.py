@@ -27,6 +27,7 @@ class Built:
     references: object = None  # the reference source, when the scenario scripts references
     manipulation: object = None  # `alma.manipulation.wiring.Manipulation`, with manipulation blocks
     monitors: list = field(default_factory=list)  # Simulator monitors (sim-only grasps); `alma.run` installs them
+    true_state_log: object = None  # VectorLogSink of the simulated robot's true state (sim only)
 
 
 def make_controller(scenario: Scenario, model):
@@ -89,11 +90,15 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
             logs[f"grasp_wrench_{obj.name}"] = _grasp_meter(builder, station, obj, period)
     state_log = LogVectorOutput(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), builder, period)
     state_log.set_name("state_log")
+    true_log = None
+    if scenario.sensing.noisy and station.diagram.HasOutputPort(ports.SIM_TRUE_STATE):  # truth ≠ estimate
+        true_log = LogVectorOutput(station.diagram.GetOutputPort(ports.SIM_TRUE_STATE), builder, period)
+        true_log.set_name("true_state_log")
     torque_log = LogVectorOutput(torque_port, builder, period)
     torque_log.set_name("torque_log")
     diagram = builder.Build()
     diagram.set_name(scenario.name or "alma")
-    return Built(diagram, station, controller, state_log, torque_log, logs, references, manip, monitors)
+    return Built(diagram, station, controller, state_log, torque_log, logs, references, manip, monitors, true_log)
 
 
 def _connect_applied_forces(builder, station, sources) -> None:

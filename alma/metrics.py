@@ -1,4 +1,5 @@
-"""Run metrics, computed from the logged estimated state and commanded torques.
+"""Run metrics, computed from the logged state and commanded torques (`alma.run` passes the
+simulated true state when the sensing is noisy, and says which in `metrics_state`).
 
 `metrics.json` is one flat JSON object. Keys every run writes:
 sim_time_s, wall_time_s, real_time_factor, base_position_final, max_base_height_drift_m,

@@ -72,15 +72,18 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
 
     state_log = built.state_log.FindLog(context)
     torque_log = built.torque_log.FindLog(context)
+    # falls and limits are judged on the simulated truth when sensing is noisy, not on the estimate
+    judged = built.true_state_log.FindLog(context) if built.true_state_log is not None else state_log
     metrics = compute_metrics(
         built.station.model,
-        state_log.sample_times(),
-        state_log.data(),
+        judged.sample_times(),
+        judged.data(),
         torque_log.data(),
         wall,
         scenario.fall_height_fraction,
         scenario.fall_tilt_rad,
     )
+    metrics["metrics_state"] = "true" if built.true_state_log is not None else "estimated"
     if built.logs:
         from alma.metrics_wbc import compute_wbc_metrics
 

@@ -247,6 +247,8 @@ def _check_values(s: Scenario, source: str) -> None:
         problems.append(("plant.time_step", f"must be > 0 (a discrete plant), got {s.plant.time_step}"))
     if not 0 < s.controller.rate_hz <= 10_000:
         problems.append(("controller.rate_hz", f"must be in (0, 10000] Hz, got {s.controller.rate_hz}"))
+    if isinstance(s.controller, Wbc):
+        problems += s.controller.payload.problems()
     if len(s.initial_pose.base_xy) != 2:
         problems.append(("initial_pose.base_xy", f"needs 2 values, got {len(s.initial_pose.base_xy)}"))
     for i, obj in enumerate(s.scene_objects):

@@ -20,6 +20,7 @@ FIELDS = [
     ("ground_friction: {v}", "ground_friction"),
     ("controller: !Wbc {{rate_hz: {v}}}", "rate_hz"),
     ("controller: !Wbc {{sigma_min: {v}}}", "sigma_min"),
+    ("controller: !Wbc {{payload: {{time_constant_s: {v}}}}}", "time_constant_s"),
     ("controller: !Wbc {{gains: {{com_xy: {{kp: [{v}]}}}}}}", "kp"),
     ("controller: !JointPd {{kp_leg: {v}}}", "kp_leg"),
     ("pushes: [{{t: 1.0, duration: {v}, force: [1, 0, 0]}}]", "duration"),

@@ -72,11 +72,21 @@ def test_reach_singular_stays_calm():
     assert chatter.max() < 0.5  # N·m per 2.5 ms tick
 
 
-def test_payload_stand_keeps_standing():
-    m = simulate("payload_stand").metrics
+def test_payload_stand_identifies_and_carries_the_payload():
+    """3 kg welded 7 cm ahead of the gripper, unknown to the controller: identified from the arm's
+    torques (mass within 3 %, COM within 1 cm), then carried: after the first second the gripper
+    stays within 1 cm of where it started (without identification it sags by centimetres)."""
+    result = simulate("payload_stand")
+    m = result.metrics
     assert_healthy(m)
     assert m["max_base_height_drift_m"] < 0.03
     assert m["max_roll_rad"] < 0.05 and m["max_pitch_rad"] < 0.05
+    payload = result.built.controller.core.payload
+    assert payload.mass == pytest.approx(3.0, rel=0.03)
+    assert np.linalg.norm(payload.c_G - [0.07, 0.0, 0.0]) < 0.01
+    _, p0 = gripper_positions(result)
+    _, p = gripper_positions(result, t_from=1.0)
+    assert np.linalg.norm(p - p0[0], axis=1).max() < 0.01
 
 
 # reach_ground with/without torso adaptation: tests/test_experiments.py (reach_torso_adaptation).

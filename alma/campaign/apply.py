@@ -17,8 +17,8 @@ def trial_scenario(trial: Trial, duration: float | None = None):
     """The scenario of a trial (outputs off: a campaign writes metrics, not replays).
 
     The payload is unmodelled mass at the gripper: the mass of the object a scenario carries
-    (a grasped free object, as `payload_human`'s box), else a 12 cm cube welded 7 cm ahead of
-    the gripper frame."""
+    (a grasped free object, as `payload_human`'s box), else the mass of a 12 cm cube (no collision geometry:
+    it does not block a handle) welded 7 cm ahead of the gripper frame."""
     s = load_scenario(trial.scenario)
     s.name = f"{s.name}-trial{trial.index}"
     if duration is not None:
@@ -29,7 +29,7 @@ def trial_scenario(trial: Trial, duration: float | None = None):
         carried[0].mass_kg = float(trial.payload_kg)
     elif trial.payload_kg > 0:  # else a payload welded to the gripper
         s.scene_objects.append(SceneObject(
-            name=PAYLOAD_NAME, file="payload_3kg.sdf", relative_to="gripper", xyz=[0.07, 0.0, 0.0],
+            name=PAYLOAD_NAME, file="payload_mass.sdf", relative_to="gripper", xyz=[0.07, 0.0, 0.0],
             attach="gripper", mass_kg=float(trial.payload_kg)))
     if trial.push_impulse_ns > 0 and trial.push_time_s < s.duration:
         a = math.radians(trial.push_direction_deg)

@@ -69,7 +69,7 @@ def _default_levels() -> list[list[str]]:
 class PayloadCompensation:
     """An unmodelled gripper payload identified from the arm's measured joint torques, its weight
     then carried as a known external wrench (`alma.estimation.payload`). Identification runs in
-    gripper motion mode from the start until `until_s` (`.inf`: always), then the estimate is held."""
+    gripper motion mode from the start until `until_s` (1e9: always), then the estimate is held."""
 
     enabled: bool = True
     until_s: float = 2.0
@@ -77,6 +77,16 @@ class PayloadCompensation:
     time_constant_s: float = 0.15  # low-pass of m̂ and ĉ
     max_mass_kg: float = 6.0
     max_offset_m: float = 0.3  # |ĉ| bound (gripper frame)
+
+    def problems(self, prefix: str = "controller.payload") -> list[tuple[str, str]]:
+        """(field, why) for each parameter out of its range."""
+        out = []
+        for name in ("observer_gain", "time_constant_s", "max_mass_kg", "max_offset_m"):
+            if not getattr(self, name) > 0:
+                out.append((f"{prefix}.{name}", f"must be > 0, got {getattr(self, name)}"))
+        if not self.until_s >= 0:
+            out.append((f"{prefix}.until_s", f"must be >= 0 s, got {self.until_s}"))
+        return out
 
 
 @dataclass

@@ -22,11 +22,12 @@ SIM_CONTACT_RESULTS = "sim_contact_results"  # output: ContactResults (evaluatio
 SIM_QUERY_OBJECT = "sim_query_object"  # output: SceneGraph QueryObject (visualisation only)
 SIM_REACTION_FORCES = "sim_reaction_forces"  # output: joint reaction forces (evaluation only)
 SIM_BODY_POSES = "sim_body_poses"  # output: body poses (evaluation only)
+SIM_TRUE_STATE = "sim_true_state"  # output: the robot's true [q; v], before sensing (evaluation only)
 
 CONTROLLER_INPUTS = (ACTUATION,)
 CONTROLLER_OUTPUTS = (ESTIMATED_STATE, MEASURED_JOINT_TORQUES)
 SIM_ONLY_INPUTS = (SIM_APPLIED_SPATIAL_FORCE,)
-SIM_ONLY_OUTPUTS = (SIM_CONTACT_RESULTS, SIM_QUERY_OBJECT, SIM_REACTION_FORCES, SIM_BODY_POSES)
+SIM_ONLY_OUTPUTS = (SIM_CONTACT_RESULTS, SIM_QUERY_OBJECT, SIM_REACTION_FORCES, SIM_BODY_POSES, SIM_TRUE_STATE)
 
 
 @dataclass(frozen=True)

@@ -68,6 +68,7 @@ def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None 
     builder.ExportOutput(scene_graph.get_query_output_port(), ports.SIM_QUERY_OBJECT)
     builder.ExportOutput(plant.get_reaction_forces_output_port(), ports.SIM_REACTION_FORCES)
     builder.ExportOutput(plant.get_body_poses_output_port(), ports.SIM_BODY_POSES)
+    builder.ExportOutput(plant.get_state_output_port(robot), ports.SIM_TRUE_STATE)
 
     visualizer = None
     if meshcat is not None:

@@ -50,10 +50,20 @@ def test_a_trial_scenario_carries_every_perturbation():
     assert not s.outputs.record
 
 
+def test_a_carried_object_takes_the_trial_payload_as_its_mass():
+    """payload_human carries a box: the trial's payload is the box's mass, not a second load."""
+    t = draw_trial(3, 1, ["payload_human"], Envelope())
+    s = trial_scenario(t)
+    assert not [o for o in s.scene_objects if o.name == PAYLOAD_NAME]
+    box = [o for o in s.scene_objects if o.grasp and o.attach == "free"]
+    assert len(box) == 1 and box[0].mass_kg == pytest.approx(t.payload_kg)
+
+
 def test_judging_and_the_summary():
     assert judge("trot", {"fell": False, "nan_count": 0}) == []
     assert judge("trot", {"fell": True, "torque_limit_violations": 3}) == ["fell", "torque limits"]
     assert judge("door", {"door_angle_max_deg": 40.0}) == ["door not opened"]
+    assert judge("door", {"door_angle_max_deg": 40.0}, full_length=False) == []  # a shortened trial
     env = Envelope()
     trials = draw_trials(0, 4, ["stand"], env)
     results = [TrialResult(t.to_dict(), i % 2 == 0, [] if i % 2 == 0 else ["fell"]) for i, t in enumerate(trials)]
