@@ -83,10 +83,10 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None) -> dict:
     level_rows: dict[tuple, int] = {}
     original = controller.core.step
 
-    def timed_step(q, u, refs):
+    def timed_step(q, u, refs, *args):
         if controller.last_update_s is not None:  # (the previous periodic update, whole)
             samples["update"].append(controller.last_update_s)
-        out = original(q, u, refs)
+        out = original(q, u, refs, *args)
         for key in ("terms", "tasks", "solve", "total"):
             samples[key].append(out.timing.get(key, 0.0))
         levels.append(out.timing.get("levels", []))

@@ -4,6 +4,12 @@ form; `pytest --run-slow` (`make test-all`) runs the full form too."""
 from __future__ import annotations
 
 import pytest
+from hypothesis import settings
+
+# No per-example deadline: these machines are shared and noisy, and a slow example is not a
+# wrong one (timings are benchmarks, never test assertions).
+settings.register_profile("alma", deadline=None)
+settings.load_profile("alma")
 
 
 def pytest_addoption(parser):

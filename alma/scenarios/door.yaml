@@ -30,7 +30,7 @@ scene_objects:
     attach: world
     grasp: true
     grasp_frame: handle
-    grasp_engage_distance: 0.02     # the closing gripper captures the handle within 2 cm (> the behaviour's 1 cm grasp_tolerance, with margin for sensor noise)
+    grasp_engage_distance: 0.005
     door: {width: 1.0, hinge: left, hinge_stiffness: 12.0, hinge_damping: 3.0, handle_height: 0.85}
 outputs:
   camera_position: [-0.6, -2.4, 1.9]
