@@ -166,16 +166,17 @@ class WholeBodyControl:
     def _carry_payload(self, t: Terms, refs: WbcReferences, tau_measured, now: float) -> None:
         """Identify the gripper payload (arm momentum observer → `PayloadIdentifier`) and put its
         point mass into M, h and g (alma.estimation.payload)."""
-        tau = self._tau_last if tau_measured is None else tau_measured
-        if not math.isfinite(float(np.sum(tau))):
-            tau = self._tau_last
-        rows = self._limb_cols["arm"]
-        self._tau_u[rows] = tau[self._arm_act]
-        obs = self._arm_observer
-        obs.update(now, t.M, t.h, t.u, self._tau_u)
         R_WG = t.X_WG.rotation().matrix()
-        free = refs.gripper_mode == GRIPPER_MOTION and not refs.contact[len(self.model.legs)]
-        self.payload.update(now, obs.force("arm", t.J_G), R_WG, active=free)
+        p = self.payload
+        if p.identifying or (p.last_time is not None and now < p.last_time):  # (held after the window)
+            tau = self._tau_last if tau_measured is None else tau_measured
+            if not math.isfinite(float(np.sum(tau))):
+                tau = self._tau_last
+            self._tau_u[self._limb_cols["arm"]] = tau[self._arm_act]
+            obs = self._arm_observer
+            obs.update(now, t.M, t.h, t.u, self._tau_u)
+            free = refs.gripper_mode == GRIPPER_MOTION and not refs.contact[len(self.model.legs)]
+            p.update(now, obs.force("arm", t.J_G), R_WG, active=free)
         if self.payload.mass > 0.0:
             J_p, Jdu_p = point_mass_terms(t.J_G, t.Jdu_G, t.V_WG, R_WG, self.payload.c_G)
             t.M, t.h, t.g = add_point_mass(t.M, t.h, t.g, self.payload.mass, J_p, Jdu_p)

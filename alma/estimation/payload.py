@@ -95,6 +95,10 @@ class PayloadIdentifier:
         self._t: float | None = None
 
     @property
+    def last_time(self) -> float | None:
+        return self._t
+
+    @property
     def identifying(self) -> bool:
         return self._t is None or self._t <= self.until_s
 
