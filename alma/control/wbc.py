@@ -168,7 +168,7 @@ class WholeBodyControl:
         point mass into M, h and g (alma.estimation.payload)."""
         R_WG = t.X_WG.rotation().matrix()
         p = self.payload
-        if p.identifying or (p.last_time is not None and now < p.last_time):  # (held after the window)
+        if p.wants_update(now):  # (held after the identification window)
             tau = self._tau_last if tau_measured is None else tau_measured
             if not math.isfinite(float(np.sum(tau))):
                 tau = self._tau_last
@@ -177,9 +177,9 @@ class WholeBodyControl:
             obs.update(now, t.M, t.h, t.u, self._tau_u)
             free = refs.gripper_mode == GRIPPER_MOTION and not refs.contact[len(self.model.legs)]
             p.update(now, obs.force("arm", t.J_G), R_WG, active=free)
-        if self.payload.mass > 0.0:
-            J_p, Jdu_p = point_mass_terms(t.J_G, t.Jdu_G, t.V_WG, R_WG, self.payload.c_G)
-            t.M, t.h, t.g = add_point_mass(t.M, t.h, t.g, self.payload.mass, J_p, Jdu_p)
+        if p.mass > 0.0:
+            J_p, Jdu_p = point_mass_terms(t.J_G, t.Jdu_G, t.V_WG, R_WG, p.c_G)
+            t.M, t.h, t.g = add_point_mass(t.M, t.h, t.g, p.mass, J_p, Jdu_p)
 
     def step(self, q: np.ndarray, u: np.ndarray, refs: WbcReferences, tau_measured: np.ndarray | None = None,
              now: float | None = None) -> WbcOutput:

@@ -135,8 +135,11 @@ class WholeBodyController(LeafSystem):
             out = self.core._fallback(self.core.terms.update(q, u), f"non-finite input on port {bad!r}",
                                       time.perf_counter())
         else:
-            tau_m = self._tau_port.Eval(context) if self._tau_port.HasValue(context) else None
-            out = self.core.step(q, u, refs, tau_m, float(context.get_time()))
+            now = float(context.get_time())
+            payload = self.core.payload  # the measured torques matter only while it identifies
+            tau_m = (self._tau_port.Eval(context) if payload is not None and payload.wants_update(now)
+                     and self._tau_port.HasValue(context) else None)
+            out = self.core.step(q, u, refs, tau_m, now)
         self.last_output = out
         fallback = out.status == STATUS_FALLBACK
         if fallback and not self._in_fallback and len(self.fallback_events) < MAX_EVENTS:

@@ -40,7 +40,7 @@ class LimbForceObserver:
             raise ValueError(f"observer damping must be >= 0, got {damping}")
         self.gain = float(gain)
         self.damping = float(damping)
-        self.leg_rows = self.limb_rows = {limb: np.asarray(rows, int) for limb, rows in limb_rows.items()}
+        self.limb_rows = {limb: np.asarray(rows, int) for limb, rows in limb_rows.items()}
         self.reset()
 
     def reset(self) -> None:

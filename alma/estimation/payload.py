@@ -94,9 +94,10 @@ class PayloadIdentifier:
         self._b = np.zeros(3)
         self._t: float | None = None
 
-    @property
-    def last_time(self) -> float | None:
-        return self._t
+    def wants_update(self, now: float) -> bool:
+        """Whether a tick at `now` can change the estimate: inside the window, or a restart
+        (time went back). Outside it the caller can skip measuring the wrench."""
+        return self.identifying or (self._t is not None and now < self._t)
 
     @property
     def identifying(self) -> bool:
