@@ -63,8 +63,8 @@ def apply_state_noise(x: np.ndarray, noise: np.ndarray, nq: int) -> np.ndarray:
     """x = [q (quat wxyz, xyz, joints); v] with the sample of `state_noise_sample` applied."""
     y = x.copy()
     dtheta = noise[0:3]
-    angle = float(np.sqrt(dtheta @ dtheta))
-    if angle > 0.0:
+    angle = float(np.linalg.norm(dtheta))  # (scaled: dθ·dθ underflows for tiny samples)
+    if angle > 1e-12:  # below that the rotation is nothing, and its axis is not well defined
         quat = Quaternion(x[0:4] / np.linalg.norm(x[0:4]))
         dq = AngleAxis(angle, dtheta / angle).quaternion()
         y[0:4] = dq.multiply(quat).wxyz()
