@@ -150,7 +150,7 @@ def _quat(q) -> np.ndarray:
 
 
 def door_metrics(scenario, built, context, settle_s: float = 0.25) -> dict:
-    from alma.manipulation.door import STATUS
+    from alma.manipulation.door import GAVE_UP, PUSH, STATUS
     from alma.manipulation.door_model import DoorModel
 
     c = scenario.door_opening
@@ -174,7 +174,9 @@ def door_metrics(scenario, built, context, settle_s: float = 0.25) -> dict:
     }
     ts, status = _log(built, context, "door_status")
     st = dict(zip(STATUS, status))
-    pushing = st["phase"] > 2.5
+    pushing = np.abs(st["phase"] - PUSH) < 0.5
+    gave_up = np.abs(st["phase"] - GAVE_UP) < 0.5
+    out["door_gave_up_s"] = float(ts[np.argmax(gave_up)]) if gave_up.any() else None
     events = _grasp_events(built, c.door)
     if events is not None and events.engaged_at is not None:
         out["grasp_engaged_s"] = float(events.engaged_at)

@@ -66,6 +66,9 @@ def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
         out["fallback_ticks"] = int(status[3, -1])
         out["clamp_ticks"] = int(status[4, -1])
         out["wbc_solve_time_median_us"] = float(np.median(status[1, 1:]) * 1e6) if status.shape[1] > 1 else 0.0
+    core = getattr(built.controller, "core", None)
+    if hasattr(core, "abort_speed_spikes"):
+        out["abort_speed_spikes"] = int(core.abort_speed_spikes)
     events = getattr(built.controller, "fallback_events", None)
     if events:
         out["fallback_engagements"] = len(events)

@@ -83,10 +83,12 @@ class SceneObject:
     # Grasping details (`grasp: true`). `grasp_frame`: a frame of the object the gripper frame G
     # is welded onto (default: the initial relative pose). `grasp_engage_distance` > 0: the weld
     # starts released and engages once G is within this distance (m) of `grasp_frame` (the
-    # gripper closing on a handle). `grip_force_limit` > 0: the grip slips (the weld releases)
+    # gripper closing on a handle) and within `grasp_engage_angle` (rad) of its orientation: the weld
+    # snaps the rest, so keep both small. `grip_force_limit` > 0: the grip slips (the weld releases)
     # when the force it transmits exceeds this (N) — the object drops.
     grasp_frame: str = ""
     grasp_engage_distance: float = 0.0
+    grasp_engage_angle: float = 0.1
     grip_force_limit: float = 0.0
     mass_kg: float = 0.0  # > 0: overrides the mass of the model's first link (inertia scaled)
     door: typing.Optional[DoorModel] = None  # a parametric door (`file: door.sdf`): its geometry and hinge
@@ -249,6 +251,8 @@ def _check_values(s: Scenario, source: str) -> None:
         problems.append(("controller.rate_hz", f"must be in (0, 10000] Hz, got {s.controller.rate_hz}"))
     if isinstance(s.controller, Wbc):
         problems += s.controller.payload.problems()
+        if not 1 <= s.controller.abort_after_ticks <= 1000:
+            problems.append(("controller.abort_after_ticks", f"must be in [1, 1000], got {s.controller.abort_after_ticks}"))
     if len(s.initial_pose.base_xy) != 2:
         problems.append(("initial_pose.base_xy", f"needs 2 values, got {len(s.initial_pose.base_xy)}"))
     for i, obj in enumerate(s.scene_objects):

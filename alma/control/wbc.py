@@ -94,6 +94,8 @@ class WholeBodyControl:
         self._q_hold = self._q_nominal.copy()  # the joint posture the fallback holds
         self._tau_tol = self._tau_max * (1 + 1e-6) + 1e-6
         self._cos_abort_tilt = float(np.cos(config.abort_tilt))
+        self._over_speed = 0  # consecutive ticks beyond abort_joint_speed
+        self.abort_speed_spikes = 0  # ticks beyond it that did not last (not a fall)
         self._assemblies: dict = {}
         self._layouts: dict = {}
         self._wrench_index: dict = {}
@@ -192,8 +194,16 @@ class WholeBodyControl:
         t = self.terms.update(q, u)
         self.last_terms = t
         cfg = self.config
-        if np.abs(u[6:]).max() > cfg.abort_joint_speed or t.R_WB[2, 2] < self._cos_abort_tilt:
-            return self._fallback(t, "falling: joint speed or base tilt beyond the abort limits", t0)
+        if np.abs(u[6:]).max() > cfg.abort_joint_speed:
+            self._over_speed += 1
+            if self._over_speed >= cfg.abort_after_ticks:
+                return self._fallback(t, f"falling: joint speed beyond {cfg.abort_joint_speed:g} rad/s for "
+                                         f"{self._over_speed} ticks", t0)
+        elif self._over_speed:  # a spike that did not last
+            self.abort_speed_spikes += self._over_speed if self._over_speed < cfg.abort_after_ticks else 0
+            self._over_speed = 0
+        if t.R_WB[2, 2] < self._cos_abort_tilt:
+            return self._fallback(t, "falling: base tilt beyond the abort limit", t0)
         if self.payload is not None:
             self._carry_payload(t, refs, tau_measured, (self._ticks - 1) / cfg.rate_hz if now is None else now)
         t1 = time.perf_counter()

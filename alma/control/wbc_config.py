@@ -106,9 +106,12 @@ class Wbc:
     gripper_mode: str = "motion"  # initial mode: "motion" or "wrench"
     torso_adaptation: bool = False  # eq. (3) on (it is in `levels`; reaching scenarios enable it)
     adaptation_yaw_ratio: float = 0.5  # ω_z = ratio · ω_x in eq. (3)
-    # Beyond this joint speed (rad/s) or base tilt (rad) the robot is taken to be falling or
-    # flailing: the safe damped output replaces the solution (and says so).
+    # Beyond this joint speed (rad/s) on `abort_after_ticks` consecutive ticks, or beyond this
+    # base tilt (rad), the robot is taken to be falling or flailing: the safe damped output
+    # replaces the solution (and says so). A touchdown's one-sample velocity spike is no fall:
+    # it is counted (`abort_speed_spikes`), not acted on.
     abort_joint_speed: float = 25.0
+    abort_after_ticks: int = 3
     abort_tilt: float = 1.2
     # A wrong model (robustness studies): every body's mass in the controller's model is
     # scaled by 1 + U(−e, e), drawn from `model_mass_seed`. The simulated robot is unchanged.

@@ -14,6 +14,7 @@
 
 # No `from __future__ import annotations`: yaml_load_typed reads these field types at runtime.
 
+import math
 from dataclasses import dataclass, field
 
 from alma.manipulation.gripper_trajectory import GripperTrajectory, GripperWaypoint
@@ -102,8 +103,16 @@ class DoorOpeningConfig:
     approach_start: float = 0.5  # s: the gripper starts towards the handle
     approach_speed: float = 0.15  # m/s (and 0.5 rad/s) at most
     approach_gain: float = 2.0  # 1/s on the pose error
-    grasp_tolerance: float = 0.01  # m: at the handle (and 0.05 rad) ...
+    grasp_tolerance: float = 0.01  # m: the measured gripper at the handle ...
+    grasp_angle_tolerance: float = 0.05  # rad: ... and aligned with it ...
     grasp_dwell: float = 0.3  # s ... for this long: the gripper has closed, force control starts
+    measurement_time_constant: float = 0.05  # s: low-pass of the measured gripper pose for that check
+    # Servo the measured gripper onto the handle (the reference's target absorbs the WBC's steady
+    # tracking offset); 0: the reference goes to the handle itself.
+    servo_time_constant: float = 0.3  # s
+    servo_max_offset_m: float = 0.05
+    servo_max_offset_rad: float = 0.3
+    approach_timeout: float = 8.0  # s from the approach's start to the push, else give up (0: never)
     open_speed: float = 0.2  # m/s: desired handle speed along the push direction
     speed_ramp: float = 1.0  # s to ramp the desired speed up
     target_angle_deg: float = 85.0  # desired speed 0 beyond (hold the door there)
@@ -166,6 +175,8 @@ def manipulation_problems(s) -> list[tuple[str, str]]:
     for i, o in enumerate(s.scene_objects):
         if o.grasp_engage_distance < 0 or o.grip_force_limit < 0 or o.mass_kg < 0:
             out.append((f"scene_objects[{i}]", "grasp_engage_distance, grip_force_limit and mass_kg must be >= 0"))
+        if not 0 < o.grasp_engage_angle <= math.pi:
+            out.append((f"scene_objects[{i}].grasp_engage_angle", f"must be in (0, pi], got {o.grasp_engage_angle}"))
         if (o.grasp_frame or o.grasp_engage_distance > 0 or o.grip_force_limit > 0) and not o.grasp:
             out.append((f"scene_objects[{i}].grasp", "grasp_frame / grasp_engage_distance / grip_force_limit need grasp: true"))
         if o.grip_force_limit > 0 and o.attach != "free":

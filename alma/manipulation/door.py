@@ -4,10 +4,18 @@ The behaviour knows the handle's pose X_WH and nothing else of the door — not 
 side, stiffness or damping. Phases (`DoorOpeningCore.step`):
 
 - WAIT until `approach_start`;
-- APPROACH: a twist command drives the gripper reference to X_WH,
-  w = sat(k [log(R_H R_refᵀ); p_H − p_ref]) (the `GripperReference` ⊞-integrates it);
-- CLOSING: the *measured* gripper pose is within `grasp_tolerance` of the handle; after
+- APPROACH: a twist command drives the gripper reference to a target X_T,
+  w = sat(k [log(R_T R_refᵀ); p_T − p_ref]) (the `GripperReference` ⊞-integrates it). The target
+  servoes the *measured* gripper onto the handle: X_T = X_WH δ̄, with δ̄ the low-passed tracking
+  offset δ = X_WGᵀ X_ref (reference in the measured gripper frame; time constant
+  `servo_time_constant`, bounded by `servo_max_offset_m/_rad`, updated once the reference is at
+  its target). At rest X_ref = X_WH δ̄ ⇒ X_WG = X_WH, whatever steady error the WBC leaves (an
+  unmodelled payload, model mass errors);
+- CLOSING: the measured gripper pose, low-passed (`measurement_time_constant`, the estimate is
+  noisy), is within `grasp_tolerance` / `grasp_angle_tolerance` of the handle; after
   `grasp_dwell` s there (the gripper has closed) the gripper goes to wrench mode;
+- GAVE_UP: not pushing `approach_timeout` s after the approach started — the handle is out of
+  reach. The gripper holds its reference in motion mode and the robot stands;
 - PUSH: the door angle is estimated from the measured gripper orientation — the gripper is rigid
   on the handle, so it turns with the door about the vertical: R_WG R_WG0ᵀ = R_z(θ̂), θ̂ =
   atan2(M₁₀, M₀₀) (signed: either hinge side). The push direction is the handle's initial x axis
@@ -27,7 +35,7 @@ side, stiffness or damping. Phases (`DoorOpeningCore.step`):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
@@ -35,11 +43,12 @@ from pydrake.systems.framework import LeafSystem
 
 from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
 from alma.manipulation.config import stand_walk_indices
+from alma.manipulation.pose_integration import exp_so3
 
-WAIT, APPROACH, CLOSING, PUSH = 0, 1, 2, 3
+WAIT, APPROACH, CLOSING, PUSH, GAVE_UP = 0, 1, 2, 3, 4
 WALK_NOT_YET, WALKING, WALKED = 0, 1, 2
 TAPER_RAD = math.radians(15.0)
-ANGLE_TOLERANCE = 0.05  # rad, for the grasp check
+SERVO_NEAR_M = 0.02  # the tracking offset is learnt once the reference is this close to its target
 
 
 def rotation_log(R: np.ndarray) -> np.ndarray:
@@ -64,6 +73,23 @@ def saturate(v: np.ndarray, limit: float) -> np.ndarray:
     return v if n <= limit or n == 0.0 else v * (limit / n)
 
 
+def pose_log(X: RigidTransform) -> np.ndarray:
+    """[rotation vector; translation] of X (a pose error or offset as a 6-vector)."""
+    return np.concatenate([rotation_log(X.rotation().matrix()), X.translation()])
+
+
+def pose_exp(e: np.ndarray) -> RigidTransform:
+    """The inverse of `pose_log`."""
+    e = np.asarray(e, float)
+    return RigidTransform(exp_so3(e[:3]), e[3:6])
+
+
+def low_pass(x: np.ndarray, target: np.ndarray, dt: float, tau: float) -> np.ndarray:
+    """One first-order low-pass step (τ <= 0: no filtering)."""
+    a = 1.0 if tau <= 0 else min(1.0, dt / tau)
+    return x + a * (np.asarray(target, float) - x)
+
+
 @dataclass
 class DoorState:
     phase: int = WAIT
@@ -79,6 +105,9 @@ class DoorState:
     R_WG0: np.ndarray | None = None  # measured at the grasp
     t_push: float = 0.0
     line_integral: float = 0.0  # ∫ lateral drift dt (m·s)
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(6))  # δ̄ (pose_log): the reference in the measured gripper frame
+    error: np.ndarray | None = None  # (6, pose_log of X_WHᵀ X_WG) low-passed: the measured gripper at the handle
+    t_approach: float = 0.0  # when the approach started
 
 
 @dataclass
@@ -93,9 +122,14 @@ class DoorCommand:
 class DoorOpeningCore:
     def __init__(self, config, X_WH: RigidTransform):
         c = config
-        for name in ("rate_hz", "approach_speed", "approach_gain", "grasp_tolerance", "force_max"):
+        for name in ("rate_hz", "approach_speed", "approach_gain", "grasp_tolerance", "grasp_angle_tolerance",
+                     "force_max"):
             if not getattr(c, name) > 0:
                 raise ValueError(f"door_opening.{name}: must be > 0, got {getattr(c, name)}")
+        for name in ("servo_time_constant", "servo_max_offset_m", "servo_max_offset_rad", "measurement_time_constant",
+                     "approach_timeout"):
+            if not getattr(c, name) >= 0:
+                raise ValueError(f"door_opening.{name}: must be >= 0, got {getattr(c, name)}")
         if not 0 <= c.force_min <= c.force_max:
             raise ValueError(f"door_opening: need 0 <= force_min <= force_max, got {c.force_min}, {c.force_max}")
         self.config = c
@@ -126,6 +160,37 @@ class DoorOpeningCore:
         wz = float(np.clip(-c.walk_heading_gain * e_h, -lim, lim))
         return np.array([c.walk_speed, vy, wz])
 
+    def approach_target(self, s: DoorState) -> RigidTransform:
+        """X_T = X_WH δ̄: where the reference goes for the measured gripper to reach the handle."""
+        return self.X_WH @ pose_exp(s.offset)
+
+    def _approach(self, s: DoorState, t: float, X_ref: RigidTransform, X_WG: RigidTransform):
+        """The approach twist and the grasp check (APPROACH ⇄ CLOSING → PUSH); `s` is updated."""
+        c = self.config
+        X_T = self.approach_target(s)
+        e_R = rotation_log(X_T.rotation().matrix() @ X_ref.rotation().matrix().T)
+        e_p = X_T.translation() - X_ref.translation()
+        twist = np.concatenate([saturate(c.approach_gain * e_R, 0.5), saturate(c.approach_gain * e_p, c.approach_speed)])
+        if c.servo_time_constant > 0 and np.linalg.norm(e_p) <= SERVO_NEAR_M:
+            delta = pose_log(X_WG.inverse() @ X_ref)
+            offset = low_pass(s.offset, delta, self.dt, c.servo_time_constant)
+            s.offset = np.concatenate([saturate(offset[:3], c.servo_max_offset_rad),
+                                       saturate(offset[3:], c.servo_max_offset_m)])
+        e = pose_log(self.X_WH.inverse() @ X_WG)
+        s.error = e if s.error is None else low_pass(s.error, e, self.dt, c.measurement_time_constant)
+        close = (np.linalg.norm(s.error[3:]) <= c.grasp_tolerance
+                 and np.linalg.norm(s.error[:3]) <= c.grasp_angle_tolerance)
+        if s.phase == APPROACH and close:
+            s.phase, s.t_phase = CLOSING, t
+        elif s.phase == CLOSING and not close:
+            s.phase, s.t_phase = APPROACH, t
+        elif s.phase == CLOSING and t - s.t_phase >= c.grasp_dwell:
+            s.phase, s.t_phase, s.t_push = PUSH, t, t
+            s.R_WG0 = X_WG.rotation().matrix().copy()
+            s.force = c.force_feedforward
+            twist = np.zeros(6)
+        return twist, s
+
     def step(self, s: DoorState, t: float, X_ref: RigidTransform, X_WG: RigidTransform, v_WG: np.ndarray,
              base_xy_yaw: tuple[float, float, float]) -> tuple[DoorState, DoorCommand]:
         """One tick: the gripper reference pose X_ref (world), the measured gripper pose X_WG and
@@ -134,23 +199,11 @@ class DoorOpeningCore:
         s = DoorState(**s.__dict__)
         twist, wrench = np.zeros(6), np.zeros(6)
         if s.phase == WAIT and t >= c.approach_start:
-            s.phase, s.t_phase = APPROACH, t
+            s.phase, s.t_phase, s.t_approach = APPROACH, t, t
+        if s.phase in (APPROACH, CLOSING) and c.approach_timeout > 0 and t - s.t_approach >= c.approach_timeout:
+            s.phase, s.t_phase = GAVE_UP, t  # the handle is out of reach: hold the reference, stand
         if s.phase in (APPROACH, CLOSING):
-            e_R = rotation_log(self.X_WH.rotation().matrix() @ X_ref.rotation().matrix().T)
-            e_p = self.X_WH.translation() - X_ref.translation()
-            twist = np.concatenate([saturate(c.approach_gain * e_R, 0.5), saturate(c.approach_gain * e_p, c.approach_speed)])
-            X_err = self.X_WH.inverse() @ X_WG
-            close = (np.linalg.norm(X_err.translation()) <= c.grasp_tolerance
-                     and abs(X_err.rotation().ToAngleAxis().angle()) <= ANGLE_TOLERANCE)
-            if s.phase == APPROACH and close:
-                s.phase, s.t_phase = CLOSING, t
-            elif s.phase == CLOSING and not close:
-                s.phase, s.t_phase = APPROACH, t
-            elif s.phase == CLOSING and t - s.t_phase >= c.grasp_dwell:
-                s.phase, s.t_phase, s.t_push = PUSH, t, t
-                s.R_WG0 = X_WG.rotation().matrix().copy()
-                s.force = c.force_feedforward
-                twist = np.zeros(6)
+            twist, s = self._approach(s, t, X_ref, X_WG)
         if s.phase == PUSH:
             s.theta = door_angle(X_WG.rotation().matrix(), s.R_WG0)
             d = push_direction(self.d0, s.theta)
@@ -185,8 +238,29 @@ class DoorOpeningCore:
 
 
 STATUS = ("phase", "door_angle_rad", "force_N", "desired_speed", "measured_speed", "walk", "walked_m", "push_start_s")
-_R0 = slice(13, 22)  # R_WG0 in the state vector
-_OUT = 23  # where the commands start in it
+_SCALARS = ("phase", "t_phase", "theta", "force", "integral", "v_des", "v_along", "walk", "walked", "t_push",
+            "line_integral", "t_approach")
+_R0 = slice(len(_SCALARS) + 3, len(_SCALARS) + 12)  # R_WG0, after the walk origin
+_OFFSET = slice(_R0.stop, _R0.stop + 6)
+_ERROR = slice(_OFFSET.stop, _OFFSET.stop + 7)  # [has error, error (6)]
+_OUT = _ERROR.stop  # where the commands start in the state vector
+_STATUS_ROWS = [_SCALARS.index(n) for n in ("phase", "theta", "force", "v_des", "v_along", "walk", "walked", "t_push")]
+
+
+def pack_state(s: DoorState) -> np.ndarray:
+    """The DoorState as the LeafSystem's discrete state (before the commands)."""
+    R0 = s.R_WG0 if s.R_WG0 is not None else np.eye(3)
+    has_error = s.error is not None
+    return np.concatenate([[float(getattr(s, n)) for n in _SCALARS], s.walk_origin, np.ravel(R0), s.offset,
+                           [float(has_error)], s.error if has_error else np.zeros(6)])
+
+
+def unpack_state(x: np.ndarray) -> DoorState:
+    v = dict(zip(_SCALARS, (float(a) for a in x[: len(_SCALARS)])))
+    v["phase"], v["walk"] = int(v["phase"]), int(v["walk"])
+    n = len(_SCALARS)
+    return DoorState(**v, walk_origin=tuple(float(a) for a in x[n:n + 3]), R_WG0=x[_R0].reshape(3, 3).copy(),
+                     offset=x[_OFFSET].copy(), error=x[_ERROR][1:].copy() if x[_ERROR][0] > 0.5 else None)
 
 
 class DoorOpening(LeafSystem):
@@ -208,8 +282,7 @@ class DoorOpening(LeafSystem):
         self._G = plant.GetFrameByName(model.gripper_frame)
         self._x = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
         self._ref = self.DeclareVectorInputPort("gripper_ref", 19)
-        # [phase, t_phase, theta, force, integral, v_des, v_along, walk, x0, y0, h0, walked, t_push, R_WG0 (9),
-        #  line_integral] + outputs [twist (6), mode, wrench (6), velocity (3), gait]
+        # pack_state(DoorState) + outputs [twist (6), mode, wrench (6), velocity (3), gait]
         self._state = self.DeclareDiscreteState(_OUT + 17)
         self.DeclareInitializationDiscreteUpdateEvent(self._init)
         self.DeclarePeriodicDiscreteUpdateEvent(self.core.dt, 0.0, self._update)
@@ -219,7 +292,7 @@ class DoorOpening(LeafSystem):
                          ("base_velocity_command", slice(_OUT + 13, _OUT + 16)), ("gait_command", slice(_OUT + 16, _OUT + 17))):
             self.DeclareVectorOutputPort(name, sl.stop - sl.start,
                                          lambda c, o, sl=sl: o.SetFromVector(self._s(c)[sl]), prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("status", len(STATUS), lambda c, o: o.SetFromVector(self._s(c)[[0, 2, 3, 5, 6, 7, 11, 12]]),
+        self.DeclareVectorOutputPort("status", len(STATUS), lambda c, o: o.SetFromVector(self._s(c)[_STATUS_ROWS]),
                                      prerequisites_of_calc=ticket)
 
     def _s(self, context) -> np.ndarray:
@@ -227,7 +300,7 @@ class DoorOpening(LeafSystem):
 
     def _init(self, context, state):
         x = np.zeros(_OUT + 17)
-        x[_R0] = np.eye(3).ravel()
+        x[:_OUT] = pack_state(DoorState())
         x[_OUT + 16] = self._gaits[0]
         state.get_mutable_vector(self._state).SetFromVector(x)
 
@@ -237,8 +310,7 @@ class DoorOpening(LeafSystem):
         m = self._model
         if not np.all(np.isfinite(X)):
             return  # hold the last commands
-        s = DoorState(int(x[0]), x[1], x[2], x[3], x[4], x[5], x[6], int(x[7]), (x[8], x[9], x[10]), x[11],
-                      x[_R0].reshape(3, 3).copy(), x[12], x[22])
+        s = unpack_state(x)
         self._plant.SetPositionsAndVelocities(self._fk, X)
         X_WG = self._G.CalcPoseInWorld(self._fk)
         v_WG = self._G.CalcSpatialVelocityInWorld(self._fk).translational()
@@ -250,9 +322,6 @@ class DoorOpening(LeafSystem):
         from alma.manipulation.force_walking import base_yaw
 
         s, cmd = self.core.step(s, context.get_time(), X_ref, X_WG, v_WG, (q[4], q[5], base_yaw(q[0:4])))
-        R0 = s.R_WG0 if s.R_WG0 is not None else np.eye(3)
-        out = np.concatenate([
-            [s.phase, s.t_phase, s.theta, s.force, s.integral, s.v_des, s.v_along, s.walk, *s.walk_origin, s.walked,
-             s.t_push], R0.ravel(), [s.line_integral], cmd.twist, [cmd.mode], cmd.wrench, cmd.base_velocity,
-            [self._gaits[int(cmd.walk_gait)]]])
+        out = np.concatenate([pack_state(s), cmd.twist, [cmd.mode], cmd.wrench, cmd.base_velocity,
+                              [self._gaits[int(cmd.walk_gait)]]])
         state.get_mutable_vector(self._state).SetFromVector(out)

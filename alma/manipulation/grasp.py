@@ -7,6 +7,14 @@ lists it as a `GraspSpec`; `GraspMonitor` is the Simulator monitor (`Simulator.s
 installed by `alma.run`) that switches them, after every step, through
 `MultibodyPlant.SetConstraintActiveStatus` — the only way to change a constraint at run time.
 
+Closing on a handle (`engage_distance` > 0) is not a snap: a weld switched on with the gripper
+a few mm and degrees off pulls it there within one time step (joint speeds of tens of rad/s at
+the light wrist). The closing gripper is a compliant capture instead: within `engage_distance` /
+`engage_angle` a bushing G ↔ grasp frame (`LinearBushingRollPitchYaw`, its constants are
+context parameters) stiffens over `CAPTURE.ramp_s` and pulls G onto the frame; the weld takes
+over once the residual is below `CAPTURE.weld_distance` / `weld_angle` (or after
+`CAPTURE.timeout_s`), and the bushing goes slack again.
+
 Force transmitted by the weld: from the object's own dynamics, f_grip = m (a_Bcm − g) − f_applied
 (the object's other external forces are the applied ones — a human's pull — and, for a free
 object, none else while grasped), with a_Bcm the centre-of-mass acceleration of the plant's last
@@ -22,6 +30,23 @@ import numpy as np
 from pydrake.systems.framework import EventStatus
 
 
+@dataclass(frozen=True)
+class Capture:
+    """The closing gripper's pull (a bushing of these constants, ramped in)."""
+
+    force_stiffness: float = 10000.0  # N/m
+    force_damping: float = 150.0  # N·s/m
+    torque_stiffness: float = 200.0  # N·m/rad
+    torque_damping: float = 0.6  # N·m·s/rad (the wrist is light: ~6e-4 kg·m² about its axis)
+    ramp_s: float = 0.2
+    weld_distance: float = 0.0015  # m
+    weld_angle: float = 0.01  # rad
+    timeout_s: float = 0.6  # weld whatever is left after this long
+
+
+CAPTURE = Capture()
+
+
 @dataclass
 class GraspSpec:
     name: str  # the scene object's
@@ -34,6 +59,7 @@ class GraspSpec:
     engage_angle: float = 0.1  # rad: ... and within this angle
     force_limit: float = 0.0  # > 0: releases beyond this transmitted force (N)
     free_body: bool = False  # the object is a free body (its dynamics give the grip force)
+    capture: object = None  # LinearBushingRollPitchYaw G ↔ object frame (slack), the closing gripper
 
 
 @dataclass
@@ -54,6 +80,7 @@ class GraspMonitor:
         self._tc = time_constant
         self._force = {s.name: np.zeros(3) for s in self.specs}
         self._t_last = {s.name: None for s in self.specs}
+        self._capturing = {s.name: None for s in self.specs}  # when the capture started
         self._simulator = None
         self._started = False
         self._g = plant.gravity_field().gravity_vector()
@@ -79,10 +106,8 @@ class GraspMonitor:
             if ev.engaged_at is None and s.engage_distance <= 0 and active:
                 ev.engaged_at = t
             if not active and ev.engaged_at is None and ev.released_at is None:
-                if s.engage_distance > 0 and self._at_handle(ctx, s):
-                    self._set(s, True)
-                    ev.engaged_at = t
-                    ev.log.append((t, "engaged", ""))
+                if s.engage_distance > 0:
+                    self._close(ctx, s, ev, t)
                 continue
             if active and ev.engaged_at is not None and s.force_limit > 0 and s.free_body:
                 f = self._grip_force(ctx, s, t)
@@ -98,10 +123,44 @@ class GraspMonitor:
         ctx = self._plant.GetMyMutableContextFromRoot(self._simulator.get_mutable_context())
         self._plant.SetConstraintActiveStatus(ctx, s.constraint, active)
 
-    def _at_handle(self, ctx, s: GraspSpec) -> bool:
+    def _offset(self, ctx, s: GraspSpec) -> tuple[float, float]:
+        """|p| (m) and angle (rad) of G in the object's grasp frame."""
         X = s.gripper_frame.CalcPose(ctx, s.object_frame)
-        angle = abs(X.rotation().ToAngleAxis().angle())
-        return float(np.linalg.norm(X.translation())) <= s.engage_distance and angle <= s.engage_angle
+        return float(np.linalg.norm(X.translation())), abs(X.rotation().ToAngleAxis().angle())
+
+    def _close(self, ctx, s: GraspSpec, ev: GraspEvents, t: float) -> None:
+        """Released, engaging on reach: capture (if the spec has a bushing), then weld."""
+        d, a = self._offset(ctx, s)
+        t0 = self._capturing[s.name]
+        if t0 is None:
+            if d > s.engage_distance or a > s.engage_angle:
+                return
+            if s.capture is None:
+                self._weld(s, ev, t, f"at {d * 1e3:.1f} mm, {a:.3f} rad")
+                return
+            self._capturing[s.name] = t0 = t
+            ev.log.append((t, "capturing", f"at {d * 1e3:.1f} mm, {a:.3f} rad"))
+        c = CAPTURE
+        ramp = 1.0 if c.ramp_s <= 0 else min(1.0, (t - t0) / c.ramp_s)
+        if (ramp >= 1.0 and d <= c.weld_distance and a <= c.weld_angle) or t - t0 >= c.timeout_s:
+            self._pull(s, 0.0)
+            self._weld(s, ev, t, f"after {t - t0:.3f} s of capture, at {d * 1e3:.2f} mm, {a:.4f} rad")
+        else:
+            self._pull(s, ramp)
+
+    def _weld(self, s: GraspSpec, ev: GraspEvents, t: float, detail: str) -> None:
+        self._set(s, True)
+        ev.engaged_at = t
+        ev.log.append((t, "engaged", detail))
+
+    def _pull(self, s: GraspSpec, scale: float) -> None:
+        """The capture bushing's constants, `scale` of `CAPTURE`'s (0: slack)."""
+        ctx = self._plant.GetMyMutableContextFromRoot(self._simulator.get_mutable_context())
+        b, c, one = s.capture, CAPTURE, np.ones(3) * scale
+        b.SetForceStiffnessConstants(ctx, c.force_stiffness * one)
+        b.SetForceDampingConstants(ctx, c.force_damping * one)
+        b.SetTorqueStiffnessConstants(ctx, c.torque_stiffness * one)
+        b.SetTorqueDampingConstants(ctx, c.torque_damping * one)
 
     def _grip_force(self, ctx, s: GraspSpec, t: float) -> np.ndarray:
         """The force the gripper exerts on the object (W), low-passed."""

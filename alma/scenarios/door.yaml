@@ -18,6 +18,8 @@ door_opening:
   handle_frame: handle
   approach_start: 0.5
   approach_gain: 3.0
+  grasp_tolerance: 0.005       # m, and rad below: the measured (low-passed) gripper at the handle
+  grasp_angle_tolerance: 0.03
   open_speed: 0.2              # m/s of the handle
   target_angle_deg: 85.0
   walk_start_angle_deg: 3.0
@@ -30,7 +32,8 @@ scene_objects:
     attach: world
     grasp: true
     grasp_frame: handle
-    grasp_engage_distance: 0.005
+    grasp_engage_distance: 0.01
+    grasp_engage_angle: 0.1
     door: {width: 1.0, hinge: left, hinge_stiffness: 12.0, hinge_damping: 3.0, handle_height: 0.85}
 outputs:
   camera_position: [-0.6, -2.4, 1.9]

@@ -129,8 +129,14 @@ def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform, gripper_frame: s
             target, grasped, X_GB = body.body_frame(), body, RigidTransform()
             X_BG_gripper = gripper.GetFixedPoseInBodyFrame() @ X_WG0.inverse() @ X
         cid = plant.AddWeldConstraint(gripper.body(), X_BG_gripper, grasped, X_GB)
+        capture = None
+        if obj.grasp_engage_distance > 0:  # the closing gripper pulls G onto the grasp frame first (a bushing)
+            from pydrake.multibody.tree import LinearBushingRollPitchYaw
+
+            capture = plant.AddForceElement(LinearBushingRollPitchYaw(gripper, target, *([np.zeros(3)] * 4)))
         grasps.append(GraspSpec(obj.name, cid, gripper, target, grasped, instances[0], obj.grasp_engage_distance,
-                                force_limit=obj.grip_force_limit, free_body=obj.attach == "free"))
+                                obj.grasp_engage_angle, force_limit=obj.grip_force_limit, free_body=obj.attach == "free",
+                                capture=capture))
     touching = obj.attach == "gripper" or obj.grasp or obj.relative_to == "gripper"
     return [body] if touching else []
 

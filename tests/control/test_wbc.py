@@ -223,3 +223,20 @@ def test_an_infeasible_top_level_engages_the_fallback_and_says_why(robot):
     out = core.step(q, u, hold_references(core.terms.update(q, u), model.legs))
     assert out.status == STATUS_FALLBACK and "priority 1 infeasible" in out.message
     assert np.all(np.isfinite(out.tau)) and np.all(np.abs(out.tau) <= model.effort_limit)
+
+
+def test_a_joint_speed_spike_is_counted_but_a_lasting_one_aborts(robot):
+    """A touchdown's one-tick velocity spike beyond `abort_joint_speed` is no fall: the solution
+    goes out and the spike is counted; beyond it for `abort_after_ticks` ticks, the fallback."""
+    plant, _, model = robot
+    core = WholeBodyControl(plant, model, Wbc(abort_after_ticks=3))
+    q, u = model.q_nominal.copy(), np.zeros(24)
+    refs = hold_references(core.terms.update(q, u), model.legs)
+    fast = u.copy()
+    fast[8] = 30.0  # a knee
+    assert core.step(q, fast, refs).status == STATUS_OK
+    assert core.step(q, u, refs).status == STATUS_OK and core.abort_speed_spikes == 1
+    statuses = [core.step(q, fast, refs) for _ in range(3)]
+    assert [o.status for o in statuses[:2]] == [STATUS_OK, STATUS_OK]
+    assert statuses[2].status == STATUS_FALLBACK and "joint speed beyond 25 rad/s for 3 ticks" in statuses[2].message
+    assert core.abort_speed_spikes == 1  # the lasting one is not a spike

@@ -15,9 +15,11 @@ from pydrake.multibody.tree import ForceElementIndex, RevoluteSpring
 
 from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
 from alma.manipulation.config import DoorOpeningConfig
-from alma.manipulation.door import (APPROACH, CLOSING, PUSH, WAIT, WALKED, WALKING, DoorOpeningCore, DoorState,
-                                    door_angle, push_direction)
+from alma.manipulation.door import (APPROACH, CLOSING, GAVE_UP, PUSH, WAIT, WALKED, WALKING, DoorOpeningCore,
+                                    DoorState, door_angle, pack_state, pose_exp, pose_log, push_direction,
+                                    unpack_state)
 from alma.manipulation.door_model import DoorModel, door_sdf
+from alma.manipulation.pose_integration import box_plus
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 X_WH = RigidTransform(RollPitchYaw(0, 0, 0.3), [1.0, -0.2, 0.85])  # a handle, push direction yawed 0.3 rad
@@ -67,6 +69,45 @@ def test_grasps_after_the_dwell_at_the_handle_and_starts_pushing():
     s, cmd = step(core, s, 1.41, X_WG=X_WH)
     assert s.phase == PUSH and cmd.mode == GRIPPER_WRENCH
     np.testing.assert_allclose(s.R_WG0, X_WH.rotation().matrix())
+
+
+def test_the_approach_servoes_the_measured_gripper_onto_the_handle():
+    """The WBC leaves a steady offset (the measured gripper 1.5 cm low and 0.15 rad rolled from its
+    reference): the reference's target absorbs it, and the measured gripper ends at the handle."""
+    core = DoorOpeningCore(CFG, X_WH)
+    offset = pose_exp(np.r_[0.15, 0.0, 0.0, 0.0, 0.0, -0.015])  # X_ref⁻¹ X_WG, in the reference frame
+    s, X_ref = DoorState(phase=APPROACH, t_approach=0.5), X_WH
+    t = 0.5
+    for _ in range(800):
+        t += core.dt
+        s, cmd = step(core, s, t, X_ref=X_ref, X_WG=X_ref @ offset)
+        if s.phase == PUSH:
+            break
+        X_ref = box_plus(X_ref, cmd.twist, core.dt)
+    assert s.phase == PUSH
+    e = pose_log(X_WH.inverse() @ X_ref @ offset)  # the measured gripper at the handle
+    assert np.linalg.norm(e[3:]) < CFG.grasp_tolerance and np.linalg.norm(e[:3]) < CFG.grasp_angle_tolerance
+
+
+def test_gives_up_when_the_handle_stays_out_of_reach():
+    core = DoorOpeningCore(DoorOpeningConfig(**{**CFG.__dict__, "approach_timeout": 3.0}), X_WH)
+    far = RigidTransform([0.5, 0.3, 0.9])
+    s, _ = step(core, DoorState(), 0.6, X_WG=far)
+    s, cmd = step(core, s, 3.55, X_WG=far)
+    assert s.phase == APPROACH and cmd.twist.any()
+    s, cmd = step(core, s, 3.65, X_WG=far)
+    assert s.phase == GAVE_UP and not cmd.twist.any() and cmd.mode == GRIPPER_MOTION
+    assert not cmd.base_velocity.any() and not cmd.walk_gait
+
+
+def test_the_state_vector_round_trips():
+    s = DoorState(phase=CLOSING, t_phase=1.5, theta=0.2, walk=WALKING, walk_origin=(1.0, 2.0, 0.3),
+                  R_WG0=RotationMatrix.MakeZRotation(0.4).matrix(), offset=np.arange(6.0), error=-np.arange(6.0),
+                  t_approach=0.5, line_integral=0.1)
+    back = unpack_state(pack_state(s))
+    for k, v in s.__dict__.items():
+        np.testing.assert_allclose(getattr(back, k), v)
+    assert unpack_state(pack_state(DoorState())).error is None
 
 
 def pushing(theta=0.0, t=2.0, **kw):

@@ -91,7 +91,7 @@ def test_contact_state_merge_sets_the_gripper_in_wrench_mode():
     np.testing.assert_array_equal(out.Eval(ctx), [1, 0, 0, 1, 0])
 
 
-def door_at_the_gripper(offset_x: float) -> str:
+def door_at_the_gripper(offset_x: float, engage: float = 0.01) -> str:
     """A stand scenario with a door whose handle is `offset_x` beyond the initial gripper pose."""
     from alma.station.sim import initial_robot_configuration
 
@@ -103,11 +103,11 @@ def door_at_the_gripper(offset_x: float) -> str:
 controller: !JointPd {{}}
 scene_objects:
   - {{name: door, file: door.sdf, xyz: [{xyz[0]}, {xyz[1]}, {xyz[2]}], attach: world, grasp: true,
-     grasp_frame: handle, grasp_engage_distance: 0.005, door: {{}}}}
+     grasp_frame: handle, grasp_engage_distance: {engage}, door: {{}}}}
 """
 
 
-def simulate(text: str, t: float):
+def simulate(text: str, t: float, arm_speed: list | None = None):
     b = build(load_scenario_text(text))
     sim = Simulator(b.diagram)
     for m in b.monitors:
@@ -116,13 +116,22 @@ def simulate(text: str, t: float):
     plant, spec = b.station.plant, b.station.grasps[0]
     active_at_start = plant.GetConstraintActiveStatus(plant.GetMyContextFromRoot(sim.get_context()), spec.constraint)
     sim.AdvanceTo(t)
+    if arm_speed is not None:  # the arm's largest joint speed over the run
+        arm_speed.append(float(np.abs(b.state_log.FindLog(sim.get_context()).data()[25 + 18:]).max()))
     active = plant.GetConstraintActiveStatus(plant.GetMyContextFromRoot(sim.get_context()), spec.constraint)
     return active_at_start, active, b.monitors[0].events[spec.name]
 
 
-def test_grasp_engages_when_the_gripper_is_at_the_handle():
-    start, active, events = simulate(door_at_the_gripper(0.0), 0.01)
-    assert start and active and events.engaged_at == 0.0 and events.log[0][1] == "engaged"
+def test_grasp_captures_the_handle_then_welds_without_a_snap():
+    """6 mm off the handle, inside the 1 cm capture region: the closing gripper pulls G onto the
+    handle (the bushing ramps in), then the weld takes over; the wrist never jerks."""
+    speed = []
+    start, active, events = simulate(door_at_the_gripper(0.006), 0.8, speed)
+    assert not start and active
+    assert [e[1] for e in events.log] == ["capturing", "engaged"]
+    assert events.log[0][0] == 0.0 and 0.2 <= events.engaged_at <= 0.6
+    # rad/s: 2.5 measured; the weld switched on 6 mm off gives 4.6 (and tens at a few degrees off)
+    assert speed[0] < 3.5
 
 
 def test_grasp_stays_open_away_from_the_handle():
