@@ -38,6 +38,9 @@ def summarize(results: list[TrialResult], env: Envelope) -> dict:
         "failure_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
         "nominal_failures": [r.trial["index"] for r in nominal if not r.success],
         "nominal_safety_failures": [r.trial["index"] for r in nominal if set(r.reasons) & set(SAFETY_REASONS)],
+        # ticks over the WBC's joint-speed abort limit that did not last (touchdown spikes, no fall)
+        "abort_speed_spikes": sum(int(r.metrics.get("abort_speed_spikes", 0) or 0) for r in results),
+        "trials_with_speed_spikes": sum(bool(r.metrics.get("abort_speed_spikes")) for r in results),
     }
 
 
@@ -76,6 +79,9 @@ def write_report(out: Path, results: list[TrialResult], env: Envelope, meta: dic
         lines.append(f"| {name} | {s['trials']} | {100 * s['success_rate']:.1f} % |")
     if summary["failure_reasons"]:
         lines += ["", "Failure reasons: " + ", ".join(f"{k} ×{v}" for k, v in summary["failure_reasons"].items())]
+    if summary["abort_speed_spikes"]:
+        lines += ["", f"Joint-speed spikes beyond the WBC's abort limit that did not last its `abort_after_ticks` "
+                      f"(not acted on): {summary['abort_speed_spikes']} ticks in {summary['trials_with_speed_spikes']} trials."]
     lines += ["", "## Worst trials (replay: `alma campaign --seed S --trial I --out DIR`)", "",
               "| trial | scenario | ok | μ | payload kg | push N·s @ deg | latency | reasons |", "|---|---|---|---|---|---|---|---|"]
     for r in worst:
