@@ -3,7 +3,7 @@ each one's short form; `--run-slow` (make test-all) the full form.
 
 Measured (full forms, see README): fixed_gripper_trot torso 0.61 m / gripper 1.7 mm; reach gain
 0.16 m; payload_human 1.8 m walked, 3.8 cm path error, box kept (3.3 and 5 kg); door 84°, base
-0.48 m past the door plane, force estimate 8 %, door torque 1.6 %."""
+0.49 m past the door plane, force estimate 8 %, door torque 1.6 %."""
 
 from __future__ import annotations
 

@@ -86,7 +86,8 @@ def _pace_phases(lead_in=0.4):
 
 def _solve(phases):
     from alma.planning.com_planner import ComPlanner
-    from alma.planning.locomotion import com_planner_params, planned_zmp_violations
+    from alma.planning.locomotion import com_planner_params
+    from alma.planning.zmp import planned_zmp_violations
 
     planner = ComPlanner(com_planner_params(Locomotion(), "fixed"))
     plan = planner.solve(0.0, COM0, np.zeros(3), np.zeros(3), phases, [0.0, 0.0],
@@ -98,13 +99,13 @@ def test_pace_plans_are_feasible_only_with_line_compatible_margins():
     """Root cause of the falling pace: a pace's line supports are *edges* of the 4-foot polygon;
     eroded by the 2 cm margin, that polygon no longer touches them, so the ZMP (continuous) cannot
     pass from one to the other and every plan was infeasible."""
-    from alma.planning.locomotion import _with_margins
+    from alma.planning.zmp import with_margins
     from alma.planning.support_polygon import SupportPolygon
 
     phases = _pace_phases()
     raw_plan, raw_v = _solve(phases)
     assert not raw_plan.feasible and raw_v.max() > 0.01
-    fixed = _with_margins(phases, 0.02)
+    fixed = with_margins(phases, 0.02)
     quads = [p for _, _, p in fixed if isinstance(p, SupportPolygon)]
     assert quads and all(q.kind == "quadrilateral" and q.margin == 0.0 for q in quads)
     plan, v = _solve(fixed)
@@ -112,7 +113,7 @@ def test_pace_plans_are_feasible_only_with_line_compatible_margins():
     # a trot's diagonals cross the middle of the 4-foot polygon: its margin stays
     sch = GaitSchedule(GAITS["trot"], 0.0)
     trot = [(ph.t_start, ph.t_end, np.array([FEET[l] for l in ph.stance_legs])) for ph in sch.support_phases(1.2)]
-    assert all(not isinstance(p, SupportPolygon) for _, _, p in _with_margins(trot, 0.02))
+    assert all(not isinstance(p, SupportPolygon) for _, _, p in with_margins(trot, 0.02))
 
 
 # ------------------------------------------------------------------ swing end speeds
