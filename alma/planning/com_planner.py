@@ -68,7 +68,7 @@ measured position, with ``ok=False``; a later failure keeps the last good iterat
 
 Cost per re-plan (``alma bench planner``): the transcription is condensed per axis and everything
 fixed by the segment durations (sample / quadrature maps, Hessian, scaling) is a
-:class:`alma.planning.com_problem.ComStructure`, cached (LRU, ``structure_cache`` entries) by the
+:class:`alma.planning.com_structure.ComStructure`, cached (LRU, ``structure_cache`` entries) by the
 rounded durations: in a periodic gait re-planned at a fixed rate the durations repeat every cycle,
 so a re-plan is mostly the state-dependent offsets, the ZMP rows and one QP.
 """
@@ -84,7 +84,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from alma.planning.com_geometry import fast_support_polygon
-from alma.planning.com_problem import ComProblem, ComStructure, structure_key
+from alma.planning.com_problem import ComProblem
+from alma.planning.com_structure import ComStructure, structure_key
 from alma.planning.com_spline import QuinticSpline
 from alma.planning.support_polygon import SupportPolygon
 

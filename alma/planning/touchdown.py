@@ -37,8 +37,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from alma.planning.config import EarlyTouchdown
 from alma.planning.swing import detect_touchdown
 
