@@ -13,7 +13,9 @@ the light wrist). The closing gripper is a compliant capture instead: within `en
 `engage_angle` a bushing G ↔ grasp frame (`LinearBushingRollPitchYaw`, its constants are
 context parameters) stiffens over `CAPTURE.ramp_s` and pulls G onto the frame; the weld takes
 over once the residual is below `CAPTURE.weld_distance` / `weld_angle` (or after
-`CAPTURE.timeout_s`), and the bushing goes slack again.
+`CAPTURE.timeout_s`, if still within the capture region), and the bushing goes slack again. A
+handle that gets away (twice the capture region, or the timeout outside it) is let go: the
+bushing goes slack and a later reach captures it afresh.
 
 Force transmitted by the weld: from the object's own dynamics, f_grip = m (a_Bcm − g) − f_applied
 (the object's other external forces are the applied ones — a human's pull — and, for a free
@@ -142,9 +144,14 @@ class GraspMonitor:
             ev.log.append((t, "capturing", f"at {d * 1e3:.1f} mm, {a:.3f} rad"))
         c = CAPTURE
         ramp = 1.0 if c.ramp_s <= 0 else min(1.0, (t - t0) / c.ramp_s)
-        if (ramp >= 1.0 and d <= c.weld_distance and a <= c.weld_angle) or t - t0 >= c.timeout_s:
+        inside = d <= s.engage_distance and a <= s.engage_angle
+        if (ramp >= 1.0 and d <= c.weld_distance and a <= c.weld_angle) or (t - t0 >= c.timeout_s and inside):
             self._pull(s, 0.0)
             self._weld(s, ev, t, f"after {t - t0:.3f} s of capture, at {d * 1e3:.2f} mm, {a:.4f} rad")
+        elif t - t0 >= c.timeout_s or d > 2 * s.engage_distance or a > 2 * s.engage_angle:
+            self._pull(s, 0.0)  # the handle got away from the closing gripper: open again
+            self._capturing[s.name] = None
+            ev.log.append((t, "capture lost", f"at {d * 1e3:.1f} mm, {a:.3f} rad"))
         else:
             self._pull(s, ramp)
 
