@@ -22,6 +22,8 @@ def add_command(sub) -> None:
                    help="run the trials on Ray: a cluster address, or no value for a local instance")
     s.add_argument("--envelope", metavar="YAML", help="ranges of the randomization (an Envelope)")
     s.add_argument("--trial", type=int, default=None, help="re-run only this trial of the seed (with a replay)")
+    s.add_argument("--only", nargs="+", default=None, metavar="SCENARIO",
+                   help="of the campaign's trials, run only those of these scenarios (the same draws)")
     s.add_argument("--out", default="out/campaign", help="report folder")
     s.set_defaults(func=cmd_campaign)
 
@@ -65,6 +67,12 @@ def cmd_campaign(args) -> int:
               f"replay {out / f'trial{args.trial}.html'}")
         return 0
     trials = draw_trials(args.seed, args.trials, names, env)
+    if args.only:
+        stray = sorted(set(args.only) - set(names))
+        if stray:
+            print(f"alma campaign: --only {stray} not among the campaign's scenarios {names}", file=sys.stderr)
+            return 2
+        trials = [t for t in trials if t.scenario in args.only]
     from tqdm import tqdm
 
     bar = tqdm(total=len(trials), unit="trial", file=sys.stderr, dynamic_ncols=True)
@@ -87,7 +95,7 @@ def cmd_campaign(args) -> int:
         results = run_local(trials, args.duration, args.workers, progress)
         backend = f"local pool ({args.workers or 'all'} workers)"
     bar.close()
-    meta = {"seed": args.seed, "scenarios": names, "duration": args.duration, "backend": backend,
+    meta = {"seed": args.seed, "scenarios": names, "only": args.only, "duration": args.duration, "backend": backend,
             "machine": machine(), "wall_s": time.perf_counter() - t0}
     summary = write_report(out, results, env, meta)
     s = summary["all"]

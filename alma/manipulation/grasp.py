@@ -10,12 +10,12 @@ installed by `alma.run`) that switches them, after every step, through
 Closing on a handle (`engage_distance` > 0) is not a snap: a weld switched on with the gripper
 a few mm and degrees off pulls it there within one time step (joint speeds of tens of rad/s at
 the light wrist). The closing gripper is a compliant capture instead: within `engage_distance` /
-`engage_angle` a bushing G ↔ grasp frame (`LinearBushingRollPitchYaw`, its constants are
-context parameters) stiffens over `CAPTURE.ramp_s` and pulls G onto the frame; the weld takes
+`engage_angle` a spring-damper G ↔ grasp frame (`grasp_capture.GraspCapture`, its scale a
+context parameter) stiffens over `CAPTURE.ramp_s` and pulls G onto the frame; the weld takes
 over once the residual is below `CAPTURE.weld_distance` / `weld_angle` (or after
-`CAPTURE.timeout_s`, if still within the capture region), and the bushing goes slack again. A
+`CAPTURE.timeout_s`, if still within the capture region), and the spring goes slack again. A
 handle that gets away (twice the capture region, or the timeout outside it) is let go: the
-bushing goes slack and a later reach captures it afresh.
+spring goes slack and a later reach captures it afresh.
 
 Force transmitted by the weld: from the object's own dynamics, f_grip = m (a_Bcm − g) − f_applied
 (the object's other external forces are the applied ones — a human's pull — and, for a free
@@ -34,7 +34,7 @@ from pydrake.systems.framework import EventStatus
 
 @dataclass(frozen=True)
 class Capture:
-    """The closing gripper's pull (a bushing of these constants, ramped in)."""
+    """The closing gripper's pull (a spring-damper of these constants, ramped in)."""
 
     force_stiffness: float = 10000.0  # N/m
     force_damping: float = 150.0  # N·s/m
@@ -61,7 +61,7 @@ class GraspSpec:
     engage_angle: float = 0.1  # rad: ... and within this angle
     force_limit: float = 0.0  # > 0: releases beyond this transmitted force (N)
     free_body: bool = False  # the object is a free body (its dynamics give the grip force)
-    capture: object = None  # LinearBushingRollPitchYaw G ↔ object frame (slack), the closing gripper
+    capture: object = None  # (GraspCapture, index): the closing gripper's pull G ↔ object frame
 
 
 @dataclass
@@ -131,7 +131,7 @@ class GraspMonitor:
         return float(np.linalg.norm(X.translation())), abs(X.rotation().ToAngleAxis().angle())
 
     def _close(self, ctx, s: GraspSpec, ev: GraspEvents, t: float) -> None:
-        """Released, engaging on reach: capture (if the spec has a bushing), then weld."""
+        """Released, engaging on reach: capture (if the spec has a capture spring), then weld."""
         d, a = self._offset(ctx, s)
         t0 = self._capturing[s.name]
         if t0 is None:
@@ -161,13 +161,9 @@ class GraspMonitor:
         ev.log.append((t, "engaged", detail))
 
     def _pull(self, s: GraspSpec, scale: float) -> None:
-        """The capture bushing's constants, `scale` of `CAPTURE`'s (0: slack)."""
-        ctx = self._plant.GetMyMutableContextFromRoot(self._simulator.get_mutable_context())
-        b, c, one = s.capture, CAPTURE, np.ones(3) * scale
-        b.SetForceStiffnessConstants(ctx, c.force_stiffness * one)
-        b.SetForceDampingConstants(ctx, c.force_damping * one)
-        b.SetTorqueStiffnessConstants(ctx, c.torque_stiffness * one)
-        b.SetTorqueDampingConstants(ctx, c.torque_damping * one)
+        """The capture's spring-damper at `scale` of `CAPTURE`'s constants (0: slack)."""
+        system, k = s.capture
+        system.set_scale(system.GetMyMutableContextFromRoot(self._simulator.get_mutable_context()), k, scale)
 
     def _grip_force(self, ctx, s: GraspSpec, t: float) -> np.ndarray:
         """The force the gripper exerts on the object (W), low-passed."""

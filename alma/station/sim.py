@@ -63,7 +63,20 @@ def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None 
     builder.ExportInput(actuation, ports.ACTUATION)
     builder.ExportOutput(state, ports.ESTIMATED_STATE)
     builder.ExportOutput(torques, ports.MEASURED_JOINT_TORQUES)
-    builder.ExportInput(plant.get_applied_spatial_force_input_port(), ports.SIM_APPLIED_SPATIAL_FORCE)
+    captured = [g for g in grasps if g.engage_distance > 0]  # the closing gripper pulls before the weld
+    if captured:
+        from alma.manipulation.grasp import CAPTURE
+        from alma.manipulation.grasp_capture import GraspCapture
+
+        capture = builder.AddSystem(GraspCapture([(g.gripper_frame, g.object_frame) for g in captured], CAPTURE))
+        for k, g in enumerate(captured):
+            g.capture = (capture, k)
+        builder.Connect(plant.get_body_poses_output_port(), capture.GetInputPort("body_poses"))
+        builder.Connect(plant.get_body_spatial_velocities_output_port(), capture.GetInputPort("body_spatial_velocities"))
+        builder.Connect(capture.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
+        builder.ExportInput(capture.GetInputPort("applied_spatial_force"), ports.SIM_APPLIED_SPATIAL_FORCE)
+    else:
+        builder.ExportInput(plant.get_applied_spatial_force_input_port(), ports.SIM_APPLIED_SPATIAL_FORCE)
     builder.ExportOutput(plant.get_contact_results_output_port(), ports.SIM_CONTACT_RESULTS)
     builder.ExportOutput(scene_graph.get_query_output_port(), ports.SIM_QUERY_OBJECT)
     builder.ExportOutput(plant.get_reaction_forces_output_port(), ports.SIM_REACTION_FORCES)
@@ -129,14 +142,8 @@ def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform, gripper_frame: s
             target, grasped, X_GB = body.body_frame(), body, RigidTransform()
             X_BG_gripper = gripper.GetFixedPoseInBodyFrame() @ X_WG0.inverse() @ X
         cid = plant.AddWeldConstraint(gripper.body(), X_BG_gripper, grasped, X_GB)
-        capture = None
-        if obj.grasp_engage_distance > 0:  # the closing gripper pulls G onto the grasp frame first (a bushing)
-            from pydrake.multibody.tree import LinearBushingRollPitchYaw
-
-            capture = plant.AddForceElement(LinearBushingRollPitchYaw(gripper, target, *([np.zeros(3)] * 4)))
         grasps.append(GraspSpec(obj.name, cid, gripper, target, grasped, instances[0], obj.grasp_engage_distance,
-                                obj.grasp_engage_angle, force_limit=obj.grip_force_limit, free_body=obj.attach == "free",
-                                capture=capture))
+                                obj.grasp_engage_angle, force_limit=obj.grip_force_limit, free_body=obj.attach == "free"))
     touching = obj.attach == "gripper" or obj.grasp or obj.relative_to == "gripper"
     return [body] if touching else []
 

@@ -98,3 +98,16 @@ def test_local_pool_runs_trials_in_worker_processes(tmp_path):
 
 def test_ray_runs_the_same_trials_on_a_local_instance(tmp_path):
     _check_report(tmp_path, run_ray(_gentle_trials(), duration=0.25, address="local"))
+
+
+def test_only_runs_the_campaigns_trials_of_those_scenarios(tmp_path):
+    """`--only door` re-runs the door trials of a campaign: the same indices and draws."""
+    from alma.cli import main
+
+    out = tmp_path / "only"
+    assert main(["campaign", "--scenarios", "stand", "trot", "--trials", "4", "--only", "stand", "--duration", "0.05",
+                 "--workers", "1", "--seed", "3", "--out", str(out)]) == 0
+    trials = [t["trial"] for t in json.loads((out / "campaign.json").read_text())["trials"]]
+    assert [t["index"] for t in trials] == [0, 2] and {t["scenario"] for t in trials} == {"stand"}
+    assert trials[1] == draw_trial(3, 2, ["stand", "trot"], Envelope()).to_dict()
+    assert main(["campaign", "--scenarios", "stand", "--only", "door", "--out", str(out)]) == 2

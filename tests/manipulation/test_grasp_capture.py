@@ -1,5 +1,5 @@
 """The closing gripper's capture (`GraspMonitor._close`) as a state machine, with the plant's
-frames and the bushing replaced by fakes: ramp, weld on convergence, let go of a handle that got
+frames and the capture spring replaced by fakes: ramp, weld on convergence, let go of a handle that got
 away, weld after the timeout only inside the capture region."""
 
 from __future__ import annotations
@@ -18,17 +18,15 @@ class Frame:  # G's pose in the object's frame, set by the test
         return Frame.X
 
 
-class Bushing:
+class Capture:  # the GraspCapture system: records the scales set
     def __init__(self):
         self.k = []
 
-    def SetForceStiffnessConstants(self, ctx, k):
-        self.k.append(float(k[0]))
+    def GetMyMutableContextFromRoot(self, root):
+        return None
 
-    def SetForceDampingConstants(self, ctx, d):
-        pass
-
-    SetTorqueStiffnessConstants = SetTorqueDampingConstants = SetForceDampingConstants
+    def set_scale(self, ctx, k, scale):
+        self.k.append(float(scale) * CAPTURE.force_stiffness)
 
 
 class Plant:
@@ -46,9 +44,9 @@ class Plant:
 
 
 def monitor():
-    bushing, plant = Bushing(), Plant()
+    bushing, plant = Capture(), Plant()
     spec = GraspSpec("door", 0, Frame(), Frame(), None, None, engage_distance=0.01, engage_angle=0.1,
-                     capture=bushing)
+                     capture=(bushing, 0))
     m = GraspMonitor(plant, [spec])
     m._simulator = type("S", (), {"get_mutable_context": lambda self: None})()
     return m, spec, bushing, plant, GraspEvents()
@@ -70,7 +68,7 @@ def test_captures_within_the_region_ramps_in_and_welds_once_converged():
     assert bushing.k[-1] == pytest.approx(0.5 * CAPTURE.force_stiffness)  # half way up the ramp
     at(0.0005, 0.002)
     m._close(None, spec, ev, 1.25)
-    assert plant.active and ev.engaged_at == 1.25 and bushing.k[-1] == 0.0  # welded, the bushing slack
+    assert plant.active and ev.engaged_at == 1.25 and bushing.k[-1] == 0.0  # welded, the spring slack
 
 
 def test_a_handle_that_gets_away_is_let_go_and_captured_afresh():
