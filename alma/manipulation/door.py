@@ -38,23 +38,17 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
 from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
 from alma.manipulation.config import stand_walk_indices
-from alma.manipulation.pose_integration import exp_so3
+from alma.manipulation.pose_integration import pose_exp, pose_log, rotation_log
 
 WAIT, APPROACH, CLOSING, PUSH, GAVE_UP = 0, 1, 2, 3, 4
 WALK_NOT_YET, WALKING, WALKED = 0, 1, 2
 TAPER_RAD = math.radians(15.0)
 SERVO_NEAR_M = 0.02  # the tracking offset is learnt once the reference is this close to its target
-
-
-def rotation_log(R: np.ndarray) -> np.ndarray:
-    """The rotation vector of a rotation matrix (Drake's AngleAxis)."""
-    aa = RotationMatrix(np.asarray(R, float)).ToAngleAxis()
-    return aa.angle() * aa.axis()
 
 
 def door_angle(R_WG: np.ndarray, R_WG0: np.ndarray) -> float:
@@ -71,17 +65,6 @@ def push_direction(d0: np.ndarray, theta: float) -> np.ndarray:
 def saturate(v: np.ndarray, limit: float) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v if n <= limit or n == 0.0 else v * (limit / n)
-
-
-def pose_log(X: RigidTransform) -> np.ndarray:
-    """[rotation vector; translation] of X (a pose error or offset as a 6-vector)."""
-    return np.concatenate([rotation_log(X.rotation().matrix()), X.translation()])
-
-
-def pose_exp(e: np.ndarray) -> RigidTransform:
-    """The inverse of `pose_log`."""
-    e = np.asarray(e, float)
-    return RigidTransform(exp_so3(e[:3]), e[3:6])
 
 
 def low_pass(x: np.ndarray, target: np.ndarray, dt: float, tau: float) -> np.ndarray:

@@ -20,7 +20,7 @@ from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from alma.manipulation.door import rotation_log
+from alma.manipulation.pose_integration import rotation_log
 
 
 class GraspCapture(LeafSystem):

@@ -63,6 +63,23 @@ def exp_so3(rotation_vector) -> RotationMatrix:
     return RotationMatrix(AngleAxis(angle, theta / angle))
 
 
+def rotation_log(R) -> np.ndarray:
+    """Log(R): the rotation vector of a rotation matrix (Drake's AngleAxis); inverse of `exp_so3`."""
+    aa = RotationMatrix(np.asarray(R, float)).ToAngleAxis()
+    return aa.angle() * aa.axis()
+
+
+def pose_log(X: RigidTransform) -> np.ndarray:
+    """[Log(R); p] of X (a pose error or offset as a 6-vector)."""
+    return np.concatenate([rotation_log(X.rotation().matrix()), X.translation()])
+
+
+def pose_exp(e) -> RigidTransform:
+    """The inverse of `pose_log`: (Exp(e[:3]), e[3:])."""
+    e = np.asarray(e, float)
+    return RigidTransform(exp_so3(e[:3]), e[3:6])
+
+
 def box_plus(X: RigidTransform, w, dt: float) -> RigidTransform:
     """X ⊞ Δt·w = (p + Δt v, Exp(Δt ω) R) for a twist w = [ω; v] expressed in X's parent frame."""
     w = np.asarray(w, float)

@@ -16,10 +16,9 @@ from pydrake.multibody.tree import ForceElementIndex, RevoluteSpring
 from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
 from alma.manipulation.config import DoorOpeningConfig
 from alma.manipulation.door import (APPROACH, CLOSING, GAVE_UP, PUSH, WAIT, WALKED, WALKING, DoorOpeningCore,
-                                    DoorState, door_angle, pack_state, pose_exp, pose_log, push_direction,
-                                    unpack_state)
+                                    DoorState, door_angle, pack_state, push_direction, unpack_state)
 from alma.manipulation.door_model import DoorModel, door_sdf
-from alma.manipulation.pose_integration import box_plus
+from alma.manipulation.pose_integration import box_plus, pose_exp, pose_log
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 X_WH = RigidTransform(RollPitchYaw(0, 0, 0.3), [1.0, -0.2, 0.85])  # a handle, push direction yawed 0.3 rad
