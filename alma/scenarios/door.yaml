@@ -1,8 +1,9 @@
 # Opening a spring-loaded door by a commanded contact force while trotting through (Sec. V-C,
 # Figs. 7 and 9). The door (models/door.sdf, made from the `door:` numbers below: change its width,
 # hinge side, spring and damping here) is a push door 1.05 m ahead; the behaviour is told only the
-# handle's pose. The gripper moves to the handle and takes it (the simulator's weld engages when
-# the gripper is there); then the gripper's contact wrench task pushes with a force whose
+# handle's pose. The gripper servoes onto the handle and takes it (in the simulator, within 1 cm
+# and 0.1 rad the closing gripper pulls itself on, then a weld holds it); then the gripper's
+# contact wrench task pushes with a force whose
 # direction follows the estimated door angle and whose magnitude regulates the handle's speed;
 # past 3° open the robot trots forward through the doorway. experiments/door.py plots the
 # commanded vs estimated gripper force and the front feet's forces (Fig. 9).
