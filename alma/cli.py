@@ -203,13 +203,17 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from alma.scenario import ScenarioError
+    from alma.scenario import ScenarioBuildError, ScenarioError, resolve_scenario_path
 
     args = make_parser().parse_args(argv)
     try:
         return args.func(args)
     except ScenarioError as e:
         print(f"alma: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except ScenarioBuildError as e:  # loaded, but a system refused it while the diagram was built
+        name = getattr(args, "scenario", None)
+        print(f"alma: {resolve_scenario_path(name)}: {e}" if name else f"alma: {e}", file=sys.stderr)
         return EXIT_USAGE
     except _lcm_errors() as e:
         print(f"alma: {e}", file=sys.stderr)

@@ -62,6 +62,8 @@ def gripper_positions(X: np.ndarray) -> np.ndarray:
 def gripper_hold_metrics(times, X, settle_s: float = 0.5) -> dict:
     """Torso travel and gripper deviation from their positions at `settle_s` (module docstring)."""
     k0 = int(np.searchsorted(times, settle_s))
+    if k0 >= len(times):  # a run that ends before it settles: judged over all of it
+        k0 = 0
     p_G = gripper_positions(X[:, k0:])
     base = X[4:6, k0:].T
     dev = np.linalg.norm(p_G - p_G[0], axis=1)

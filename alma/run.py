@@ -13,7 +13,7 @@ from alma.realtime import freeze_heap
 
 from alma.diagram import build, write_diagram
 from alma.metrics import compute_metrics, estimate_error_metrics
-from alma.scenario import Scenario
+from alma.scenario import Scenario, ScenarioBuildError
 from alma.viz.replay import frame_robot, write_replay
 
 
@@ -44,7 +44,10 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
         from pydrake.geometry import Meshcat
 
         meshcat = Meshcat()
-    built = build(scenario, meshcat=meshcat, gamepad=options.gamepad)
+    try:
+        built = build(scenario, meshcat=meshcat, gamepad=options.gamepad)
+    except (ValueError, TypeError, KeyError, IndexError, RuntimeError) as e:  # what the scenario asked for
+        raise ScenarioBuildError(e) from e
     simulator = Simulator(built.diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     for monitor in built.monitors:  # sim-only grasps (engage on reach, slip on overload)
@@ -64,7 +67,10 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
 
         wall, lcm_metrics = run_lcm(built, simulator, duration)
     else:
-        simulator.Initialize()
+        try:
+            simulator.Initialize()
+        except RuntimeError as e:  # a scene the plant cannot start from (a payload 1 km from the gripper)
+            raise ScenarioBuildError(e) from e
         freeze_heap()
         start = time.perf_counter()
         simulator.AdvanceTo(context.get_time() + duration)

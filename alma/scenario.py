@@ -29,6 +29,7 @@ from alma.manipulation.config import (  # noqa: F401 - part of the scenario sche
     ContactEstimationConfig, DoorOpeningConfig, ForceWalkingConfig, GripperReferenceConfig)
 from alma.manipulation.door_model import DoorModel
 from alma.manipulation.human import HumanPull
+from alma.scenario_checks import raw_shape_problems, scenario_problems
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
@@ -36,6 +37,18 @@ MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 
 class ScenarioError(ValueError):
     """A scenario file that cannot be used; the message is one line: `file: field: problem`."""
+
+
+class ScenarioBuildError(ValueError):
+    """A scenario that loaded but whose diagram cannot be built: what the building system said
+    (one line; systems name the field they reject, e.g. `force_walking.max_speed: must be > 0`).
+    The command line adds the file."""
+
+    def __init__(self, error: BaseException):
+        text = " ".join(str(error).split()) or type(error).__name__
+        field, sep, why = text.partition(": ")
+        named = sep and field.replace("_", "").replace(".", "").replace("[", "").replace("]", "").isalnum()
+        super().__init__(text if named else f"scenario: cannot be built or started: {text}")
 
 
 def _default_plant_config() -> MultibodyPlantConfig:
@@ -205,6 +218,9 @@ def load_scenario_text(text: str, source: str = "<string>") -> Scenario:
         raise ScenarioError(f"{source}: invalid YAML: {_one_line(e)}") from None
     if not isinstance(raw, dict):
         raise ScenarioError(f"{source}: a scenario is a mapping of fields, got {type(raw).__name__}")
+    shape = raw_shape_problems(Scenario, raw)
+    if shape:
+        raise ScenarioError(f"{source}: {shape[0][0]}: {shape[0][1]}")
     try:
         scenario = yaml_load_typed(schema=Scenario, data=text) if text.strip() else Scenario()
     except Exception as e:  # noqa: BLE001 - pinpoint the field below
@@ -240,7 +256,10 @@ def _check_values(s: Scenario, source: str) -> None:
     bad = _non_finite(s, "")
     if bad:
         raise ScenarioError(f"{source}: {bad}: must be a finite number")
-    problems = []
+    problems = scenario_problems(s)  # types, lengths, signs, names, orderings (scenario_checks)
+    if problems:
+        where, why = problems[0]
+        raise ScenarioError(f"{source}: {where}: {why}")
     if not s.duration > 0:
         problems.append(("duration", f"must be > 0, got {s.duration}"))
     if not 0 < s.ground_friction < 10:

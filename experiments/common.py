@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -80,7 +81,17 @@ def report(out: Path, metrics: dict, keys) -> None:
 
 def experiment_main(doc: str, name: str, run_experiment, keys, argv=None) -> int:
     """The command line every experiment script shares: [--out DIR] [--short] [--scenario YAML]."""
+    from alma.scenario import ScenarioBuildError, ScenarioError
+
     args = parser(doc).parse_args(argv)
     out = Path(args.out or f"out/{name}")
-    report(out, run_experiment(out, args.short, args.scenario), keys)
+    try:
+        metrics = run_experiment(out, args.short, args.scenario)
+    except ScenarioError as e:  # a mistake in --scenario: one line, as `alma run` says it
+        print(f"{name}: {e}", file=sys.stderr)
+        return 2
+    except ScenarioBuildError as e:
+        print(f"{name}: {args.scenario or name}: {e}", file=sys.stderr)
+        return 2
+    report(out, metrics, keys)
     return 0
