@@ -30,6 +30,8 @@ import dataclasses
 import math
 import typing
 
+from alma.scenario_names import registry_problems
+
 Problem = tuple[str, str]
 
 # (class name, field) of scalars that may be negative
@@ -82,18 +84,28 @@ UPPER = {
     ("EarlyTouchdown", "confirm_ticks"): 100,
     ("Sensing", "latency_ticks"): 100,
 }
-MAX_OFFSET_M = (100.0, 2.0)  # a scene object from W, from the gripper (a payload 1 km away breaks M)
+MAX_OFFSET_M = (
+    100.0,
+    2.0,
+)  # a scene object from W, from the gripper (a payload 1 km away breaks M)
 MAX_RATE_HZ = 10_000.0  # every `*rate_hz` rate (a controller at 1 GHz would never finish a run)
-# rows a task's gain vector spans: a gain has 1 value or this many
-GAIN_ROWS = {"com_xy": 2, "torso_height": 1, "torso_orientation": 3, "swing_foot": 3,
-             "torso_adaptation": 3, "gripper_motion": 6, "gripper_wrench": 6}
 # schedules whose `t` must not decrease: (class name, list field)
-SCHEDULES = {("Locomotion", "commands"), ("ReferencePlan", "gripper_waypoints"),
-             ("ReferencePlan", "gripper_phases"), ("GripperReferenceConfig", "waypoints"),
-             ("HumanPull", "path")}
+SCHEDULES = {
+    ("Locomotion", "commands"),
+    ("ReferencePlan", "gripper_waypoints"),
+    ("ReferencePlan", "gripper_phases"),
+    ("GripperReferenceConfig", "waypoints"),
+    ("HumanPull", "path"),
+}
 # schedules interpolated through their points (C² cubics): times strictly increase, ≥ 2 points
 WAYPOINTS = {("ReferencePlan", "gripper_waypoints"), ("GripperReferenceConfig", "waypoints")}
-SINUSOIDS = ("com", "torso_height", "torso_rpy", "gripper_position", "gripper_rpy")  # ReferencePlan's
+SINUSOIDS = (
+    "com",
+    "torso_height",
+    "torso_rpy",
+    "gripper_position",
+    "gripper_rpy",
+)  # ReferencePlan's
 CHOICES = {
     ("Wbc", "gripper_mode"): ("motion", "wrench"),
     ("WrenchPhase", "mode"): ("motion", "wrench"),
@@ -110,9 +122,7 @@ def scenario_problems(s) -> list[Problem]:
     if types:
         return types
     out = list(_value_problems(s, ""))
-    out += _block_problems(s)
-    out += _name_problems(s)
-    out += _drake_config_problems(s)
+    out += registry_problems(s)
     return out
 
 
@@ -201,7 +211,9 @@ def _conforms(value, hint) -> bool:
         return isinstance(value, list) and all(_conforms(v, item) for v in value)
     if origin is dict:
         k, v = typing.get_args(hint) or (typing.Any, typing.Any)
-        return isinstance(value, dict) and all(_conforms(a, k) and _conforms(b, v) for a, b in value.items())
+        return isinstance(value, dict) and all(
+            _conforms(a, k) and _conforms(b, v) for a, b in value.items()
+        )
     if hint is float:
         return isinstance(value, (float, int)) and not isinstance(value, bool)
     if hint is int:
@@ -276,7 +288,10 @@ def _value_problems(value, path: str):
                 for i in range(1, len(times)):
                     if times[i] < times[i - 1] or (strict and times[i] == times[i - 1]):
                         order = "increase" if strict else "not decrease"
-                        yield p, f"times must {order} (item {i} at t = {times[i]} after {times[i - 1]})"
+                        yield (
+                            p,
+                            f"times must {order} (item {i} at t = {times[i]} after {times[i - 1]})",
+                        )
                         break
                 if strict and len(v) == 1:
                     yield p, "needs at least 2 waypoints (or none)"
@@ -284,9 +299,10 @@ def _value_problems(value, path: str):
                 lengths = (1, 3) if f.name == "torso_height" else (3,)
                 for i, sine in enumerate(v):
                     for vec in ("amplitude", "phase_deg"):
-                        if len(getattr(sine, vec)) not in lengths:
-                            yield (f"{p}[{i}].{vec}",
-                                   f"needs {' or '.join(map(str, lengths))} values, got {len(getattr(sine, vec))}")
+                        n = len(getattr(sine, vec))
+                        if n not in lengths:
+                            want = " or ".join(map(str, lengths))
+                            yield f"{p}[{i}].{vec}", f"needs {want} values, got {n}"
         if key in CHOICES and v not in CHOICES[key]:
             yield p, f"must be one of {', '.join(CHOICES[key])}, got {v!r}"
         for sub, sp in _children(v, p):
@@ -296,9 +312,15 @@ def _value_problems(value, path: str):
     if cls == "SceneObject" and len(value.xyz) == 3:
         reach = MAX_OFFSET_M[value.relative_to == "gripper"]
         if math.hypot(*value.xyz) > reach:
-            yield _join(path, "xyz"), f"is {math.hypot(*value.xyz):.3g} m from its frame (at most {reach:g} m)"
+            yield (
+                _join(path, "xyz"),
+                f"is {math.hypot(*value.xyz):.3g} m from its frame (at most {reach:g} m)",
+            )
     if cls == "DoorOpeningConfig" and value.force_min > value.force_max:
-        yield _join(path, "force_max"), f"must be >= force_min ({value.force_min}), got {value.force_max}"
+        yield (
+            _join(path, "force_max"),
+            f"must be >= force_min ({value.force_min}), got {value.force_max}",
+        )
 
 
 def _defaults(cls):
@@ -327,109 +349,3 @@ def _scalar_problem(key, name: str, v) -> str | None:
     if key in UPPER and v > UPPER[key]:
         return f"must be <= {UPPER[key]}, got {v}"
     return None
-
-
-def _block_problems(s) -> list[Problem]:
-    """Blocks that need another one."""
-    from alma.control.wbc_config import Wbc
-
-    if not s.references.is_empty and not isinstance(s.controller, Wbc):
-        return [("references", "scripted references drive the whole-body controller (`controller: !Wbc`)")]
-    return []
-
-
-def _name_problems(s) -> list[Problem]:
-    """Names against the registries (the WBC's tasks, the gaits, the solvers, the robot)."""
-    from alma.control.qp_backends import BACKENDS
-    from alma.control.wbc_config import TASK_NAMES, Wbc
-    from alma.planning.gait import STANDARD_LIFTOFF_PHASES
-
-    out: list[Problem] = []
-    gaits = tuple(dict.fromkeys(("stand", *STANDARD_LIFTOFF_PHASES)))
-
-    def name(field: str, value: str, known, allow_empty: bool = False, what: str = "name"):
-        if not (allow_empty and value == "") and value not in known:
-            out.append((field, f"unknown {what} {value!r} (known: {', '.join(known)})"))
-
-    c = s.controller
-    if isinstance(c, Wbc):
-        name("controller.solver", c.solver, tuple(BACKENDS), what="QP solver")
-        seen: set = set()
-        for i, level in enumerate(c.levels):
-            if not level:
-                out.append((f"controller.levels[{i}]", "a priority level needs at least one task"))
-            for j, task in enumerate(level):
-                name(f"controller.levels[{i}][{j}]", task, TASK_NAMES, what="task")
-                if task in seen:
-                    out.append((f"controller.levels[{i}][{j}]", f"task {task!r} appears in two places"))
-                seen.add(task)
-        for task, g in c.gains.items():
-            name(f"controller.gains.{task}", task, TASK_NAMES, what="task")
-            rows = GAIN_ROWS.get(task, 1)
-            for key in ("kp", "kd"):
-                n = len(getattr(g, key))
-                if n not in (1, rows):
-                    allowed = "1 value" if rows == 1 else f"1 or {rows} values"
-                    out.append((f"controller.gains.{task}.{key}", f"needs {allowed} (the task's rows), got {n}"))
-    loco = s.locomotion
-    if loco is not None:
-        name("locomotion.gait", loco.gait, gaits, what="gait")
-        name("locomotion.solver", loco.solver, tuple(BACKENDS), what="QP solver")
-        for i, cmd in enumerate(loco.commands):
-            name(f"locomotion.commands[{i}].gait", cmd.gait, gaits, allow_empty=True, what="gait")
-        for g in loco.gaits:
-            name(f"locomotion.gaits.{g}", g, gaits, what="gait")
-    for block in ("force_walking", "door_opening"):
-        cfg = getattr(s, block)
-        if cfg is not None:
-            name(f"{block}.walk_gait", cfg.walk_gait, gaits, what="gait")
-            name(f"{block}.stand_gait", cfg.stand_gait, gaits, what="gait")
-    out += _robot_name_problems(s)
-    return out
-
-
-def _robot_name_problems(s) -> list[Problem]:
-    if not s.initial_pose.joint_positions and not s.pushes:
-        return []
-    from alma.robot.model import load_robot_model
-
-    plant, _, model = load_robot_model()
-    out: list[Problem] = []
-    for joint in s.initial_pose.joint_positions:
-        if joint not in model.joint_names:
-            out.append((f"initial_pose.joint_positions.{joint}", f"no joint named {joint!r} in the robot"))
-    for i, push in enumerate(s.pushes):
-        if not plant.HasBodyNamed(push.body):
-            out.append((f"pushes[{i}].body", f"no body named {push.body!r} in the robot"))
-    return out
-
-
-def _drake_config_problems(s) -> list[Problem]:
-    """Drake's own settings (MultibodyPlantConfig, SimulatorConfig) against Drake's lists."""
-    from pydrake.systems.analysis import GetIntegrationSchemes
-
-    out: list[Problem] = []
-    p = s.plant
-    approximations = ("", "tamsi", "sap", "similar", "lagged")
-    if p.discrete_contact_approximation not in approximations:
-        out.append(("plant.discrete_contact_approximation",
-                    f"must be one of {', '.join(a or '(empty)' for a in approximations)}, "
-                    f"got {p.discrete_contact_approximation!r}"))
-    models = ("point", "hydroelastic", "hydroelastic_with_fallback")
-    if p.contact_model not in models:
-        out.append(("plant.contact_model", f"must be one of {', '.join(models)}, got {p.contact_model!r}"))
-    for key in ("penetration_allowance", "stiction_tolerance"):
-        if not getattr(p, key) > 0:
-            out.append((f"plant.{key}", f"must be > 0, got {getattr(p, key)}"))
-    sim = s.simulator
-    schemes = tuple(GetIntegrationSchemes())
-    if sim.integration_scheme not in schemes:
-        out.append(("simulator.integration_scheme",
-                    f"must be one of {', '.join(schemes)}, got {sim.integration_scheme!r}"))
-    for key in ("max_step_size", "accuracy"):
-        v = getattr(sim, key)
-        if not (math.isfinite(v) and v > 0):
-            out.append((f"simulator.{key}", f"must be > 0, got {v}"))
-    if not sim.target_realtime_rate >= 0:
-        out.append(("simulator.target_realtime_rate", f"must be >= 0, got {sim.target_realtime_rate}"))
-    return out

@@ -55,7 +55,9 @@ def mutations(value) -> st.SearchStrategy:
         return st.sampled_from(["maybe", 2.5, [True]])
     if isinstance(value, (int, float)):
         v = float(value)
-        return st.sampled_from([-abs(v) - 1.0, 0.0, math.nan, math.inf, 1e9, 0.5, "abc", [v], {"x": v}])
+        return st.sampled_from(
+            [-abs(v) - 1.0, 0.0, math.nan, math.inf, 1e9, 0.5, "abc", [v], {"x": v}]
+        )
     if isinstance(value, str):
         if value.startswith("!"):  # a tag: another type
             return st.sampled_from(["!NoSuchType", "!Wbc", "!JointPd"])
@@ -66,7 +68,9 @@ def mutations(value) -> st.SearchStrategy:
             options += [value[:-1], value + value[-1:], list(reversed(value)), [value[0]] * 7]
         return st.sampled_from(options)
     if isinstance(value, dict):
-        return st.sampled_from(["abc", [1.0], {"no_such_field": 1.0}, {**value, "no_such_field": 1.0}])
+        return st.sampled_from(
+            ["abc", [1.0], {"no_such_field": 1.0}, {**value, "no_such_field": 1.0}]
+        )
     return st.just("abc")
 
 
@@ -90,8 +94,15 @@ def mutants(draw):
     name = draw(st.sampled_from(sorted(SHIPPED)))
     raw = yaml_load(filename=str(SHIPPED[name]))
     path, value = draw(st.sampled_from(list(leaves(raw))))
-    if isinstance(path[-1], str) and path[-1] != "_tag" and draw(st.booleans()) and draw(st.booleans()):
-        rename_key(raw, path, path[-1] + "_typo")  # an unknown field, or an unknown name in a mapping
+    if (
+        isinstance(path[-1], str)
+        and path[-1] != "_tag"
+        and draw(st.booleans())
+        and draw(st.booleans())
+    ):
+        rename_key(
+            raw, path, path[-1] + "_typo"
+        )  # an unknown field, or an unknown name in a mapping
         return name, raw, field_name(path[:-1] + (path[-1] + "_typo",))
     replace(raw, path, draw(mutations(value)))
     return name, raw, field_name(path)
@@ -103,15 +114,20 @@ def names_the_field(message: str, source: str, mutated: str) -> bool:
     prefix = f"{source}: "
     if not message.startswith(prefix):
         return False
-    reported = message[len(prefix):].split(": ", 1)[0]
+    reported = message[len(prefix) :].split(": ", 1)[0]
     if reported == "scenario":  # the whole file (an empty or non-mapping document)
         return "." not in mutated and "[" not in mutated
 
     def parent(f: str) -> str:
         return re.sub(r"(\.[^.\[\]]+|\[\d+\])$", "", f)
 
-    return (reported == mutated or mutated.startswith(reported) or reported.startswith(mutated)
-            or parent(reported) == parent(mutated) or _mentions(message, mutated))
+    return (
+        reported == mutated
+        or mutated.startswith(reported)
+        or reported.startswith(mutated)
+        or parent(reported) == parent(mutated)
+        or _mentions(message, mutated)
+    )
 
 
 def _mentions(message: str, mutated: str) -> bool:
@@ -148,11 +164,16 @@ def check_runs_or_exit_2(source: str, mutated: str) -> None:
     assert code in (0, 2), (code, message)
     if code == 2:
         assert "\n" not in message, message
-        assert names_the_field(message.removeprefix("alma: "), source, mutated), f"{mutated!r}: {message}"
+        assert names_the_field(message.removeprefix("alma: "), source, mutated), (
+            f"{mutated!r}: {message}"
+        )
 
 
-SETTINGS = dict(deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture,
-                                                                         HealthCheck.too_slow])
+SETTINGS = dict(
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 
 
 @settings(max_examples=300, **SETTINGS)
@@ -182,14 +203,23 @@ def test_every_mutant_that_loads_runs_or_exits_2_long(tmp_path, mutant):
     loads_and_runs_or_exits_2(tmp_path, mutant)
 
 
-@pytest.mark.parametrize("text, field", [
-    ("locomotion: {gait: gallop}\ncontroller: !Wbc {}\n", "locomotion.gait"),
-    ("controller: !Wbc {levels: [[eom, no_such_task]]}\n", "controller.levels[0][1]"),
-    ("pushes: [{t: 1.0, force: [10.0, 0.0]}]\n", "pushes[0].force"),
-    ("controller: abc\n", "controller"),
-    ("locomotion: {gait: trot, commands: [{t: 2.0}, {t: 1.0}]}\ncontroller: !Wbc {}\n", "locomotion.commands"),
-    ("controller: !Wbc {gains: {com_xy: {kp: [1.0, 2.0, 3.0]}}}\n", "controller.gains.com_xy.kp"),
-])
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        ("locomotion: {gait: gallop}\ncontroller: !Wbc {}\n", "locomotion.gait"),
+        ("controller: !Wbc {levels: [[eom, no_such_task]]}\n", "controller.levels[0][1]"),
+        ("pushes: [{t: 1.0, force: [10.0, 0.0]}]\n", "pushes[0].force"),
+        ("controller: abc\n", "controller"),
+        (
+            "locomotion: {gait: trot, commands: [{t: 2.0}, {t: 1.0}]}\ncontroller: !Wbc {}\n",
+            "locomotion.commands",
+        ),
+        (
+            "controller: !Wbc {gains: {com_xy: {kp: [1.0, 2.0, 3.0]}}}\n",
+            "controller.gains.com_xy.kp",
+        ),
+    ],
+)
 def test_the_issues_examples_are_one_line_naming_the_field(tmp_path, text, field):
     """The three mistakes the issue tried, and their kin: one line, the file, the field."""
     path = tmp_path / "mine.yaml"
@@ -206,5 +236,5 @@ def test_an_experiment_script_says_a_scenario_mistake_in_one_line(tmp_path, caps
     path.write_text("locomotion: {gait: gallop}\ncontroller: !Wbc {}\n")
     assert door(["--scenario", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == f"door: {path}: locomotion.gait: unknown gait 'gallop' (known: stand, static_walk, trot, pace, " \
-                  "running_trot, pronk)"
+    known = "stand, static_walk, trot, pace, running_trot, pronk"
+    assert err == f"door: {path}: locomotion.gait: unknown gait 'gallop' (known: {known})"
