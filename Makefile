@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 SCENARIO ?= fixed_gripper_trot
 
-.PHONY: .venv demo test test-all check-readme diagrams bench clean lcmtypes lcm-jar lcm-spy native native-dev test-asan
+.PHONY: .venv demo test test-all soak check-readme diagrams bench clean lcmtypes lcm-jar lcm-spy native native-dev test-asan
 
 .venv: $(STAMP)
 
@@ -25,6 +25,11 @@ test: $(STAMP)
 # Includes the long (full-form) experiment runs.
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -q --run-slow
+
+# 10 minutes of simulated trotting on random commands and gait switches, gripper held
+# (experiments/soak.py): no fall, no fallback, memory growth <= 5 MB, no slowdown; exit 1 if not.
+soak: $(STAMP)
+	$(BIN)/python -m experiments.soak --out out/soak
 
 # Every measured figure of the README, rerun by its command (scripts/check_readme.py: every scenario
 # and experiment in full; CHECK_README_ARGS=--slow adds the push-margin grid, =--print lists the
