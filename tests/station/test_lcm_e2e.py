@@ -27,6 +27,7 @@ from alma.scenario import load_scenario
 from alma.station.lcm_config import DEFAULT_LCM_URL
 from alma.station.lcm_relay import LossyRelay, PythonLcm
 from alma.station.lcmtypes import controller_status_t, joint_command_t, robot_state_t
+from tests.station.realtime_margin import RATES, direct_real_time_factor, rate_for, skip_reason
 
 DURATION = 6.0  # s of controlled standing with the gripper circle (≥ 5 s)
 
@@ -131,19 +132,33 @@ def _kept_real_time(m: dict, summary: dict) -> bool:
             and m["lcm_resyncs"] == 0 and m["lcm_fallback_ticks"] == 0 and m["lcm_damping_ticks"] == 0)
 
 
+def _lost_real_time(m: dict, summary: dict) -> str:
+    return (f"robot overruns {summary['overruns']}, controller re-anchors {m['lcm_resyncs']}, wall-clock "
+            f"ticks {m['lcm_fallback_ticks']}, damping ticks {m['lcm_damping_ticks']}, robot timeouts "
+            f"{summary['command_timeouts']}, tick p99 {m['lcm_tick_p99_ms']:.1f} ms")
+
+
 def test_two_processes_track_like_the_direct_simulation_and_the_log_replays(tmp_path, direct, capsys):
-    """In real time; if this machine could not keep real time for both processes (other load
-    on 2 cores), again at half real time — the controller follows the robot's clock."""
-    m, summary, log_file, prefix = _tracking_run(tmp_path, rate=1.0)
-    rate = 1.0
+    """At the fastest rate this machine's measured margin allows (real time on a quiet machine,
+    `realtime_margin`); if real time is lost all the same (a load spike), again at half that
+    rate — the controller follows the robot's clock; if that is lost too, the test skips with
+    the numbers: it measures the link, not the machine's load."""
+    rtf = direct_real_time_factor("gripper_circle")
+    rate = rate_for(rtf)
+    if rate is None:
+        pytest.skip(skip_reason("two LCM processes", rtf))
+    m, summary, log_file, prefix = _tracking_run(tmp_path, rate=rate)
     if not _kept_real_time(m, summary):
+        lost = _lost_real_time(m, summary)
+        if rate / 2 < min(RATES):
+            pytest.skip(f"real time not kept at rate {rate:g} ({lost}); direct simulation {rtf:.2f}x")
         with capsys.disabled():
-            print(f"\nreal time not kept (robot overruns {summary['overruns']}, controller re-anchors "
-                  f"{m['lcm_resyncs']}, wall-clock ticks {m['lcm_fallback_ticks']}, damping ticks "
-                  f"{m['lcm_damping_ticks']}, robot timeouts {summary['command_timeouts']}, tick p99 "
-                  f"{m['lcm_tick_p99_ms']:.1f} ms): rerunning at half real time")
-        rate = 0.5
+            print(f"\nreal time not kept at rate {rate:g} ({lost}): rerunning at {rate / 2:g}")
+        rate /= 2
         m, summary, log_file, prefix = _tracking_run(tmp_path, rate=rate)
+        if not _kept_real_time(m, summary):
+            pytest.skip(f"real time not kept at rates {2 * rate:g} and {rate:g} ({lost}; then "
+                        f"{_lost_real_time(m, summary)}); direct simulation {rtf:.2f}x")
     keys = ("gripper_rms_error_m", "fell", "lcm_ticks", "lcm_commands", "lcm_damping_ticks", "lcm_fallback_ticks",
             "lcm_resyncs", "lcm_tick_median_ms", "lcm_tick_p99_ms", "lcm_command_gap_max_ms")
     report = (f"rate {rate}; lcm {({k: m[k] for k in keys})}\nrobot {summary}\n"
@@ -189,7 +204,13 @@ def _check_log_and_replay(log_file: Path, prefix: str, tmp_path: Path, capsys) -
 
 
 def test_lossy_link_still_stands_and_a_killed_controller_leaves_the_robot_damping(tmp_path):
-    """States through a relay that drops 5 %; then SIGKILL the controller mid-run."""
+    """States through a relay that drops 5 %; then SIGKILL the controller mid-run. In real time
+    only (the robot's command timeout is wall-clock): skipped, with the numbers, when the
+    measured margin says this machine cannot keep it now, or when robot-sim overran all the same."""
+    rtf = direct_real_time_factor("gripper_circle")
+    if rate_for(rtf) != 1.0:
+        pytest.skip(skip_reason("two LCM processes and a relay in real time", rtf))
+    summary_file = tmp_path / "robot.json"
     robot_prefix, controller_prefix = _prefix("robot"), _prefix("ctrl")
     link = PythonLcm(DEFAULT_LCM_URL, rt_priority=10)
     relay = LossyRelay(link, robot_prefix, controller_prefix, drop_state=0.05, seed=6)
@@ -202,8 +223,8 @@ def test_lossy_link_still_stands_and_a_killed_controller_leaves_the_robot_dampin
     try:
         with processes(tmp_path) as start:
             # (durations bound how long a process can outlive a crashed test run)
-            start("robot-sim", *_alma("robot-sim", "gripper_circle", "--channel-prefix", robot_prefix,
-                                      "--duration", "30"))
+            robot = start("robot-sim", *_alma("robot-sim", "gripper_circle", "--channel-prefix", robot_prefix,
+                                              "--duration", "30", "--summary", str(summary_file)))
             controller = start("controller", *_alma("run", "gripper_circle", "--backend", "lcm", "--channel-prefix",
                                                     controller_prefix, "--duration", "30"))
             deadline = time.monotonic() + 90
@@ -217,9 +238,13 @@ def test_lossy_link_still_stands_and_a_killed_controller_leaves_the_robot_dampin
             while (damping_at := _first_timeout_after(states, killed_at)) is None:
                 assert time.monotonic() < killed_at + 5, "robot-sim never started damping"
                 time.sleep(0.005)
+            _stop(robot)  # SIGTERM: it writes its summary
     finally:
         link.stop()
         gc.enable()
+    overruns = json.loads(summary_file.read_text())["overruns"]
+    if overruns > 2:
+        pytest.skip(f"real time not kept: robot-sim overran {overruns} periods (direct simulation {rtf:.2f}x)")
     dropped = relay.dropped["state"] / max(1, relay.dropped["state"] + relay.forwarded["state"])
     assert 0.03 < dropped < 0.07
     from alma.robot.model import load_robot_model
