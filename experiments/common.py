@@ -79,14 +79,20 @@ def report(out: Path, metrics: dict, keys) -> None:
     print(f"wrote {out}/metrics.json, the plot and the replay")
 
 
-def experiment_main(doc: str, name: str, run_experiment, keys, argv=None) -> int:
-    """The command line every experiment script shares: [--out DIR] [--short] [--scenario YAML]."""
+def experiment_main(doc: str, name: str, run_experiment, keys, argv=None, options=None) -> int:
+    """The command line every experiment script shares: [--out DIR] [--short] [--scenario YAML],
+    plus the script's own `options` (flag -> argparse keywords; passed on by name)."""
     from alma.scenario import ScenarioBuildError, ScenarioError
 
-    args = parser(doc).parse_args(argv)
+    p = parser(doc)
+    for flag, kwargs in (options or {}).items():
+        p.add_argument(flag, **kwargs)
+    args = p.parse_args(argv)
     out = Path(args.out or f"out/{name}")
+    names = [flag.lstrip("-").replace("-", "_") for flag in options or {}]
+    extra = {name: getattr(args, name) for name in names}
     try:
-        metrics = run_experiment(out, args.short, args.scenario)
+        metrics = run_experiment(out, args.short, args.scenario, **extra)
     except ScenarioError as e:  # a mistake in --scenario: one line, as `alma run` says it
         print(f"{name}: {e}", file=sys.stderr)
         return 2

@@ -61,10 +61,12 @@ def variant(scenario, run: str):
     return scenario
 
 
-def reach_run(run: str, scenario_path: str | None = None, out: Path | None = None, duration: float | None = None):
-    """(times, distance to the target (T,), torso roll-pitch (T, 2), hold windows, metrics) of `run`."""
-    scenario = variant(load_scenario(scenario_path or NAME), run)
-    replay = f"replay_{run}.html"
+def reach_run(run: str, scenario_path: str | None = None, out: Path | None = None, duration: float | None = None,
+              scenario=None, replay: str | None = None):
+    """(times, distance to the target (T,), torso roll-pitch (T, 2), hold windows, metrics) of `run`
+    (on `scenario` if given, else the one at `scenario_path`, else the shipped one)."""
+    scenario = variant(scenario if scenario is not None else load_scenario(scenario_path or NAME), run)
+    replay = replay if replay is not None else f"replay_{run}.html"
     result = run_scenario(scenario, out, replay, duration)
     ctx = result.simulator.get_context()
     log = result.built.judged_state_log.FindLog(ctx)

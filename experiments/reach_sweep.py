@@ -1,0 +1,176 @@
+"""Reach in every direction (issue 17, Figs. 3/8): ground targets at 8 azimuths around the robot,
+each reached in the three runs of `reach_torso_adaptation` (with the adaptation task, without
+it, and Table I's torso orientation task).
+
+    python -m experiments.reach_sweep [--radius 0.95] [--height 0.05] [--azimuths 0 45 ...]
+                                      [--workers 1] [--out out/reach_sweep] [--short]
+
+A target lies on a circle of `--radius` around the base's nominal position, `--height` above the
+ground, at azimuth θ from the robot's heading (0: front, 90: left); the gripper points down and
+turns with θ. Its waypoints (offsets from the initial gripper pose, as in the shipped scenario)
+move there in 3 s and hold 3 s; the distance is the mean gripper-to-target distance over the last
+2 s. The shipped targets are the front one at 1.10 m and one to the left at 0.81 m: the default
+radius, 0.95 m, lies between. metrics.json: per azimuth the three distances, `reach_gain_m` (the
+adaptation task's share: without − with), `torso_weight_gain_m` (Table I − without) and whether
+the target was reached with adaptation (within `REACHED_M`); reach_sweep.png: the gains in polar
+form. `--short`: the front and left targets, with and without adaptation.
+"""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from alma.control.reference_plan import Waypoint
+from alma.robot.model import load_robot_model
+from alma.scenario import load_scenario
+from experiments.common import experiment_main, save, write_metrics
+from experiments.reach_torso_adaptation import RUNS, reach_run
+
+NAME = "reach_sweep"
+AZIMUTHS = (0, 45, 90, 135, 180, 225, 270, 315)  # deg from the heading, counter-clockwise
+REACHED_M = 0.05  # a target "reachable with adaptation": held within this distance
+MOVE_S, HOLD_S = 3.0, 3.0
+PAPER = {"reach_gain_m": 0.15}
+
+
+def initial_gripper_and_base() -> tuple[np.ndarray, np.ndarray]:
+    """Gripper and base positions in W at the nominal pose (the offsets' origin)."""
+    plant, _, m = load_robot_model()
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, m.q_nominal)
+    p_G = plant.GetFrameByName(m.gripper_frame).CalcPoseInWorld(ctx).translation()
+    p_B = plant.GetBodyByName(m.base_body).EvalPoseInWorld(ctx).translation()
+    return p_G, p_B
+
+
+def target_scenario(
+    azimuth_deg: float, radius: float, height: float, base_scenario: str | None = None
+):
+    """The shipped reach scenario with one ground target at `azimuth_deg` (module docstring)."""
+    s = load_scenario(base_scenario or "reach_torso_adaptation")
+    p_G, p_B = initial_gripper_and_base()
+    a = math.radians(azimuth_deg)
+    target = np.array([p_B[0] + radius * math.cos(a), p_B[1] + radius * math.sin(a), height])
+    offset = [float(x) for x in target - p_G]
+    rpy = [0.0, 90.0, float(azimuth_deg)]
+    s.references.gripper_waypoints = [
+        Waypoint(0.0, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]),
+        Waypoint(MOVE_S, offset, rpy),
+        Waypoint(MOVE_S + HOLD_S, offset, rpy),
+    ]
+    s.duration = MOVE_S + HOLD_S
+    s.name = f"{NAME}_{azimuth_deg:g}"
+    return s
+
+
+def one_run(args) -> tuple[float, str, float, dict]:
+    """(azimuth, run, mean distance over the hold, the run's metrics)."""
+    azimuth, run, radius, height = args
+    t, d, _, windows, metrics = reach_run(
+        run, scenario=target_scenario(azimuth, radius, height), replay=""
+    )
+    lo, hi = windows[0]
+    return azimuth, run, float(np.mean(d[(t >= lo) & (t <= hi)])), metrics
+
+
+def sweep(azimuths, radius: float, height: float, runs=RUNS, workers: int = 1) -> dict:
+    """Every (azimuth, run) simulated (no replays: `reach_torso_adaptation` has them)."""
+    jobs = [(a, r, radius, height) for a in azimuths for r in runs]
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            results = list(pool.map(one_run, jobs))
+    else:
+        results = [one_run(j) for j in jobs]
+    dist = {(a, r): d for a, r, d, _ in results}
+    per = []
+    for a in azimuths:
+        row = {"azimuth_deg": a, **{f"distance_{r}_m": dist[a, r] for r in runs}}
+        row["reach_gain_m"] = dist[a, "without_adaptation"] - dist[a, "with_adaptation"]
+        if "table_i" in runs:
+            row["torso_weight_gain_m"] = dist[a, "table_i"] - dist[a, "without_adaptation"]
+        row["reached_with_adaptation"] = dist[a, "with_adaptation"] <= REACHED_M
+        per.append(row)
+    metrics = {
+        "radius_m": radius,
+        "height_m": height,
+        "targets": per,
+        "fell": any(m["fell"] for *_, m in results),
+        "fallback_ticks": sum(int(m.get("fallback_ticks", 0)) for *_, m in results),
+        "clamp_ticks": sum(int(m.get("clamp_ticks", 0)) for *_, m in results),
+    }
+    reached = [row["reach_gain_m"] for row in per if row["reached_with_adaptation"]]
+    metrics["min_reach_gain_reached_m"] = min(reached) if reached else None
+    metrics["reach_gain_m"] = float(np.mean([row["reach_gain_m"] for row in per]))
+    return metrics
+
+
+def plot(metrics: dict, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = metrics["targets"]
+    theta = np.radians([r["azimuth_deg"] for r in rows] + [rows[0]["azimuth_deg"]])
+    fig = plt.figure(figsize=(6.0, 6.0))
+    ax = fig.add_subplot(projection="polar")
+    for key, style, label in (
+        ("reach_gain_m", "k-o", "adaptation task (without − with)"),
+        ("torso_weight_gain_m", "b--s", "soft torso orientation (Table I − without)"),
+    ):
+        if key in rows[0]:
+            ax.plot(theta, [100 * r[key] for r in rows] + [100 * rows[0][key]], style, label=label)
+    for r in rows:
+        if not r["reached_with_adaptation"]:
+            ax.annotate("not reached", (math.radians(r["azimuth_deg"]), 0), fontsize=7, color="0.4")
+    ax.set_title(
+        f"Reach gain [cm] per azimuth (targets {metrics['radius_m']:g} m from the base, on the "
+        f"ground; paper: +15 cm)",
+        fontsize=9,
+    )
+    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(-0.1, -0.15))
+    return save(fig, path)
+
+
+def run_experiment(
+    out: Path,
+    short: bool = False,
+    scenario_path: str | None = None,
+    radius: float = 0.95,
+    height: float = 0.05,
+    azimuths=AZIMUTHS,
+    workers: int = 1,
+) -> dict:
+    if scenario_path is not None:
+        raise ValueError(
+            "reach_sweep builds its targets on the shipped reach scenario (no --scenario)"
+        )
+    azimuths, runs = ((0, 90), RUNS[:2]) if short else (tuple(azimuths), RUNS)
+    metrics = sweep(azimuths, radius, height, runs, workers)
+    out.mkdir(parents=True, exist_ok=True)
+    plot(metrics, out / f"{NAME}.png")
+    write_metrics(out, metrics, PAPER)
+    return {**metrics, **{f"paper_{k}": v for k, v in PAPER.items()}}
+
+
+OPTIONS = {
+    "--radius": dict(
+        type=float, default=0.95, help="m from the base's nominal position (default 0.95)"
+    ),
+    "--height": dict(type=float, default=0.05, help="m above the ground (default 0.05)"),
+    "--azimuths": dict(type=float, nargs="+", default=list(AZIMUTHS), help="deg from the heading"),
+    "--workers": dict(type=int, default=1, help="parallel simulations (default 1)"),
+}
+
+
+def main(argv=None) -> int:
+    keys = ("reach_gain_m", "min_reach_gain_reached_m", "targets", "fell")
+    return experiment_main(__doc__, NAME, run_experiment, keys, argv, OPTIONS)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
