@@ -9,10 +9,9 @@ from pathlib import Path
 
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-from alma.realtime import freeze_heap
-
 from alma.diagram import build, write_diagram
 from alma.metrics import compute_metrics, estimate_error_metrics
+from alma.realtime import freeze_heap
 from alma.scenario import Scenario, ScenarioBuildError
 from alma.viz.replay import frame_robot, write_replay
 
@@ -46,7 +45,13 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
         meshcat = Meshcat()
     try:
         built = build(scenario, meshcat=meshcat, gamepad=options.gamepad)
-    except (ValueError, TypeError, KeyError, IndexError, RuntimeError) as e:  # what the scenario asked for
+    except (
+        ValueError,
+        TypeError,
+        KeyError,
+        IndexError,
+        RuntimeError,
+    ) as e:  # what the scenario asked for
         raise ScenarioBuildError(e) from e
     simulator = Simulator(built.diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
@@ -69,7 +74,9 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
     else:
         try:
             simulator.Initialize()
-        except RuntimeError as e:  # a scene the plant cannot start from (a payload 1 km from the gripper)
+        except (
+            RuntimeError
+        ) as e:  # a scene the plant cannot start from (a payload 1 km from the gripper)
             raise ScenarioBuildError(e) from e
         freeze_heap()
         start = time.perf_counter()

@@ -42,5 +42,7 @@ def rate_for(rtf: float, fastest: float = 1.0) -> float | None:
 
 
 def skip_reason(what: str, rtf: float) -> str:
-    return (f"this machine cannot keep real time for {what} now: the direct simulation runs at "
-            f"{rtf:.2f}x real time, a rate r needs {MARGIN:g} r (r in {', '.join(map(str, RATES))})")
+    return (
+        f"this machine cannot keep real time for {what} now: the direct simulation runs at "
+        f"{rtf:.2f}x real time, a rate r needs {MARGIN:g} r (r in {', '.join(map(str, RATES))})"
+    )
