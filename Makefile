@@ -38,15 +38,15 @@ diagrams: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/alma bench sim
 
-# LCM types: regenerate the committed Python from alma/station/lcmtypes/*.lcm (a test checks it).
+# LCM types: regenerate the committed Python from alma/station/lcm/lcmtypes/*.lcm (a test checks it).
 lcmtypes: $(STAMP)
-	$(BIN)/python -c "from alma.station.lcmtypes import generate; generate()"
+	$(BIN)/python -c "from alma.station.lcm.lcmtypes import generate; generate()"
 
 # The types as Java classes for lcm-spy (needs a JDK): out/lcmtypes/alma_lcmt.jar.
-LCM_JAR = $(shell $(BIN)/python -c "from alma.station.lcmtypes import lcm_jar; print(lcm_jar())" 2>/dev/null)
+LCM_JAR = $(shell $(BIN)/python -c "from alma.station.lcm.lcmtypes import lcm_jar; print(lcm_jar())" 2>/dev/null)
 lcm-jar: $(STAMP)
 	rm -rf out/lcmtypes
-	$(BIN)/python -c "from alma.station.lcmtypes import generate; generate('out/lcmtypes/src', 'java')"
+	$(BIN)/python -c "from alma.station.lcm.lcmtypes import generate; generate('out/lcmtypes/src', 'java')"
 	javac -nowarn -cp $(LCM_JAR) -d out/lcmtypes/classes out/lcmtypes/src/alma_lcmt/*.java
 	jar cf out/lcmtypes/alma_lcmt.jar -C out/lcmtypes/classes .
 

@@ -26,7 +26,7 @@ def cmd_list(args) -> int:
 
 def cmd_run(args) -> int:
     from alma.run import RunOptions, run
-    from alma.station import lcm_cli
+    from alma.station.lcm import cli as lcm_cli
 
     scenario = _scenario(args.scenario)
     problem = lcm_cli.setup_run(scenario, args)
@@ -85,7 +85,7 @@ def cmd_diagram(args) -> int:
     if not names or names == [None]:
         print("alma diagram: give a SCENARIO or --all", file=sys.stderr)
         return EXIT_USAGE
-    from alma.station.lcm_cli import LCM_DIAGRAMS
+    from alma.station.lcm.cli import LCM_DIAGRAMS
 
     jobs = [(name, args.backend or None) for name in names]
     if args.all and not args.backend:
@@ -94,7 +94,7 @@ def cmd_diagram(args) -> int:
         scenario = _scenario(name)
         lcm, label = None, scenario.name
         if (backend or scenario.backend) == "lcm":
-            from alma.station.lcm import offline_lcm
+            from alma.station.lcm.station import offline_lcm
 
             lcm, label = offline_lcm(scenario.lcm.url), f"{scenario.name}_lcm"
         dot, svg = write_diagram(build(scenario, backend=backend, lcm=lcm).diagram, Path(args.out), label)
@@ -103,7 +103,7 @@ def cmd_diagram(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from alma.bench import bench_sim, bench_wbc
+    from alma.bench.loop import bench_sim, bench_wbc
 
     if args.what == "sim":
         results = bench_sim(args.scenario, args.duration, args.repeats)
@@ -116,13 +116,13 @@ def cmd_bench(args) -> int:
         else:
             results = bench_wbc(args.ticks, args.solver, args.backend)
     elif args.what == "all":
-        from alma.bench_report import bench_all, write
+        from alma.bench.report import bench_all, write
 
         results = bench_all(quick=args.quick)
         print(write(results, None, Path(args.markdown) if args.markdown else None,
                     Path(args.readme) if args.readme else None))
     elif args.what == "planner":
-        from alma.bench_planner import bench_planner
+        from alma.bench.planner import bench_planner
 
         results = bench_planner(args.replans, tuple(args.horizons), args.trot_duration,
                                 args.foothold_calls, args.solver)
@@ -134,7 +134,7 @@ def cmd_bench(args) -> int:
 
 
 def make_parser() -> argparse.ArgumentParser:
-    from alma.station import lcm_cli
+    from alma.station.lcm import cli as lcm_cli
 
     p = argparse.ArgumentParser(
         prog="alma",
@@ -218,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _lcm_errors() -> tuple:
     """Errors of the LCM link that deserve one line, not a traceback."""
-    from alma.station.lcm_loop import LcmTimeout
+    from alma.station.lcm.loop import LcmTimeout
 
     return (LcmTimeout,)
 

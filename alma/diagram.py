@@ -13,7 +13,7 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from alma.scenario import JointPd, PassiveController, Scenario, Wbc
 from alma.station import ports
-from alma.station.sim import SimStation, make_sim_station
+from alma.station.sim.station import SimStation, make_sim_station
 
 
 @dataclass
@@ -96,19 +96,19 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
     if isinstance(scenario.controller, Wbc):
         references, logs, manip = _wire_wbc(builder, scenario, station, controller, period, meshcat, gamepad)
     if backend == "lcm":
-        from alma.station.lcm import connect_controller_status
+        from alma.station.lcm.station import connect_controller_status
 
         connect_controller_status(builder, station, controller)
     forces = list(manip.force_sources) if manip is not None else []  # sim only: the human's pull
     if scenario.pushes and station.plant is not None:  # sim only: robot-sim applies them over LCM
-        from alma.station.disturbances import PushGenerator
+        from alma.station.sim.disturbances import PushGenerator
 
         pusher = builder.AddSystem(PushGenerator(station.plant, scenario.pushes))
         forces.append(pusher.GetOutputPort("spatial_forces"))
     _connect_applied_forces(builder, station, forces)
     monitors = []
     if getattr(station, "grasps", None) and any(g.engage_distance > 0 or g.force_limit > 0 for g in station.grasps):
-        from alma.manipulation.grasp import GraspMonitor
+        from alma.station.sim.grasp import GraspMonitor
 
         monitors.append(GraspMonitor(station.plant, station.grasps))
     for obj in scenario.scene_objects:
@@ -158,7 +158,7 @@ def _make_station(scenario: Scenario, backend: str, meshcat, lcm):
         if meshcat is not None:
             raise ValueError("the lcm backend has no scene to draw: watch the robot with "
                              "`alma robot-sim --meshcat` or play a log with `alma replay`")
-        from alma.station.lcm import make_lcm_station
+        from alma.station.lcm.station import make_lcm_station
 
         return make_lcm_station(scenario, lcm)
     raise ValueError(f"backend {backend!r} is not available (known: sim, lcm)")
@@ -166,7 +166,7 @@ def _make_station(scenario: Scenario, backend: str, meshcat, lcm):
 
 def _grasp_meter(builder, station, obj, period):
     """Ground truth of the wrench a grasped, world-welded object exerts on the gripper."""
-    from alma.station.measure import GraspWrenchMeter
+    from alma.station.sim.measure import GraspWrenchMeter
 
     plant = station.plant
     instance = next(plant.GetModelInstanceByName(n) for n in _instance_names(plant) if n.startswith(f"{obj.name}::"))
@@ -182,7 +182,7 @@ def _grasp_meter(builder, station, obj, period):
 
 def _cop_meter(builder, station, period):
     """Ground truth: the centre of pressure of the feet's contacts (`CenterOfPressureMeter`)."""
-    from alma.station.measure import CenterOfPressureMeter
+    from alma.station.sim.measure import CenterOfPressureMeter
 
     plant, model = station.plant, station.model
     feet = [plant.GetFrameByName(model.foot_frames[leg], station.robot).body() for leg in model.legs]

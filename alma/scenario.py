@@ -21,14 +21,14 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from alma.control.reference_plan import ReferencePlan
 from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - part of the schema
-from alma.station.disturbances import Push
-from alma.station.sensing import Sensing
-from alma.station.lcm_config import LcmConfig
+from alma.station.sim.disturbances import Push
+from alma.station.sim.sensing import Sensing
+from alma.station.lcm.config import LcmConfig
 from alma.control.wbc_config import TaskGains, Wbc  # noqa: F401 - part of the scenario schema
 from alma.manipulation.config import (  # noqa: F401 - part of the scenario schema
     ContactEstimationConfig, DoorOpeningConfig, ForceWalkingConfig, GripperReferenceConfig)
-from alma.manipulation.door_model import DoorModel
-from alma.manipulation.human import HumanPull
+from alma.station.sim.door_model import DoorModel
+from alma.station.sim.human import HumanPull
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"

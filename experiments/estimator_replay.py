@@ -5,7 +5,7 @@
 
 1. **Record.** The scenario runs closed loop with the true state in the loop (the controllers
    still read the plant's state in this phase). The sim station gets the IMU and encoders of
-   `alma/station/imu_sensors.py` (Xsens MTi-100 error model) beside its plant, and every 400 Hz
+   `alma/station/sim/imu_sensors.py` (Xsens MTi-100 error model) beside its plant, and every 400 Hz
    tick logs the raw IMU sample, the encoders, the measured joint torques, the planner's contact
    schedule and the true state, each as a discrete reader at the tick sees it. Until the station
    exports `measured_imu` itself (phase 2), a context manager adds the sensors through the
@@ -42,7 +42,7 @@ from alma.estimation.limb_observer import LimbForceObserver
 from alma.estimation.state_estimator import StateEstimator, rotation_from_wxyz
 from alma.robot.model import load_robot_model
 from alma.robot.sensor_models import EncoderSpec, ImuSpec
-from alma.station import imu_sensors
+from alma.station.sim import imu_sensors
 
 RATE_HZ = 400.0
 OBSERVER_GAIN = 50.0  # 1/s, the momentum observer's bandwidth (the planner's early-touchdown observer's order)
@@ -73,7 +73,7 @@ class Recording:
 def station_sensors(imu: ImuSpec, encoders: EncoderSpec, seed: int, loggers: dict):
     """While active, every sim station built gets the IMU and encoders, and `loggers` their
     400 Hz logs (plus the true state and measured torques)."""
-    import alma.station.sim as sim
+    import alma.station.sim.station as sim
 
     original = sim.add_sensing
     _, _, model = load_robot_model()

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from alma.metrics_manipulation import gripper_positions
+from alma.metrics.manipulation import gripper_positions
 from alma.scenario import load_scenario
 from experiments.common import experiment_main, figure, run_scenario, save, write_metrics
 

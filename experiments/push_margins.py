@@ -29,7 +29,7 @@ from alma.planning.config import resolve_gait_parameters
 from alma.planning.gait import DEFAULT_GAIT_PARAMETERS
 from alma.run import RunOptions, run
 from alma.scenario import load_scenario
-from alma.station.disturbances import Push
+from alma.station.sim.disturbances import Push
 
 DIRECTIONS = {  # unit force direction (world frame) of a push coming from ...
     "front": (-1.0, 0.0, 0.0),

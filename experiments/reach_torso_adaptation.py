@@ -30,7 +30,7 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RollPitchYaw
 
 from alma.control.wbc_config import _default_gains
-from alma.metrics_manipulation import gripper_positions
+from alma.metrics.manipulation import gripper_positions
 from alma.scenario import load_scenario
 from experiments.common import experiment_main, figure, run_scenario, save, write_metrics
 

@@ -13,7 +13,7 @@ figure) over the segments, and -- on flat ground -- no early
 touchdown (`early_touchdowns`: the detector must not fire spuriously), and the physical ZMP --
 the centre of pressure of the simulated feet's contact forces -- never more than `cop_outside`
 (1.2 cm; measured at most 4.8 mm, in `pace` and `gait_transitions`) outside the planned support
-polygon while the loaded feet are the planned stance feet (`alma/metrics_cop.py`).
+polygon while the loaded feet are the planned stance feet (`alma/metrics/cop.py`).
 """
 
 from __future__ import annotations

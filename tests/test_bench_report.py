@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from alma.bench_report import BEGIN, END, update_readme
+from alma.bench.report import BEGIN, END, update_readme
 from alma.cli import main
 
 

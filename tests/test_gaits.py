@@ -166,7 +166,7 @@ def test_gait_parameters_resolution_and_validation():
 
 # ------------------------------------------------------------------ metrics
 def test_flight_metrics_from_foot_clearance(robot):
-    from alma.metrics_locomotion import flight_metrics
+    from alma.metrics.locomotion import flight_metrics
 
     plant, _, model = robot
     q = model.q_nominal.copy()
@@ -189,7 +189,7 @@ def _foot(plant, model, q, leg):
 
 def test_velocity_metric_uses_whole_gait_cycles():
     """A pace sways +-4 cm: a mean over a non-integer number of cycles would be biased."""
-    from alma.metrics_locomotion import compute_locomotion_metrics
+    from alma.metrics.locomotion import compute_locomotion_metrics
     from alma.scenario import Scenario
 
     # the next command comes after the end of the run (a shortened run): cut at the run's end

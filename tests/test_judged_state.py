@@ -6,7 +6,7 @@ from __future__ import annotations
 from alma.campaign.apply import trial_scenario
 from alma.campaign.runner import judge
 from alma.campaign.trials import Envelope, Trial
-from alma.metrics_manipulation import gripper_hold_metrics
+from alma.metrics.manipulation import gripper_hold_metrics
 from alma.run import RunOptions, run
 
 

@@ -91,7 +91,7 @@ def test_trot_step_up_detects_early_touchdowns():
 
 
 def test_pushes_are_applied_only_in_their_window():
-    from alma.station.disturbances import Push, PushGenerator
+    from alma.station.sim.disturbances import Push, PushGenerator
     from alma.robot.model import load_robot_model
 
     plant, _, _ = load_robot_model()

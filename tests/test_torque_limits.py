@@ -13,7 +13,7 @@ from alma.campaign.runner import judge
 from alma.control.references import hold_references
 from alma.control.wbc import STATUS_FALLBACK, WholeBodyControl
 from alma.control.wbc_config import Wbc
-from alma.metrics import torque_metrics
+from alma.metrics.state import torque_metrics
 from alma.robot.model import RobotModel, load_robot_model
 
 

@@ -7,8 +7,8 @@ import math
 from alma.campaign.trials import Trial
 from alma.control.wbc_config import Wbc
 from alma.scenario import SceneObject, load_scenario
-from alma.station.disturbances import Push
-from alma.station.sensing import Sensing
+from alma.station.sim.disturbances import Push
+from alma.station.sim.sensing import Sensing
 
 PAYLOAD_NAME = "campaign_payload"
 

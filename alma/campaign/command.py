@@ -39,7 +39,7 @@ def _envelope(path):
 
 
 def cmd_campaign(args) -> int:
-    from alma.bench import machine
+    from alma.bench.loop import machine
     from alma.campaign.report import write_report
     from alma.campaign.trials import draw_trial, draw_trials
     from alma.scenario import shipped_scenarios

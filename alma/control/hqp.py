@@ -68,7 +68,7 @@ import numpy as np
 
 from alma.control.hqp_factor import LevelFactor
 from alma.control.hqp_task import HQPResult, LevelReport, Task
-from alma.control.qp_backends import QPBackend, get_backend
+from alma.common.qp import QPBackend, get_backend
 
 __all__ = ["Task", "LevelReport", "HQPResult", "HierarchicalQP", "solve"]
 

@@ -118,7 +118,7 @@ def add_manipulation(builder, scenario, station, controller, period: float, gait
         m.logs["estimated_contact_forces"] = _log(builder, m.estimator.GetOutputPort("contact_forces"), period,
                                                   "estimated_contact_forces")
         if plant is not None:
-            from alma.manipulation.ground_truth import FootContactForceMeter
+            from alma.station.sim.ground_truth import FootContactForceMeter
 
             feet = builder.AddSystem(FootContactForceMeter(plant, station.model, station.robot))
             builder.Connect(station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS), feet.GetInputPort("contact_results"))
@@ -177,7 +177,7 @@ def _instance(plant, name: str):
 def _add_sim_parts(m: Manipulation, builder, scenario, station, period: float) -> None:
     plant = station.plant
     if scenario.human is not None:
-        from alma.manipulation.human import HumanPuller
+        from alma.station.sim.human import HumanPuller
 
         instance = _instance(plant, scenario.human.object)
         body = plant.get_body(plant.GetBodyIndices(instance)[0])
@@ -186,7 +186,7 @@ def _add_sim_parts(m: Manipulation, builder, scenario, station, period: float) -
         builder.Connect(station.diagram.GetOutputPort(ports.SIM_BODY_POSES), m.human.GetInputPort("body_poses"))
         m.force_sources.append(m.human.GetOutputPort("spatial_forces"))
         m.logs["human"] = _log(builder, m.human.GetOutputPort("hand"), period, "human")
-    from alma.manipulation.ground_truth import BodyPoseMeter
+    from alma.station.sim.ground_truth import BodyPoseMeter
 
     for obj in scenario.scene_objects:
         instance = _instance(plant, obj.name)

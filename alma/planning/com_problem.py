@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from alma.control.qp_backends import BACKENDS, solve_daqp_pd, solve_quadprog
+from alma.common.qp import BACKENDS, solve_daqp_pd, solve_quadprog
 from alma.planning.com_geometry import hull_halfplanes
 from alma.planning.com_structure import ComStructure, _cat
 from alma.planning.com_spline import QuinticSpline, hermite_coefficients
@@ -34,7 +34,7 @@ QP_FEAS_TOL = 1e-6  # accepted primal infeasibility of a QP answer (constraints 
 
 def solve_qp(H, f, A, b, solver: str):
     """min 1/2 x'Hx + f'x s.t. A x <= b -> (x or None, message), on the WBC's back-ends
-    (`alma.control.qp_backends`: quadprog, or DAQP for H ≻ 0). Never raises for numerics;
+    (`alma.common.qp`: quadprog, or DAQP for H ≻ 0). Never raises for numerics;
     the answer's feasibility is checked here again."""
     H, f = np.ascontiguousarray(H, dtype=float), np.ascontiguousarray(f, dtype=float)
     A, b = np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(b, dtype=float)

@@ -1,6 +1,6 @@
 """The robot's proprioceptive sensors and their error models: the base IMU and the joint encoders.
 
-Pure numpy, no Drake systems: the sim station's samplers (`alma/station/imu_sensors.py`) call
+Pure numpy, no Drake systems: the sim station's samplers (`alma/station/sim/imu_sensors.py`) call
 these steps, and the state estimator takes its noise figures from the same specs.
 
 **Which IMU.** ANYmal B carries an Xsens MTi-100 (Pronto's ANYmal B configuration,

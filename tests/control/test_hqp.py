@@ -10,7 +10,7 @@ import scipy.optimize
 import quadprog
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
-from alma.control import qp_backends
+from alma.common import qp as qp_backends
 from alma.control.hqp import HierarchicalQP, Task, solve as hqp_solve
 from alma.control.hqp_bench import build_problem
 from alma.control.native_hqp import solve_native
@@ -484,7 +484,7 @@ def test_a_feasible_level_daqp_calls_infeasible_is_solved_exactly():
     hands it to Goldfarb–Idnani; the result is lexicographically optimal."""
     from pathlib import Path
 
-    from alma.control import qp_backends
+    from alma.common import qp as qp_backends
 
     data = np.load(Path(__file__).parent / "data" / "pace_daqp_false_infeasible.npz")
     n = int(data["n"])

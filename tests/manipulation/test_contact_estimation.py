@@ -15,7 +15,7 @@ from alma.manipulation.contact_estimation import (
     observer_step,
     solve_contact_forces,
 )
-from alma.manipulation.estimation_check import APPLIED_WRENCH, run_check
+from experiments.estimation_check import APPLIED_WRENCH, run_check
 
 RNG = np.random.default_rng(5)
 LAMBDA = np.concatenate([[3.0, -2.0, 95.0], [-4.0, 1.0, 88.0], [2.0, 3.0, 80.0], [1.0, -1.0, 84.0],

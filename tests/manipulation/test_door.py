@@ -17,7 +17,7 @@ from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
 from alma.manipulation.config import DoorOpeningConfig
 from alma.manipulation.door import (APPROACH, CLOSING, GAVE_UP, PUSH, WAIT, WALKED, WALKING, DoorOpeningCore,
                                     DoorState, door_angle, pack_state, push_direction, unpack_state)
-from alma.manipulation.door_model import DoorModel, door_sdf
+from alma.station.sim.door_model import DoorModel, door_sdf
 from alma.manipulation.pose_integration import box_plus, pose_exp, pose_log
 
 MODELS = Path(__file__).resolve().parents[2] / "models"

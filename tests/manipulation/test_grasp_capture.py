@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
-from alma.manipulation.grasp import CAPTURE, GraspEvents, GraspMonitor, GraspSpec
+from alma.station.sim.grasp import CAPTURE, GraspEvents, GraspMonitor, GraspSpec
 
 
 class Frame:  # G's pose in the object's frame, set by the test

@@ -13,7 +13,7 @@ from alma.manipulation.gripper_reference import GripperReference
 from alma.manipulation.pose_integration import pose_from_vector
 from alma.scenario import load_scenario
 from alma.station import ports
-from alma.station.sim import make_sim_station
+from alma.station.sim.station import make_sim_station
 
 
 def test_wbc_follows_the_integrated_twist_command(robot):

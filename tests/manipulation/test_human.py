@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from alma.manipulation.human import HumanPull, PathPoint, hand_offset, pull_force
-from alma.manipulation.scene_models import with_mass
+from alma.station.sim.human import HumanPull, PathPoint, hand_offset, pull_force
+from alma.station.sim.scene_models import with_mass
 
 PATH = [PathPoint(1.0, [0.0, 0.0]), PathPoint(3.0, [1.0, 0.0]), PathPoint(5.0, [1.0, 2.0])]
 

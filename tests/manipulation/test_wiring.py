@@ -9,7 +9,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from alma.diagram import build
-from alma.manipulation.door_model import DoorModel
+from alma.station.sim.door_model import DoorModel
 from alma.manipulation.wiring import ContactStateMerge
 from alma.scenario import load_scenario, load_scenario_text
 
@@ -93,7 +93,7 @@ def test_contact_state_merge_sets_the_gripper_in_wrench_mode():
 
 def door_at_the_gripper(offset_x: float, engage: float = 0.01) -> str:
     """A stand scenario with a door whose handle is `offset_x` beyond the initial gripper pose."""
-    from alma.station.sim import initial_robot_configuration
+    from alma.station.sim.station import initial_robot_configuration
 
     _, X_WG0, _ = initial_robot_configuration(load_scenario("stand"))
     d = DoorModel()

@@ -1,4 +1,4 @@
-"""The sim side's IMU and encoders (`alma/station/imu_sensors.py`): Drake's ideal sensors on
+"""The sim side's IMU and encoders (`alma/station/sim/imu_sensors.py`): Drake's ideal sensors on
 ANYmal B's imu_link, the sampler's error model, its timing and its Context."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
 from alma.estimation.state_estimator import exp_so3, rotation_from_wxyz
 from alma.robot.model import RobotModel, add_robot
 from alma.robot.sensor_models import ImuSpec, imu_turn_on_bias
-from alma.station.imu_sensors import (MEASURED_IMU, MEASURED_JOINT_POSITIONS, add_ideal_imu, add_imu_sensors,
+from alma.station.sim.imu_sensors import (MEASURED_IMU, MEASURED_JOINT_POSITIONS, add_ideal_imu, add_imu_sensors,
                                       base_to_imu, imu_mount)
 
 G = 9.81

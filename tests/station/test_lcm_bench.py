@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 import os
 
-from alma.station.lcm_bench import bench_lcm, table
+from alma.station.lcm.bench import bench_lcm, table
 
 
 def _positive(x) -> bool:

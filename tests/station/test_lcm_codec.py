@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from alma.station.lcm_clock import MessageClock
-from alma.station.lcm_codec import (
+from alma.station.lcm.clock import MessageClock
+from alma.station.lcm.codec import (
     JointCommand,
     Rejection,
     RobotState,
@@ -18,9 +18,9 @@ from alma.station.lcm_codec import (
     decode_state,
     state_message,
 )
-from alma.station.lcm_safety import OUT_OF_SEQUENCE, REJECT_KINDS, GateBook, gate
-from alma.station.lcm_serializer import Received, TaggedSerializer, message_tag
-from alma.station.lcmtypes import joint_command_t, robot_state_t
+from alma.station.lcm.safety import OUT_OF_SEQUENCE, REJECT_KINDS, GateBook, gate
+from alma.station.lcm.serializer import Received, TaggedSerializer, message_tag
+from alma.station.lcm.lcmtypes import joint_command_t, robot_state_t
 
 
 @pytest.fixture(scope="module")

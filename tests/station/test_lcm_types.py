@@ -8,8 +8,8 @@ import subprocess
 
 import pytest
 
-from alma.station import lcmtypes
-from alma.station.lcmtypes import controller_status_t, joint_command_t, robot_state_t
+from alma.station.lcm import lcmtypes
+from alma.station.lcm.lcmtypes import controller_status_t, joint_command_t, robot_state_t
 
 
 def test_committed_python_is_what_lcm_gen_makes(tmp_path):

@@ -1,4 +1,4 @@
-"""Measurement noise and actuation latency of the simulated robot (alma/station/sensing.py)."""
+"""Measurement noise and actuation latency of the simulated robot (alma/station/sim/sensing.py)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
 
-from alma.station.sensing import Sensing, StateNoise, VectorNoise, add_sensing, apply_state_noise, state_noise_sample
+from alma.station.sim.sensing import Sensing, StateNoise, VectorNoise, add_sensing, apply_state_noise, state_noise_sample
 
 NQ, NV = 25, 24
 

@@ -10,7 +10,7 @@ from pydrake.systems.analysis import Simulator
 
 from alma.scenario import load_scenario
 from alma.station import ports
-from alma.station.sim import make_sim_station
+from alma.station.sim.station import make_sim_station
 
 
 @pytest.fixture(scope="module")
