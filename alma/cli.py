@@ -6,28 +6,33 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from alma.run import RunOptions, run
+from alma.station.lcm import cli as lcm_cli
+from pydrake.geometry import Meshcat
+from alma.diagram import build, write_diagram
+from alma.station.lcm.cli import LCM_DIAGRAMS
+from alma.station.lcm.station import offline_lcm
+from alma.bench.loop import bench_sim, bench_wbc
+from alma.bench.report import bench_all, write
+from alma.bench.planner import bench_planner
+from alma.campaign.command import add_command as add_campaign
+from alma.scenario import ScenarioError, load_scenario, shipped_scenarios
+from alma.station.lcm.loop import LcmTimeout
 
 EXIT_USAGE = 2
 
 
 def _scenario(name: str):
-    from alma.scenario import load_scenario
-
     return load_scenario(name)
 
 
 def cmd_list(args) -> int:
-    from alma.scenario import load_scenario, shipped_scenarios
-
     for name, path in shipped_scenarios().items():
         print(f"{name:24s} {load_scenario(str(path)).description}")
     return 0
 
 
 def cmd_run(args) -> int:
-    from alma.run import RunOptions, run
-    from alma.station.lcm import cli as lcm_cli
-
     scenario = _scenario(args.scenario)
     problem = lcm_cli.setup_run(scenario, args)
     if problem:
@@ -41,8 +46,6 @@ def cmd_run(args) -> int:
     diagram_dir = out if out and scenario.outputs.diagram else None
     meshcat = None
     if args.meshcat:
-        from pydrake.geometry import Meshcat
-
         meshcat = Meshcat()
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
     result = run(
@@ -78,14 +81,10 @@ def cmd_run(args) -> int:
 
 
 def cmd_diagram(args) -> int:
-    from alma.diagram import build, write_diagram
-    from alma.scenario import shipped_scenarios
-
     names = list(shipped_scenarios()) if args.all else [args.scenario]
     if not names or names == [None]:
         print("alma diagram: give a SCENARIO or --all", file=sys.stderr)
         return EXIT_USAGE
-    from alma.station.lcm.cli import LCM_DIAGRAMS
 
     jobs = [(name, args.backend or None) for name in names]
     if args.all and not args.backend:
@@ -94,8 +93,6 @@ def cmd_diagram(args) -> int:
         scenario = _scenario(name)
         lcm, label = None, scenario.name
         if (backend or scenario.backend) == "lcm":
-            from alma.station.lcm.station import offline_lcm
-
             lcm, label = offline_lcm(scenario.lcm.url), f"{scenario.name}_lcm"
         dot, svg = write_diagram(build(scenario, backend=backend, lcm=lcm).diagram, Path(args.out), label)
         print(f"{label}: {svg or dot}")
@@ -103,8 +100,6 @@ def cmd_diagram(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from alma.bench.loop import bench_sim, bench_wbc
-
     if args.what == "sim":
         results = bench_sim(args.scenario, args.duration, args.repeats)
     elif args.what == "wbc":
@@ -116,14 +111,10 @@ def cmd_bench(args) -> int:
         else:
             results = bench_wbc(args.ticks, args.solver, args.backend)
     elif args.what == "all":
-        from alma.bench.report import bench_all, write
-
         results = bench_all(quick=args.quick)
         print(write(results, None, Path(args.markdown) if args.markdown else None,
                     Path(args.readme) if args.readme else None))
     elif args.what == "planner":
-        from alma.bench.planner import bench_planner
-
         results = bench_planner(args.replans, tuple(args.horizons), args.trot_duration,
                                 args.foothold_calls, args.solver)
     else:  # pragma: no cover - argparse restricts choices
@@ -134,8 +125,6 @@ def cmd_bench(args) -> int:
 
 
 def make_parser() -> argparse.ArgumentParser:
-    from alma.station.lcm import cli as lcm_cli
-
     p = argparse.ArgumentParser(
         prog="alma",
         description="ALMA on Drake: locomotion and manipulation for ANYmal B + Kinova Jaco2 "
@@ -196,15 +185,12 @@ def make_parser() -> argparse.ArgumentParser:
 
     lcm_cli.add_commands(sub, _scenario)
 
-    from alma.campaign.command import add_command as add_campaign
 
     add_campaign(sub)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    from alma.scenario import ScenarioError
-
     args = make_parser().parse_args(argv)
     try:
         return args.func(args)
@@ -218,8 +204,6 @@ def main(argv: list[str] | None = None) -> int:
 
 def _lcm_errors() -> tuple:
     """Errors of the LCM link that deserve one line, not a traceback."""
-    from alma.station.lcm.loop import LcmTimeout
-
     return (LcmTimeout,)
 
 

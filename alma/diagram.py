@@ -14,6 +14,25 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from alma.scenario import JointPd, PassiveController, Scenario, Wbc
 from alma.station import ports
 from alma.station.sim.station import SimStation, make_sim_station
+from alma.control.joint_pd import JointPdController
+from alma.control.wbc_system import WholeBodyController
+from alma.control.wbc import model_mass_scales
+from alma.robot.model import load_robot_model
+from alma.station.lcm.station import connect_controller_status
+from alma.station.sim.disturbances import PushGenerator
+from alma.station.sim.grasp import GraspMonitor
+from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
+from alma.station.lcm.station import make_lcm_station
+from alma.station.sim.measure import GraspWrenchMeter
+from alma.station.sim.measure import CenterOfPressureMeter
+from pydrake.multibody.tree import ModelInstanceIndex
+from alma.control.references import PORT_SIZES
+from alma.control.reference_source import ScriptedReferences
+from alma.planning.system import OUTPUTS, LocomotionPlanner
+from alma.manipulation.pose_integration import frame_index
+from alma.viz.overlays import LocomotionOverlay
+from alma.planning.gamepad import GamepadCommand
+from alma.manipulation.wiring import add_manipulation
 
 
 @dataclass
@@ -45,12 +64,8 @@ class Built:
 def make_controller(scenario: Scenario, model):
     c = scenario.controller
     if isinstance(c, JointPd):
-        from alma.control.joint_pd import JointPdController
-
         return JointPdController(c)
     if isinstance(c, Wbc):
-        from alma.control.wbc_system import WholeBodyController
-
         return WholeBodyController(c)
     if isinstance(c, PassiveController):
         source = ConstantVectorSource([0.0] * model.n_joints)
@@ -67,8 +82,6 @@ def controller_mass_scales(scenario: Scenario) -> dict | None:
     contact-force estimator too."""
     if not isinstance(scenario.controller, Wbc):
         return None
-    from alma.control.wbc import model_mass_scales
-    from alma.robot.model import load_robot_model
 
     return model_mass_scales(load_robot_model()[0], scenario.controller)
 
@@ -96,20 +109,15 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
     if isinstance(scenario.controller, Wbc):
         references, logs, manip = _wire_wbc(builder, scenario, station, controller, period, meshcat, gamepad)
     if backend == "lcm":
-        from alma.station.lcm.station import connect_controller_status
-
         connect_controller_status(builder, station, controller)
     forces = list(manip.force_sources) if manip is not None else []  # sim only: the human's pull
     if scenario.pushes and station.plant is not None:  # sim only: robot-sim applies them over LCM
-        from alma.station.sim.disturbances import PushGenerator
 
         pusher = builder.AddSystem(PushGenerator(station.plant, scenario.pushes))
         forces.append(pusher.GetOutputPort("spatial_forces"))
     _connect_applied_forces(builder, station, forces)
     monitors = []
     if getattr(station, "grasps", None) and any(g.engage_distance > 0 or g.force_limit > 0 for g in station.grasps):
-        from alma.station.sim.grasp import GraspMonitor
-
         monitors.append(GraspMonitor(station.plant, station.grasps))
     for obj in scenario.scene_objects:
         if obj.attach == "world" and obj.grasp and not obj.grasp_frame and station.plant is not None:  # a rigid handle
@@ -142,7 +150,6 @@ def _connect_applied_forces(builder, station, sources) -> None:
     if len(sources) == 1:
         builder.Connect(sources[0], port)
         return
-    from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
 
     mux = builder.AddSystem(ExternallyAppliedSpatialForceMultiplexer(len(sources)))
     mux.set_name("applied_force_mux")
@@ -158,7 +165,6 @@ def _make_station(scenario: Scenario, backend: str, meshcat, lcm):
         if meshcat is not None:
             raise ValueError("the lcm backend has no scene to draw: watch the robot with "
                              "`alma robot-sim --meshcat` or play a log with `alma replay`")
-        from alma.station.lcm.station import make_lcm_station
 
         return make_lcm_station(scenario, lcm)
     raise ValueError(f"backend {backend!r} is not available (known: sim, lcm)")
@@ -166,8 +172,6 @@ def _make_station(scenario: Scenario, backend: str, meshcat, lcm):
 
 def _grasp_meter(builder, station, obj, period):
     """Ground truth of the wrench a grasped, world-welded object exerts on the gripper."""
-    from alma.station.sim.measure import GraspWrenchMeter
-
     plant = station.plant
     instance = next(plant.GetModelInstanceByName(n) for n in _instance_names(plant) if n.startswith(f"{obj.name}::"))
     body = plant.get_body(plant.GetBodyIndices(instance)[0])
@@ -182,8 +186,6 @@ def _grasp_meter(builder, station, obj, period):
 
 def _cop_meter(builder, station, period):
     """Ground truth: the centre of pressure of the feet's contacts (`CenterOfPressureMeter`)."""
-    from alma.station.sim.measure import CenterOfPressureMeter
-
     plant, model = station.plant, station.model
     feet = [plant.GetFrameByName(model.foot_frames[leg], station.robot).body() for leg in model.legs]
     meter = builder.AddSystem(CenterOfPressureMeter(plant, feet))
@@ -194,23 +196,16 @@ def _cop_meter(builder, station, period):
 
 
 def _instance_names(plant):
-    from pydrake.multibody.tree import ModelInstanceIndex
-
     return [plant.GetModelInstanceName(ModelInstanceIndex(i)) for i in range(plant.num_model_instances())]
 
 
 def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, gamepad=False):
     """Scripted references (if any) into the WBC; logs of references and WBC outputs."""
-    from alma.control.references import PORT_SIZES
-    from alma.control.reference_source import ScriptedReferences
-
     references = pad = None
     scales = controller_mass_scales(scenario)
     if gamepad and meshcat is None:
         raise ValueError("the gamepad is read from the Meshcat page: use it with --meshcat")
     if scenario.locomotion is not None:
-        from alma.planning.system import OUTPUTS, LocomotionPlanner
-
         references = builder.AddSystem(LocomotionPlanner(scenario.locomotion, scales))
         builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))
         if station.diagram.HasOutputPort(ports.MEASURED_JOINT_TORQUES):  # foot forces: early touchdown
@@ -221,15 +216,10 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
             if manip is None or name not in manip.owned:
                 builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
         if meshcat is not None:
-            from alma.viz.overlays import LocomotionOverlay
-
             builder.AddSystem(LocomotionOverlay(meshcat, references, station.visualizer))
         if gamepad:
-            from alma.planning.gamepad import GamepadCommand
-
             names = references.gait_names
             walk = scenario.locomotion.gait if scenario.locomotion.gait != "stand" else "trot"
-            from alma.manipulation.pose_integration import frame_index
 
             frame0 = frame_index(scenario.gripper.frame) if scenario.gripper is not None else 0
             pad = builder.AddSystem(GamepadCommand(meshcat, (names.index("stand"), names.index(walk)),
@@ -247,11 +237,8 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
         manip = _add_manipulation(builder, scenario, station, controller, period, None)
     if gamepad and manip is not None and manip.gripper is not None and manip.door is None:
         # arm mode of the gamepad (button B) drives the gripper reference's twist, X its frame
-        from alma.manipulation.pose_integration import frame_index
 
         if pad is None:
-            from alma.planning.gamepad import GamepadCommand
-
             pad = builder.AddSystem(GamepadCommand(meshcat, (0, 0), gripper_frame=frame_index(scenario.gripper.frame)))
         builder.Connect(pad.GetOutputPort("gripper_twist"), manip.gripper.GetInputPort("twist_command"))
         builder.Connect(pad.GetOutputPort("gripper_frame"), manip.gripper.GetInputPort("frame_command"))
@@ -276,7 +263,6 @@ def _add_manipulation(builder, scenario, station, controller, period, references
     blocks = ("gripper", "contact_estimation", "force_walking", "door_opening", "human")
     if all(getattr(scenario, b) is None for b in blocks):
         return None
-    from alma.manipulation.wiring import add_manipulation
 
     return add_manipulation(builder, scenario, station, controller, period, getattr(references, "gait_names", None),
                             controller_mass_scales(scenario))

@@ -15,6 +15,12 @@ from alma.diagram import build, write_diagram
 from alma.metrics.state import compute_metrics, estimate_error_metrics
 from alma.scenario import Scenario
 from alma.viz.replay import frame_robot, write_replay
+from pydrake.geometry import Meshcat
+from alma.station.lcm.loop import run_lcm
+from alma.metrics.wbc import compute_wbc_metrics
+from alma.metrics.locomotion import compute_locomotion_metrics
+from alma.metrics.manipulation import compute_manipulation_metrics
+from alma.metrics.cop import cop_metrics
 
 
 @dataclass
@@ -41,8 +47,6 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
     options = options or RunOptions()
     meshcat = options.meshcat
     if meshcat is None and options.record is not None:
-        from pydrake.geometry import Meshcat
-
         meshcat = Meshcat()
     built = build(scenario, meshcat=meshcat, gamepad=options.gamepad)
     simulator = Simulator(built.diagram)
@@ -60,7 +64,6 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
     context = simulator.get_mutable_context()
     lcm_metrics = {}
     if getattr(built.station, "is_lcm", False):  # the robot is over LCM: its messages clock the run
-        from alma.station.lcm.loop import run_lcm
 
         wall, lcm_metrics = run_lcm(built, simulator, duration)
     else:
@@ -89,21 +92,13 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
         estimate = built.state_log.FindLog(context).data()
         metrics.update(estimate_error_metrics(built.station.model, judged.data(), estimate))
     if built.logs:
-        from alma.metrics.wbc import compute_wbc_metrics
-
         metrics.update(compute_wbc_metrics(built, context))
     if scenario.locomotion is not None:
-        from alma.metrics.locomotion import compute_locomotion_metrics
-
         metrics.update(compute_locomotion_metrics(scenario, judged.sample_times(), judged.data()))
         if "cop" in built.logs:
-            from alma.metrics.cop import cop_metrics
-
             metrics.update(cop_metrics(built, context))
         metrics.update(built.references.core.diag.summary())
     if built.manipulation is not None:
-        from alma.metrics.manipulation import compute_manipulation_metrics
-
         metrics.update(compute_manipulation_metrics(scenario, built, context))
     metrics.update(lcm_metrics)
     metrics["scenario"] = scenario.name

@@ -24,11 +24,14 @@ from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - par
 from alma.station.sim.disturbances import Push
 from alma.station.sim.sensing import Sensing
 from alma.station.lcm.config import LcmConfig
+from alma.control.joint_pd_config import JointPd  # noqa: F401 - part of the scenario schema
 from alma.control.wbc_config import TaskGains, Wbc  # noqa: F401 - part of the scenario schema
 from alma.manipulation.config import (  # noqa: F401 - part of the scenario schema
     ContactEstimationConfig, DoorOpeningConfig, ForceWalkingConfig, GripperReferenceConfig)
 from alma.station.sim.door_model import DoorModel
 from alma.station.sim.human import HumanPull
+from alma.manipulation.config import manipulation_problems
+from pydrake.common.yaml import yaml_dump
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
@@ -92,24 +95,6 @@ class SceneObject:
     grip_force_limit: float = 0.0
     mass_kg: float = 0.0  # > 0: overrides the mass of the model's first link (inertia scaled)
     door: typing.Optional[DoorModel] = None  # a parametric door (`file: door.sdf`): its geometry and hinge
-
-
-@dataclass
-class JointPd:
-    """Joint-space PD about the nominal pose + gravity compensation through the stance feet.
-
-    τ = Kp (q_j* − q_j) − Kd q̇_j + τ_g,  τ_g = g_j − J_c,jᵀ λ_g,  J_c,bᵀ λ_g = g_b (min-norm λ_g).
-    Leg gains are given directly (the legs carry the body); arm gains follow from a natural
-    frequency and damping ratio on each joint's own inertia M_ii at the nominal pose
-    (Kp = M_ii ω², Kd = 2ζω M_ii), which keeps the light wrist stable at the sample rate.
-    """
-
-    rate_hz: float = 400.0
-    kp_leg: float = 300.0
-    kd_leg: float = 8.0
-    arm_frequency_hz: float = 6.0
-    arm_damping_ratio: float = 0.9
-    gravity_compensation: bool = True
 
 
 @dataclass
@@ -279,7 +264,6 @@ def _check_values(s: Scenario, source: str) -> None:
         problems.append(("locomotion", "cannot be combined with scripted `references` (both drive the WBC)"))
     if s.locomotion is not None and not isinstance(s.controller, Wbc):
         problems.append(("locomotion", "needs the whole-body controller (`controller: !Wbc`)"))
-    from alma.manipulation.config import manipulation_problems
 
     problems += manipulation_problems(s)
     if any(getattr(s, b) is not None for b in ("gripper", "force_walking", "door_opening")) and not isinstance(s.controller, Wbc):
@@ -364,6 +348,4 @@ def _dict_value_dataclass(hint):
 
 
 def _dump(value) -> str:
-    from pydrake.common.yaml import yaml_dump
-
     return yaml_dump(value)

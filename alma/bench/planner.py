@@ -33,6 +33,10 @@ from alma.planning.com_planner import ComPlanner, ComPlannerParams
 from alma.planning.gait import standard_gaits
 from alma.planning.gait_schedule import GaitSchedule
 from alma.planning.support_polygon import centroid, support_polygon
+from alma.planning.footholds import plan_footholds
+from alma.run import RunOptions, run
+from alma.scenario import load_scenario
+from alma.bench.loop import machine
 
 HIPS = {"LF": (0.35, 0.2), "RF": (0.35, -0.2), "LH": (-0.35, 0.2), "RH": (-0.35, -0.2)}
 H_NOM = 0.5  # [m] COM height above the ground
@@ -118,8 +122,6 @@ def bench_com(gait_name: str = "trot", cycles: float = 1.0, height_mode: str = "
 
 def bench_footholds(calls: int = 500, seed: int = 0) -> dict:
     """Foothold QP per call: one leg (as the loop calls it) and a trot pair (LF + RH)."""
-    from alma.planning.footholds import plan_footholds
-
     rng = np.random.default_rng(seed)
     out = {}
     for name, legs in (("one_leg", ("LF",)), ("two_legs", ("LF", "RH"))):
@@ -138,9 +140,6 @@ def bench_footholds(calls: int = 500, seed: int = 0) -> dict:
 
 def bench_trot_loop(duration: float = 4.0) -> dict:
     """Real-time factor of the `trot` scenario (planner + WBC on the sim station)."""
-    from alma.run import RunOptions, run
-    from alma.scenario import load_scenario
-
     result = run(load_scenario("trot"), RunOptions(duration=duration))
     m = result.metrics
     core = result.built.references.core
@@ -171,7 +170,6 @@ def _growth_exponents(rows: list[dict]) -> list[float]:
 def bench_planner(replans: int = 200, cycles=(0.5, 1.0, 2.0, 4.0), trot_duration: float = 4.0,
                   foothold_calls: int = 500, solver: str | None = None) -> dict:
     """All of the module docstring; prints a table and returns the JSON-able results."""
-    from alma.bench.loop import machine
     cases = [("trot", "fixed"), ("trot", "free"), ("running_trot", "free")]
     sweep = {f"{g}_{m}": [bench_com(g, c, m, replans, solver=solver) for c in cycles]
              for g, m in cases}

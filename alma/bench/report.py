@@ -11,6 +11,9 @@ import datetime
 import json
 import math
 from pathlib import Path
+from alma.bench.loop import bench_sim, bench_wbc, machine
+from alma.bench.planner import bench_planner
+from alma.station.lcm.bench import bench_lcm
 
 BEGIN, END = "<!-- bench:begin -->", "<!-- bench:end -->"
 SIM_SCENARIOS = ("stand", "wbc_stand", "gripper_circle", "trot")
@@ -19,20 +22,12 @@ SIM_SCENARIOS = ("stand", "wbc_stand", "gripper_circle", "trot")
 def bench_all(quick: bool = False) -> dict:
     """WBC tick split, planner re-plan vs horizon, sim real-time factor per scenario, and the
     LCM round trip where the LCM backend provides a benchmark. `quick`: small sizes (tests)."""
-    from alma.bench.loop import bench_sim, bench_wbc, machine
-    from alma.bench.planner import bench_planner
-
     results = {"machine": machine(), "date": datetime.date.today().isoformat(), "quick": quick}
     results["wbc"] = bench_wbc(200 if quick else 2000)
     results["planner"] = bench_planner(*((5, (1.0,), 0.5, 20) if quick else (200, (0.5, 1.0, 2.0, 4.0), 4.0, 500)))
     results["sim"] = {name: bench_sim(name, 0.3 if quick else 5.0, 1 if quick else 3)
                       for name in (SIM_SCENARIOS[:1] if quick else SIM_SCENARIOS)}
-    try:
-        from alma.station.lcm.bench import bench_lcm  # (the LCM backend's round trip, if present)
-    except ImportError:
-        bench_lcm = None
-    if bench_lcm is not None:
-        results["lcm"] = bench_lcm(quick=quick)
+    results["lcm"] = bench_lcm(quick=quick)
     return results
 
 

@@ -5,6 +5,17 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
+from alma.campaign.trials import Envelope
+from pydrake.common.yaml import yaml_load_typed
+from alma.bench.loop import machine
+from alma.campaign.report import write_report
+from alma.campaign.trials import draw_trial, draw_trials
+from alma.scenario import shipped_scenarios
+from tqdm import tqdm
+from alma.campaign.apply import trial_scenario
+from alma.run import RunOptions, run
+from alma.campaign.runner import run_ray
+from alma.campaign.runner import run_local
 
 DEFAULT_SCENARIOS = ("trot", "fixed_gripper_trot", "payload_human", "door")
 
@@ -29,21 +40,13 @@ def add_command(sub) -> None:
 
 
 def _envelope(path):
-    from alma.campaign.trials import Envelope
-
     if path is None:
         return Envelope()
-    from pydrake.common.yaml import yaml_load_typed
 
     return yaml_load_typed(schema=Envelope, filename=str(path))
 
 
 def cmd_campaign(args) -> int:
-    from alma.bench.loop import machine
-    from alma.campaign.report import write_report
-    from alma.campaign.trials import draw_trial, draw_trials
-    from alma.scenario import shipped_scenarios
-
     shipped = set(shipped_scenarios())
     names = args.scenarios or [n for n in DEFAULT_SCENARIOS if n in shipped]
     unknown = [n for n in names if n not in shipped]
@@ -56,8 +59,6 @@ def cmd_campaign(args) -> int:
     env = _envelope(args.envelope)
     out = Path(args.out)
     if args.trial is not None:  # one trial again, with its replay: the worst trials are replayable by seed
-        from alma.campaign.apply import trial_scenario
-        from alma.run import RunOptions, run
 
         trial = draw_trial(args.seed, args.trial, names, env)
         scenario = trial_scenario(trial, args.duration)
@@ -73,7 +74,6 @@ def cmd_campaign(args) -> int:
             print(f"alma campaign: --only {stray} not among the campaign's scenarios {names}", file=sys.stderr)
             return 2
         trials = [t for t in trials if t.scenario in args.only]
-    from tqdm import tqdm
 
     bar = tqdm(total=len(trials), unit="trial", file=sys.stderr, dynamic_ncols=True)
     failures = [0]
@@ -85,13 +85,9 @@ def cmd_campaign(args) -> int:
 
     t0 = time.perf_counter()
     if args.ray is not None:
-        from alma.campaign.runner import run_ray
-
         results = run_ray(trials, args.duration, args.ray, progress)
         backend = f"Ray ({args.ray})"
     else:
-        from alma.campaign.runner import run_local
-
         results = run_local(trials, args.duration, args.workers, progress)
         backend = f"local pool ({args.workers or 'all'} workers)"
     bar.close()

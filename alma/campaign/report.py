@@ -9,6 +9,8 @@ import numpy as np
 
 from alma.campaign.runner import TrialResult
 from alma.campaign.trials import Envelope, Trial
+import matplotlib
+import matplotlib.pyplot as plt
 
 
 # The acceptance: none of these inside the nominal envelope (a fallback tick or a task
@@ -95,10 +97,7 @@ def write_report(out: Path, results: list[TrialResult], env: Envelope, meta: dic
 
 
 def _plots(out: Path, results: list[TrialResult], env: Envelope) -> list[Path]:
-    import matplotlib
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     if not results:
         return []

@@ -13,6 +13,9 @@ import traceback
 from dataclasses import dataclass, field
 
 from alma.campaign.trials import Trial
+import multiprocessing as mp
+from alma.campaign.apply import trial_scenario
+from alma.run import RunOptions, run
 
 # Clamping that lasts: a drive saturated for this many consecutive controller ticks (25 ms at
 # 400 Hz) has lost the authority the controller counted on. A tick or two (the fallback's PD
@@ -60,12 +63,9 @@ def judge(scenario: str, metrics: dict, full_length: bool = True) -> list[str]:
 
 
 def run_trial(trial_dict: dict, duration: float | None = None) -> TrialResult:
-    """Run one trial (in a worker: imports happen here)."""
+    """Run one trial (in a worker)."""
     t0 = time.perf_counter()
     try:
-        from alma.campaign.apply import trial_scenario
-        from alma.run import RunOptions, run
-
         trial = Trial(**trial_dict)
         scenario = trial_scenario(trial)
         full_length = duration is None or duration >= scenario.duration
@@ -96,8 +96,6 @@ def _worker(args):
 
 def run_local(trials: list[Trial], duration: float | None, workers: int | None, progress=None):
     """Trials on a process pool of `workers` (default: all cores); results in trial order."""
-    import multiprocessing as mp
-
     workers = workers or os.cpu_count() or 1
     jobs = [(t.to_dict(), duration) for t in trials]
     results = [None] * len(jobs)
@@ -112,7 +110,7 @@ def run_local(trials: list[Trial], duration: float | None, workers: int | None, 
 
 def run_ray(trials: list[Trial], duration: float | None, address: str, progress=None):
     """Trials as Ray tasks on the cluster at `address` ("local": start a local instance)."""
-    import ray
+    import ray  # optional dependency (the `campaign` extra): only a Ray campaign needs it
 
     started_here = not ray.is_initialized()
     if started_here:

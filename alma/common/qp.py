@@ -1,4 +1,5 @@
-"""Dense active-set QP back-ends for the hierarchical solver (:mod:`alma.control.hqp`).
+"""Dense active-set QP back-ends: the one QP dispatch of the WBC's hierarchy
+(:mod:`alma.control.hqp`, `get_backend`) and of the planners (`solve_qp`).
 
 Every back-end solves the same *internal* problem form::
 
@@ -46,7 +47,7 @@ except ImportError:  # pragma: no cover - environment problem
     _daqp = None
 
 __all__ = ["QPBackend", "solve_quadprog", "solve_daqp", "BACKENDS", "get_backend",
-           "DAQP_PRIMAL_TOL"]
+           "DAQP_PRIMAL_TOL", "solve_qp"]
 
 #: ``backend(H, f, G, h) -> (x or None, None or failure message)``
 QPBackend = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
@@ -63,6 +64,8 @@ _EYE = {}
 _DAQP_ATTEMPTS = ((DAQP_EPS_PROX, {"primal_tol": DAQP_PRIMAL_TOL, "eta_prox": DAQP_ETA_PROX}),
                   (DAQP_EPS_PROX, {}), (100 * DAQP_EPS_PROX, {}))
 _DAQP_INF = 1e30
+#: Accepted primal infeasibility of a planner's QP answer (`solve_qp`; constraints in metres).
+QP_FEAS_TOL = 1e-6
 _DAQP_BUFS = {}
 _DAQP_EXIT = {2: "soft optimal", 1: "optimal", -1: "infeasible", -2: "cycling",
               -3: "unbounded", -4: "iteration limit", -5: "non-convex",
@@ -195,3 +198,29 @@ def get_backend(solver: Union[str, QPBackend]) -> QPBackend:
     except KeyError:
         raise ValueError(f"unknown QP solver {solver!r}; choose one of {sorted(BACKENDS)} "
                          "or pass a callable backend(H, f, G, h) -> (x, status)") from None
+
+
+def solve_qp(H, f, A, b, solver: str, feas_tol: float = QP_FEAS_TOL):
+    """min ½ xᵀHx + fᵀx s.t. A x ≤ b for H ≻ 0 -> (x or None, message): the one dispatch the
+    planners use (COM, footholds), on the WBC's back-ends (quadprog, or plain DAQP falling back
+    to its proximal mode). Never raises for numerics; the answer is checked to be finite and
+    feasible to `feas_tol`."""
+    H, f = np.ascontiguousarray(H, dtype=float), np.ascontiguousarray(f, dtype=float)
+    A, b = np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(b, dtype=float)
+    if solver not in BACKENDS:
+        return None, f"unknown solver {solver!r}"
+    if not len(b):  # unconstrained: one inactive row for the back-ends
+        A, b = np.zeros((1, len(f))), np.ones(1)
+    try:
+        x, err = (solve_daqp_pd if solver == "daqp" else solve_quadprog)(H, f, A, b)
+    except ValueError as exc:  # a back-end raising for its numerics is a failed solve
+        return None, f"{solver}: {exc}"
+    if x is None:
+        return None, err
+    x = np.asarray(x, dtype=float)
+    if x.shape != f.shape or not np.all(np.isfinite(x)):
+        return None, f"{solver}: non-finite solution"
+    viol = float(np.max(A @ x - b, initial=0.0))
+    if viol > feas_tol:
+        return None, f"{solver}: solution violates its constraints by {viol:.2e}"
+    return x, f"{solver}: optimal"

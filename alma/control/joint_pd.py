@@ -17,7 +17,7 @@ from pydrake.systems.framework import LeafSystem
 
 from alma.control.gravity import contact_gravity_compensation, joint_pd
 from alma.robot.model import RobotModel, load_robot_model
-from alma.scenario import JointPd
+from alma.control.joint_pd_config import JointPd
 
 
 class JointPdController(LeafSystem):

@@ -1,5 +1,6 @@
 """Scenario blocks of the manipulation systems, loadable with `yaml_load_typed` like the rest of
-`alma/scenario.py`, e.g.
+`alma/scenario.py`: pure data (the systems are built in
+`alma/manipulation/wiring.py`), e.g.
 
     gripper:
       frame: B                       # the twist command's frame: I (inertial) or B (base)
@@ -17,7 +18,7 @@
 import math
 from dataclasses import dataclass, field
 
-from alma.manipulation.gripper_trajectory import GripperTrajectory, GripperWaypoint
+from alma.manipulation.gripper_trajectory import GripperWaypoint
 
 
 @dataclass
@@ -29,15 +30,7 @@ class GripperReferenceConfig:
     waypoints_frame: str = "I"  # "I" | "B"
     waypoints_relative: bool = True
 
-    def trajectory(self) -> "GripperTrajectory | None":
-        if not self.waypoints:
-            return None
-        return GripperTrajectory.from_waypoints(self.waypoints, self.waypoints_frame, self.waypoints_relative)
 
-    def make(self, rate_hz: float):
-        from alma.manipulation.gripper_reference import GripperReference
-
-        return GripperReference(rate_hz, frame=self.frame, trajectory=self.trajectory())
 
 
 @dataclass
@@ -55,11 +48,6 @@ class ContactEstimationConfig:
     # (an impact the schedule does not know of) is not mistaken for a force on the gripper.
     use_contact_state: bool = False
 
-    def make(self, plant_time_step: float, mass_scales: dict | None = None):
-        from alma.manipulation.contact_estimation import ContactForceEstimator
-
-        rate = self.rate_hz if self.rate_hz > 0 else 1.0 / plant_time_step
-        return ContactForceEstimator(rate, self.gain, tuple(self.contacts), self.always_gripper, mass_scales)
 
 
 @dataclass
@@ -82,10 +70,6 @@ class ForceWalkingConfig:
     force_offset: list[float] = field(default_factory=lambda: [0.0, 0.0])  # N, W: subtracted (bias)
     enable_after: float = 1.0  # s: the force is ignored before (landing, the payload settling in the grip)
 
-    def make(self, gait_names):
-        from alma.manipulation.force_walking import ForceTriggeredWalking
-
-        return ForceTriggeredWalking(self, gait_names)
 
 
 @dataclass
@@ -135,10 +119,6 @@ class DoorOpeningConfig:
     walk_gait: str = "trot"
     stand_gait: str = "stand"
 
-    def make(self, handle_pose, gait_names):
-        from alma.manipulation.door import DoorOpening
-
-        return DoorOpening(self, handle_pose, gait_names)
 
 
 def manipulation_problems(s) -> list[tuple[str, str]]:
@@ -184,13 +164,3 @@ def manipulation_problems(s) -> list[tuple[str, str]]:
         if o.door is not None:
             out += [(f"scene_objects[{i}].door.{k}", why) for k, why in o.door.problems()]
     return out
-
-
-def stand_walk_indices(who: str, config, gait_names) -> tuple[float, float]:
-    """The planner's gait indices of `config.stand_gait` and `config.walk_gait` (as the
-    planner's `gait_command` values); a clear error naming `who` for an unknown gait."""
-    names = list(gait_names)
-    for g in (config.walk_gait, config.stand_gait):
-        if g not in names:
-            raise ValueError(f"{who}: unknown gait {g!r} (known: {', '.join(names)})")
-    return float(names.index(config.stand_gait)), float(names.index(config.walk_gait))

@@ -41,9 +41,12 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
+from alma.common.so3 import log_so3, yaw_from_matrix, yaw_from_wxyz
 from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
-from alma.manipulation.config import stand_walk_indices
-from alma.manipulation.pose_integration import pose_exp, pose_log, rotation_log
+from alma.manipulation.pose_integration import pose_exp, pose_log
+from alma.planning.gait import stand_walk_indices
+from alma.robot.model import load_robot_model
+from alma.manipulation.pose_integration import pose_from_vector
 
 WAIT, APPROACH, CLOSING, PUSH, GAVE_UP = 0, 1, 2, 3, 4
 WALK_NOT_YET, WALKING, WALKED = 0, 1, 2
@@ -54,7 +57,7 @@ SERVO_NEAR_M = 0.02  # the tracking offset is learnt once the reference is this 
 def door_angle(R_WG: np.ndarray, R_WG0: np.ndarray) -> float:
     """θ̂: the gripper's rotation about the world vertical since the grasp."""
     M = np.asarray(R_WG) @ np.asarray(R_WG0).T
-    return math.atan2(M[1, 0], M[0, 0])
+    return yaw_from_matrix(M)
 
 
 def push_direction(d0: np.ndarray, theta: float) -> np.ndarray:
@@ -151,7 +154,7 @@ class DoorOpeningCore:
         """The approach twist and the grasp check (APPROACH ⇄ CLOSING → PUSH); `s` is updated."""
         c = self.config
         X_T = self.approach_target(s)
-        e_R = rotation_log(X_T.rotation().matrix() @ X_ref.rotation().matrix().T)
+        e_R = log_so3(X_T.rotation().matrix() @ X_ref.rotation().matrix().T)
         e_p = X_T.translation() - X_ref.translation()
         twist = np.concatenate([saturate(c.approach_gain * e_R, 0.5), saturate(c.approach_gain * e_p, c.approach_speed)])
         if c.servo_time_constant > 0 and np.linalg.norm(e_p) <= SERVO_NEAR_M:
@@ -257,7 +260,6 @@ class DoorOpening(LeafSystem):
         self.set_name("door_opening")
         self.core = DoorOpeningCore(config, X_WH)
         self._gaits = stand_walk_indices("door_opening", config, gait_names)
-        from alma.robot.model import load_robot_model
 
         plant, _, model = load_robot_model()
         self._plant, self._model = plant, model
@@ -298,13 +300,11 @@ class DoorOpening(LeafSystem):
         X_WG = self._G.CalcPoseInWorld(self._fk)
         v_WG = self._G.CalcSpatialVelocityInWorld(self._fk).translational()
         ref = self._ref.Eval(context)
-        from alma.manipulation.pose_integration import pose_from_vector
 
         X_ref = pose_from_vector(ref[:7]) if np.all(np.isfinite(ref[:7])) else X_WG
         q = X[: m.nq]
-        from alma.manipulation.force_walking import base_yaw
 
-        s, cmd = self.core.step(s, context.get_time(), X_ref, X_WG, v_WG, (q[4], q[5], base_yaw(q[0:4])))
+        s, cmd = self.core.step(s, context.get_time(), X_ref, X_WG, v_WG, (q[4], q[5], yaw_from_wxyz(q[0:4])))
         out = np.concatenate([pack_state(s), cmd.twist, [cmd.mode], cmd.wrench, cmd.base_velocity,
                               [self._gaits[int(cmd.walk_gait)]]])
         state.get_mutable_vector(self._state).SetFromVector(out)

@@ -24,8 +24,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from alma.manipulation.config import stand_walk_indices
 from pydrake.systems.framework import LeafSystem
+
+from alma.common.so3 import yaw_from_wxyz
+from alma.planning.gait import stand_walk_indices
+from alma.robot.model import load_robot_model
 
 GRIPPER_FORCE = slice(15, 18)  # λ layout of `contact_estimation`: 12 foot forces, gripper [moment; force]
 
@@ -100,7 +103,6 @@ class ForceTriggeredWalking(LeafSystem):
         self.set_name("force_triggered_walking")
         self.core = ForceWalkingCore(config)
         self._gaits = stand_walk_indices("force_walking", config, gait_names)
-        from alma.robot.model import load_robot_model
 
         _, _, model = load_robot_model()
         self._nq = model.nq
@@ -128,13 +130,8 @@ class ForceTriggeredWalking(LeafSystem):
         x = self._s(context)
         s = ForceWalkingState(x[0:2].copy(), x[2:5].copy(), bool(x[5] > 0.5), float(x[6]))
         q = self._x.Eval(context)[: self._nq]
-        yaw = base_yaw(q[0:4]) if np.all(np.isfinite(q[0:4])) else float("nan")
+        yaw = yaw_from_wxyz(q[0:4]) if np.all(np.isfinite(q[0:4])) else float("nan")
         s = self.core.step(s, context.get_time(), self._forces.Eval(context)[GRIPPER_FORCE], yaw)
         state.get_mutable_vector(self._state).SetFromVector(
             np.concatenate([s.force, s.command, [float(s.walking), s.quiet_since]]))
 
-
-def base_yaw(q_wxyz) -> float:
-    """Yaw of the base from its quaternion (w, x, y, z): the heading of its x axis."""
-    w, x, y, z = (float(v) for v in q_wxyz)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

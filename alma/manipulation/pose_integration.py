@@ -23,8 +23,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common.eigen_geometry import AngleAxis, Quaternion
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
+
+from alma.common.so3 import exp_so3, log_so3, rotation_from_wxyz, wxyz
 
 FRAME_I, FRAME_B = 0, 1
 FRAME_NAMES = {"I": FRAME_I, "B": FRAME_B}
@@ -54,24 +55,13 @@ class MotionReference:
         return cls(X, np.zeros(6), np.zeros(6))
 
 
-def exp_so3(rotation_vector) -> RotationMatrix:
-    """Exp(θ): the rotation by |θ| about θ/|θ| (identity for θ = 0), via Drake's AngleAxis."""
-    theta = np.asarray(rotation_vector, float)
-    angle = float(np.linalg.norm(theta))
-    if angle == 0.0:
-        return RotationMatrix()
-    return RotationMatrix(AngleAxis(angle, theta / angle))
 
 
-def rotation_log(R) -> np.ndarray:
-    """Log(R): the rotation vector of a rotation matrix (Drake's AngleAxis); inverse of `exp_so3`."""
-    aa = RotationMatrix(np.asarray(R, float)).ToAngleAxis()
-    return aa.angle() * aa.axis()
 
 
 def pose_log(X: RigidTransform) -> np.ndarray:
     """[Log(R); p] of X (a pose error or offset as a 6-vector)."""
-    return np.concatenate([rotation_log(X.rotation().matrix()), X.translation()])
+    return np.concatenate([log_so3(X.rotation().matrix()), X.translation()])
 
 
 def pose_exp(e) -> RigidTransform:
@@ -88,23 +78,8 @@ def box_plus(X: RigidTransform, w, dt: float) -> RigidTransform:
     return RigidTransform(exp_so3(dt * w[:3]) @ X.rotation(), X.translation() + dt * w[3:])
 
 
-def quat_wxyz(R: RotationMatrix, previous=None) -> np.ndarray:
-    """R as a unit quaternion (w, x, y, z), on the same hemisphere as `previous` when given
-    (q and −q are the same rotation; keeping the sign makes the port signal continuous)."""
-    q = R.ToQuaternion()
-    out = np.array([q.w(), q.x(), q.y(), q.z()])
-    if previous is not None and float(np.dot(out, previous)) < 0.0:
-        out = -out
-    return out
 
 
-def rotation_from_wxyz(q) -> RotationMatrix:
-    """A RotationMatrix from a (w, x, y, z) quaternion, normalised (raises for a zero or non-finite one)."""
-    q = np.asarray(q, float)
-    n = float(np.linalg.norm(q))
-    if not np.isfinite(n) or n < 1e-9:
-        raise ValueError(f"not a rotation quaternion: {q}")
-    return RotationMatrix(Quaternion(q / n))
 
 
 def pose_from_vector(x) -> RigidTransform:
@@ -115,7 +90,7 @@ def pose_from_vector(x) -> RigidTransform:
 
 def pose_vector(X: RigidTransform, previous_quat=None) -> np.ndarray:
     """RigidTransform -> [p (3); q wxyz (4)]."""
-    return np.concatenate([X.translation(), quat_wxyz(X.rotation(), previous_quat)])
+    return np.concatenate([X.translation(), wxyz(X.rotation(), previous_quat)])
 
 
 def base_pose_and_twist(q: np.ndarray, v: np.ndarray) -> tuple[RigidTransform, np.ndarray]:

@@ -27,7 +27,18 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
 from alma.control.references import GRIPPER_WRENCH
+from alma.manipulation.config import ContactEstimationConfig, GripperReferenceConfig
+from alma.manipulation.contact_estimation import ContactForceEstimator
+from alma.manipulation.door import DoorOpening
+from alma.manipulation.force_walking import ForceTriggeredWalking
+from alma.manipulation.gripper_reference import GripperReference
+from alma.manipulation.gripper_trajectory import GripperTrajectory
 from alma.station import ports
+from alma.station.sim.ground_truth import FootContactForceMeter
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.tree import ModelInstanceIndex
+from alma.station.sim.ground_truth import BodyPoseMeter
+from alma.station.sim.human import HumanPuller
 
 GRIPPER_PORTS = ("gripper_ref", "gripper_wrench_ref", "gripper_mode")
 
@@ -84,6 +95,24 @@ class Manipulation:
             logs["contact_state"] = _log(b, self.merge.GetOutputPort("contact_state"), self.period, "contact_state")
 
 
+def gripper_trajectory(config: GripperReferenceConfig) -> GripperTrajectory | None:
+    """The planned trajectory of a `gripper:` block (None without waypoints)."""
+    if not config.waypoints:
+        return None
+    return GripperTrajectory.from_waypoints(config.waypoints, config.waypoints_frame, config.waypoints_relative)
+
+
+def make_gripper_reference(config: GripperReferenceConfig, rate_hz: float) -> GripperReference:
+    return GripperReference(rate_hz, frame=config.frame, trajectory=gripper_trajectory(config))
+
+
+def make_contact_estimator(config: ContactEstimationConfig, plant_time_step: float,
+                           mass_scales: dict | None = None) -> ContactForceEstimator:
+    """`rate_hz` 0: the plant's step (1/time_step)."""
+    rate = config.rate_hz if config.rate_hz > 0 else 1.0 / plant_time_step
+    return ContactForceEstimator(rate, config.gain, tuple(config.contacts), config.always_gripper, mass_scales)
+
+
 def _log(builder, port, period, name):
     log = LogVectorOutput(port, builder, period)
     log.set_name(f"{name}_log")
@@ -99,7 +128,7 @@ def add_manipulation(builder, scenario, station, controller, period: float, gait
     state = station.diagram.GetOutputPort(ports.ESTIMATED_STATE)
     plant = station.plant
     if scenario.gripper is not None:
-        m.gripper = builder.AddSystem(scenario.gripper.make(scenario.controller.rate_hz))
+        m.gripper = builder.AddSystem(make_gripper_reference(scenario.gripper, scenario.controller.rate_hz))
         builder.Connect(state, m.gripper.GetInputPort("estimated_state"))
         for name in GRIPPER_PORTS:
             builder.Connect(m.gripper.GetOutputPort(name), controller.GetInputPort(name))
@@ -109,7 +138,8 @@ def add_manipulation(builder, scenario, station, controller, period: float, gait
         builder.Connect(m.merge.GetOutputPort("contact_state"), controller.GetInputPort("contact_state"))
         m.owned = set(GRIPPER_PORTS) | {"contact_state"}
     if scenario.contact_estimation is not None:
-        m.estimator = builder.AddSystem(scenario.contact_estimation.make(scenario.plant.time_step, mass_scales))
+        m.estimator = builder.AddSystem(
+            make_contact_estimator(scenario.contact_estimation, scenario.plant.time_step, mass_scales))
         builder.Connect(state, m.estimator.GetInputPort("estimated_state"))
         builder.Connect(station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
                         m.estimator.GetInputPort("measured_joint_torques"))
@@ -118,15 +148,13 @@ def add_manipulation(builder, scenario, station, controller, period: float, gait
         m.logs["estimated_contact_forces"] = _log(builder, m.estimator.GetOutputPort("contact_forces"), period,
                                                   "estimated_contact_forces")
         if plant is not None:
-            from alma.station.sim.ground_truth import FootContactForceMeter
-
             feet = builder.AddSystem(FootContactForceMeter(plant, station.model, station.robot))
             builder.Connect(station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS), feet.GetInputPort("contact_results"))
             m.logs["true_foot_forces"] = _log(builder, feet.GetOutputPort("foot_forces"), period, "true_foot_forces")
     if scenario.force_walking is not None:
         if m.estimator is None:
             raise ValueError("force_walking needs contact_estimation (it walks on the estimated gripper force)")
-        m.walker = builder.AddSystem(scenario.force_walking.make(gait_names))
+        m.walker = builder.AddSystem(ForceTriggeredWalking(scenario.force_walking, gait_names))
         builder.Connect(m.estimator.GetOutputPort("contact_forces"), m.walker.GetInputPort("contact_forces"))
         builder.Connect(state, m.walker.GetInputPort("estimated_state"))
         m.logs["force_walking_status"] = _log(builder, m.walker.GetOutputPort("status"), period, "force_walking_status")
@@ -135,7 +163,7 @@ def add_manipulation(builder, scenario, station, controller, period: float, gait
     if scenario.door_opening is not None:
         if m.gripper is None:
             raise ValueError("door_opening needs the gripper reference (`gripper:`)")
-        m.door = builder.AddSystem(scenario.door_opening.make(handle_pose(scenario, station), gait_names))
+        m.door = builder.AddSystem(DoorOpening(scenario.door_opening, handle_pose(scenario, station), gait_names))
         builder.Connect(state, m.door.GetInputPort("estimated_state"))
         builder.Connect(m.gripper.GetOutputPort("gripper_ref"), m.door.GetInputPort("gripper_ref"))
         for src, dst in (("twist_command", "twist_command"), ("mode_command", "mode_command"),
@@ -153,8 +181,6 @@ def handle_pose(scenario, station):
     """X_WH, the handle's grasp frame as placed in the scene: what the behaviour is told."""
     c = scenario.door_opening
     if c.handle_pose:
-        from pydrake.math import RigidTransform, RollPitchYaw
-
         if len(c.handle_pose) != 6:
             raise ValueError("door_opening.handle_pose: needs [x, y, z, roll, pitch, yaw (deg)]")
         return RigidTransform(RollPitchYaw(np.radians(c.handle_pose[3:])), c.handle_pose[:3])
@@ -166,8 +192,6 @@ def handle_pose(scenario, station):
 
 
 def _instance(plant, name: str):
-    from pydrake.multibody.tree import ModelInstanceIndex
-
     for i in range(plant.num_model_instances()):
         if plant.GetModelInstanceName(ModelInstanceIndex(i)).startswith(f"{name}::"):
             return ModelInstanceIndex(i)
@@ -177,8 +201,6 @@ def _instance(plant, name: str):
 def _add_sim_parts(m: Manipulation, builder, scenario, station, period: float) -> None:
     plant = station.plant
     if scenario.human is not None:
-        from alma.station.sim.human import HumanPuller
-
         instance = _instance(plant, scenario.human.object)
         body = plant.get_body(plant.GetBodyIndices(instance)[0])
         m.human = builder.AddSystem(HumanPuller(plant, body, scenario.human))
@@ -186,7 +208,6 @@ def _add_sim_parts(m: Manipulation, builder, scenario, station, period: float) -
         builder.Connect(station.diagram.GetOutputPort(ports.SIM_BODY_POSES), m.human.GetInputPort("body_poses"))
         m.force_sources.append(m.human.GetOutputPort("spatial_forces"))
         m.logs["human"] = _log(builder, m.human.GetOutputPort("hand"), period, "human")
-    from alma.station.sim.ground_truth import BodyPoseMeter
 
     for obj in scenario.scene_objects:
         instance = _instance(plant, obj.name)

@@ -20,13 +20,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RollPitchYaw
 
-
-def _yaw(q) -> float:
-    q = np.asarray(q, float)
-    return RollPitchYaw(Quaternion(q / np.linalg.norm(q))).yaw_angle()
+from alma.common.so3 import yaw_from_wxyz
+from alma.robot.model import load_robot_model
+from alma.planning.config import resolve_gait_parameters
+from alma.planning.gait import DEFAULT_GAIT_PARAMETERS
 
 
 FLIGHT_CLEARANCE_M = 1e-3
@@ -35,8 +33,6 @@ FLIGHT_MIN_DURATION_S = 0.01
 
 def foot_clearance(states: np.ndarray) -> np.ndarray:
     """(n_legs, T) height of each foot sphere's lowest point above z = 0 [m]."""
-    from alma.robot.model import load_robot_model
-
     plant, _, model = load_robot_model()
     ctx = plant.CreateDefaultContext()
     frames = [plant.GetFrameByName(model.foot_frames[leg]) for leg in model.legs]
@@ -77,9 +73,6 @@ def flight_metrics(times: np.ndarray, states: np.ndarray) -> dict:
 
 def _cycle_time(config, gait: str) -> float:
     """Cycle time [s] of `gait` as the planner runs it (0 for stand)."""
-    from alma.planning.config import resolve_gait_parameters
-    from alma.planning.gait import DEFAULT_GAIT_PARAMETERS
-
     if gait not in DEFAULT_GAIT_PARAMETERS or gait == "stand":
         return 0.0
     return resolve_gait_parameters(config, gait).cycle_time or DEFAULT_GAIT_PARAMETERS[gait][0]
@@ -91,7 +84,7 @@ def compute_locomotion_metrics(scenario, times: np.ndarray, states: np.ndarray, 
     if not cmds:
         return out
     bounds = [c.t for c in cmds] + [times[-1]]
-    yaw = np.unwrap([_yaw(states[0:4, k]) for k in range(states.shape[1])])
+    yaw = np.unwrap([yaw_from_wxyz(states[0:4, k]) for k in range(states.shape[1])])
     xy = states[4:6]
     segments, err_v, err_w = [], [], []
     gait = scenario.locomotion.gait

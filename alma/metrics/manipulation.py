@@ -29,7 +29,11 @@ import math
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
+from alma.common.so3 import unit_quaternion, yaw_from_matrix
 from alma.robot.model import load_robot_model
+from alma.station.sim.human import hand_offset
+from alma.manipulation.door import GAVE_UP, PUSH, STATUS
+from alma.station.sim.door_model import DoorModel
 
 PASS_MARGIN_M = 0.3  # the base origin this far beyond the door plane: the torso is through
 DROP_SEPARATION_M = 0.05
@@ -86,8 +90,6 @@ def _polyline_distance(p: np.ndarray, poly: np.ndarray) -> float:
 
 
 def human_metrics(scenario, built, context) -> dict:
-    from alma.station.sim.human import hand_offset
-
     h = scenario.human
     out: dict = {}
     t, hand = _log(built, context, "human")
@@ -97,7 +99,7 @@ def human_metrics(scenario, built, context) -> dict:
     grip = np.zeros((n, 3))
     p_BQ = np.asarray(h.grip_point, float)
     for k in range(n):
-        X = RigidTransform(RotationMatrix(_quat(poses[3:7, k])), poses[0:3, k])
+        X = RigidTransform(RotationMatrix(unit_quaternion(poses[3:7, k])), poses[0:3, k])
         grip[k] = X.multiply(p_BQ)
     start = h.path[0].t if h.path else 0.0
     sel = t >= start
@@ -143,26 +145,16 @@ def _grasp_events(built, name):
     return None
 
 
-def _quat(q) -> np.ndarray:
-    from pydrake.common.eigen_geometry import Quaternion
-
-    q = np.asarray(q, float)
-    return Quaternion(q / np.linalg.norm(q))
-
-
 def door_metrics(scenario, built, context, settle_s: float = 0.25) -> dict:
-    from alma.manipulation.door import GAVE_UP, PUSH, STATUS
-    from alma.station.sim.door_model import DoorModel
-
     c = scenario.door_opening
     obj = next(o for o in scenario.scene_objects if o.name == c.door)
     model = obj.door or DoorModel()
     X_WD = RigidTransform(RollPitchYaw(np.radians(obj.rpy_deg)), obj.xyz)
     t, poses = _log(built, context, f"object_poses_{c.door}")
     leaf = poses[7:14]  # bodies: frame, leaf
-    R0 = RotationMatrix(_quat(leaf[3:7, 0])).matrix()
-    angle = np.array([abs(math.atan2(M[1, 0], M[0, 0])) for M in
-                      (RotationMatrix(_quat(leaf[3:7, k])).matrix() @ R0.T for k in range(leaf.shape[1]))])
+    R0 = RotationMatrix(unit_quaternion(leaf[3:7, 0])).matrix()
+    angle = np.array([abs(yaw_from_matrix(M)) for M in
+                      (RotationMatrix(unit_quaternion(leaf[3:7, k])).matrix() @ R0.T for k in range(leaf.shape[1]))])
     X = built.judged_state_log.FindLog(context).data()
     base_D = np.array([X_WD.inverse().multiply(X[4:7, k]) for k in range(X.shape[1])])
     past = base_D[:, 0]

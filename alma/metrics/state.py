@@ -22,6 +22,7 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RollPitchYaw
 
 from alma.robot.model import RobotModel
+from alma.metrics.manipulation import gripper_positions
 
 
 def base_roll_pitch(q_wxyz: np.ndarray) -> np.ndarray:
@@ -131,8 +132,6 @@ def estimate_error_metrics(model: RobotModel, true_states: np.ndarray, estimates
     (the angle of q̂_WB q_WB⁻¹), estimate_joint_position_error_max_rad,
     estimate_velocity_error_rms (over every generalized velocity) and
     estimate_gripper_position_error_max_m / _rms_m (|r̂_IG − r_IG| by forward kinematics)."""
-    from alma.metrics.manipulation import gripper_positions
-
     n = min(true_states.shape[1], estimates.shape[1])
     x, y = true_states[:, :n], estimates[:, :n]
     nq = model.nq

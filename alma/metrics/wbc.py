@@ -19,19 +19,15 @@ limits (clamp_ticks, ...) are `alma.metrics.state.torque_metrics`. Errors skip t
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 
+from alma.common.so3 import quaternion_angle
 from alma.control.references import hold_references
 from alma.control.terms import DynamicsTerms
 from alma.robot.model import load_robot_model
+from alma.estimation.payload import PayloadEstimate
 
 
 REFERENCES = ("com_ref", "torso_ref", "gripper_ref")  # the logs the tracking errors are judged against
-
-
-def _angle(q_des: np.ndarray, q_act) -> float:
-    q = np.asarray(q_des, float)
-    return abs(AngleAxis(Quaternion(q / np.linalg.norm(q)).multiply(q_act.inverse())).angle())
 
 
 def _rms(x) -> float:
@@ -82,7 +78,6 @@ def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
         out["fallback_engagements"] = len(events)
         out["fallback_first_s"], out["fallback_first_reason"] = events[0]
     if "payload_estimate" in logs:  # (zeros with identification off)
-        from alma.estimation.payload import PayloadEstimate
 
         p = PayloadEstimate.from_vector(logs["payload_estimate"].FindLog(context).data()[:, -1])
         out["payload_mass_estimate_kg"], out["payload_com_estimate_m"] = p.mass, list(p.c_G)
@@ -117,10 +112,10 @@ def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
             late_p.append(t.X_WG.translation())
         e_com.append(np.linalg.norm(com_ref[:2, k] - t.p_com[:2]))
         e_h.append(torso_ref[0, k] - t.p_WB[2])
-        e_R.append(_angle(torso_ref[3:7, k], t.quat_WB))
+        e_R.append(quaternion_angle(torso_ref[3:7, k], t.quat_WB))
         if mode[k] < 0.5:
             e_gp.append(np.linalg.norm(grip_ref[0:3, k] - t.X_WG.translation()))
-            e_gR.append(_angle(grip_ref[3:7, k], t.quat_WG))
+            e_gR.append(quaternion_angle(grip_ref[3:7, k], t.quat_WG))
     out.update(
         com_rms_error_m=_rms(e_com),
         torso_height_rms_error_m=_rms(e_h),

@@ -23,38 +23,13 @@ import time
 
 import numpy as np
 
-from alma.common.qp import BACKENDS, solve_daqp_pd, solve_quadprog
+from alma.common.qp import solve_qp
 from alma.planning.com_geometry import hull_halfplanes
 from alma.planning.com_structure import ComStructure, _cat
 from alma.planning.com_spline import QuinticSpline, hermite_coefficients
 from alma.planning.support_polygon import centroid
 
-QP_FEAS_TOL = 1e-6  # accepted primal infeasibility of a QP answer (constraints in metres)
 
-
-def solve_qp(H, f, A, b, solver: str):
-    """min 1/2 x'Hx + f'x s.t. A x <= b -> (x or None, message), on the WBC's back-ends
-    (`alma.common.qp`: quadprog, or DAQP for H ≻ 0). Never raises for numerics;
-    the answer's feasibility is checked here again."""
-    H, f = np.ascontiguousarray(H, dtype=float), np.ascontiguousarray(f, dtype=float)
-    A, b = np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(b, dtype=float)
-    if solver not in BACKENDS:
-        return None, f"unknown solver {solver!r}"
-    if not len(b):  # unconstrained: one inactive row for the back-ends
-        A, b = np.zeros((1, len(f))), np.ones(1)
-    try:
-        x, err = (solve_daqp_pd if solver == "daqp" else solve_quadprog)(H, f, A, b)
-    except ValueError as exc:  # a back-end raising for its numerics is a failed solve
-        return None, f"{solver}: {exc}"
-    if x is None:
-        return None, err
-    x = np.asarray(x, dtype=float)
-    if x.shape != f.shape or not np.all(np.isfinite(x)):
-        return None, f"{solver}: non-finite solution"
-    viol = float(np.max(A @ x - b, initial=0.0))
-    if viol > QP_FEAS_TOL:
-        return None, f"{solver}: solution violates its constraints by {viol:.2e}"
-    return x, f"{solver}: optimal"
 
 
 class ComProblem:

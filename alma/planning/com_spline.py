@@ -16,6 +16,8 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+from pydrake.polynomial import Polynomial
+from pydrake.trajectories import PiecewisePolynomial
 
 # Columns: monomial coefficients (s^0..s^5) of the quintic Hermite basis functions multiplying
 # (p0, v0 T, a0 T^2, p1, v1 T, a1 T^2). Exact binary fractions: c = HERMITE5 @ knot_vector.
@@ -131,9 +133,6 @@ class QuinticSpline:
 
     def to_piecewise_polynomial(self):
         """The same spline as a Drake ``PiecewisePolynomial`` (n_axes x 1, local-time coeffs)."""
-        from pydrake.polynomial import Polynomial
-        from pydrake.trajectories import PiecewisePolynomial
-
         mats = []
         for c, T in zip(self.coefficients, self.durations):
             local = c / (T ** _POW)  # coefficients of (t - t_k)^j

@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from alma.common.qp import solve_qp
 from alma.planning.support_polygon import hull_vertices, polygon_halfplanes
 
 FEASIBILITY_TOL = 1e-7
@@ -141,28 +142,6 @@ def project_onto_region(q, G: np.ndarray, h: np.ndarray) -> np.ndarray:
     return min(feas, key=lambda c: float(np.sum((c - q) ** 2)))
 
 
-def _solve_qp(H_diag: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray,
-              solver: str) -> tuple[np.ndarray | None, str]:
-    """min 1/2 x' diag(H) x + f' x s.t. A x <= b. Returns (x or None, message)."""
-    if solver == "quadprog":
-        import quadprog
-
-        try:
-            x = quadprog.solve_qp(np.diag(H_diag), -f, -A.T, -b, 0)[0]
-        except ValueError as exc:  # "constraints are inconsistent" / "matrix G not PD"
-            return None, f"quadprog failed: {exc}"
-        return np.asarray(x, dtype=float), "quadprog: optimal"
-    if solver == "daqp":
-        import daqp
-
-        x, _, flag, _ = daqp.solve(np.diag(H_diag), f, np.ascontiguousarray(A), b,
-                                   np.full(len(b), -1e30), np.zeros(len(b), dtype=np.int32),
-                                   primal_tol=1e-9)  # default 1e-6 > FEASIBILITY_TOL
-        if flag < 1:
-            return None, f"daqp failed: exitflag {flag}"
-        return np.asarray(x, dtype=float), "daqp: optimal"
-    raise ValueError(f"unknown solver {solver!r} (quadprog | daqp)")
-
 
 def plan_footholds(legs: Sequence[str], hip_offsets_B: Mapping[str, Sequence[float]],
                    com_xy, com_vel_xy, com_height: float, base_yaw: float, v_des_xy,
@@ -252,7 +231,7 @@ def plan_footholds(legs: Sequence[str], hip_offsets_B: Mapping[str, Sequence[flo
     if n == 0:
         return _plan({}, True, "no legs to plan")
     A, b = np.vstack(A_blocks), np.concatenate(b_blocks)
-    x, msg = _solve_qp(H_diag, f, A, b, params.solver)
+    x, msg = solve_qp(np.diag(H_diag), f, A, b, params.solver, FEASIBILITY_TOL)
     if x is None:
         return fallback(msg)
     if not np.all(np.isfinite(x)) or np.max(A @ x - b) > FEASIBILITY_TOL:

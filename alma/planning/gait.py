@@ -169,3 +169,13 @@ def standard_gaits(legs: Sequence[str] = QUADRUPED_LEGS,
         d = duty_factor.get(name, d_def)
         out[name] = Gait(name, cycle_time.get(name, t_def), legs, lo, (d,) * 4)
     return out
+
+
+def stand_walk_indices(who: str, config, gait_names) -> tuple[float, float]:
+    """The planner's gait indices of `config.stand_gait` and `config.walk_gait` (as the
+    planner's `gait_command` values); a clear error naming `who` for an unknown gait."""
+    names = list(gait_names)
+    for g in (config.walk_gait, config.stand_gait):
+        if g not in names:
+            raise ValueError(f"{who}: unknown gait {g!r} (known: {', '.join(names)})")
+    return float(names.index(config.stand_gait)), float(names.index(config.walk_gait))

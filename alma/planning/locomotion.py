@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
+from alma.common.so3 import yaw_from_matrix
 from alma.control.references import Orientation, Trajectory3, WbcReferences
 from alma.planning.com_planner import ComPlanner, ComPlannerParams
 from alma.planning.config import Locomotion, resolve_gait_parameters
@@ -151,7 +152,7 @@ class LocomotionCore:
     # ---- setup --------------------------------------------------------------------------
     def start(self, t: float, terms) -> None:
         R = terms.R_WB
-        yaw = math.atan2(R[1, 0], R[0, 0])
+        yaw = yaw_from_matrix(R)
         Rz = _rot2(yaw)
         # The nominal stance around the base (the hip projections), base-yaw frame. Footholds
         # centre this stance on the whole-body COM (Sec. III-B: the arm shifts the COM).

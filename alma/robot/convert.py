@@ -32,6 +32,8 @@ import numpy as np
 
 from alma.robot import meshes
 from alma.robot.upstream import Upstream, locate
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.common.eigen_geometry import AngleAxis
 
 CONVERTER_VERSION = 3
 MODEL_NAME = "anymal_kinova"
@@ -214,8 +216,6 @@ def _child_joint_offsets(robot: ET.Element) -> dict[str, list[np.ndarray]]:
 
 def _capsule_between(a: np.ndarray, b: np.ndarray, radius: float) -> ET.Element:
     """A collision capsule whose axis runs from a to b (link frame)."""
-    from pydrake.math import RollPitchYaw, RotationMatrix
-
     d = b - a
     R = RotationMatrix.MakeFromOneVector(d, 2)
     rpy = RollPitchYaw(R).vector()
@@ -295,9 +295,6 @@ def _fix_transmissions(robot: ET.Element) -> list[str]:
 
 def _close_fingers(robot: ET.Element, options: ConversionOptions) -> list[str]:
     """Rotates each fixed proximal finger joint's origin about its axis by a closing angle."""
-    from pydrake.common.eigen_geometry import AngleAxis
-    from pydrake.math import RollPitchYaw, RotationMatrix
-
     fixes = []
     for joint in robot.findall("joint"):
         name = joint.get("name")

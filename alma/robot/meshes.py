@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+import fast_simplification
 
 # The anymal_foot.dae of example-robot-data binds materials that its geometry does not use
 # (a malformed <bind_material>); pycollada then drops the whole node. Stripping the block
@@ -62,8 +63,6 @@ def _colour(mesh: trimesh.Trimesh) -> np.ndarray:
 
 def _decimate(mesh: trimesh.Trimesh, target_faces: int) -> trimesh.Trimesh:
     """Quadric decimation to about `target_faces`, keeping colour and (mapped) UVs."""
-    import fast_simplification
-
     if len(mesh.faces) <= target_faces or target_faces < 4:
         return mesh
     points = np.ascontiguousarray(mesh.vertices, dtype=np.float64)

@@ -23,6 +23,8 @@ import numpy as np
 
 from alma.robot.convert import ensure_model
 from alma.robot.upstream import locate, read_group_state
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
 
 
 @dataclass(frozen=True)
@@ -121,8 +123,6 @@ class RobotModel:
 
 def add_robot(plant, name: str = "anymal_kinova"):
     """Parses the converted robot into `plant` (before Finalize); returns (instance, urdf)."""
-    from pydrake.multibody.parsing import Parser
-
     urdf = ensure_model()
     parser = Parser(plant, name)
     (instance,) = parser.AddModels(str(urdf))
@@ -136,8 +136,6 @@ def load_robot_model(time_step: float = 0.0):
     This is also the controllers' model of the robot: it knows nothing of the scene. The
     finalized plant is immutable and shared (each user makes its own Context).
     """
-    from pydrake.multibody.plant import MultibodyPlant
-
     plant = MultibodyPlant(time_step)
     instance, urdf = add_robot(plant)
     plant.Finalize()

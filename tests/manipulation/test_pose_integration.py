@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
+from alma.common.so3 import wxyz as quat_wxyz
 from alma.manipulation.gripper_trajectory import GripperTrajectory, GripperWaypoint
 from alma.manipulation.pose_integration import (
     FRAME_B,
@@ -17,7 +18,6 @@ from alma.manipulation.pose_integration import (
     change_frame,
     frame_index,
     from_world,
-    quat_wxyz,
     reference_from_vector,
     reference_vector,
     to_world,

@@ -218,7 +218,7 @@ def test_solver_failure_returns_projected_references(monkeypatch):
     monkeypatch.setattr(quadprog, "solve_qp", boom)
     params = FootholdParams(weight_prev=0.0)
     p = plan(vel=(2.0, 0.0), params=params)
-    assert not p.ok and "quadprog failed" in p.message
+    assert not p.ok and "quadprog: constraints are inconsistent" in p.message
     _assert_kkt_box(p, params.reach_half_extent)
 
 

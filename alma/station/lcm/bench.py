@@ -31,6 +31,8 @@ import uuid
 from pathlib import Path
 
 from alma.station.lcm.config import DEFAULT_LCM_URL
+from alma.bench.loop import machine
+import argparse
 
 SCENARIO = "gripper_circle"
 QUICK_S, FULL_S = 2.0, 10.0  # s of the robot's time, controlled
@@ -42,8 +44,6 @@ START_TIMEOUT_S = 120.0  # both processes loading Drake and building on a loaded
 def bench_lcm(quick: bool = False) -> dict:
     """Round trip state → command on the robot (median, p99, samples), the controller's tick,
     and whether both kept real time (robot overruns, controller re-anchors)."""
-    from alma.bench.loop import machine
-
     duration = QUICK_S if quick else FULL_S
     prefix = f"BENCH{os.getpid()}_{uuid.uuid4().hex[:6]}_"
     with tempfile.TemporaryDirectory(prefix="alma_lcm_bench_") as tmp:
@@ -141,8 +141,6 @@ def _tails(out: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse
-
     parser = argparse.ArgumentParser(prog="python -m alma.station.lcm.bench", description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help=f"{QUICK_S:g} s instead of {FULL_S:g} s")
     parser.add_argument("--json", metavar="PATH", help="also write the results as JSON")

@@ -12,6 +12,12 @@ import math
 import signal
 import sys
 from pathlib import Path
+import os
+from pydrake.geometry import Meshcat
+from alma.station.lcm.robot_sim import RobotSim
+from alma.robot.model import load_robot_model
+from alma.station.lcm.replay import read_states, replay
+from alma.viz.replay import write_replay
 
 # Shipped scenarios whose diagram `alma diagram --all` also writes on the lcm backend.
 LCM_DIAGRAMS = ("gripper_circle",)
@@ -29,8 +35,6 @@ def add_lcm_flags(parser) -> None:
 
 def set_realtime_priority(priority: int | None) -> bool:
     """SCHED_FIFO at `priority` for this process; False (with a warning) when not allowed."""
-    import os
-
     if priority is None:
         return False
     try:
@@ -93,9 +97,6 @@ def add_commands(sub, scenario_loader) -> None:
 
 
 def cmd_robot_sim(args, scenario_loader) -> int:
-    from pydrake.geometry import Meshcat
-
-    from alma.station.lcm.robot_sim import RobotSim
 
     scenario = scenario_loader(args.scenario)
     apply_lcm_flags(scenario, args)
@@ -121,11 +122,6 @@ def cmd_robot_sim(args, scenario_loader) -> int:
 
 
 def cmd_replay(args, scenario_loader) -> int:
-    from pydrake.geometry import Meshcat
-
-    from alma.robot.model import load_robot_model
-    from alma.station.lcm.replay import read_states, replay
-    from alma.viz.replay import write_replay
 
     _, _, model = load_robot_model()
     try:

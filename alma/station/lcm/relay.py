@@ -16,6 +16,7 @@ from __future__ import annotations
 import os
 import random
 import threading
+import lcm
 
 
 class LossyRelay:
@@ -51,8 +52,6 @@ class PythonLcm:
     SCHED_FIFO `rt_priority` where allowed, so a relay is no slower a link than the processes."""
 
     def __init__(self, url: str, rt_priority: int | None = None):
-        import lcm
-
         self._lcm = lcm.LCM(url)
         self._rt_priority = rt_priority
         self._stop = threading.Event()

@@ -18,6 +18,10 @@ import numpy as np
 
 from alma.station.lcm.codec import Rejection, decode_state
 from alma.station.lcm.lcmtypes import robot_state_t
+import lcm
+from alma.scenario import Scenario
+from alma.station.sim.station import make_sim_station
+from alma.viz.replay import frame_robot
 
 
 @dataclass
@@ -31,8 +35,6 @@ class LogStates:
 
 def read_states(path: Path, model, channel: str | None = None) -> LogStates:
     """The valid robot states of an LCM log file, in log order."""
-    import lcm
-
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such log file")
@@ -73,10 +75,6 @@ def read_states(path: Path, model, channel: str | None = None) -> LogStates:
 
 def replay(log: LogStates, meshcat, scenario=None, fps: float = 32.0, realtime: bool = True) -> int:
     """Draws the states in `meshcat` at `fps`, recording the animation; returns frames drawn."""
-    from alma.scenario import Scenario
-    from alma.station.sim.station import make_sim_station
-    from alma.viz.replay import frame_robot
-
     scenario = scenario or Scenario(name="replay")
     station = make_sim_station(scenario, meshcat=meshcat, record_fps=fps)
     frame_robot(meshcat, scenario.outputs.camera_target, scenario.outputs.camera_position)

@@ -52,6 +52,8 @@ from alma.station.lcm.serializer import TaggedSerializer
 from alma.station.lcm.state_encoder import StateEncoder
 from alma.station.lcm.lcmtypes import joint_command_t, robot_state_t
 from alma.station.sim.station import make_sim_station
+from alma.station.sim.disturbances import PushGenerator
+from pydrake.lcm import DrakeLcm
 
 log = logging.getLogger("alma.station.lcm.robot_sim")
 
@@ -108,8 +110,6 @@ def make_robot_sim_diagram(scenario: Scenario, lcm, meshcat=None, wall=time.mono
     )
     builder.Connect(encoder.GetOutputPort("state"), state_publisher.get_input_port())
     if scenario.pushes:
-        from alma.station.sim.disturbances import PushGenerator
-
         pusher = builder.AddSystem(PushGenerator(station.plant, scenario.pushes))
         builder.Connect(pusher.GetOutputPort("spatial_forces"), station.diagram.GetInputPort(ports.SIM_APPLIED_SPATIAL_FORCE))
     diagram = builder.Build()
@@ -173,8 +173,6 @@ class RobotSim:
         if not realtime_rate > 0:
             raise ValueError(f"realtime_rate must be > 0, got {realtime_rate}")
         if lcm is None:
-            from pydrake.lcm import DrakeLcm
-
             lcm = DrakeLcm(scenario.lcm.url)
         self.scenario = scenario
         self.lcm = lcm

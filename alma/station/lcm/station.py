@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from pydrake.lcm import DrakeLcm, DrakeLcmParams
 from pydrake.systems.framework import DiagramBuilder, TriggerType
 from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem, PySerializer
 
@@ -32,6 +33,7 @@ from alma.station.lcm.receiver import StateReceiver
 from alma.station.lcm.sender import CommandSender, StatusSender
 from alma.station.lcm.serializer import TaggedSerializer
 from alma.station.lcm.lcmtypes import controller_status_t, joint_command_t, robot_state_t
+from alma.control.wbc_config import TASK_NAMES
 
 # LCM-only ports (never read by a controller).
 LCM_FOOT_CONTACTS = "lcm_foot_contacts"  # output: the robot's foot contact flags (model.legs order)
@@ -61,12 +63,8 @@ class LcmStation:
 
 def make_lcm_station(scenario: Scenario, lcm=None) -> LcmStation:
     """The LCM station for `scenario`; `lcm` defaults to a DrakeLcm on `scenario.lcm.url`."""
-    from alma.control.wbc_config import TASK_NAMES
-
     config = scenario.lcm
     if lcm is None:
-        from pydrake.lcm import DrakeLcm
-
         lcm = DrakeLcm(config.url)
     channels = Channels.from_config(config)
     period = 1.0 / scenario.controller.rate_hz
@@ -112,8 +110,6 @@ def make_lcm_station(scenario: Scenario, lcm=None) -> LcmStation:
 
 def offline_lcm(url: str):
     """A DrakeLcm on `url` that never touches the network (for building and drawing diagrams)."""
-    from pydrake.lcm import DrakeLcm, DrakeLcmParams
-
     return DrakeLcm(DrakeLcmParams(lcm_url=url, defer_initialization=True))
 
 

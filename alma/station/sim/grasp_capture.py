@@ -20,7 +20,7 @@ from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from alma.manipulation.pose_integration import rotation_log
+from alma.common.so3 import log_so3
 
 
 class GraspCapture(LeafSystem):
@@ -59,7 +59,7 @@ class GraspCapture(LeafSystem):
                 X_WG, X_WH = X_WB @ X_BG, X_WO @ X_OH
                 V_B = vels[int(bg)].Shift(X_WB.rotation().multiply(X_BG.translation()))
                 V_O = vels[int(bh)].Shift(X_WO.rotation().multiply(X_OH.translation()))
-                e_R = rotation_log(X_WH.rotation().matrix() @ X_WG.rotation().matrix().T)
+                e_R = log_so3(X_WH.rotation().matrix() @ X_WG.rotation().matrix().T)
                 f = s * (c.force_stiffness * (X_WH.translation() - X_WG.translation())
                          + c.force_damping * (V_O.translational() - V_B.translational()))
                 tau = s * (c.torque_stiffness * e_R + c.torque_damping * (V_O.rotational() - V_B.rotational()))

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from alma.common.so3 import wxyz
 from alma.robot.model import RobotModel
 
 
@@ -56,6 +57,5 @@ class BodyPoseMeter(LeafSystem):
         v = []
         for b in self._bodies:
             X = poses[b]
-            q = X.rotation().ToQuaternion()
-            v += list(X.translation()) + [q.w(), q.x(), q.y(), q.z()]
+            v += list(X.translation()) + list(wxyz(X.rotation()))
         out.SetFromVector(np.array(v))

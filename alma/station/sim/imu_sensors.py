@@ -45,11 +45,11 @@ and returns the output ports by name. This module imports nothing of planning or
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import Accelerometer, Gyroscope
 
+from alma.common.so3 import unit_quaternion
 from alma.robot.sensor_models import BIAS_SIZE, IMU_SIZE, EncoderSpec, ImuSpec, encoder_step, imu_ideal_from_motion, \
     imu_step, imu_turn_on_bias
 
@@ -112,7 +112,7 @@ class ImuSampler(LeafSystem):
         """(R_WS, v_WS, ω_W) of the sensor frame now, from the floating base's state."""
         x = self._state.Eval(context)
         q, v = x[: self._nq], x[self._nq :]
-        R_WB = RotationMatrix(Quaternion(q[0:4] / np.linalg.norm(q[0:4]))).matrix()
+        R_WB = RotationMatrix(unit_quaternion(q[0:4])).matrix()
         w_W = v[0:3]
         return R_WB @ self._R_BS, v[3:6] + np.cross(w_W, R_WB @ self._p_BS), w_W
 

@@ -14,9 +14,11 @@ process. The base orientation is perturbed by a random rotation Exp(δθ) (Drake
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common.eigen_geometry import AngleAxis, Quaternion
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.primitives import DiscreteTimeDelay
+
+from alma.common.so3 import unit_quaternion
 
 
 @dataclass
@@ -65,7 +67,7 @@ def apply_state_noise(x: np.ndarray, noise: np.ndarray, nq: int) -> np.ndarray:
     dtheta = noise[0:3]
     angle = float(np.linalg.norm(dtheta))  # (scaled: dθ·dθ underflows for tiny samples)
     if angle > 1e-12:  # below that the rotation is nothing, and its axis is not well defined
-        quat = Quaternion(x[0:4] / np.linalg.norm(x[0:4]))
+        quat = unit_quaternion(x[0:4])
         dq = AngleAxis(angle, dtheta / angle).quaternion()
         y[0:4] = dq.multiply(quat).wxyz()
     y[4:7] += noise[3:6]

@@ -25,6 +25,12 @@ from alma.robot.model import RobotModel, add_robot
 from alma.scenario import Scenario, ScenarioError, resolve_model_file
 from alma.station import ports
 from alma.station.sim.sensing import add_sensing
+from alma.station.sim.grasp import CAPTURE
+from alma.station.sim.grasp_capture import GraspCapture
+from alma.station.sim.scene_models import needs_generated_model, scene_object_sdf
+from alma.station.sim.grasp import GraspSpec
+from alma.robot.model import load_robot_model
+from pydrake.common.eigen_geometry import Quaternion
 
 GROUND_COLOUR = np.array([0.78, 0.78, 0.74, 1.0])
 
@@ -65,9 +71,6 @@ def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None 
     builder.ExportOutput(torques, ports.MEASURED_JOINT_TORQUES)
     captured = [g for g in grasps if g.engage_distance > 0]  # the closing gripper pulls before the weld
     if captured:
-        from alma.station.sim.grasp import CAPTURE
-        from alma.station.sim.grasp_capture import GraspCapture
-
         capture = builder.AddSystem(GraspCapture([(g.gripper_frame, g.object_frame) for g in captured], CAPTURE))
         for k, g in enumerate(captured):
             g.capture = (capture, k)
@@ -111,8 +114,6 @@ def _add_ground(plant, mu: float) -> None:
 def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform, gripper_frame: str, grasps: list) -> list:
     """Adds one scene object; returns the bodies that touch the robot by design (attached).
     A grasp's weld constraint is appended to `grasps` (a `GraspSpec`)."""
-    from alma.station.sim.scene_models import needs_generated_model, scene_object_sdf
-
     parser = Parser(plant, obj.name or None)
     parser.SetAutoRenaming(True)
     path = resolve_model_file(obj.file)
@@ -132,8 +133,6 @@ def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform, gripper_frame: s
     else:
         plant.SetDefaultFloatingBaseBodyPose(body, X)
     if obj.grasp:
-        from alma.station.sim.grasp import GraspSpec
-
         if obj.grasp_frame:  # G welded onto a frame of the object (a handle)
             target = plant.GetFrameByName(obj.grasp_frame, instances[0])
             grasped, X_GB = target.body(), target.GetFixedPoseInBodyFrame()
@@ -151,8 +150,6 @@ def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform, gripper_frame: s
 def initial_robot_configuration(scenario: Scenario):
     """The robot's q at t = 0 (nominal + overrides, yawed, `drop_height` above the ground),
     the gripper pose X_WG there and the gripper frame's name, from the robot-alone model."""
-    from alma.robot.model import load_robot_model
-
     plant, _, model = load_robot_model()
     pose = scenario.initial_pose
     q = model.q_nominal.copy()
@@ -199,7 +196,6 @@ def _set_default_robot_pose(plant, robot, model: RobotModel, q: np.ndarray) -> N
     for name in model.joint_names:
         plant.GetJointByName(name, robot).set_default_angle(q[model.q_start[name]])
     quat = q[0:4] / np.linalg.norm(q[0:4])
-    from pydrake.common.eigen_geometry import Quaternion
 
     X_WB = RigidTransform(Quaternion(quat), q[4:7])
     plant.SetDefaultFloatingBaseBodyPose(plant.GetBodyByName(model.base_body, robot), X_WB)
