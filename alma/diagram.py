@@ -216,7 +216,8 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
             if manip is None or name not in manip.owned:
                 builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
         if meshcat is not None:
-            builder.AddSystem(LocomotionOverlay(meshcat, references, station.visualizer))
+            overlay = builder.AddSystem(LocomotionOverlay(meshcat, references, station.visualizer))
+            builder.Connect(references.GetOutputPort("runtime"), overlay.GetInputPort("planner_runtime"))
         if gamepad:
             names = references.gait_names
             walk = scenario.locomotion.gait if scenario.locomotion.gait != "stand" else "trot"

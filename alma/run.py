@@ -97,7 +97,7 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
         metrics.update(compute_locomotion_metrics(scenario, judged.sample_times(), judged.data()))
         if "cop" in built.logs:
             metrics.update(cop_metrics(built, context))
-        metrics.update(built.references.core.diag.summary())
+        metrics.update(built.references.diagnostics(context))
     if built.manipulation is not None:
         metrics.update(compute_manipulation_metrics(scenario, built, context))
     metrics.update(lcm_metrics)

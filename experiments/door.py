@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from alma.common.layouts import LAMBDA, POSE, WRENCH
 from alma.manipulation.door import STATUS
 from alma.scenario import load_scenario
 from experiments.common import experiment_main, figure, run_scenario, save, write_metrics
@@ -57,8 +58,9 @@ def plot(scenario, result, path: Path) -> Path:
     fig, axes = figure(4, "Opening a spring-loaded door while trotting: commanded (dashed) vs estimated (solid) forces",
                        height=2.0)
     colours = ("tab:red", "tab:green", "tab:blue")
-    rows = (("gripper", cmd[3:6], est[15:18]), ("left front foot", wbc[0:3], est[0:3]),
-            ("right front foot", wbc[3:6], est[3:6]))
+    rows = (("gripper", cmd[WRENCH["force"]], est[LAMBDA["gripper_force"]]),
+            ("left front foot", wbc[LAMBDA["LF"]], est[LAMBDA["LF"]]),
+            ("right front foot", wbc[LAMBDA["RF"]], est[LAMBDA["RF"]]))
     for ax, (name, c, e) in zip(axes, rows):
         for i, colour in enumerate(colours):
             ax.plot(t, e[i, :n], color=colour, lw=0.8, label=f"{'xyz'[i]} estimated")
@@ -67,7 +69,7 @@ def plot(scenario, result, path: Path) -> Path:
     axes[0].legend(fontsize=6, ncol=6, loc="lower left")
     axes[0].set_ylim(-40, 40)
     ax = axes[3]
-    leaf = get(f"object_poses_{scenario.door_opening.door}").data()[10:14]  # the leaf's quaternion
+    leaf = get(f"object_poses_{scenario.door_opening.door}").data()[POSE.size + POSE["quaternion"].start:2 * POSE.size]  # the leaf's quaternion
     R0 = RotationMatrix(Quaternion(leaf[:, 0] / np.linalg.norm(leaf[:, 0])))
     true = [abs(RollPitchYaw(R0.inverse() @ RotationMatrix(Quaternion(leaf[:, k] / np.linalg.norm(leaf[:, k]))))
                 .yaw_angle()) for k in range(min(n, leaf.shape[1]))]

@@ -28,6 +28,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
+from alma.common.layouts import LAMBDA
 from alma.manipulation.contact_estimation import ContactForceEstimator
 from alma.station.sim.ground_truth import FootContactForceMeter
 from alma.scenario import load_scenario
@@ -88,13 +89,13 @@ class CheckResult:
         out = {}
         for name, ref, mask in (("lag", self.lagged_truth(), sel), ("steady", self.truth, steady)):
             e = (self.estimated - ref)[:, mask]
-            feet = np.linalg.norm(e[:12].reshape(4, 3, -1), axis=1)
-            out[f"{name}_gripper_force_max_N"] = float(np.linalg.norm(e[15:18], axis=0).max())
-            out[f"{name}_gripper_moment_max_Nm"] = float(np.linalg.norm(e[12:15], axis=0).max())
+            feet = np.linalg.norm(e[LAMBDA["feet"]].reshape(4, 3, -1), axis=1)
+            out[f"{name}_gripper_force_max_N"] = float(np.linalg.norm(e[LAMBDA["gripper_force"]], axis=0).max())
+            out[f"{name}_gripper_moment_max_Nm"] = float(np.linalg.norm(e[LAMBDA["gripper_moment"]], axis=0).max())
             out[f"{name}_foot_force_max_N"] = float(feet.max())
             out[f"{name}_foot_force_rms_N"] = float(np.sqrt(np.mean(feet**2)))
-        out["truth_gripper_force_max_N"] = float(np.linalg.norm(self.truth[15:18, sel], axis=0).max())
-        out["truth_foot_force_mean_N"] = float(np.linalg.norm(self.truth[:12, sel].reshape(4, 3, -1), axis=1).mean())
+        out["truth_gripper_force_max_N"] = float(np.linalg.norm(self.truth[LAMBDA["gripper_force"], sel], axis=0).max())
+        out["truth_foot_force_mean_N"] = float(np.linalg.norm(self.truth[LAMBDA["feet"], sel].reshape(4, 3, -1), axis=1).mean())
         return out
 
 
@@ -166,12 +167,12 @@ def run_check(case: str, duration: float, rate_hz: float = 400.0, gain: float = 
     context = simulator.get_context()
     est = est_log.FindLog(context)
     t, n = est.sample_times(), est.data().shape[1]
-    truth = np.zeros((18, n))
-    truth[:12] = feet_log.FindLog(context).data()[:, :n]
+    truth = np.zeros((LAMBDA.size, n))
+    truth[LAMBDA["feet"]] = feet_log.FindLog(context).data()[:, :n]
     if case == "applied":
-        truth[12:, t >= t_on] = APPLIED_WRENCH[:, None]
+        truth[LAMBDA["gripper"], t >= t_on] = APPLIED_WRENCH[:, None]
     else:
-        truth[12:] = gripper_truth.FindLog(context).data()[:, :n]
+        truth[LAMBDA["gripper"]] = gripper_truth.FindLog(context).data()[:, :n]
     steps = (t_on,) if case == "applied" else tuple(ph.t for ph in scenario.references.gripper_phases)
     return CheckResult(t, est.data(), truth, gain / rate_hz, (settle_s, duration), steps)
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from alma.common.layouts import LAMBDA
 from alma.scenario import load_scenario
 from experiments.common import experiment_main, run_scenario, save, write_metrics
 
@@ -100,7 +101,7 @@ def plot(runs, path: Path) -> Path:
         top.plot(held[0], held[1], color=c, lw=1.5, label=f"box where the human holds it, {label}")
         top.plot(X[4], X[5], color=c, ls="--", lw=1, label=f"base, {label}")
         f_true = np.linalg.norm(hand[3:5], axis=0)
-        f_est = np.linalg.norm(est[15:17], axis=0)
+        f_est = np.linalg.norm(est[LAMBDA["gripper_force"]][:2], axis=0)  # horizontal
         axes[0].plot(t, f_true, color=c, lw=2, alpha=0.35, label=f"human's pull, {label}")
         axes[0].plot(t, f_est, color=c, lw=0.8, label=f"estimated, {label}")
         axes[1].plot(t, cmd[0], color=c, label=f"$v_x$, {label}")

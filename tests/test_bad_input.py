@@ -110,15 +110,15 @@ def test_non_finite_and_out_of_range_base_commands_are_rejected_and_counted():
     planner.GetInputPort("gait_command").FixValue(context, [np.inf])
     sim = Simulator(planner, context)
     sim.AdvanceTo(0.2)
-    assert planner.rejected_commands > 0
+    assert planner.rejected_commands(context) > 0
     for name in ("com_ref", "torso_ref", "swing_feet_ref", "contact_state"):
         assert np.all(np.isfinite(planner.GetOutputPort(name).Eval(context))), name
     # a huge command is clipped (not rejected), and -1 on the gait port means "no request"
     planner.GetInputPort("base_velocity_command").FixValue(context, [1e9, 0.0, 0.0])
     planner.GetInputPort("gait_command").FixValue(context, [-1.0])
-    n = planner.rejected_commands
+    n = planner.rejected_commands(context)
     sim.AdvanceTo(1.0)
-    assert planner.rejected_commands == n
+    assert planner.rejected_commands(context) == n
     com = planner.GetOutputPort("com_ref").Eval(context)
     assert np.all(np.isfinite(com)) and np.linalg.norm(com[3:5]) <= 1.2 * COMMAND_LIMIT
 

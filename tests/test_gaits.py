@@ -267,7 +267,7 @@ def test_pronk_full():
 
 
 def _check_switches(r, expected):
-    core = r.built.references.core
+    core = r.built.references.runtime(r.simulator.get_context())
     log = core.schedule.switch_log
     assert [(e.from_gait, e.to_gait) for e in log] == expected
     times = r.built.logs["contact_state"].FindLog(r.simulator.get_context()).sample_times()

@@ -86,7 +86,7 @@ def test_trot_step_up_detects_early_touchdowns():
     for e in events:
         k = np.searchsorted(times, e["time"] - 1e-9)
         assert not c[legs.index(e["leg"]), k - 2] and c[legs.index(e["leg"]), k + 1 : k + 8].all(), e
-    core = result.built.references.core  # it ends with all four feet up on the step
+    core = result.built.references.runtime(result.simulator.get_context())  # it ends with all four feet up on the step
     assert all(p[2] > core.ground0 + 0.03 for p in core.stance_points.values()), core.stance_points
 
 

@@ -142,7 +142,7 @@ def bench_trot_loop(duration: float = 4.0) -> dict:
     """Real-time factor of the `trot` scenario (planner + WBC on the sim station)."""
     result = run(load_scenario("trot"), RunOptions(duration=duration))
     m = result.metrics
-    core = result.built.references.core
+    core = result.built.references.runtime(result.simulator.get_context())
     solves = list(core.diag.com_solve_times)
     wall = float(m["wall_time_s"])
     hits, misses = core.com.structure_hits, core.com.structure_misses

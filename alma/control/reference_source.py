@@ -2,13 +2,14 @@
 
 At initialization it captures the "hold" references from the estimated state (COM, base
 height and orientation, feet, gripper pose); every output is then hold + the plan's offsets
-at the context time.
+at the context time, computed once per time and state in a Drake cache entry (its value lives
+in the Context: two Contexts of one diagram never share it).
 """
 
 from __future__ import annotations
 
-import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from alma.control.reference_plan import ReferencePlan, ReferencePlanner
 from alma.control.references import PACKED_SIZE, PORT_SIZES, hold_references, pack, unpack
@@ -29,14 +30,16 @@ class ScriptedReferences(LeafSystem):
         # The hold references as a vector (cheap to copy; an abstract value is deep-copied).
         self._hold = self.DeclareDiscreteState(PACKED_SIZE)
         self.DeclareInitializationDiscreteUpdateEvent(self._capture)
+        tickets = {self.time_ticket(), self.discrete_state_ticket(self._hold),
+                   self.input_port_ticket(self._state_port.get_index())}
+        self._refs_cache = self.DeclareCacheEntry(
+            "references", ValueProducer(allocate=lambda: AbstractValue.Make({}), calc=self._calc_refs), tickets)
         for name, size in PORT_SIZES.items():
             self.DeclareVectorOutputPort(
-                name, size, lambda context, out, name=name: out.SetFromVector(self._refs(context)[name]),
-                prerequisites_of_calc={self.time_ticket(), self.discrete_state_ticket(self._hold),
-                                       self.input_port_ticket(self._state_port.get_index())},
+                name, size,
+                lambda context, out, name=name: out.SetFromVector(self._refs_cache.Eval(context)[name]),
+                prerequisites_of_calc={self._refs_cache.ticket()},
             )
-        self._cache_key = None
-        self._cache = None
 
     def _capture(self, context, state):
         state.get_mutable_vector(self._hold).SetFromVector(pack(self._measured_hold(context)))
@@ -46,17 +49,10 @@ class ScriptedReferences(LeafSystem):
         m = self._model
         return hold_references(self._terms.update(x[: m.nq], x[m.nq :]), m.legs)
 
-    def _refs(self, context) -> dict[str, np.ndarray]:
-        v = context.get_discrete_state(self._hold).get_value()
-        t = context.get_time()
-        key = (t, v[0] > 0.5)
-        if self._cache_key == key and v[0] > 0.5:
-            return self._cache
-        hold = unpack(v)
+    def _calc_refs(self, context, value) -> None:
+        hold = unpack(context.get_discrete_state(self._hold).get_value())
         if hold is None:
             # Before (or during) initialization, e.g. evaluated by another system's
             # initialization event: the same hold references the capture will store.
             hold = self._measured_hold(context)
-        self._cache = self._planner.evaluate(t, hold).port_vectors()
-        self._cache_key = key
-        return self._cache
+        value.set_value(self._planner.evaluate(context.get_time(), hold).port_vectors())

@@ -41,6 +41,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
+from alma.common.layouts import DOOR_COMMANDS, DOOR_SCALARS, DOOR_STATE
 from alma.common.so3 import log_so3, yaw_from_matrix, yaw_from_wxyz
 from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
 from alma.manipulation.pose_integration import pose_exp, pose_log
@@ -224,29 +225,27 @@ class DoorOpeningCore:
 
 
 STATUS = ("phase", "door_angle_rad", "force_N", "desired_speed", "measured_speed", "walk", "walked_m", "push_start_s")
-_SCALARS = ("phase", "t_phase", "theta", "force", "integral", "v_des", "v_along", "walk", "walked", "t_push",
-            "line_integral", "t_approach")
-_R0 = slice(len(_SCALARS) + 3, len(_SCALARS) + 12)  # R_WG0, after the walk origin
-_OFFSET = slice(_R0.stop, _R0.stop + 6)
-_ERROR = slice(_OFFSET.stop, _OFFSET.stop + 7)  # [has error, error (6)]
-_OUT = _ERROR.stop  # where the commands start in the state vector
-_STATUS_ROWS = [_SCALARS.index(n) for n in ("phase", "theta", "force", "v_des", "v_along", "walk", "walked", "t_push")]
+_SCALARS = DOOR_SCALARS
+_STATUS_ROWS = [DOOR_STATE.index(n) for n in ("phase", "theta", "force", "v_des", "v_along", "walk", "walked", "t_push")]
+_OUT = DOOR_STATE.size  # the commands (`DOOR_COMMANDS`) follow the DoorState in the state vector
 
 
 def pack_state(s: DoorState) -> np.ndarray:
     """The DoorState as the LeafSystem's discrete state (before the commands)."""
     R0 = s.R_WG0 if s.R_WG0 is not None else np.eye(3)
     has_error = s.error is not None
-    return np.concatenate([[float(getattr(s, n)) for n in _SCALARS], s.walk_origin, np.ravel(R0), s.offset,
-                           [float(has_error)], s.error if has_error else np.zeros(6)])
+    return DOOR_STATE.pack(**{n: float(getattr(s, n)) for n in _SCALARS}, walk_origin=s.walk_origin,
+                           R_WG0=np.ravel(R0), offset=s.offset, has_error=float(has_error),
+                           error=s.error if has_error else np.zeros(6))
 
 
 def unpack_state(x: np.ndarray) -> DoorState:
-    v = dict(zip(_SCALARS, (float(a) for a in x[: len(_SCALARS)])))
+    v = dict(zip(_SCALARS, (float(a) for a in x[DOOR_STATE["scalars"]])))
     v["phase"], v["walk"] = int(v["phase"]), int(v["walk"])
-    n = len(_SCALARS)
-    return DoorState(**v, walk_origin=tuple(float(a) for a in x[n:n + 3]), R_WG0=x[_R0].reshape(3, 3).copy(),
-                     offset=x[_OFFSET].copy(), error=x[_ERROR][1:].copy() if x[_ERROR][0] > 0.5 else None)
+    L = DOOR_STATE
+    return DoorState(**v, walk_origin=tuple(float(a) for a in x[L["walk_origin"]]),
+                     R_WG0=x[L["R_WG0"]].reshape(3, 3).copy(), offset=x[L["offset"]].copy(),
+                     error=x[L["error"]].copy() if x[L.index("has_error")] > 0.5 else None)
 
 
 class DoorOpening(LeafSystem):
@@ -267,14 +266,14 @@ class DoorOpening(LeafSystem):
         self._G = plant.GetFrameByName(model.gripper_frame)
         self._x = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
         self._ref = self.DeclareVectorInputPort("gripper_ref", 19)
-        # pack_state(DoorState) + outputs [twist (6), mode, wrench (6), velocity (3), gait]
-        self._state = self.DeclareDiscreteState(_OUT + 17)
+        # pack_state(DoorState) (`DOOR_STATE`), then the outputs (`DOOR_COMMANDS`)
+        self._state = self.DeclareDiscreteState(_OUT + DOOR_COMMANDS.size)
         self.DeclareInitializationDiscreteUpdateEvent(self._init)
         self.DeclarePeriodicDiscreteUpdateEvent(self.core.dt, 0.0, self._update)
         ticket = {self.discrete_state_ticket(self._state)}
-        for name, sl in (("twist_command", slice(_OUT, _OUT + 6)), ("mode_command", slice(_OUT + 6, _OUT + 7)),
-                         ("wrench_command", slice(_OUT + 7, _OUT + 13)),
-                         ("base_velocity_command", slice(_OUT + 13, _OUT + 16)), ("gait_command", slice(_OUT + 16, _OUT + 17))):
+        for name in DOOR_COMMANDS.names:
+            block = DOOR_COMMANDS[name]
+            sl = slice(_OUT + block.start, _OUT + block.stop)
             self.DeclareVectorOutputPort(name, sl.stop - sl.start,
                                          lambda c, o, sl=sl: o.SetFromVector(self._s(c)[sl]), prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("status", len(STATUS), lambda c, o: o.SetFromVector(self._s(c)[_STATUS_ROWS]),
@@ -284,9 +283,9 @@ class DoorOpening(LeafSystem):
         return context.get_discrete_state(self._state).get_value()
 
     def _init(self, context, state):
-        x = np.zeros(_OUT + 17)
+        x = np.zeros(_OUT + DOOR_COMMANDS.size)
         x[:_OUT] = pack_state(DoorState())
-        x[_OUT + 16] = self._gaits[0]
+        x[_OUT + DOOR_COMMANDS.index("gait_command")] = self._gaits[0]
         state.get_mutable_vector(self._state).SetFromVector(x)
 
     def _update(self, context, state):
@@ -305,6 +304,7 @@ class DoorOpening(LeafSystem):
         q = X[: m.nq]
 
         s, cmd = self.core.step(s, context.get_time(), X_ref, X_WG, v_WG, (q[4], q[5], yaw_from_wxyz(q[0:4])))
-        out = np.concatenate([pack_state(s), cmd.twist, [cmd.mode], cmd.wrench, cmd.base_velocity,
-                              [self._gaits[int(cmd.walk_gait)]]])
+        out = np.concatenate([pack_state(s), DOOR_COMMANDS.pack(
+            twist_command=cmd.twist, mode_command=cmd.mode, wrench_command=cmd.wrench,
+            base_velocity_command=cmd.base_velocity, gait_command=self._gaits[int(cmd.walk_gait)])])
         state.get_mutable_vector(self._state).SetFromVector(out)

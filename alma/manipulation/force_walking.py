@@ -26,11 +26,13 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from alma.common.layouts import FORCE_WALKING_STATE, FORCE_WALKING_STATUS, LAMBDA
 from alma.common.so3 import yaw_from_wxyz
 from alma.planning.gait import stand_walk_indices
 from alma.robot.model import load_robot_model
 
-GRIPPER_FORCE = slice(15, 18)  # λ layout of `contact_estimation`: 12 foot forces, gripper [moment; force]
+GRIPPER_FORCE = LAMBDA["gripper_force"]
+S = FORCE_WALKING_STATE
 
 
 @dataclass
@@ -108,30 +110,32 @@ class ForceTriggeredWalking(LeafSystem):
         self._nq = model.nq
         self._forces = self.DeclareVectorInputPort("contact_forces", 18)
         self._x = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
-        # [force (2); command (3); walking; quiet_since]
-        self._state = self.DeclareDiscreteState(7)
+        self._state = self.DeclareDiscreteState(FORCE_WALKING_STATE.size)
         self.DeclarePeriodicDiscreteUpdateEvent(self.core.dt, 0.0, self._update)
         ticket = {self.discrete_state_ticket(self._state)}
-        self.DeclareVectorOutputPort("base_velocity_command", 3, lambda c, o: o.SetFromVector(self._s(c)[2:5]),
+        self.DeclareVectorOutputPort("base_velocity_command", 3, lambda c, o: o.SetFromVector(self._s(c)[S["command"]]),
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("gait_command", 1,
-                                     lambda c, o: o.SetFromVector([self._gaits[int(self._s(c)[5] > 0.5)]]),
+                                     lambda c, o: o.SetFromVector([self._gaits[int(self._s(c)[S.index("walking")] > 0.5)]]),
                                      prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("status", 4, self._status, prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("status", FORCE_WALKING_STATUS.size, self._status, prerequisites_of_calc=ticket)
 
     def _s(self, context) -> np.ndarray:
         return context.get_discrete_state(self._state).get_value()
 
     def _status(self, context, out):
         x = self._s(context)
-        out.SetFromVector([x[5], np.linalg.norm(x[0:2]), x[0], x[1]])
+        f = x[S["force"]]
+        out.SetFromVector(FORCE_WALKING_STATUS.pack(walking=x[S.index("walking")], force_norm=np.linalg.norm(f),
+                                                    fx=f[0], fy=f[1]))
 
     def _update(self, context, state):
         x = self._s(context)
-        s = ForceWalkingState(x[0:2].copy(), x[2:5].copy(), bool(x[5] > 0.5), float(x[6]))
+        s = ForceWalkingState(x[S["force"]].copy(), x[S["command"]].copy(), bool(x[S.index("walking")] > 0.5),
+                              float(x[S.index("quiet_since")]))
         q = self._x.Eval(context)[: self._nq]
         yaw = yaw_from_wxyz(q[0:4]) if np.all(np.isfinite(q[0:4])) else float("nan")
         s = self.core.step(s, context.get_time(), self._forces.Eval(context)[GRIPPER_FORCE], yaw)
         state.get_mutable_vector(self._state).SetFromVector(
-            np.concatenate([s.force, s.command, [float(s.walking), s.quiet_since]]))
+            S.pack(force=s.force, command=s.command, walking=float(s.walking), quiet_since=s.quiet_since))
 

@@ -1,1 +1,1 @@
-"""Locomotion planning: gait schedules, support polygons (ZMP constraints); footholds, COM and swing to come."""
+"""Locomotion planning: gaits and their schedule, footholds, the COM planner (ZMP SQP), swing, touchdown."""

@@ -92,7 +92,8 @@ def _generic_hull(xy: list) -> list | None:
         return None
     for i in range(k):
         a, b = hull[i], hull[(i + 1) % k]
-        if _cross(hull[i - 1], b, a) / math.dist(hull[i - 1], b) >= -sep:  # vertex a
+        d = math.dist(hull[i - 1], b)
+        if d == 0.0 or _cross(hull[i - 1], b, a) / d >= -sep:  # vertex a (d = 0: degenerate)
             return None
         ab = math.dist(a, b)
         if any(p is not a and p is not b and _cross(a, b, p) / ab <= sep for p in xy):

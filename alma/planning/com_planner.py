@@ -75,6 +75,7 @@ so a re-plan is mostly the state-dependent offsets, the ZMP rows and one QP.
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from collections import OrderedDict
@@ -293,6 +294,11 @@ class ComPlanner:
 
     def reset(self) -> None:
         self.last_plan = None
+
+    def __deepcopy__(self, memo):
+        """A copy sharing the structure cache (a memo of pure functions of the segment
+        durations) and the last plan (replaced by a solve, never mutated)."""
+        return copy.copy(self)
 
     def _structure(self, segments) -> ComStructure:
         """The :class:`ComStructure` of these segment durations / flight flags (LRU cache)."""

@@ -19,6 +19,7 @@ No Drake systems: the LeafSystem adapter is `alma/planning/system.py`.
 from __future__ import annotations
 
 import collections
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -30,6 +31,7 @@ from alma.common.so3 import yaw_from_matrix
 from alma.control.references import Orientation, Trajectory3, WbcReferences
 from alma.planning.com_planner import ComPlanner, ComPlannerParams
 from alma.planning.config import Locomotion, resolve_gait_parameters
+from alma.planning.diagnostics import PlannerDiagnostics
 from alma.planning.footholds import FootholdParams, arc_displacement, plan_footholds
 from alma.planning.gait import standard_gaits
 from alma.planning.gait_schedule import GaitSchedule
@@ -57,41 +59,6 @@ class Nominal:
     yaw: float
 
 
-@dataclass
-class PlannerDiagnostics:
-    com_solves: int = 0
-    com_failures: int = 0
-    com_infeasible: int = 0
-    foothold_failures: int = 0
-    last_com_solve_s: float = 0.0
-    footholds: dict = field(default_factory=dict)  # leg -> (2,) planned
-    polygons: list = field(default_factory=list)  # upcoming support polygons (phases)
-    com_solve_times: list = field(default_factory=list)
-    # The planned ZMP checked at every constraint sample after t_now of every plan (the sample
-    # at t_now is fixed by the measured state): samples farther than ZMP_TOL outside their
-    # (margin-eroded) support polygon, the number of samples checked, the worst distance.
-    zmp_samples: int = 0
-    zmp_violations: int = 0
-    zmp_max_violation_m: float = -math.inf
-    # Swings ended early by contact evidence (`touchdown.py`): `touchdown.EarlyTouchdownEvent`s.
-    early_touchdowns: list = field(default_factory=list)
-
-    def summary(self) -> dict:
-        times = np.asarray(self.com_solve_times) * 1e3
-        return {
-            "com_plan_solves": self.com_solves,
-            "com_plan_failures": self.com_failures,
-            "com_plan_infeasible": self.com_infeasible,
-            "foothold_failures": self.foothold_failures,
-            "com_plan_solve_ms_median": float(np.median(times)) if times.size else 0.0,
-            "zmp_samples_checked": self.zmp_samples,
-            "zmp_violations": self.zmp_violations,
-            "zmp_max_violation_m": float(self.zmp_max_violation_m) if self.zmp_samples else 0.0,
-            "early_touchdowns": len(self.early_touchdowns),
-            "early_touchdown_events": [dataclasses.asdict(e) for e in self.early_touchdowns],
-        }
-
-
 ZMP_TOL = 1e-3  # [m] a planned ZMP sample this far outside its margin-eroded polygon is a violation
 REPLAN_DEFER_S = 0.01  # [s] a periodic COM re-plan this close before a support change waits for it
 
@@ -115,6 +82,28 @@ def com_planner_params(config: Locomotion, height_mode: str) -> ComPlannerParams
 
 
 class LocomotionCore:
+    """The planner's runtime: the gait schedule, the COM plan, footholds and swings.
+
+    It lives in the `LocomotionPlanner`'s Context (an abstract state, which Drake copies on every
+    update and every Context clone). `copy.deepcopy` therefore copies only what a tick changes:
+    the construction-time parts (config, gaits, parameters) are shared, as are the COM plan and
+    the swing splines, which a tick replaces and never mutates (`ComPlanner.__deepcopy__` shares
+    its structure cache, a memo of pure functions of the segment durations).
+    """
+
+    _SHARED = frozenset({"config", "legs", "gait_params", "gaits", "foothold_params", "_commands",
+                         "_history_span", "plan"})
+    _SHALLOW = frozenset({"swings", "swing_start", "_com_history"})  # containers of shared values
+
+    def __deepcopy__(self, memo):
+        new = copy.copy(self)
+        for key, value in self.__dict__.items():
+            if key in self._SHALLOW:
+                new.__dict__[key] = copy.copy(value)
+            elif key not in self._SHARED:
+                new.__dict__[key] = copy.deepcopy(value, memo)
+        return new
+
     def __init__(self, config: Locomotion, legs: tuple[str, ...]):
         self.config = config
         self.legs = legs

@@ -12,8 +12,10 @@ momentum observer of the foot contact forces (`estimation.limb_observer.LimbForc
 of the early touchdown detection; unconnected, only the foot kinematics are used. The planner
 never reads the simulator's contact results.
 
-The planner's runtime (schedule, plans, swing splines) lives in the system, not in the
-Context: one Simulator per planner instance; it restarts at every initialization.
+The planner's runtime (`LocomotionCore`: schedule, plans, swing splines) and its count of
+rejected commands live in the Context (abstract state), so two Contexts of one diagram run
+independently. They are read through output ports: `runtime` (the core, for overlays) and
+`diagnostics` (`PlannerDiagnostics.summary()`, for the run's metrics) and `rejected_commands`.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from alma.control.references import PORT_SIZES
@@ -46,11 +49,12 @@ class LocomotionPlanner(LeafSystem):
         self.config = config
         self._terms = DynamicsTerms(plant, model, mass_scales)
         self._period = 1.0 / config.rate_hz
-        self.core = LocomotionCore(config, model.legs)
+        core = LocomotionCore(config, model.legs)  # (validates the config; a template)
         # Commands beyond this (m/s, rad/s) are clipped; non-finite ones stop the robot. Both
-        # kinds of bad input are counted in `rejected_commands`.
+        # kinds of bad input are counted in `rejected_commands` (diagnostics).
         self._command_limit = COMMAND_LIMIT
-        self.rejected_commands = 0
+        self._core = self.DeclareAbstractState(AbstractValue.Make(core))
+        self._rejected = self.DeclareAbstractState(AbstractValue.Make(0))
         self._state_port = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
         self._command_port = self.DeclareVectorInputPort("base_velocity_command", 3)
         # Optional: an index into `gait_names` (a gamepad's toggle); negative = no request.
@@ -59,15 +63,36 @@ class LocomotionPlanner(LeafSystem):
         self._tau_rows = np.array([model.v_start[j] for j in model.joint_names])  # τ -> u layout (Sᵀτ)
         self._observer = LimbForceObserver({leg: [model.v_start[j] for j in model.leg_joints[leg]] for leg in model.legs},
                                            config.early_touchdown.observer_gain)
-        self.gait_names = tuple(self.core.gaits)
+        self.gait_names = tuple(core.gaits)
         self._refs = {name: self.DeclareDiscreteState(PORT_SIZES[name]) for name in OUTPUTS}
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
         for name in OUTPUTS:
             self.DeclareStateOutputPort(name, self._refs[name])
+        self.DeclareStateOutputPort("runtime", self._core)
+        self.DeclareAbstractOutputPort(
+            "diagnostics", lambda: AbstractValue.Make({}),
+            lambda context, out: out.set_value(context.get_abstract_state(self._core).get_value().diag.summary()),
+            prerequisites_of_calc={self.abstract_state_ticket(self._core)})
+        self.DeclareVectorOutputPort(
+            "rejected_commands", 1,
+            lambda context, out: out.SetAtIndex(0, float(context.get_abstract_state(self._rejected).get_value())),
+            prerequisites_of_calc={self.abstract_state_ticket(self._rejected)})
+
+    def runtime(self, root_context) -> LocomotionCore:
+        """The core in the diagram Context `root_context` (read-only: a view for overlays, tests)."""
+        return self.GetOutputPort("runtime").Eval(self.GetMyContextFromRoot(root_context))
+
+    def diagnostics(self, root_context) -> dict:
+        """`PlannerDiagnostics.summary()` of the run in `root_context`."""
+        return self.GetOutputPort("diagnostics").Eval(self.GetMyContextFromRoot(root_context))
+
+    def rejected_commands(self, root_context) -> int:
+        return int(self.GetOutputPort("rejected_commands").Eval(self.GetMyContextFromRoot(root_context))[0])
 
     def _initialize(self, context, state):
-        self.core = LocomotionCore(self.config, self.model.legs)
+        state.get_mutable_abstract_state(self._core).set_value(LocomotionCore(self.config, self.model.legs))
+        state.get_mutable_abstract_state(self._rejected).set_value(0)
         self._observer.reset()
         self._step(context, state, context.get_time())
 
@@ -80,14 +105,16 @@ class LocomotionPlanner(LeafSystem):
         if not np.all(np.isfinite(x)):
             return  # hold the last references; the WBC reports the bad state itself
         terms = self._terms.update(x[: m.nq], x[m.nq :])
-        command = self.core.command_at(t_ref)
+        core = state.get_mutable_abstract_state(self._core).get_value()
+        rejected = 0
+        command = core.command_at(t_ref)
         if self._command_port.HasValue(context):
             v = self._command_port.Eval(context)
             if np.all(np.isfinite(v)):
                 vx, vy, wz = np.clip(v, -self._command_limit, self._command_limit)
                 command = Command(float(vx), float(vy), float(wz), command.gait)
             else:  # a bad command (a wire, a gamepad): stop, and count it
-                self.rejected_commands += 1
+                rejected += 1
                 command = Command(0.0, 0.0, 0.0, command.gait)
         if self._gait_port.HasValue(context):
             g = float(self._gait_port.Eval(context)[0])
@@ -95,8 +122,11 @@ class LocomotionPlanner(LeafSystem):
             if 0 <= k < len(self.gait_names):
                 command.gait = self.gait_names[k]
             elif not (math.isfinite(g) and g < 0):  # (negative: no request)
-                self.rejected_commands += 1
-        refs = self.core.step(t_ref, terms, command, self._foot_forces(context, terms)).port_vectors()
+                rejected += 1
+        if rejected:
+            counter = state.get_mutable_abstract_state(self._rejected)
+            counter.set_value(counter.get_value() + rejected)
+        refs = core.step(t_ref, terms, command, self._foot_forces(context, terms)).port_vectors()
         for name in OUTPUTS:
             state.get_mutable_discrete_state(self._refs[name]).set_value(refs[name])
 

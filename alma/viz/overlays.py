@@ -23,7 +23,10 @@ class LocomotionOverlay(LeafSystem):
     def __init__(self, meshcat, planner, visualizer=None, rate_hz: float = 20.0):
         super().__init__()
         self.set_name("locomotion_overlay")
-        self._meshcat, self._planner, self._visualizer = meshcat, planner, visualizer
+        self._meshcat, self._visualizer = meshcat, visualizer
+        self._foot_radius = planner.model.foot_radius
+        # The planner's runtime (`LocomotionPlanner`'s `runtime` output: its Context state).
+        self._runtime = self.DeclareAbstractInputPort("planner_runtime", planner.GetOutputPort("runtime").Allocate())
         for leg in planner.model.legs:
             meshcat.SetObject(f"{ROOT}/footholds/{leg}", Sphere(0.025), FOOTHOLD_RGBA)
         meshcat.SetObject(f"{ROOT}/com", Sphere(0.03), COM_RGBA)
@@ -38,11 +41,11 @@ class LocomotionOverlay(LeafSystem):
             rec.SetTransform(rec.frame(t), path, X)
 
     def _publish(self, context):
-        core = self._planner.core
+        core = self._runtime.Eval(context)
         if core.plan is None or core.nominal is None:
             return
         t = context.get_time()
-        ground = core.ground - self._planner.model.foot_radius
+        ground = core.ground - self._foot_radius
         for leg, p in core.footholds.items():
             self._set(f"{ROOT}/footholds/{leg}", [p[0], p[1], ground], t)
         self._set(f"{ROOT}/com", core.plan.position(t), t)

@@ -10,7 +10,8 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from alma.manipulation.config import ForceWalkingConfig
-from alma.manipulation.force_walking import ForceTriggeredWalking, ForceWalkingCore, base_yaw
+from alma.common.so3 import yaw_from_wxyz as base_yaw
+from alma.manipulation.force_walking import ForceTriggeredWalking, ForceWalkingCore
 
 CFG = ForceWalkingConfig(rate_hz=100.0, threshold=10.0, deadband=6.0, gain=0.02, max_speed=0.3,
                          max_acceleration=0.5, force_time_constant=0.0, timeout=1.0, enable_after=0.0)

@@ -1,0 +1,1 @@
+"""The LCM hardware interface: codec, gate and safety, the controller side, the robot side and tools."""

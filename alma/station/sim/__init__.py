@@ -1,0 +1,1 @@
+"""The simulator side of the station: plant, sensing, disturbances, scene, door, grasps, human, ground truth."""

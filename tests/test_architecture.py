@@ -1,0 +1,200 @@
+"""The house rules, checked on the source tree (issue 13):
+
+- no import cycle between alma's modules (imports at any depth count);
+- dependencies point one way: `alma.station` (the simulator side included) and `alma.control`
+  never import a behaviour (`alma.manipulation`, `alma.planning`);
+- imports inside functions only for optional dependencies, each commented;
+- every package under alma/ is in the README's Layout section, which is generated from the tree;
+- no file over 450 lines;
+- one build parses the robot's URDF into the controller's model once (`test_one_parse_per_build`).
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+ALMA = ROOT / "alma"
+GENERATED = ("lcmtypes",)  # lcm-gen output
+MAX_LINES = 450
+BEHAVIOURS = ("alma.manipulation", "alma.planning")
+# Function-level imports in alma/control/ and of bench/loop.py's WBC bench are left to branch
+# native2 (the compiled core's issue), which restructures those files in parallel.
+INNER_IMPORT_EXEMPT = ("alma/control/", "alma/bench/loop.py")
+# Over 450 lines, on branch native2's side (the hierarchy's solver and its tests): split there.
+LONG_EXEMPT = ("alma/control/hqp.py", "tests/control/test_hqp.py")
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for path in ALMA.rglob("*.py"):
+        if any(g in path.parts for g in GENERATED):
+            continue
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        out[name] = path
+    return out
+
+
+MODULES = _modules()
+
+
+def _resolve(name: str) -> str | None:
+    while name and name not in MODULES:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def _imports(path: Path) -> list[tuple[ast.stmt, list[str]]]:
+    """(statement, alma modules it imports) for every import statement of the file."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [f"{node.module}.{a.name}" for a in node.names]
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        else:
+            continue
+        out.append((node, [m for m in (_resolve(n) for n in names if n.startswith("alma")) if m]))
+    return out
+
+
+def _graph() -> dict[str, set[str]]:
+    return {m: {t for _, ts in _imports(p) for t in ts if t != m} for m, p in MODULES.items()}
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan, iterative)."""
+    index, low, on, stack, out, counter = {}, {}, set(), [], [], [0]
+
+    def visit(root):
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = counter[0]
+        counter[0] += 1
+        stack.append(root)
+        on.add(root)
+        while work:
+            v, it = work[-1]
+            w = next(it, None)
+            if w is not None:
+                if w not in index:
+                    index[w] = low[w] = counter[0]
+                    counter[0] += 1
+                    stack.append(w)
+                    on.add(w)
+                    work.append((w, iter(sorted(graph[w]))))
+                elif w in on:
+                    low[v] = min(low[v], index[w])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                comp = []
+                while True:
+                    w = stack.pop()
+                    on.discard(w)
+                    comp.append(w)
+                    if w == v:
+                        break
+                if len(comp) > 1:
+                    out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_import_cycles():
+    assert _cycles(_graph()) == []
+
+
+def test_station_and_control_import_no_behaviour():
+    bad = [f"{m} imports {t}" for m, ts in _graph().items() if m.startswith(("alma.station", "alma.control"))
+           for t in ts if t.startswith(BEHAVIOURS)]
+    assert bad == []
+
+
+def test_imports_inside_functions_are_optional_dependencies_and_commented():
+    bad = []
+    for name, path in MODULES.items():
+        rel = path.relative_to(ROOT).as_posix()
+        if rel.startswith(INNER_IMPORT_EXEMPT):
+            continue
+        lines = path.read_text().splitlines()
+        tree = ast.parse(path.read_text())
+        for fn in ast.walk(tree):
+            if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(fn):
+                if isinstance(node, (ast.Import, ast.ImportFrom)):
+                    line = lines[node.lineno - 1]
+                    if "#" not in line and "#" not in lines[node.lineno - 2]:
+                        bad.append(f"{rel}:{node.lineno}: {line.strip()}")
+    assert bad == [], "function-level imports without a comment saying why (optional dependency):\n" + "\n".join(bad)
+
+
+def test_no_file_over_450_lines():
+    long = []
+    for path in list(ALMA.rglob("*.py")) + list((ROOT / "tests").rglob("*.py")) + list((ROOT / "experiments").rglob("*.py")):
+        if any(g in path.parts for g in GENERATED):
+            continue
+        n = len(path.read_text().splitlines())
+        if n > MAX_LINES and path.relative_to(ROOT).as_posix() not in LONG_EXEMPT:
+            long.append(f"{path.relative_to(ROOT)}: {n} lines")
+    assert long == []
+
+
+def _readme_layout():
+    spec = importlib.util.spec_from_file_location("readme_layout", ROOT / "scripts" / "readme_layout.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("readme_layout", mod)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_every_package_is_in_the_readme_layout_and_it_is_current():
+    layout = _readme_layout()
+    readme = (ROOT / "README.md").read_text()
+    section = readme.partition(layout.BEGIN)[2].partition(layout.END)[0]
+    names = [line.split()[0] for line in section.splitlines() if line.strip() and not line.startswith("```")]
+    for pkg in layout.packages():
+        assert pkg.name + "/" in names, f"alma/{pkg.relative_to(ALMA).as_posix()} is missing from the README's Layout"
+    assert layout.readme_with_layout(readme) == readme, "run `python scripts/readme_layout.py --write`"
+
+
+def test_the_layout_check_fails_on_a_missing_package(tmp_path):
+    layout = _readme_layout()
+    fake = tmp_path / "alma"
+    (fake / "newroom").mkdir(parents=True)
+    (fake / "newroom" / "__init__.py").write_text('"""A room nobody documented."""\n')
+    assert [p.name for p in layout.packages(fake)] == ["newroom"]
+    readme = (ROOT / "README.md").read_text()
+    assert "newroom/" not in readme.partition(layout.BEGIN)[2].partition(layout.END)[0]
+
+
+@pytest.fixture
+def count_parses(monkeypatch):
+    """Counts the robot's URDF parses (`alma.robot.model.add_robot`) by the caller."""
+    import alma.robot.model as model
+
+    calls = []
+    real = model.add_robot
+
+    def counted(plant, *a, **k):
+        calls.append(plant)
+        return real(plant, *a, **k)
+
+    monkeypatch.setattr(model, "add_robot", counted)
+    return calls
