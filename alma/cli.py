@@ -1,4 +1,4 @@
-"""`alma` command line: list | run | diagram | bench | robot-sim | replay.  (`python -m alma` is the same.)"""
+"""`alma` command line: list | run | describe | diagram | bench | robot-sim | replay.  (`python -m alma` is the same.)"""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from pathlib import Path
 from alma.run import RunOptions, run
 from alma.station.lcm import cli as lcm_cli
 from pydrake.geometry import Meshcat
+from alma.describe import describe
 from alma.diagram import build, write_diagram
 from alma.station.lcm.cli import LCM_DIAGRAMS
 from alma.station.lcm.station import offline_lcm
@@ -80,6 +81,11 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_describe(args) -> int:
+    print(describe(_scenario(args.scenario)))
+    return 0
+
+
 def cmd_diagram(args) -> int:
     names = list(shipped_scenarios()) if args.all else [args.scenario]
     if not names or names == [None]:
@@ -148,6 +154,10 @@ def make_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", metavar="DIR", help="write replay.html, metrics.json and the diagram here")
     lcm_cli.add_run_flags(s)
     s.set_defaults(func=cmd_run)
+
+    s = sub.add_parser("describe", help="print a scenario's control hierarchy (levels, tasks, gains) and blocks")
+    s.add_argument("scenario", metavar="SCENARIO", help="shipped scenario name or YAML path")
+    s.set_defaults(func=cmd_describe)
 
     s = sub.add_parser("diagram", help="export a scenario's diagram as NAME.dot and NAME.svg")
     s.add_argument("scenario", metavar="SCENARIO", nargs="?", help="shipped scenario name or YAML path")

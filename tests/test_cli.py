@@ -45,3 +45,17 @@ def test_bench_sim_prints_the_real_time_factor(tmp_path):
     assert "real-time factor" in proc.stdout
     result = json.loads(out.read_text())
     assert result["real_time_factor_median"] > 0
+
+
+def test_describe_prints_the_hierarchy_levels_tasks_and_gains(capsys):
+    from alma.cli import main
+
+    assert main(["describe", "door"]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    level = {name: i for i, line in enumerate(lines) if (name := line.strip()).startswith("level ")}
+    assert list(level) == ["level 1  (hard constraints)", "level 2", "level 3"]
+    assert lines.index("    eom") < level["level 2"] < [i for i, line in enumerate(lines) if "com_xy" in line][0]
+    assert "com_xy                 w=20  kp=80  kd=18" in out  # Table I's gains, from the YAML defaults
+    assert "door_opening: " in out and "walk_start_angle_deg=3.0" in out  # what the scenario changed
+    assert main(["describe", "no_such_scenario"]) == 2
