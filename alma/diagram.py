@@ -48,6 +48,7 @@ class Built:
     monitors: list = field(default_factory=list)  # Simulator monitors (sim-only grasps); `alma.run` installs them
     true_state_log: object = None  # VectorLogSink of the simulated robot's true state (sim, noisy sensing)
     demand_log: object = None  # VectorLogSink of the controller's τ_d before its clamp (`torque_demand`)
+    robot: object = None  # the controller side's (plant, instance, RobotModel): one per diagram, injected
 
     @property
     def judged_state_log(self):
@@ -83,13 +84,14 @@ def controller_mass_scales(scenario: Scenario) -> dict | None:
     if not isinstance(scenario.controller, Wbc):
         return None
 
-    return model_mass_scales(load_robot_model()[0], scenario.controller)
+    return model_mass_scales(load_robot_model()[0], scenario.controller)  # (the cached model)
 
 
 def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad: bool = False, lcm=None) -> Built:
     """The scenario's diagram on the `backend` station ("sim" or "lcm"; default: the scenario's).
     `lcm`: the DrakeLcm the lcm station talks on (default: one on `scenario.lcm.url`)."""
     backend = backend or scenario.backend
+    robot = load_robot_model()  # the controller side's one model of the robot, injected below
     builder = DiagramBuilder()
     station = _make_station(scenario, backend, meshcat, lcm)
     builder.AddNamedSystem("station", station.diagram)
@@ -107,7 +109,7 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
     period = 1.0 / scenario.controller.rate_hz
     logs, references, manip = {}, None, None
     if isinstance(scenario.controller, Wbc):
-        references, logs, manip = _wire_wbc(builder, scenario, station, controller, period, meshcat, gamepad)
+        references, logs, manip = _wire_wbc(builder, scenario, station, controller, period, robot, meshcat, gamepad)
     if backend == "lcm":
         connect_controller_status(builder, station, controller)
     forces = list(manip.force_sources) if manip is not None else []  # sim only: the human's pull
@@ -139,7 +141,7 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
     diagram = builder.Build()
     diagram.set_name(scenario.name or "alma")
     return Built(diagram, station, controller, state_log, torque_log, logs, references, manip, monitors, true_log,
-                 demand_log)
+                 demand_log, robot)
 
 
 def _connect_applied_forces(builder, station, sources) -> None:
@@ -199,19 +201,19 @@ def _instance_names(plant):
     return [plant.GetModelInstanceName(ModelInstanceIndex(i)) for i in range(plant.num_model_instances())]
 
 
-def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, gamepad=False):
+def _wire_wbc(builder, scenario, station, controller, period, robot, meshcat=None, gamepad=False):
     """Scripted references (if any) into the WBC; logs of references and WBC outputs."""
     references = pad = None
     scales = controller_mass_scales(scenario)
     if gamepad and meshcat is None:
         raise ValueError("the gamepad is read from the Meshcat page: use it with --meshcat")
     if scenario.locomotion is not None:
-        references = builder.AddSystem(LocomotionPlanner(scenario.locomotion, scales))
+        references = builder.AddSystem(LocomotionPlanner(scenario.locomotion, scales, robot))
         builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))
         if station.diagram.HasOutputPort(ports.MEASURED_JOINT_TORQUES):  # foot forces: early touchdown
             builder.Connect(station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
                             references.GetInputPort("measured_joint_torques"))
-        manip = _add_manipulation(builder, scenario, station, controller, period, references)
+        manip = _add_manipulation(builder, scenario, station, controller, period, references, robot)
         for name in OUTPUTS:
             if manip is None or name not in manip.owned:
                 builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
@@ -230,12 +232,12 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
     elif not scenario.references.is_empty:
         references = builder.AddSystem(ScriptedReferences(scenario.references, scales))
         builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))
-        manip = _add_manipulation(builder, scenario, station, controller, period, references)
+        manip = _add_manipulation(builder, scenario, station, controller, period, references, robot)
         for name in PORT_SIZES:
             if manip is None or name not in manip.owned:
                 builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
     else:
-        manip = _add_manipulation(builder, scenario, station, controller, period, None)
+        manip = _add_manipulation(builder, scenario, station, controller, period, None, robot)
     if gamepad and manip is not None and manip.gripper is not None and manip.door is None:
         # arm mode of the gamepad (button B) drives the gripper reference's twist, X its frame
 
@@ -259,14 +261,14 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
     return references, logs, manip
 
 
-def _add_manipulation(builder, scenario, station, controller, period, references):
+def _add_manipulation(builder, scenario, station, controller, period, references, robot):
     """The scenario's manipulation systems (`alma/manipulation/wiring.py`), or None without any."""
     blocks = ("gripper", "contact_estimation", "force_walking", "door_opening", "human")
     if all(getattr(scenario, b) is None for b in blocks):
         return None
 
     return add_manipulation(builder, scenario, station, controller, period, getattr(references, "gait_names", None),
-                            controller_mass_scales(scenario))
+                            controller_mass_scales(scenario), robot)
 
 
 def canonical_dot(dot: str) -> str:

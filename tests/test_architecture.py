@@ -186,15 +186,50 @@ def test_the_layout_check_fails_on_a_missing_package(tmp_path):
 
 @pytest.fixture
 def count_parses(monkeypatch):
-    """Counts the robot's URDF parses (`alma.robot.model.add_robot`) by the caller."""
+    """The plants the robot's URDF is parsed into (every parse goes through `alma.robot.model`'s
+    `Parser`, in `add_robot`)."""
     import alma.robot.model as model
 
-    calls = []
-    real = model.add_robot
+    plants = []
+    real = model.Parser
 
-    def counted(plant, *a, **k):
-        calls.append(plant)
-        return real(plant, *a, **k)
+    def counting(plant, *args, **kwargs):
+        plants.append(plant)
+        return real(plant, *args, **kwargs)
 
-    monkeypatch.setattr(model, "add_robot", counted)
-    return calls
+    monkeypatch.setattr(model, "Parser", counting)
+    return plants
+
+
+@pytest.mark.parametrize("name", ["door", "payload_human"])
+def test_one_build_parses_the_robot_once_for_the_controller_side(name, count_parses):
+    """One `RobotModel` per diagram: every controller-side system (WBC, planner, references,
+    estimators, behaviours) shares the one parse of the robot alone; the simulated world parses
+    it once more, into the scene's plant (sim only)."""
+    from alma.diagram import build
+    from alma.robot.model import load_robot_model
+    from alma.scenario import load_scenario
+
+    scenario = load_scenario(name)
+    load_robot_model.cache_clear()
+    built = build(scenario)
+    world = [p for p in count_parses if p is built.station.plant]
+    assert len(world) == 1
+    assert len(count_parses) - len(world) == 1
+
+
+def test_an_lcm_build_parses_the_robot_once(count_parses):
+    """The lcm station has no simulated world: the controller side's one parse only."""
+    from alma.diagram import build
+    from alma.robot.model import load_robot_model
+    from alma.scenario import load_scenario
+
+    load_robot_model.cache_clear()
+    build(load_scenario("trot"), backend="lcm", lcm=_offline_lcm())
+    assert len(count_parses) == 1
+
+
+def _offline_lcm():
+    from alma.station.lcm.station import offline_lcm
+
+    return offline_lcm("memq://")

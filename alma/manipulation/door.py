@@ -254,13 +254,13 @@ class DoorOpening(LeafSystem):
     GripperReference; `base_velocity_command` (3), `gait_command` (1) for the planner; `status`
     (the `STATUS` names)."""
 
-    def __init__(self, config, X_WH: RigidTransform, gait_names):
+    def __init__(self, config, X_WH: RigidTransform, gait_names, robot=None):
         super().__init__()
         self.set_name("door_opening")
         self.core = DoorOpeningCore(config, X_WH)
         self._gaits = stand_walk_indices("door_opening", config, gait_names)
 
-        plant, _, model = load_robot_model()
+        plant, _, model = robot or load_robot_model()  # the diagram's (plant, instance, model)
         self._plant, self._model = plant, model
         self._fk = plant.CreateDefaultContext()
         self._G = plant.GetFrameByName(model.gripper_frame)

@@ -100,13 +100,13 @@ class ForceTriggeredWalking(LeafSystem):
     Outputs: `base_velocity_command` (3) and `gait_command` (1: an index into the planner's
     `gait_names`) for the `LocomotionPlanner`; `status` (4): [walking, ‖f‖ filtered, f_x, f_y]."""
 
-    def __init__(self, config, gait_names):
+    def __init__(self, config, gait_names, robot=None):
         super().__init__()
         self.set_name("force_triggered_walking")
         self.core = ForceWalkingCore(config)
         self._gaits = stand_walk_indices("force_walking", config, gait_names)
 
-        _, _, model = load_robot_model()
+        _, _, model = robot or load_robot_model()  # the diagram's (plant, instance, model)
         self._nq = model.nq
         self._forces = self.DeclareVectorInputPort("contact_forces", 18)
         self._x = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)

@@ -60,9 +60,11 @@ _VALID, _FRAME, _PHASE, _REJECTED = range(4)
 
 class GripperReference(LeafSystem):
     def __init__(self, rate_hz: float = 400.0, frame: str | int = "I",
-                 trajectory: GripperTrajectory | None = None, initial_pose: RigidTransform | None = None):
+                 trajectory: GripperTrajectory | None = None, initial_pose: RigidTransform | None = None,
+                 robot=None):
         """`initial_pose` is X_WG at t = 0 (world); without it, the gripper pose measured from
-        `estimated_state` at initialization."""
+        `estimated_state` at initialization. `robot`: the diagram's (plant, instance, RobotModel)
+        (`diagram.build` injects its one model; default `load_robot_model()`)."""
         super().__init__()
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
@@ -71,7 +73,7 @@ class GripperReference(LeafSystem):
         self._frame0 = frame_index(frame)
         self._trajectory = trajectory
         self._X_WG0 = initial_pose
-        plant, _, model = load_robot_model()
+        plant, _, model = robot or load_robot_model()
         self._plant, self._nq = plant, model.nq
         self._fk = plant.CreateDefaultContext()
         self._G = plant.GetFrameByName(model.gripper_frame)

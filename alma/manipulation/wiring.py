@@ -102,8 +102,8 @@ def gripper_trajectory(config: GripperReferenceConfig) -> GripperTrajectory | No
     return GripperTrajectory.from_waypoints(config.waypoints, config.waypoints_frame, config.waypoints_relative)
 
 
-def make_gripper_reference(config: GripperReferenceConfig, rate_hz: float) -> GripperReference:
-    return GripperReference(rate_hz, frame=config.frame, trajectory=gripper_trajectory(config))
+def make_gripper_reference(config: GripperReferenceConfig, rate_hz: float, robot=None) -> GripperReference:
+    return GripperReference(rate_hz, frame=config.frame, trajectory=gripper_trajectory(config), robot=robot)
 
 
 def make_contact_estimator(config: ContactEstimationConfig, plant_time_step: float,
@@ -120,15 +120,16 @@ def _log(builder, port, period, name):
 
 
 def add_manipulation(builder, scenario, station, controller, period: float, gait_names=None,
-                     mass_scales: dict | None = None) -> Manipulation:
+                     mass_scales: dict | None = None, robot=None) -> Manipulation:
     """Adds the scenario's manipulation systems (see the module docstring); their logs are in
     `Manipulation.logs`. `gait_names`: the planner's (for the walking behaviours' gait commands);
-    `mass_scales`: the controller side's model errors (`diagram.controller_mass_scales`)."""
+    `mass_scales`: the controller side's model errors (`diagram.controller_mass_scales`);
+    `robot`: the diagram's one (plant, instance, RobotModel) of the controller side."""
     m = Manipulation(builder=builder, station=station, period=period)
     state = station.diagram.GetOutputPort(ports.ESTIMATED_STATE)
     plant = station.plant
     if scenario.gripper is not None:
-        m.gripper = builder.AddSystem(make_gripper_reference(scenario.gripper, scenario.controller.rate_hz))
+        m.gripper = builder.AddSystem(make_gripper_reference(scenario.gripper, scenario.controller.rate_hz, robot))
         builder.Connect(state, m.gripper.GetInputPort("estimated_state"))
         for name in GRIPPER_PORTS:
             builder.Connect(m.gripper.GetOutputPort(name), controller.GetInputPort(name))
@@ -154,7 +155,7 @@ def add_manipulation(builder, scenario, station, controller, period: float, gait
     if scenario.force_walking is not None:
         if m.estimator is None:
             raise ValueError("force_walking needs contact_estimation (it walks on the estimated gripper force)")
-        m.walker = builder.AddSystem(ForceTriggeredWalking(scenario.force_walking, gait_names))
+        m.walker = builder.AddSystem(ForceTriggeredWalking(scenario.force_walking, gait_names, robot))
         builder.Connect(m.estimator.GetOutputPort("contact_forces"), m.walker.GetInputPort("contact_forces"))
         builder.Connect(state, m.walker.GetInputPort("estimated_state"))
         m.logs["force_walking_status"] = _log(builder, m.walker.GetOutputPort("status"), period, "force_walking_status")
@@ -163,7 +164,7 @@ def add_manipulation(builder, scenario, station, controller, period: float, gait
     if scenario.door_opening is not None:
         if m.gripper is None:
             raise ValueError("door_opening needs the gripper reference (`gripper:`)")
-        m.door = builder.AddSystem(DoorOpening(scenario.door_opening, handle_pose(scenario, station), gait_names))
+        m.door = builder.AddSystem(DoorOpening(scenario.door_opening, handle_pose(scenario, station), gait_names, robot))
         builder.Connect(state, m.door.GetInputPort("estimated_state"))
         builder.Connect(m.gripper.GetOutputPort("gripper_ref"), m.door.GetInputPort("gripper_ref"))
         for src, dst in (("twist_command", "twist_command"), ("mode_command", "mode_command"),

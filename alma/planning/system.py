@@ -39,12 +39,13 @@ OUTPUTS = ("contact_state", "com_ref", "torso_ref", "swing_feet_ref", "gripper_r
 
 
 class LocomotionPlanner(LeafSystem):
-    def __init__(self, config: Locomotion, mass_scales: dict | None = None):
+    def __init__(self, config: Locomotion, mass_scales: dict | None = None, robot=None):
         """`mass_scales`: per-body mass factors of the controller side's model (`DynamicsTerms`:
-        the COM the planner plans from and the touchdown observer's M, h)."""
+        the COM the planner plans from and the touchdown observer's M, h). `robot`: the
+        diagram's (plant, instance, RobotModel) (default `load_robot_model()`)."""
         super().__init__()
         self.set_name("locomotion_planner")
-        plant, _, model = load_robot_model()
+        plant, _, model = robot or load_robot_model()
         self.model = model
         self.config = config
         self._terms = DynamicsTerms(plant, model, mass_scales)
