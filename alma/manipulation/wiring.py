@@ -27,7 +27,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
 from alma.control.references import GRIPPER_WRENCH
-from alma.manipulation.config import ContactEstimationConfig, GripperReferenceConfig
+from alma.manipulation.config import ContactEstimationConfig, GripperReferenceConfig, manipulation_problems
 from alma.manipulation.contact_estimation import ContactForceEstimator
 from alma.manipulation.door import DoorOpening
 from alma.manipulation.force_walking import ForceTriggeredWalking
@@ -84,11 +84,7 @@ class Manipulation:
         if self.merge is not None and references is not None and references.HasOutputPort("contact_state"):
             b.Connect(references.GetOutputPort("contact_state"), self.merge.GetInputPort("contact_state"))
         drivers = [s for s in (self.walker, self.door) if s is not None]
-        if len(drivers) > 1:
-            raise ValueError("force_walking and door_opening both drive the base: use one")
-        if drivers:
-            if references is None or not references.HasInputPort("base_velocity_command"):
-                raise ValueError("force_walking / door_opening need the locomotion planner (`locomotion:`)")
+        if drivers:  # (one at most, with a locomotion planner: `manipulation_problems`)
             for name in ("base_velocity_command", "gait_command"):
                 b.Connect(drivers[0].GetOutputPort(name), references.GetInputPort(name))
         if self.merge is not None:
@@ -125,6 +121,9 @@ def add_manipulation(builder, scenario, station, controller, period: float, gait
     `Manipulation.logs`. `gait_names`: the planner's (for the walking behaviours' gait commands);
     `mass_scales`: the controller side's model errors (`diagram.controller_mass_scales`);
     `robot`: the diagram's one (plant, instance, RobotModel) of the controller side."""
+    problems = manipulation_problems(scenario)  # the one statement of the blocks' rules
+    if problems:
+        raise ValueError("; ".join(f"{where}: {why}" for where, why in problems))
     m = Manipulation(builder=builder, station=station, period=period)
     state = station.diagram.GetOutputPort(ports.ESTIMATED_STATE)
     plant = station.plant
@@ -153,8 +152,6 @@ def add_manipulation(builder, scenario, station, controller, period: float, gait
             builder.Connect(station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS), feet.GetInputPort("contact_results"))
             m.logs["true_foot_forces"] = _log(builder, feet.GetOutputPort("foot_forces"), period, "true_foot_forces")
     if scenario.force_walking is not None:
-        if m.estimator is None:
-            raise ValueError("force_walking needs contact_estimation (it walks on the estimated gripper force)")
         m.walker = builder.AddSystem(ForceTriggeredWalking(scenario.force_walking, gait_names, robot))
         builder.Connect(m.estimator.GetOutputPort("contact_forces"), m.walker.GetInputPort("contact_forces"))
         builder.Connect(state, m.walker.GetInputPort("estimated_state"))
@@ -162,8 +159,6 @@ def add_manipulation(builder, scenario, station, controller, period: float, gait
         m.logs["base_velocity_command"] = _log(builder, m.walker.GetOutputPort("base_velocity_command"), period,
                                                "base_velocity_command")
     if scenario.door_opening is not None:
-        if m.gripper is None:
-            raise ValueError("door_opening needs the gripper reference (`gripper:`)")
         m.door = builder.AddSystem(DoorOpening(scenario.door_opening, handle_pose(scenario, station), gait_names, robot))
         builder.Connect(state, m.door.GetInputPort("estimated_state"))
         builder.Connect(m.gripper.GetOutputPort("gripper_ref"), m.door.GetInputPort("gripper_ref"))
