@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 SCENARIO ?= fixed_gripper_trot
 
-.PHONY: .venv demo test test-all check-readme diagrams bench clean lcmtypes lcm-jar lcm-spy native native-dev test-asan
+.PHONY: .venv demo test test-all lint format check-readme diagrams bench clean lcmtypes lcm-jar lcm-spy native native-dev test-asan
 
 .venv: $(STAMP)
 
@@ -21,6 +21,21 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# ruff (pyproject.toml [tool.ruff]): lint and format check, zero findings; `make format` rewrites.
+# (ruff is pinned here, not in requirements.txt: adding it there would rebuild every .venv.)
+RUFF_VERSION := 0.17.5
+$(BIN)/ruff: $(STAMP)
+	$(BIN)/pip install -q ruff==$(RUFF_VERSION)
+
+lint: $(BIN)/ruff
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/python scripts/readme_layout.py --check
+
+format: $(BIN)/ruff
+	$(BIN)/ruff format .
+	$(BIN)/ruff check --fix .
 
 # Includes the long (full-form) experiment runs.
 test-all: $(STAMP)
