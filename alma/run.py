@@ -64,7 +64,6 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
     context = simulator.get_mutable_context()
     lcm_metrics = {}
     if getattr(built.station, "is_lcm", False):  # the robot is over LCM: its messages clock the run
-
         wall, lcm_metrics = run_lcm(built, simulator, duration)
     else:
         simulator.Initialize()

@@ -51,7 +51,9 @@ def layout() -> str:
     for pkg in packages(alma):
         rel = pkg.relative_to(alma).as_posix() + "/"
         indent = "  " * rel.count("/")
-        lines.append(f"{indent}{pkg.name + '/':<{WIDTH - len(indent)}}{first_sentence(pkg / '__init__.py')}")
+        lines.append(
+            f"{indent}{pkg.name + '/':<{WIDTH - len(indent)}}{first_sentence(pkg / '__init__.py')}"
+        )
     for name, what in OTHERS.items():
         lines.append(f"{name:<{WIDTH}}{what}")
     return "```\n" + "\n".join(lines) + "\n```"

@@ -121,8 +121,13 @@ def test_no_import_cycles():
 
 
 def test_station_and_control_import_no_behaviour():
-    bad = [f"{m} imports {t}" for m, ts in _graph().items() if m.startswith(("alma.station", "alma.control"))
-           for t in ts if t.startswith(BEHAVIOURS)]
+    bad = [
+        f"{m} imports {t}"
+        for m, ts in _graph().items()
+        if m.startswith(("alma.station", "alma.control"))
+        for t in ts
+        if t.startswith(BEHAVIOURS)
+    ]
     assert bad == []
 
 
@@ -142,12 +147,19 @@ def test_imports_inside_functions_are_optional_dependencies_and_commented():
                     line = lines[node.lineno - 1]
                     if "#" not in line and "#" not in lines[node.lineno - 2]:
                         bad.append(f"{rel}:{node.lineno}: {line.strip()}")
-    assert bad == [], "function-level imports without a comment saying why (optional dependency):\n" + "\n".join(bad)
+    assert bad == [], (
+        "function-level imports without a comment saying why (optional dependency):\n"
+        + "\n".join(bad)
+    )
 
 
 def test_no_file_over_450_lines():
     long = []
-    for path in list(ALMA.rglob("*.py")) + list((ROOT / "tests").rglob("*.py")) + list((ROOT / "experiments").rglob("*.py")):
+    for path in (
+        list(ALMA.rglob("*.py"))
+        + list((ROOT / "tests").rglob("*.py"))
+        + list((ROOT / "experiments").rglob("*.py"))
+    ):
         if any(g in path.parts for g in GENERATED):
             continue
         n = len(path.read_text().splitlines())
@@ -157,7 +169,9 @@ def test_no_file_over_450_lines():
 
 
 def _readme_layout():
-    spec = importlib.util.spec_from_file_location("readme_layout", ROOT / "scripts" / "readme_layout.py")
+    spec = importlib.util.spec_from_file_location(
+        "readme_layout", ROOT / "scripts" / "readme_layout.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     sys.modules.setdefault("readme_layout", mod)
     spec.loader.exec_module(mod)
@@ -168,10 +182,18 @@ def test_every_package_is_in_the_readme_layout_and_it_is_current():
     layout = _readme_layout()
     readme = (ROOT / "README.md").read_text()
     section = readme.partition(layout.BEGIN)[2].partition(layout.END)[0]
-    names = [line.split()[0] for line in section.splitlines() if line.strip() and not line.startswith("```")]
+    names = [
+        line.split()[0]
+        for line in section.splitlines()
+        if line.strip() and not line.startswith("```")
+    ]
     for pkg in layout.packages():
-        assert pkg.name + "/" in names, f"alma/{pkg.relative_to(ALMA).as_posix()} is missing from the README's Layout"
-    assert layout.readme_with_layout(readme) == readme, "run `python scripts/readme_layout.py --write`"
+        assert pkg.name + "/" in names, (
+            f"alma/{pkg.relative_to(ALMA).as_posix()} is missing from the README's Layout"
+        )
+    assert layout.readme_with_layout(readme) == readme, (
+        "run `python scripts/readme_layout.py --write`"
+    )
 
 
 def test_the_layout_check_fails_on_a_missing_package(tmp_path):

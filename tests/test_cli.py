@@ -8,7 +8,9 @@ import sys
 
 
 def alma(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "alma", *args], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "alma", *args], capture_output=True, text=True, timeout=timeout
+    )
 
 
 def test_help_lists_the_commands():
@@ -55,7 +57,15 @@ def test_describe_prints_the_hierarchy_levels_tasks_and_gains(capsys):
     lines = out.splitlines()
     level = {name: i for i, line in enumerate(lines) if (name := line.strip()).startswith("level ")}
     assert list(level) == ["level 1  (hard constraints)", "level 2", "level 3"]
-    assert lines.index("    eom") < level["level 2"] < [i for i, line in enumerate(lines) if "com_xy" in line][0]
-    assert "com_xy                 w=20  kp=80  kd=18" in out  # Table I's gains, from the YAML defaults
-    assert "door_opening: " in out and "walk_start_angle_deg=3.0" in out  # what the scenario changed
+    assert (
+        lines.index("    eom")
+        < level["level 2"]
+        < [i for i, line in enumerate(lines) if "com_xy" in line][0]
+    )
+    assert (
+        "com_xy                 w=20  kp=80  kd=18" in out
+    )  # Table I's gains, from the YAML defaults
+    assert (
+        "door_opening: " in out and "walk_start_angle_deg=3.0" in out
+    )  # what the scenario changed
     assert main(["describe", "no_such_scenario"]) == 2

@@ -56,13 +56,19 @@ def _logs(built, sim) -> dict[str, np.ndarray]:
     return out
 
 
-NATIVE2 = pytest.mark.xfail(strict=True, reason="WBC/observer state moves into the Context on branch native2")
+NATIVE2 = pytest.mark.xfail(
+    strict=True, reason="WBC/observer state moves into the Context on branch native2"
+)
 
 # The Python attributes that still hold state (branch native2 moves them into the Context), by
 # class, with the event handlers that use them.
-HELD = {WholeBodyController: (("core", "_in_fallback", "_hold_cache", "last_output", "last_update_s",
-                               "fallback_events"), ("_capture", "_update")),
-        LocomotionPlanner: (("_observer",), ("_initialize", "_update"))}
+HELD = {
+    WholeBodyController: (
+        ("core", "_in_fallback", "_hold_cache", "last_output", "last_update_s", "fallback_events"),
+        ("_capture", "_update"),
+    ),
+    LocomotionPlanner: (("_observer",), ("_initialize", "_update")),
+}
 
 
 def _held_per_context(monkeypatch):
@@ -96,7 +102,9 @@ def _copy(x, memo: dict):
             y = x.copy()
         else:
             offset = x.__array_interface__["data"][0] - base.__array_interface__["data"][0]
-            y = np.ndarray(x.shape, x.dtype, buffer=_copy(base, memo), offset=offset, strides=x.strides)
+            y = np.ndarray(
+                x.shape, x.dtype, buffer=_copy(base, memo), offset=offset, strides=x.strides
+            )
     elif isinstance(x, dict):
         y = memo[id(x)] = type(x)()
         y.update((k, _copy(v, memo)) for k, v in x.items())

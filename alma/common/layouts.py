@@ -21,8 +21,12 @@ from pydrake.common.containers import namedview
 class Layout:
     """Named blocks of a vector, in order (see the module docstring)."""
 
-    def __init__(self, name: str, blocks: Sequence[tuple[str, int]],
-                 groups: Mapping[str, Sequence[str]] | None = None):
+    def __init__(
+        self,
+        name: str,
+        blocks: Sequence[tuple[str, int]],
+        groups: Mapping[str, Sequence[str]] | None = None,
+    ):
         self.name = name
         self._slices: dict[str, slice] = {}
         start = 0
@@ -43,7 +47,9 @@ class Layout:
         try:
             return self._slices[name]
         except KeyError:
-            raise KeyError(f"layout {self.name} has no block {name!r} (known: {', '.join(self._slices)})") from None
+            raise KeyError(
+                f"layout {self.name} has no block {name!r} (known: {', '.join(self._slices)})"
+            ) from None
 
     def __len__(self) -> int:
         return self.size
@@ -82,8 +88,11 @@ class Layout:
 FEET = ("LF", "RF", "LH", "RH")
 
 #: λ: the contact forces of the feet and the gripper's wrench [moment; force] (18).
-LAMBDA = Layout("contact_forces", [*((leg, 3) for leg in FEET), ("gripper_moment", 3), ("gripper_force", 3)],
-                groups={"feet": FEET, "gripper": ("gripper_moment", "gripper_force")})
+LAMBDA = Layout(
+    "contact_forces",
+    [*((leg, 3) for leg in FEET), ("gripper_moment", 3), ("gripper_force", 3)],
+    groups={"feet": FEET, "gripper": ("gripper_moment", "gripper_force")},
+)
 
 #: A wrench [moment; force] (the WBC's `gripper_wrench_ref`, a meter's `wrench`).
 WRENCH = Layout("wrench", [("moment", 3), ("force", 3)])
@@ -92,23 +101,66 @@ WRENCH = Layout("wrench", [("moment", 3), ("force", 3)])
 POSE = Layout("pose", [("position", 3), ("quaternion", 4)])
 
 #: The door behaviour's outputs, held in its discrete state after the `DoorState` (`DOOR_STATE`).
-DOOR_COMMANDS = Layout("door_commands", [("twist_command", 6), ("mode_command", 1), ("wrench_command", 6),
-                                         ("base_velocity_command", 3), ("gait_command", 1)])
+DOOR_COMMANDS = Layout(
+    "door_commands",
+    [
+        ("twist_command", 6),
+        ("mode_command", 1),
+        ("wrench_command", 6),
+        ("base_velocity_command", 3),
+        ("gait_command", 1),
+    ],
+)
 
 #: `DoorState`'s scalars, then its walking origin, R_WG0, the servo offset and the last error.
-DOOR_SCALARS = ("phase", "t_phase", "theta", "force", "integral", "v_des", "v_along", "walk", "walked", "t_push",
-                "line_integral", "t_approach")
-DOOR_STATE = Layout("door_state", [*((n, 1) for n in DOOR_SCALARS), ("walk_origin", 3), ("R_WG0", 9),
-                                   ("offset", 6), ("has_error", 1), ("error", 6)],
-                    groups={"scalars": DOOR_SCALARS})
+DOOR_SCALARS = (
+    "phase",
+    "t_phase",
+    "theta",
+    "force",
+    "integral",
+    "v_des",
+    "v_along",
+    "walk",
+    "walked",
+    "t_push",
+    "line_integral",
+    "t_approach",
+)
+DOOR_STATE = Layout(
+    "door_state",
+    [
+        *((n, 1) for n in DOOR_SCALARS),
+        ("walk_origin", 3),
+        ("R_WG0", 9),
+        ("offset", 6),
+        ("has_error", 1),
+        ("error", 6),
+    ],
+    groups={"scalars": DOOR_SCALARS},
+)
 
 #: Force-triggered walking's discrete state.
-FORCE_WALKING_STATE = Layout("force_walking_state", [("force", 2), ("command", 3), ("walking", 1),
-                                                     ("quiet_since", 1)])
+FORCE_WALKING_STATE = Layout(
+    "force_walking_state", [("force", 2), ("command", 3), ("walking", 1), ("quiet_since", 1)]
+)
 #: Its `status` output.
-FORCE_WALKING_STATUS = Layout("force_walking_status", [("walking", 1), ("force_norm", 1), ("fx", 1), ("fy", 1)])
+FORCE_WALKING_STATUS = Layout(
+    "force_walking_status", [("walking", 1), ("force_norm", 1), ("fx", 1), ("fy", 1)]
+)
 
 #: The gamepad's discrete state: the command, the toggles (with each button's previous value) and
 #: the gripper twist of arm mode.
-GAMEPAD_STATE = Layout("gamepad_state", [("base_velocity", 3), ("gait", 1), ("previous_a", 1), ("arm_mode", 1),
-                                         ("previous_b", 1), ("frame", 1), ("previous_x", 1), ("gripper_twist", 6)])
+GAMEPAD_STATE = Layout(
+    "gamepad_state",
+    [
+        ("base_velocity", 3),
+        ("gait", 1),
+        ("previous_a", 1),
+        ("arm_mode", 1),
+        ("previous_b", 1),
+        ("frame", 1),
+        ("previous_x", 1),
+        ("gripper_twist", 6),
+    ],
+)

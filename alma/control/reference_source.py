@@ -30,14 +30,23 @@ class ScriptedReferences(LeafSystem):
         # The hold references as a vector (cheap to copy; an abstract value is deep-copied).
         self._hold = self.DeclareDiscreteState(PACKED_SIZE)
         self.DeclareInitializationDiscreteUpdateEvent(self._capture)
-        tickets = {self.time_ticket(), self.discrete_state_ticket(self._hold),
-                   self.input_port_ticket(self._state_port.get_index())}
+        tickets = {
+            self.time_ticket(),
+            self.discrete_state_ticket(self._hold),
+            self.input_port_ticket(self._state_port.get_index()),
+        }
         self._refs_cache = self.DeclareCacheEntry(
-            "references", ValueProducer(allocate=lambda: AbstractValue.Make({}), calc=self._calc_refs), tickets)
+            "references",
+            ValueProducer(allocate=lambda: AbstractValue.Make({}), calc=self._calc_refs),
+            tickets,
+        )
         for name, size in PORT_SIZES.items():
             self.DeclareVectorOutputPort(
-                name, size,
-                lambda context, out, name=name: out.SetFromVector(self._refs_cache.Eval(context)[name]),
+                name,
+                size,
+                lambda context, out, name=name: out.SetFromVector(
+                    self._refs_cache.Eval(context)[name]
+                ),
                 prerequisites_of_calc={self._refs_cache.ticket()},
             )
 

@@ -92,8 +92,12 @@ class DoorState:
     R_WG0: np.ndarray | None = None  # measured at the grasp
     t_push: float = 0.0
     line_integral: float = 0.0  # ∫ lateral drift dt (m·s)
-    offset: np.ndarray = field(default_factory=lambda: np.zeros(6))  # δ̄ (pose_log): the reference in the measured gripper frame
-    error: np.ndarray | None = None  # (6, pose_log of X_WHᵀ X_WG) low-passed: the measured gripper at the handle
+    offset: np.ndarray = field(
+        default_factory=lambda: np.zeros(6)
+    )  # δ̄ (pose_log): the reference in the measured gripper frame
+    error: np.ndarray | None = (
+        None  # (6, pose_log of X_WHᵀ X_WG) low-passed: the measured gripper at the handle
+    )
     t_approach: float = 0.0  # when the approach started
 
 
@@ -109,22 +113,37 @@ class DoorCommand:
 class DoorOpeningCore:
     def __init__(self, config, X_WH: RigidTransform):
         c = config
-        for name in ("rate_hz", "approach_speed", "approach_gain", "grasp_tolerance", "grasp_angle_tolerance",
-                     "force_max"):
+        for name in (
+            "rate_hz",
+            "approach_speed",
+            "approach_gain",
+            "grasp_tolerance",
+            "grasp_angle_tolerance",
+            "force_max",
+        ):
             if not getattr(c, name) > 0:
                 raise ValueError(f"door_opening.{name}: must be > 0, got {getattr(c, name)}")
-        for name in ("servo_time_constant", "servo_max_offset_m", "servo_max_offset_rad", "measurement_time_constant",
-                     "approach_timeout"):
+        for name in (
+            "servo_time_constant",
+            "servo_max_offset_m",
+            "servo_max_offset_rad",
+            "measurement_time_constant",
+            "approach_timeout",
+        ):
             if not getattr(c, name) >= 0:
                 raise ValueError(f"door_opening.{name}: must be >= 0, got {getattr(c, name)}")
         if not 0 <= c.force_min <= c.force_max:
-            raise ValueError(f"door_opening: need 0 <= force_min <= force_max, got {c.force_min}, {c.force_max}")
+            raise ValueError(
+                f"door_opening: need 0 <= force_min <= force_max, got {c.force_min}, {c.force_max}"
+            )
         self.config = c
         self.dt = 1.0 / c.rate_hz
         self.X_WH = X_WH
         x = X_WH.rotation().matrix()[:, 0]
         if np.hypot(x[0], x[1]) < 1e-6:
-            raise ValueError("door_opening: the handle frame's x axis (the push direction) is vertical")
+            raise ValueError(
+                "door_opening: the handle frame's x axis (the push direction) is vertical"
+            )
         self.d0 = np.array([x[0], x[1]]) / np.hypot(x[0], x[1])
         self.target = math.radians(c.target_angle_deg)
 
@@ -134,7 +153,9 @@ class DoorOpeningCore:
         taper = min(1.0, max(0.0, (self.target - abs(s.theta)) / TAPER_RAD))
         return c.open_speed * ramp * taper
 
-    def walk_command(self, along: float, lateral: float, heading_error: float, integral: float = 0.0) -> np.ndarray:
+    def walk_command(
+        self, along: float, lateral: float, heading_error: float, integral: float = 0.0
+    ) -> np.ndarray:
         """[vx, vy, yaw rate] (base-yaw frame) on the walking line: forward at `walk_speed`, the
         lateral drift from the line (which itself runs at `walk_lateral_speed` sideways; PI, the
         drift's `integral` given) and the heading error fed back."""
@@ -142,8 +163,9 @@ class DoorOpeningCore:
         e_h = math.atan2(math.sin(heading_error), math.cos(heading_error))
         lim = c.walk_max_correction
         line = c.walk_lateral_speed * along / c.walk_speed if c.walk_speed > 0 else 0.0
-        vy = c.walk_lateral_speed + float(np.clip(-c.walk_line_gain * (lateral - line) - c.walk_line_ki * integral,
-                                                  -lim, lim))
+        vy = c.walk_lateral_speed + float(
+            np.clip(-c.walk_line_gain * (lateral - line) - c.walk_line_ki * integral, -lim, lim)
+        )
         wz = float(np.clip(-c.walk_heading_gain * e_h, -lim, lim))
         return np.array([c.walk_speed, vy, wz])
 
@@ -157,16 +179,29 @@ class DoorOpeningCore:
         X_T = self.approach_target(s)
         e_R = log_so3(X_T.rotation().matrix() @ X_ref.rotation().matrix().T)
         e_p = X_T.translation() - X_ref.translation()
-        twist = np.concatenate([saturate(c.approach_gain * e_R, 0.5), saturate(c.approach_gain * e_p, c.approach_speed)])
+        twist = np.concatenate(
+            [
+                saturate(c.approach_gain * e_R, 0.5),
+                saturate(c.approach_gain * e_p, c.approach_speed),
+            ]
+        )
         if c.servo_time_constant > 0 and np.linalg.norm(e_p) <= SERVO_NEAR_M:
             delta = pose_log(X_WG.inverse() @ X_ref)
             offset = low_pass(s.offset, delta, self.dt, c.servo_time_constant)
-            s.offset = np.concatenate([saturate(offset[:3], c.servo_max_offset_rad),
-                                       saturate(offset[3:], c.servo_max_offset_m)])
+            s.offset = np.concatenate(
+                [
+                    saturate(offset[:3], c.servo_max_offset_rad),
+                    saturate(offset[3:], c.servo_max_offset_m),
+                ]
+            )
         e = pose_log(self.X_WH.inverse() @ X_WG)
-        s.error = e if s.error is None else low_pass(s.error, e, self.dt, c.measurement_time_constant)
-        close = (np.linalg.norm(s.error[3:]) <= c.grasp_tolerance
-                 and np.linalg.norm(s.error[:3]) <= c.grasp_angle_tolerance)
+        s.error = (
+            e if s.error is None else low_pass(s.error, e, self.dt, c.measurement_time_constant)
+        )
+        close = (
+            np.linalg.norm(s.error[3:]) <= c.grasp_tolerance
+            and np.linalg.norm(s.error[:3]) <= c.grasp_angle_tolerance
+        )
         if s.phase == APPROACH and close:
             s.phase, s.t_phase = CLOSING, t
         elif s.phase == CLOSING and not close:
@@ -178,8 +213,15 @@ class DoorOpeningCore:
             twist = np.zeros(6)
         return twist, s
 
-    def step(self, s: DoorState, t: float, X_ref: RigidTransform, X_WG: RigidTransform, v_WG: np.ndarray,
-             base_xy_yaw: tuple[float, float, float]) -> tuple[DoorState, DoorCommand]:
+    def step(
+        self,
+        s: DoorState,
+        t: float,
+        X_ref: RigidTransform,
+        X_WG: RigidTransform,
+        v_WG: np.ndarray,
+        base_xy_yaw: tuple[float, float, float],
+    ) -> tuple[DoorState, DoorCommand]:
         """One tick: the gripper reference pose X_ref (world), the measured gripper pose X_WG and
         its velocity v_WG (3, world), the base's measured (x, y, yaw)."""
         c = self.config
@@ -187,7 +229,11 @@ class DoorOpeningCore:
         twist, wrench = np.zeros(6), np.zeros(6)
         if s.phase == WAIT and t >= c.approach_start:
             s.phase, s.t_phase, s.t_approach = APPROACH, t, t
-        if s.phase in (APPROACH, CLOSING) and c.approach_timeout > 0 and t - s.t_approach >= c.approach_timeout:
+        if (
+            s.phase in (APPROACH, CLOSING)
+            and c.approach_timeout > 0
+            and t - s.t_approach >= c.approach_timeout
+        ):
             s.phase, s.t_phase = GAVE_UP, t  # the handle is out of reach: hold the reference, stand
         if s.phase in (APPROACH, CLOSING):
             twist, s = self._approach(s, t, X_ref, X_WG)
@@ -206,7 +252,11 @@ class DoorOpeningCore:
             s.force = float(s.force + np.clip(target - s.force, -step, step))
             wrench[3:] = -s.force * d
         velocity, walk_gait = np.zeros(3), False
-        if s.walk == WALK_NOT_YET and s.phase == PUSH and abs(s.theta) >= math.radians(c.walk_start_angle_deg):
+        if (
+            s.walk == WALK_NOT_YET
+            and s.phase == PUSH
+            and abs(s.theta) >= math.radians(c.walk_start_angle_deg)
+        ):
             s.walk, s.walk_origin = WALKING, tuple(float(v) for v in base_xy_yaw)
         if s.walk == WALKING:
             x0, y0, h0 = s.walk_origin
@@ -218,15 +268,29 @@ class DoorOpeningCore:
                 lateral = -math.sin(h0) * dx + math.cos(h0) * dy
                 line = c.walk_lateral_speed * s.walked / c.walk_speed if c.walk_speed > 0 else 0.0
                 s.line_integral += (lateral - line) * self.dt
-                velocity = self.walk_command(s.walked, lateral, base_xy_yaw[2] - h0, s.line_integral)
+                velocity = self.walk_command(
+                    s.walked, lateral, base_xy_yaw[2] - h0, s.line_integral
+                )
                 walk_gait = True
         mode = GRIPPER_WRENCH if s.phase == PUSH else GRIPPER_MOTION
         return s, DoorCommand(twist, mode, wrench, velocity, walk_gait)
 
 
-STATUS = ("phase", "door_angle_rad", "force_N", "desired_speed", "measured_speed", "walk", "walked_m", "push_start_s")
+STATUS = (
+    "phase",
+    "door_angle_rad",
+    "force_N",
+    "desired_speed",
+    "measured_speed",
+    "walk",
+    "walked_m",
+    "push_start_s",
+)
 _SCALARS = DOOR_SCALARS
-_STATUS_ROWS = [DOOR_STATE.index(n) for n in ("phase", "theta", "force", "v_des", "v_along", "walk", "walked", "t_push")]
+_STATUS_ROWS = [
+    DOOR_STATE.index(n)
+    for n in ("phase", "theta", "force", "v_des", "v_along", "walk", "walked", "t_push")
+]
 _OUT = DOOR_STATE.size  # the commands (`DOOR_COMMANDS`) follow the DoorState in the state vector
 
 
@@ -234,18 +298,27 @@ def pack_state(s: DoorState) -> np.ndarray:
     """The DoorState as the LeafSystem's discrete state (before the commands)."""
     R0 = s.R_WG0 if s.R_WG0 is not None else np.eye(3)
     has_error = s.error is not None
-    return DOOR_STATE.pack(**{n: float(getattr(s, n)) for n in _SCALARS}, walk_origin=s.walk_origin,
-                           R_WG0=np.ravel(R0), offset=s.offset, has_error=float(has_error),
-                           error=s.error if has_error else np.zeros(6))
+    return DOOR_STATE.pack(
+        **{n: float(getattr(s, n)) for n in _SCALARS},
+        walk_origin=s.walk_origin,
+        R_WG0=np.ravel(R0),
+        offset=s.offset,
+        has_error=float(has_error),
+        error=s.error if has_error else np.zeros(6),
+    )
 
 
 def unpack_state(x: np.ndarray) -> DoorState:
     v = dict(zip(_SCALARS, (float(a) for a in x[DOOR_STATE["scalars"]])))
     v["phase"], v["walk"] = int(v["phase"]), int(v["walk"])
     L = DOOR_STATE
-    return DoorState(**v, walk_origin=tuple(float(a) for a in x[L["walk_origin"]]),
-                     R_WG0=x[L["R_WG0"]].reshape(3, 3).copy(), offset=x[L["offset"]].copy(),
-                     error=x[L["error"]].copy() if x[L.index("has_error")] > 0.5 else None)
+    return DoorState(
+        **v,
+        walk_origin=tuple(float(a) for a in x[L["walk_origin"]]),
+        R_WG0=x[L["R_WG0"]].reshape(3, 3).copy(),
+        offset=x[L["offset"]].copy(),
+        error=x[L["error"]].copy() if x[L.index("has_error")] > 0.5 else None,
+    )
 
 
 class DoorOpening(LeafSystem):
@@ -274,10 +347,18 @@ class DoorOpening(LeafSystem):
         for name in DOOR_COMMANDS.names:
             block = DOOR_COMMANDS[name]
             sl = slice(_OUT + block.start, _OUT + block.stop)
-            self.DeclareVectorOutputPort(name, sl.stop - sl.start,
-                                         lambda c, o, sl=sl: o.SetFromVector(self._s(c)[sl]), prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("status", len(STATUS), lambda c, o: o.SetFromVector(self._s(c)[_STATUS_ROWS]),
-                                     prerequisites_of_calc=ticket)
+            self.DeclareVectorOutputPort(
+                name,
+                sl.stop - sl.start,
+                lambda c, o, sl=sl: o.SetFromVector(self._s(c)[sl]),
+                prerequisites_of_calc=ticket,
+            )
+        self.DeclareVectorOutputPort(
+            "status",
+            len(STATUS),
+            lambda c, o: o.SetFromVector(self._s(c)[_STATUS_ROWS]),
+            prerequisites_of_calc=ticket,
+        )
 
     def _s(self, context) -> np.ndarray:
         return context.get_discrete_state(self._state).get_value()
@@ -303,8 +384,19 @@ class DoorOpening(LeafSystem):
         X_ref = pose_from_vector(ref[:7]) if np.all(np.isfinite(ref[:7])) else X_WG
         q = X[: m.nq]
 
-        s, cmd = self.core.step(s, context.get_time(), X_ref, X_WG, v_WG, (q[4], q[5], yaw_from_wxyz(q[0:4])))
-        out = np.concatenate([pack_state(s), DOOR_COMMANDS.pack(
-            twist_command=cmd.twist, mode_command=cmd.mode, wrench_command=cmd.wrench,
-            base_velocity_command=cmd.base_velocity, gait_command=self._gaits[int(cmd.walk_gait)])])
+        s, cmd = self.core.step(
+            s, context.get_time(), X_ref, X_WG, v_WG, (q[4], q[5], yaw_from_wxyz(q[0:4]))
+        )
+        out = np.concatenate(
+            [
+                pack_state(s),
+                DOOR_COMMANDS.pack(
+                    twist_command=cmd.twist,
+                    mode_command=cmd.mode,
+                    wrench_command=cmd.wrench,
+                    base_velocity_command=cmd.base_velocity,
+                    gait_command=self._gaits[int(cmd.walk_gait)],
+                ),
+            ]
+        )
         state.get_mutable_vector(self._state).SetFromVector(out)

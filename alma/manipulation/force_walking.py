@@ -47,14 +47,18 @@ class ForceWalkingCore:
     def __init__(self, config):
         c = config
         if not 0 <= c.deadband <= c.threshold:
-            raise ValueError(f"force_walking: need 0 <= deadband <= threshold, got {c.deadband}, {c.threshold}")
+            raise ValueError(
+                f"force_walking: need 0 <= deadband <= threshold, got {c.deadband}, {c.threshold}"
+            )
         for name in ("gain", "max_speed", "max_acceleration", "rate_hz"):
             if not getattr(c, name) > 0:
                 raise ValueError(f"force_walking.{name}: must be > 0, got {getattr(c, name)}")
         if c.timeout < 0 or c.force_time_constant < 0:
             raise ValueError("force_walking: timeout and force_time_constant must be >= 0")
         if len(c.force_offset) != 2:
-            raise ValueError(f"force_walking.force_offset: needs 2 values, got {len(c.force_offset)}")
+            raise ValueError(
+                f"force_walking.force_offset: needs 2 values, got {len(c.force_offset)}"
+            )
         self.config = c
         self.dt = 1.0 / c.rate_hz
 
@@ -73,7 +77,9 @@ class ForceWalkingCore:
         wz = float(np.clip(c.yaw_gain * math.atan2(d[1], d[0]), -c.max_yaw_rate, c.max_yaw_rate))
         return np.array([speed * d[0], speed * d[1], wz])
 
-    def step(self, s: ForceWalkingState, t: float, gripper_force_w, yaw: float) -> ForceWalkingState:
+    def step(
+        self, s: ForceWalkingState, t: float, gripper_force_w, yaw: float
+    ) -> ForceWalkingState:
         """One tick at time t; `gripper_force_w` is the estimated force on the gripper (3, W)."""
         c = self.config
         f = np.asarray(gripper_force_w, float)[:2] - np.asarray(c.force_offset, float)
@@ -113,12 +119,21 @@ class ForceTriggeredWalking(LeafSystem):
         self._state = self.DeclareDiscreteState(FORCE_WALKING_STATE.size)
         self.DeclarePeriodicDiscreteUpdateEvent(self.core.dt, 0.0, self._update)
         ticket = {self.discrete_state_ticket(self._state)}
-        self.DeclareVectorOutputPort("base_velocity_command", 3, lambda c, o: o.SetFromVector(self._s(c)[S["command"]]),
-                                     prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("gait_command", 1,
-                                     lambda c, o: o.SetFromVector([self._gaits[int(self._s(c)[S.index("walking")] > 0.5)]]),
-                                     prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("status", FORCE_WALKING_STATUS.size, self._status, prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "base_velocity_command",
+            3,
+            lambda c, o: o.SetFromVector(self._s(c)[S["command"]]),
+            prerequisites_of_calc=ticket,
+        )
+        self.DeclareVectorOutputPort(
+            "gait_command",
+            1,
+            lambda c, o: o.SetFromVector([self._gaits[int(self._s(c)[S.index("walking")] > 0.5)]]),
+            prerequisites_of_calc=ticket,
+        )
+        self.DeclareVectorOutputPort(
+            "status", FORCE_WALKING_STATUS.size, self._status, prerequisites_of_calc=ticket
+        )
 
     def _s(self, context) -> np.ndarray:
         return context.get_discrete_state(self._state).get_value()
@@ -126,16 +141,28 @@ class ForceTriggeredWalking(LeafSystem):
     def _status(self, context, out):
         x = self._s(context)
         f = x[S["force"]]
-        out.SetFromVector(FORCE_WALKING_STATUS.pack(walking=x[S.index("walking")], force_norm=np.linalg.norm(f),
-                                                    fx=f[0], fy=f[1]))
+        out.SetFromVector(
+            FORCE_WALKING_STATUS.pack(
+                walking=x[S.index("walking")], force_norm=np.linalg.norm(f), fx=f[0], fy=f[1]
+            )
+        )
 
     def _update(self, context, state):
         x = self._s(context)
-        s = ForceWalkingState(x[S["force"]].copy(), x[S["command"]].copy(), bool(x[S.index("walking")] > 0.5),
-                              float(x[S.index("quiet_since")]))
+        s = ForceWalkingState(
+            x[S["force"]].copy(),
+            x[S["command"]].copy(),
+            bool(x[S.index("walking")] > 0.5),
+            float(x[S.index("quiet_since")]),
+        )
         q = self._x.Eval(context)[: self._nq]
         yaw = yaw_from_wxyz(q[0:4]) if np.all(np.isfinite(q[0:4])) else float("nan")
         s = self.core.step(s, context.get_time(), self._forces.Eval(context)[GRIPPER_FORCE], yaw)
         state.get_mutable_vector(self._state).SetFromVector(
-            S.pack(force=s.force, command=s.command, walking=float(s.walking), quiet_since=s.quiet_since))
-
+            S.pack(
+                force=s.force,
+                command=s.command,
+                walking=float(s.walking),
+                quiet_since=s.quiet_since,
+            )
+        )

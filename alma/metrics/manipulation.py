@@ -100,7 +100,10 @@ def human_metrics(scenario, built, context) -> dict:
     grip = np.zeros((n, 3))
     p_BQ = np.asarray(h.grip_point, float)
     for k in range(n):
-        X = RigidTransform(RotationMatrix(unit_quaternion(poses[POSE["quaternion"], k])), poses[POSE["position"], k])
+        X = RigidTransform(
+            RotationMatrix(unit_quaternion(poses[POSE["quaternion"], k])),
+            poses[POSE["position"], k],
+        )
         grip[k] = X.multiply(p_BQ)
     start = h.path[0].t if h.path else 0.0
     sel = t >= start
@@ -120,7 +123,9 @@ def human_metrics(scenario, built, context) -> dict:
     X = state.data()
     m = min(X.shape[1], n)
     X_WG = gripper_poses(X[:, :m])
-    p_G_box = np.array([X_WG[k].inverse().multiply(poses[POSE["position"], k]) for k in range(m)])  # box origin in G
+    p_G_box = np.array(
+        [X_WG[k].inverse().multiply(poses[POSE["position"], k]) for k in range(m)]
+    )  # box origin in G
     sep = np.linalg.norm(p_G_box - p_G_box[0], axis=1)
     events = _grasp_events(built, h.object)
     released = events is not None and events.released_at is not None
@@ -134,7 +139,9 @@ def human_metrics(scenario, built, context) -> dict:
     out["distance_travelled_m"] = float(np.sum(np.linalg.norm(np.diff(xy, axis=1), axis=0)))
     tw, status = _log(built, context, "force_walking_status")
     if status is not None and status.shape[1] > 1:
-        out["walking_time_s"] = float(np.sum(status[FORCE_WALKING_STATUS.index("walking"), :-1] > 0.5) * (tw[1] - tw[0]))
+        out["walking_time_s"] = float(
+            np.sum(status[FORCE_WALKING_STATUS.index("walking"), :-1] > 0.5) * (tw[1] - tw[0])
+        )
     return out
 
 
@@ -152,10 +159,17 @@ def door_metrics(scenario, built, context, settle_s: float = 0.25) -> dict:
     model = obj.door or DoorModel()
     X_WD = RigidTransform(RollPitchYaw(np.radians(obj.rpy_deg)), obj.xyz)
     t, poses = _log(built, context, f"object_poses_{c.door}")
-    leaf = poses[POSE.size:2 * POSE.size]  # bodies: frame, leaf
+    leaf = poses[POSE.size : 2 * POSE.size]  # bodies: frame, leaf
     R0 = RotationMatrix(unit_quaternion(leaf[POSE["quaternion"], 0])).matrix()
-    angle = np.array([abs(yaw_from_matrix(M)) for M in
-                      (RotationMatrix(unit_quaternion(leaf[POSE["quaternion"], k])).matrix() @ R0.T for k in range(leaf.shape[1]))])
+    angle = np.array(
+        [
+            abs(yaw_from_matrix(M))
+            for M in (
+                RotationMatrix(unit_quaternion(leaf[POSE["quaternion"], k])).matrix() @ R0.T
+                for k in range(leaf.shape[1])
+            )
+        ]
+    )
     X = built.judged_state_log.FindLog(context).data()
     base_D = np.array([X_WD.inverse().multiply(X[4:7, k]) for k in range(X.shape[1])])
     past = base_D[:, 0]
@@ -181,23 +195,30 @@ def door_metrics(scenario, built, context, settle_s: float = 0.25) -> dict:
     out["push_start_s"] = t_push
     n = min(len(ts), angle.size)
     sel = pushing[:n]
-    out["door_angle_estimate_max_error_deg"] = float(np.degrees(np.max(np.abs(np.abs(st["door_angle_rad"][:n]) - angle[:n])[sel])))
+    out["door_angle_estimate_max_error_deg"] = float(
+        np.degrees(np.max(np.abs(np.abs(st["door_angle_rad"][:n]) - angle[:n])[sel]))
+    )
     tw, ref = _log(built, context, "gripper_wrench_ref")
     _, est = _log(built, context, "estimated_contact_forces")
     m = min(len(tw), est.shape[1])
     ok = (tw[:m] >= t_push + settle_s) & (np.linalg.norm(ref[WRENCH["force"], :m], axis=0) > 1.0)
     if ok.any():
         f_cmd, f_est = ref[WRENCH["force"], :m][:, ok], est[LAMBDA["gripper_force"], :m][:, ok]
-        out["gripper_force_rel_error"] = float(np.mean(np.linalg.norm(f_est - f_cmd, axis=0)) /
-                                               np.mean(np.linalg.norm(f_cmd, axis=0)))
+        out["gripper_force_rel_error"] = float(
+            np.mean(np.linalg.norm(f_est - f_cmd, axis=0)) / np.mean(np.linalg.norm(f_cmd, axis=0))
+        )
         out["gripper_force_commanded_max_N"] = float(np.linalg.norm(f_cmd, axis=0).max())
-        out["door_torque_rel_error"] = _door_torque_error(model, X_WD, angle[:m], tw[:m], ref[WRENCH["force"], :m], built, context, ok)
+        out["door_torque_rel_error"] = _door_torque_error(
+            model, X_WD, angle[:m], tw[:m], ref[WRENCH["force"], :m], built, context, ok
+        )
     else:
         out["gripper_force_rel_error"] = None
     return out
 
 
-def _door_torque_error(model, X_WD, angle, t, f_cmd, built, context, sel, smooth_s: float = 0.05) -> float:
+def _door_torque_error(
+    model, X_WD, angle, t, f_cmd, built, context, sel, smooth_s: float = 0.05
+) -> float:
     """The door's truth against the command: the hinge torque the robot applied, from the leaf's
     motion and the door's own (simulator-side) parameters, τ = I θ̈ + b θ̇ + k (θ − θ_ref), vs the
     commanded push's torque about the hinge, ((p_G − p_hinge) × (−f_cmd))·axis. Mean |error| over
@@ -210,7 +231,11 @@ def _door_torque_error(model, X_WD, angle, t, f_cmd, built, context, sel, smooth
     thdd = np.gradient(thd, dt)
     m, w, d = model.leaf_mass, model.width, model.thickness
     inertia = m * (w * w + d * d) / 12 + m * (w / 2) ** 2
-    tau_true = inertia * thdd + model.hinge_damping * thd + model.hinge_stiffness * (th - model.spring_reference)
+    tau_true = (
+        inertia * thdd
+        + model.hinge_damping * thd
+        + model.hinge_stiffness * (th - model.spring_reference)
+    )
     side = 1.0 if model.hinge == "left" else -1.0
     hinge = X_WD.multiply([0.0, side * w / 2, 0.0])
     axis = X_WD.rotation().multiply([0.0, 0.0, side])

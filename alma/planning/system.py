@@ -61,9 +61,13 @@ class LocomotionPlanner(LeafSystem):
         # Optional: an index into `gait_names` (a gamepad's toggle); negative = no request.
         self._gait_port = self.DeclareVectorInputPort("gait_command", 1)
         self._torque_port = self.DeclareVectorInputPort("measured_joint_torques", model.n_joints)
-        self._tau_rows = np.array([model.v_start[j] for j in model.joint_names])  # τ -> u layout (Sᵀτ)
-        self._observer = LimbForceObserver({leg: [model.v_start[j] for j in model.leg_joints[leg]] for leg in model.legs},
-                                           config.early_touchdown.observer_gain)
+        self._tau_rows = np.array(
+            [model.v_start[j] for j in model.joint_names]
+        )  # τ -> u layout (Sᵀτ)
+        self._observer = LimbForceObserver(
+            {leg: [model.v_start[j] for j in model.leg_joints[leg]] for leg in model.legs},
+            config.early_touchdown.observer_gain,
+        )
         self.gait_names = tuple(core.gaits)
         self._refs = {name: self.DeclareDiscreteState(PORT_SIZES[name]) for name in OUTPUTS}
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
@@ -72,13 +76,21 @@ class LocomotionPlanner(LeafSystem):
             self.DeclareStateOutputPort(name, self._refs[name])
         self.DeclareStateOutputPort("runtime", self._core)
         self.DeclareAbstractOutputPort(
-            "diagnostics", lambda: AbstractValue.Make({}),
-            lambda context, out: out.set_value(context.get_abstract_state(self._core).get_value().diag.summary()),
-            prerequisites_of_calc={self.abstract_state_ticket(self._core)})
+            "diagnostics",
+            lambda: AbstractValue.Make({}),
+            lambda context, out: out.set_value(
+                context.get_abstract_state(self._core).get_value().diag.summary()
+            ),
+            prerequisites_of_calc={self.abstract_state_ticket(self._core)},
+        )
         self.DeclareVectorOutputPort(
-            "rejected_commands", 1,
-            lambda context, out: out.SetAtIndex(0, float(context.get_abstract_state(self._rejected).get_value())),
-            prerequisites_of_calc={self.abstract_state_ticket(self._rejected)})
+            "rejected_commands",
+            1,
+            lambda context, out: out.SetAtIndex(
+                0, float(context.get_abstract_state(self._rejected).get_value())
+            ),
+            prerequisites_of_calc={self.abstract_state_ticket(self._rejected)},
+        )
 
     def runtime(self, root_context) -> LocomotionCore:
         """The core in the diagram Context `root_context` (read-only: a view for overlays, tests)."""
@@ -89,10 +101,14 @@ class LocomotionPlanner(LeafSystem):
         return self.GetOutputPort("diagnostics").Eval(self.GetMyContextFromRoot(root_context))
 
     def rejected_commands(self, root_context) -> int:
-        return int(self.GetOutputPort("rejected_commands").Eval(self.GetMyContextFromRoot(root_context))[0])
+        return int(
+            self.GetOutputPort("rejected_commands").Eval(self.GetMyContextFromRoot(root_context))[0]
+        )
 
     def _initialize(self, context, state):
-        state.get_mutable_abstract_state(self._core).set_value(LocomotionCore(self.config, self.model.legs))
+        state.get_mutable_abstract_state(self._core).set_value(
+            LocomotionCore(self.config, self.model.legs)
+        )
         state.get_mutable_abstract_state(self._rejected).set_value(0)
         self._observer.reset()
         self._step(context, state, context.get_time())
@@ -146,4 +162,7 @@ class LocomotionPlanner(LeafSystem):
         self._observer.update(context.get_time(), terms.M, terms.h, terms.u, tau_u)
         if not started:
             return None
-        return {leg: self._observer.force(leg, terms.J_feet_all[3 * i : 3 * i + 3]) for i, leg in enumerate(self.model.legs)}
+        return {
+            leg: self._observer.force(leg, terms.J_feet_all[3 * i : 3 * i + 3])
+            for i, leg in enumerate(self.model.legs)
+        }

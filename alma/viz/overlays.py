@@ -26,7 +26,9 @@ class LocomotionOverlay(LeafSystem):
         self._meshcat, self._visualizer = meshcat, visualizer
         self._foot_radius = planner.model.foot_radius
         # The planner's runtime (`LocomotionPlanner`'s `runtime` output: its Context state).
-        self._runtime = self.DeclareAbstractInputPort("planner_runtime", planner.GetOutputPort("runtime").Allocate())
+        self._runtime = self.DeclareAbstractInputPort(
+            "planner_runtime", planner.GetOutputPort("runtime").Allocate()
+        )
         for leg in planner.model.legs:
             meshcat.SetObject(f"{ROOT}/footholds/{leg}", Sphere(0.025), FOOTHOLD_RGBA)
         meshcat.SetObject(f"{ROOT}/com", Sphere(0.03), COM_RGBA)

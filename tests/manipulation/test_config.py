@@ -9,7 +9,11 @@ from pydrake.math import RigidTransform
 
 from alma.manipulation.config import ContactEstimationConfig, GripperReferenceConfig
 from alma.manipulation.pose_integration import FRAME_B
-from alma.manipulation.wiring import gripper_trajectory, make_contact_estimator, make_gripper_reference
+from alma.manipulation.wiring import (
+    gripper_trajectory,
+    make_contact_estimator,
+    make_gripper_reference,
+)
 
 GRIPPER_YAML = """
 frame: B
@@ -25,8 +29,9 @@ def test_gripper_block_loads_and_builds_its_trajectory():
     traj = gripper_trajectory(config)
     assert traj.frame == FRAME_B and traj.relative
     assert (traj.start_time, traj.end_time) == (1.0, 3.0)  # sorted by time
-    np.testing.assert_allclose(traj.evaluate(3.0, anchor=RigidTransform()).X.translation(),
-                               [0.2, 0, -0.3])
+    np.testing.assert_allclose(
+        traj.evaluate(3.0, anchor=RigidTransform()).X.translation(), [0.2, 0, -0.3]
+    )
     system = make_gripper_reference(config, 400.0)
     assert system.dt == pytest.approx(0.0025)
     assert gripper_trajectory(GripperReferenceConfig()) is None
@@ -37,7 +42,8 @@ def test_gripper_block_loads_and_builds_its_trajectory():
 def test_contact_estimation_block_defaults_to_the_plant_rate():
     config = yaml_load_typed(schema=ContactEstimationConfig, data="{gain: 100.0}")
     assert make_contact_estimator(config, 0.001).dt == pytest.approx(0.001)
-    assert make_contact_estimator(ContactEstimationConfig(rate_hz=400.0), 0.001).dt == pytest.approx(0.0025)
+    assert make_contact_estimator(
+        ContactEstimationConfig(rate_hz=400.0), 0.001
+    ).dt == pytest.approx(0.0025)
     with pytest.raises(ValueError, match="K_O Δt"):
         make_contact_estimator(ContactEstimationConfig(gain=2000.0), 0.001)
-

@@ -43,21 +43,26 @@ def test_bad_solver_answers_are_detected(monkeypatch, solver):
     name = "solve_qp" if solver == "quadprog" else "solve"
 
     def nan_answer(H, *args, **kwargs):
-        return (np.full(len(H), np.nan), 0.0, 1, {}) if solver == "daqp" else \
-            (np.full(len(H), np.nan), 0.0)
+        return (
+            (np.full(len(H), np.nan), 0.0, 1, {})
+            if solver == "daqp"
+            else (np.full(len(H), np.nan), 0.0)
+        )
 
     for fake in (nan_answer, lambda *a, **k: (_ for _ in ()).throw(ValueError("inconsistent"))):
         monkeypatch.setattr(mod, name, fake)
         plan = ComPlanner(ComPlannerParams(solver=solver)).solve(
-            0.0, [0, 0, H_NOM], np.zeros(3), np.zeros(3), [(0, 2, QUAD)], (0, 0), H_NOM)
+            0.0, [0, 0, H_NOM], np.zeros(3), np.zeros(3), [(0, 2, QUAD)], (0, 0), H_NOM
+        )
         assert not plan.ok and plan.fallback
         assert np.all(np.isfinite(plan.position(np.linspace(0, 2, 9))))
 
 
 def test_non_finite_input_raises():
     with pytest.raises(ValueError):
-        ComPlanner().solve(0.0, [np.nan, 0, H_NOM], np.zeros(3), np.zeros(3), [(0, 2, QUAD)],
-                           (0, 0), H_NOM)
+        ComPlanner().solve(
+            0.0, [np.nan, 0, H_NOM], np.zeros(3), np.zeros(3), [(0, 2, QUAD)], (0, 0), H_NOM
+        )
 
 
 def test_plan_segment_flight_flag():
