@@ -6,19 +6,21 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from alma.run import RunOptions, run
-from alma.station.lcm import cli as lcm_cli
+
 from pydrake.geometry import Meshcat
+
+from alma.bench.loop import bench_sim, bench_wbc
+from alma.bench.planner import bench_planner
+from alma.bench.report import bench_all, write
+from alma.campaign.command import add_command as add_campaign
 from alma.describe import describe
 from alma.diagram import build, write_diagram
-from alma.station.lcm.cli import LCM_DIAGRAMS
-from alma.station.lcm.station import offline_lcm
-from alma.bench.loop import bench_sim, bench_wbc
-from alma.bench.report import bench_all, write
-from alma.bench.planner import bench_planner
-from alma.campaign.command import add_command as add_campaign
+from alma.run import RunOptions, run
 from alma.scenario import ScenarioError, load_scenario, shipped_scenarios
+from alma.station.lcm import cli as lcm_cli
+from alma.station.lcm.cli import LCM_DIAGRAMS
 from alma.station.lcm.loop import LcmTimeout
+from alma.station.lcm.station import offline_lcm
 
 EXIT_USAGE = 2
 

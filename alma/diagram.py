@@ -8,31 +8,29 @@ import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
+from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
+from alma.control.joint_pd import JointPdController
+from alma.control.reference_source import ScriptedReferences
+from alma.control.references import PORT_SIZES
+from alma.control.wbc import model_mass_scales
+from alma.control.wbc_system import WholeBodyController
+from alma.manipulation.pose_integration import frame_index
+from alma.manipulation.wiring import add_manipulation
+from alma.planning.gamepad import GamepadCommand
+from alma.planning.system import OUTPUTS, LocomotionPlanner
+from alma.robot.model import load_robot_model
 from alma.scenario import JointPd, PassiveController, Scenario, Wbc
 from alma.station import ports
-from alma.station.sim.station import SimStation, make_sim_station
-from alma.control.joint_pd import JointPdController
-from alma.control.wbc_system import WholeBodyController
-from alma.control.wbc import model_mass_scales
-from alma.robot.model import load_robot_model
-from alma.station.lcm.station import connect_controller_status
+from alma.station.lcm.station import connect_controller_status, make_lcm_station
 from alma.station.sim.disturbances import PushGenerator
 from alma.station.sim.grasp import GraspMonitor
-from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
-from alma.station.lcm.station import make_lcm_station
-from alma.station.sim.measure import GraspWrenchMeter
-from alma.station.sim.measure import CenterOfPressureMeter
-from pydrake.multibody.tree import ModelInstanceIndex
-from alma.control.references import PORT_SIZES
-from alma.control.reference_source import ScriptedReferences
-from alma.planning.system import OUTPUTS, LocomotionPlanner
-from alma.manipulation.pose_integration import frame_index
+from alma.station.sim.measure import CenterOfPressureMeter, GraspWrenchMeter
+from alma.station.sim.station import SimStation, make_sim_station
 from alma.viz.overlays import LocomotionOverlay
-from alma.planning.gamepad import GamepadCommand
-from alma.manipulation.wiring import add_manipulation
 
 
 @dataclass

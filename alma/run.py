@@ -7,20 +7,19 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from alma.common.realtime import freeze_heap
-
 from alma.diagram import build, write_diagram
-from alma.metrics.state import compute_metrics, estimate_error_metrics
-from alma.scenario import Scenario
-from alma.viz.replay import frame_robot, write_replay
-from pydrake.geometry import Meshcat
-from alma.station.lcm.loop import run_lcm
-from alma.metrics.wbc import compute_wbc_metrics
+from alma.metrics.cop import cop_metrics
 from alma.metrics.locomotion import compute_locomotion_metrics
 from alma.metrics.manipulation import compute_manipulation_metrics
-from alma.metrics.cop import cop_metrics
+from alma.metrics.state import compute_metrics, estimate_error_metrics
+from alma.metrics.wbc import compute_wbc_metrics
+from alma.scenario import Scenario
+from alma.station.lcm.loop import run_lcm
+from alma.viz.replay import frame_robot, write_replay
 
 
 @dataclass

@@ -15,27 +15,26 @@ import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_load, yaml_load_typed
+from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 
-from alma.control.reference_plan import ReferencePlan
-from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - part of the schema
-from alma.station.sim.disturbances import Push
-from alma.station.sim.sensing import Sensing
-from alma.station.lcm.config import LcmConfig
 from alma.control.joint_pd_config import JointPd  # noqa: F401 - part of the scenario schema
+from alma.control.reference_plan import ReferencePlan
 from alma.control.wbc_config import TaskGains, Wbc  # noqa: F401 - part of the scenario schema
 from alma.manipulation.config import (  # noqa: F401 - part of the scenario schema
     ContactEstimationConfig,
     DoorOpeningConfig,
     ForceWalkingConfig,
     GripperReferenceConfig,
+    manipulation_problems,
 )
+from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - part of the schema
+from alma.station.lcm.config import LcmConfig
+from alma.station.sim.disturbances import Push
 from alma.station.sim.door_model import DoorModel
 from alma.station.sim.human import HumanPull
-from alma.manipulation.config import manipulation_problems
-from pydrake.common.yaml import yaml_dump
+from alma.station.sim.sensing import Sensing
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
@@ -359,7 +358,7 @@ def _locate(schema, raw, prefix: str) -> tuple[str, str]:
                     return where, why
         default = getattr(defaults, key)
         wrapper = dataclasses.make_dataclass(
-            "_Field", [("x", sub, field(default_factory=lambda: default))]
+            "_Field", [("x", sub, field(default_factory=lambda d=default: d))]
         )
         try:
             yaml_load_typed(schema=wrapper, data=_dump({"x": value}))

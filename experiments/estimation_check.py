@@ -30,9 +30,9 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from alma.common.layouts import LAMBDA
 from alma.manipulation.contact_estimation import ContactForceEstimator
-from alma.station.sim.ground_truth import FootContactForceMeter
 from alma.scenario import load_scenario
 from alma.station import ports
+from alma.station.sim.ground_truth import FootContactForceMeter
 from alma.station.sim.station import make_sim_station
 
 # λ_G = [moment; force] (W) applied on the gripper at G in the `applied` case.

@@ -26,8 +26,15 @@ BEHAVIOURS = ("alma.manipulation", "alma.planning")
 # Function-level imports in alma/control/ and of bench/loop.py's WBC bench are left to branch
 # native2 (the compiled core's issue), which restructures those files in parallel.
 INNER_IMPORT_EXEMPT = ("alma/control/", "alma/bench/loop.py")
-# Over 450 lines, on branch native2's side (the hierarchy's solver and its tests): split there.
-LONG_EXEMPT = ("alma/control/hqp.py", "tests/control/test_hqp.py")
+# Over 450 lines once ruff-formatted (line length 100), in files other branches rewrite in
+# parallel: the solver, its tests and the tasks (native2), the state estimator (estnative).
+# Their owners split them; the lead drops an entry when it merges the split.
+LONG_EXEMPT = (
+    "alma/control/hqp.py",
+    "alma/control/tasks.py",
+    "tests/control/test_hqp.py",
+    "alma/estimation/state_estimator.py",
+)
 
 
 def _modules() -> dict[str, Path]:
@@ -133,7 +140,7 @@ def test_station_and_control_import_no_behaviour():
 
 def test_imports_inside_functions_are_optional_dependencies_and_commented():
     bad = []
-    for name, path in MODULES.items():
+    for path in MODULES.values():
         rel = path.relative_to(ROOT).as_posix()
         if rel.startswith(INNER_IMPORT_EXEMPT):
             continue

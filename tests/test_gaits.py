@@ -92,7 +92,7 @@ def _pace_phases(lead_in=0.4):
 
 def _solve(phases):
     from alma.planning.com_planner import ComPlanner
-    from alma.planning.locomotion import com_planner_params
+    from alma.planning.planner_params import com_planner_params
     from alma.planning.zmp import planned_zmp_violations
 
     planner = ComPlanner(com_planner_params(Locomotion(), "fixed"))
@@ -113,8 +113,8 @@ def test_pace_plans_are_feasible_only_with_line_compatible_margins():
     """Root cause of the falling pace: a pace's line supports are *edges* of the 4-foot polygon;
     eroded by the 2 cm margin, that polygon no longer touches them, so the ZMP (continuous) cannot
     pass from one to the other and every plan was infeasible."""
-    from alma.planning.zmp import with_margins
     from alma.planning.support_polygon import SupportPolygon
+    from alma.planning.zmp import with_margins
 
     phases = _pace_phases()
     raw_plan, raw_v = _solve(phases)
@@ -161,7 +161,8 @@ def test_swing_leaves_and_reaches_the_ground_at_the_requested_speeds():
 
 # ------------------------------------------------------------------ configuration
 def test_gait_parameters_resolution_and_validation():
-    from alma.planning.locomotion import LocomotionCore, com_planner_params
+    from alma.planning.locomotion import LocomotionCore
+    from alma.planning.planner_params import com_planner_params
 
     cfg = Locomotion(
         gait="pace",
@@ -349,7 +350,7 @@ def test_gait_transitions_short():
 @pytest.mark.slow
 def test_gait_transitions_full():
     r = run_scenario("gait_transitions")
-    m = check_run(r, v_rms=0.027)  # measured 0.0094 m/s (README)
+    check_run(r, v_rms=0.027)  # measured 0.0094 m/s (README)
     _check_switches(
         r,
         [

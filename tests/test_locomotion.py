@@ -53,7 +53,7 @@ def test_push_recovery():
     """150 N for 0.15 s (22.5 N·s) on the base from the front, side and back while trotting:
     the plan restarts from the measured state and the robot catches itself."""
     result = run_scenario("push_recovery")
-    m = check_run(result, v_rms=0.019)  # measured 0.0063 m/s
+    check_run(result, v_rms=0.019)  # measured 0.0063 m/s
     # The pushes really moved it: within 2 s of each push the base is carried > 5 cm off (a
     # 22.5 N·s push on the 55 kg robot is a 0.4 m/s kick; measured 9, 20, 9 cm), and then it
     # stands its ground (the command is zero throughout).
@@ -101,8 +101,8 @@ def test_trot_step_up_detects_early_touchdowns():
 
 
 def test_pushes_are_applied_only_in_their_window():
-    from alma.station.sim.disturbances import Push, PushGenerator
     from alma.robot.model import load_robot_model
+    from alma.station.sim.disturbances import Push, PushGenerator
 
     plant, _, _ = load_robot_model()
     gen = PushGenerator(plant, [Push(t=1.0, duration=0.2, force=[0.0, 10.0, 0.0])])

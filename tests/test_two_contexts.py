@@ -21,10 +21,9 @@ import pytest
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from alma.control.wbc_system import WholeBodyController
+from alma.diagram import build
 from alma.planning.system import LocomotionPlanner
 from alma.robot.model import load_robot_model
-
-from alma.diagram import build
 from alma.scenario import load_scenario
 from alma.station.sim.grasp import GraspMonitor
 

@@ -68,11 +68,10 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "pyth
     whole from Python (packing the references, the C++ tick, the output); "python": the
     reference `WholeBodyControl` (its own timer).
     """
+    import numpy as np
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
     from alma.diagram import build
-
-    import numpy as np
 
     scenario = load_scenario("gripper_circle")
     if solver:

@@ -29,14 +29,14 @@ import time
 
 import numpy as np
 
+from alma.bench.loop import machine
 from alma.planning.com_planner import ComPlanner, ComPlannerParams
+from alma.planning.footholds import plan_footholds
 from alma.planning.gait import standard_gaits
 from alma.planning.gait_schedule import GaitSchedule
 from alma.planning.support_polygon import centroid, support_polygon
-from alma.planning.footholds import plan_footholds
 from alma.run import RunOptions, run
 from alma.scenario import load_scenario
-from alma.bench.loop import machine
 
 HIPS = {"LF": (0.35, 0.2), "RF": (0.35, -0.2), "LH": (-0.35, 0.2), "RH": (-0.35, -0.2)}
 H_NOM = 0.5  # [m] COM height above the ground

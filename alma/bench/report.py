@@ -11,6 +11,7 @@ import datetime
 import json
 import math
 from pathlib import Path
+
 from alma.bench.loop import bench_sim, bench_wbc, machine
 from alma.bench.planner import bench_planner
 from alma.station.lcm.bench import bench_lcm

@@ -5,17 +5,17 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
-from alma.campaign.trials import Envelope
+
 from pydrake.common.yaml import yaml_load_typed
-from alma.bench.loop import machine
-from alma.campaign.report import write_report
-from alma.campaign.trials import draw_trial, draw_trials
-from alma.scenario import shipped_scenarios
 from tqdm import tqdm
+
+from alma.bench.loop import machine
 from alma.campaign.apply import trial_scenario
+from alma.campaign.report import write_report
+from alma.campaign.runner import run_local, run_ray
+from alma.campaign.trials import Envelope, draw_trial, draw_trials
 from alma.run import RunOptions, run
-from alma.campaign.runner import run_ray
-from alma.campaign.runner import run_local
+from alma.scenario import shipped_scenarios
 
 DEFAULT_SCENARIOS = ("trot", "fixed_gripper_trot", "payload_human", "door")
 

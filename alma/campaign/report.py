@@ -5,13 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 
 from alma.campaign.runner import TrialResult
 from alma.campaign.trials import Envelope, Trial
-import matplotlib
-import matplotlib.pyplot as plt
-
 
 # The acceptance: none of these inside the nominal envelope (a fallback tick or a task
 # criterion missed is a failure of the trial, not of this check).
@@ -116,7 +115,7 @@ def write_report(out: Path, results: list[TrialResult], env: Envelope, meta: dic
         f"Nominal envelope: μ ≥ {env.nominal_friction_min}, payload ≤ {env.nominal_payload_max_kg} kg, "
         f"push impulse ≤ {env.nominal_push_impulse_max_ns} N·s.",
         "",
-        f"**Acceptance** (no fall, NaN, error, torque- or joint-limit violation inside the nominal envelope): "
+        "**Acceptance** (no fall, NaN, error, torque- or joint-limit violation inside the nominal envelope): "
         + ("met." if not unsafe else f"not met, trials {unsafe}."),
         "",
         "| scenario | trials | success rate |",

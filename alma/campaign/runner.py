@@ -7,14 +7,14 @@ campaign.
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
 import time
 import traceback
 from dataclasses import dataclass, field
 
-from alma.campaign.trials import Trial
-import multiprocessing as mp
 from alma.campaign.apply import trial_scenario
+from alma.campaign.trials import Trial
 from alma.run import RunOptions, run
 
 # Clamping that lasts: a drive saturated for this many consecutive controller ticks (25 ms at

@@ -66,9 +66,9 @@ from typing import Optional, Sequence, Union
 
 import numpy as np
 
+from alma.common.qp import QPBackend, get_backend
 from alma.control.hqp_factor import LevelFactor
 from alma.control.hqp_task import HQPResult, LevelReport, Task
-from alma.common.qp import QPBackend, get_backend
 
 __all__ = ["Task", "LevelReport", "HQPResult", "HierarchicalQP", "solve"]
 
@@ -392,7 +392,7 @@ class HierarchicalQP:
             (k for k, (_, data) in enumerate(stacked) if data is not None and data[0].shape[0]),
             default=-1,
         )
-        for k, (tasks, data) in enumerate(stacked):
+        for k, (_tasks, data) in enumerate(stacked):
             rank = 0
             if data is not None and data[0].shape[0] and r:
                 A, b, _, _, sa, _, fro2, _, _ = data
@@ -416,7 +416,7 @@ class HierarchicalQP:
         if not math.isfinite(float(xi.sum())):
             return None
         slacks = []
-        for tasks, data in stacked:
+        for _tasks, data in stacked:
             if data is None or data[2].shape[0] == 0:
                 slacks.append(_EMPTY)
                 continue

@@ -16,8 +16,8 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import LeafSystem
 
 from alma.control.gravity import contact_gravity_compensation, joint_pd
-from alma.robot.model import RobotModel, load_robot_model
 from alma.control.joint_pd_config import JointPd
+from alma.robot.model import RobotModel, load_robot_model
 
 
 class JointPdController(LeafSystem):

@@ -19,10 +19,10 @@ import numpy as np
 from pydrake.multibody.tree import BodyIndex
 from scipy.linalg.lapack import dpotrf as _dpotrf
 
+from alma.control.assembly import assemble
 from alma.control.gravity import contact_gravity_compensation
 from alma.control.hqp import HierarchicalQP
 from alma.control.references import GRIPPER_MOTION, WbcReferences
-from alma.control.assembly import assemble
 from alma.control.tasks import (
     Layout,
     Limb,

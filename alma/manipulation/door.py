@@ -44,10 +44,9 @@ from pydrake.systems.framework import LeafSystem
 from alma.common.layouts import DOOR_COMMANDS, DOOR_SCALARS, DOOR_STATE
 from alma.common.so3 import log_so3, yaw_from_matrix, yaw_from_wxyz
 from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
-from alma.manipulation.pose_integration import pose_exp, pose_log
+from alma.manipulation.pose_integration import pose_exp, pose_from_vector, pose_log
 from alma.planning.gait import stand_walk_indices
 from alma.robot.model import load_robot_model
-from alma.manipulation.pose_integration import pose_from_vector
 
 WAIT, APPROACH, CLOSING, PUSH, GAVE_UP = 0, 1, 2, 3, 4
 WALK_NOT_YET, WALKING, WALKED = 0, 1, 2

@@ -39,8 +39,8 @@ from alma.manipulation.gripper_trajectory import GripperTrajectory
 from alma.manipulation.pose_integration import (
     FRAME_B,
     FRAME_I,
-    MotionReference,
     REFERENCE_SIZE,
+    MotionReference,
     base_pose_and_twist,
     box_plus,
     change_frame,

@@ -23,6 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
@@ -38,10 +40,7 @@ from alma.manipulation.force_walking import ForceTriggeredWalking
 from alma.manipulation.gripper_reference import GripperReference
 from alma.manipulation.gripper_trajectory import GripperTrajectory
 from alma.station import ports
-from alma.station.sim.ground_truth import FootContactForceMeter
-from pydrake.math import RigidTransform, RollPitchYaw
-from pydrake.multibody.tree import ModelInstanceIndex
-from alma.station.sim.ground_truth import BodyPoseMeter
+from alma.station.sim.ground_truth import BodyPoseMeter, FootContactForceMeter
 from alma.station.sim.human import HumanPuller
 
 GRIPPER_PORTS = ("gripper_ref", "gripper_wrench_ref", "gripper_mode")

@@ -22,10 +22,9 @@ import math
 import numpy as np
 
 from alma.common.so3 import yaw_from_wxyz
-from alma.robot.model import load_robot_model
 from alma.planning.config import resolve_gait_parameters
 from alma.planning.gait import DEFAULT_GAIT_PARAMETERS
-
+from alma.robot.model import load_robot_model
 
 FLIGHT_CLEARANCE_M = 1e-3
 FLIGHT_MIN_DURATION_S = 0.01

@@ -31,10 +31,10 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from alma.common.layouts import FORCE_WALKING_STATUS, LAMBDA, POSE, WRENCH
 from alma.common.so3 import unit_quaternion, yaw_from_matrix
-from alma.robot.model import load_robot_model
-from alma.station.sim.human import hand_offset
 from alma.manipulation.door import GAVE_UP, PUSH, STATUS
+from alma.robot.model import load_robot_model
 from alma.station.sim.door_model import DoorModel
+from alma.station.sim.human import hand_offset
 
 PASS_MARGIN_M = 0.3  # the base origin this far beyond the door plane: the torso is through
 DROP_SEPARATION_M = 0.05

@@ -21,8 +21,8 @@ import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RollPitchYaw
 
-from alma.robot.model import RobotModel
 from alma.metrics.manipulation import gripper_positions
+from alma.robot.model import RobotModel
 
 
 def base_roll_pitch(q_wxyz: np.ndarray) -> np.ndarray:

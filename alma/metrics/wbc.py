@@ -23,9 +23,8 @@ import numpy as np
 from alma.common.so3 import quaternion_angle
 from alma.control.references import hold_references
 from alma.control.terms import DynamicsTerms
-from alma.robot.model import load_robot_model
 from alma.estimation.payload import PayloadEstimate
-
+from alma.robot.model import load_robot_model
 
 REFERENCES = (
     "com_ref",

@@ -86,8 +86,8 @@ import numpy as np
 
 from alma.planning.com_geometry import fast_support_polygon
 from alma.planning.com_problem import ComProblem
-from alma.planning.com_structure import ComStructure, structure_key
 from alma.planning.com_spline import QuinticSpline
+from alma.planning.com_structure import ComStructure, structure_key
 from alma.planning.support_polygon import SupportPolygon
 
 

@@ -25,8 +25,8 @@ import numpy as np
 
 from alma.common.qp import solve_qp
 from alma.planning.com_geometry import hull_halfplanes
-from alma.planning.com_structure import ComStructure, _cat
 from alma.planning.com_spline import QuinticSpline, hermite_coefficients
+from alma.planning.com_structure import ComStructure, _cat
 from alma.planning.support_polygon import centroid
 
 
@@ -53,7 +53,7 @@ class ComProblem:
         self.T = np.array([s.t_end - s.t_start for s in segments])
         self.knot_t = np.array([segments[0].t_start] + [s.t_end for s in segments])
         self.flight = np.array([s.is_flight for s in segments])
-        self.v_des = v_des if callable(v_des) else (lambda t, v=np.asarray(v_des, float): v)
+        self.v_des = v_des if callable(v_des) else (lambda t, v=np.asarray(v_des, float): v)  # noqa: B008
         self._vd_const = None if callable(v_des) else np.asarray(v_des, float).reshape(2)
         fixed_z = params.height_mode == "fixed"
         self.st = st = structure or ComStructure(params, self.T, self.flight, fixed_z)

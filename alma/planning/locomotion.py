@@ -22,81 +22,38 @@ import collections
 import copy
 import dataclasses
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from alma.common.so3 import yaw_from_matrix
 from alma.control.references import Orientation, Trajectory3, WbcReferences
-from alma.planning.com_planner import ComPlanner, ComPlannerParams
-from alma.planning.config import Locomotion, resolve_gait_parameters
+from alma.planning.com_planner import ComPlanner
+from alma.planning.config import Locomotion
 from alma.planning.diagnostics import PlannerDiagnostics
 from alma.planning.footholds import FootholdParams, arc_displacement, plan_footholds
-from alma.planning.gait import standard_gaits
 from alma.planning.gait_schedule import GaitSchedule
+from alma.planning.planner_params import (
+    Command,
+    Nominal,
+    com_planner_params,
+    configured_gaits,
+    gait_parameters,
+    rot2,
+)
 from alma.planning.swing import SwingTrajectory
 from alma.planning.touchdown import TouchdownDetector
 from alma.planning.zmp import planned_zmp_violations, with_margins
-
-
-@dataclass
-class Command:
-    vx: float = 0.0
-    vy: float = 0.0
-    yaw_rate: float = 0.0
-    gait: str = ""
-
-
-@dataclass
-class Nominal:
-    """Captured at the first step: what the planner holds and references against."""
-
-    com_height: float  # whole-body COM above the ground
-    base_height: float
-    hip_offsets_B: dict  # leg -> (x, y) of the nominal stance foot from the base, base-yaw frame
-    X_BG: object  # gripper pose in the base frame
-    yaw: float
-
 
 ZMP_TOL = 1e-3  # [m] a planned ZMP sample this far outside its margin-eroded polygon is a violation
 REPLAN_DEFER_S = 0.01  # [s] a periodic COM re-plan this close before a support change waits for it
 
 
-def com_planner_params(config: Locomotion, height_mode: str) -> ComPlannerParams:
-    """The COM planner's parameters: the locomotion config's, then its `com_planner` overrides."""
-    params = ComPlannerParams(
-        horizon=config.com_horizon,
-        zmp_margin=config.zmp_margin,
-        w_vel=config.com_velocity_weight,
-        w_centroid=0.0,
-        height_mode=height_mode,
-        solver=config.solver,
-    )
-    known = {f.name: getattr(params, f.name) for f in dataclasses.fields(ComPlannerParams)}
-    overrides = {}
-    for key, value in config.com_planner.items():
-        if key not in known or key in ("height_mode", "solver"):
-            raise ValueError(
-                f"locomotion.com_planner: unknown or not overridable parameter {key!r} "
-                f"(known: {', '.join(k for k in known if k not in ('height_mode', 'solver'))})"
-            )
-        kind = type(known[key])
-        if kind is int and float(value) != int(value):
-            raise ValueError(f"locomotion.com_planner.{key}: needs an integer, got {value}")
-        overrides[key] = kind(value)
-    return dataclasses.replace(params, **overrides)
-
-
 class LocomotionCore:
-    """The planner's runtime: the gait schedule, the COM plan, footholds and swings.
-
-    It lives in the `LocomotionPlanner`'s Context (an abstract state, which Drake copies on every
-    update and every Context clone). `copy.deepcopy` therefore copies only what a tick changes:
-    the construction-time parts (config, gaits, parameters) are shared, as are the COM plan and
-    the swing splines, which a tick replaces and never mutates (`ComPlanner.__deepcopy__` shares
-    its structure cache, a memo of pure functions of the segment durations).
-    """
+    """The planner's runtime (schedule, COM plan, footholds, swings), held in the
+    `LocomotionPlanner`'s Context: `copy.deepcopy` (every update, every Context clone) shares
+    what a tick never mutates (config, gaits, parameters; the plan and swing splines, which it
+    replaces) and `ComPlanner.__deepcopy__` its structure memo."""
 
     _SHARED = frozenset(
         {
@@ -124,8 +81,8 @@ class LocomotionCore:
     def __init__(self, config: Locomotion, legs: tuple[str, ...]):
         self.config = config
         self.legs = legs
-        self.gait_params = _gait_parameters(config, legs)
-        self.gaits = _configured_gaits(self.gait_params, legs)
+        self.gait_params = gait_parameters(config, legs)
+        self.gaits = configured_gaits(self.gait_params, legs)
         if config.gait not in self.gaits:
             raise ValueError(
                 f"locomotion.gait: unknown gait {config.gait!r} (known: {', '.join(self.gaits)})"
@@ -167,7 +124,7 @@ class LocomotionCore:
     def start(self, t: float, terms) -> None:
         R = terms.R_WB
         yaw = yaw_from_matrix(R)
-        Rz = _rot2(yaw)
+        Rz = rot2(yaw)
         # The nominal stance around the base (the hip projections), base-yaw frame. Footholds
         # centre this stance on the whole-body COM (Sec. III-B: the arm shifts the COM).
         hips = {leg: Rz.T @ (terms.p_feet[leg][:2] - terms.p_WB[:2]) for leg in self.legs}
@@ -308,7 +265,7 @@ class LocomotionCore:
         return (p_now - p0) / (t_now - t0)
 
     def _v_des_world(self, command: Command) -> np.ndarray:
-        return _rot2(self.yaw_des) @ np.array([command.vx, command.vy])
+        return rot2(self.yaw_des) @ np.array([command.vx, command.vy])
 
     def _start_swing(self, t: float, leg: str, terms, command: Command) -> None:
         swing = self.schedule.next_swing(leg)
@@ -489,40 +446,3 @@ class LocomotionCore:
             gripper_wrench=np.zeros(6),
             gripper_mode=0,
         )
-
-
-def _gait_parameters(config: Locomotion, legs) -> dict:
-    """{gait name: effective GaitParameters} (config overrides, gait defaults), validated."""
-    names = standard_gaits(legs)
-    unknown = sorted(set(config.gaits) - set(names))
-    if unknown:
-        raise ValueError(
-            f"locomotion.gaits: unknown gait {unknown[0]!r} (known: {', '.join(names)})"
-        )
-    out = {name: resolve_gait_parameters(config, name) for name in names}
-    for name, gp in out.items():
-        for key in ("cycle_time", "duty_factor"):
-            value = getattr(gp, key)
-            if value is not None and not (value > 0.0 and (key != "duty_factor" or value <= 1.0)):
-                raise ValueError(
-                    f"locomotion.gaits.{name}.{key}: must be > 0 (duty <= 1), got {value}"
-                )
-        if not (math.isfinite(gp.lead_in) and gp.lead_in >= 0.0):
-            raise ValueError(f"locomotion.gaits.{name}.lead_in: must be >= 0, got {gp.lead_in}")
-        for key in ("foothold_feedback_gain", "swing_liftoff_speed", "swing_touchdown_speed"):
-            value = getattr(gp, key)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"locomotion.gaits.{name}.{key}: must be >= 0, got {value}")
-    return out
-
-
-def _configured_gaits(params: dict, legs) -> dict:
-    """The standard gaits with the per-gait cycle time / duty factor overrides."""
-    cycle = {n: gp.cycle_time for n, gp in params.items() if gp.cycle_time is not None}
-    duty = {n: gp.duty_factor for n, gp in params.items() if gp.duty_factor is not None}
-    return standard_gaits(legs, cycle_time=cycle, duty_factor=duty)
-
-
-def _rot2(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s], [s, c]])

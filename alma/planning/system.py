@@ -28,9 +28,9 @@ from pydrake.systems.framework import LeafSystem
 
 from alma.control.references import PORT_SIZES
 from alma.control.terms import DynamicsTerms
+from alma.estimation.limb_observer import LimbForceObserver
 from alma.planning.config import Locomotion
 from alma.planning.locomotion import Command, LocomotionCore
-from alma.estimation.limb_observer import LimbForceObserver
 from alma.robot.model import load_robot_model
 
 COMMAND_LIMIT = 1.5

@@ -29,11 +29,11 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RollPitchYaw, RotationMatrix
 
 from alma.robot import meshes
 from alma.robot.upstream import Upstream, locate
-from pydrake.math import RollPitchYaw, RotationMatrix
-from pydrake.common.eigen_geometry import AngleAxis
 
 CONVERTER_VERSION = 3
 MODEL_NAME = "anymal_kinova"

@@ -13,9 +13,9 @@ import re
 import tempfile
 from pathlib import Path
 
+import fast_simplification
 import numpy as np
 import trimesh
-import fast_simplification
 
 # The anymal_foot.dae of example-robot-data binds materials that its geometry does not use
 # (a malformed <bind_material>); pycollada then drops the whole node. Stripping the block

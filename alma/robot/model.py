@@ -15,16 +15,16 @@ The paper's u = [ᴵv_B; ᴮω_IB; q̇_j] differs only in the order and frame of
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from functools import lru_cache
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
 
 from alma.robot.convert import ensure_model
 from alma.robot.upstream import locate, read_group_state
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import MultibodyPlant
 
 
 @dataclass(frozen=True)

@@ -6,12 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import scipy.optimize
 import quadprog
-from hypothesis import HealthCheck, assume, given, settings, strategies as st
+import scipy.optimize
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 from alma.common import qp as qp_backends
-from alma.control.hqp import HierarchicalQP, Task, solve as hqp_solve
+from alma.control.hqp import HierarchicalQP, Task
+from alma.control.hqp import solve as hqp_solve
 from alma.control.hqp_bench import build_problem
 from alma.control.native_hqp import solve_native
 

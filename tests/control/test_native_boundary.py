@@ -8,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from alma.control.native import NativeWholeBodyControl, REFS_SIZE, pack_references
+from alma.control.hqp import Task
+from alma.control.native import REFS_SIZE, NativeWholeBodyControl, pack_references
 from alma.control.native_hqp import solve_native
 from alma.control.native_model import native_model
-from alma.control.hqp import Task
 from alma.control.references import hold_references
 from alma.control.terms import DynamicsTerms
 from alma.control.wbc_config import Wbc

@@ -8,7 +8,8 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from alma.control.native_model import native_model
 from alma.control.terms import DynamicsTerms

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from native_lockstep import disagreements, run_lockstep
 
 SHORT = {"trot": 240, "gripper_wrench": 120, "payload_stand": 160, "reach_singular": 80}

@@ -30,8 +30,8 @@ from alma.manipulation.door import (
     push_direction,
     unpack_state,
 )
-from alma.station.sim.door_model import DoorModel, door_sdf
 from alma.manipulation.pose_integration import box_plus, pose_exp, pose_log
+from alma.station.sim.door_model import DoorModel, door_sdf
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 X_WH = RigidTransform(
@@ -57,7 +57,7 @@ def test_door_angle_is_the_gripper_yaw_since_the_grasp(theta):
     np.testing.assert_allclose(d, [math.cos(theta), math.sin(theta), 0.0])
 
 
-def step(core, s, t, X_ref=None, X_WG=None, v=np.zeros(3), base=(0.0, 0.0, 0.0)):
+def step(core, s, t, X_ref=None, X_WG=None, v=np.zeros(3), base=(0.0, 0.0, 0.0)):  # noqa: B008
     X_ref = X_ref if X_ref is not None else X_WG
     return core.step(s, t, X_ref, X_WG, v, base)
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from alma.manipulation.config import ForceWalkingConfig
 from alma.common.so3 import yaw_from_wxyz as base_yaw
+from alma.manipulation.config import ForceWalkingConfig
 from alma.manipulation.force_walking import ForceTriggeredWalking, ForceWalkingCore
 
 CFG = ForceWalkingConfig(

@@ -17,7 +17,7 @@ RATE = 400.0
 DT = 1.0 / RATE
 
 
-def robot_state(model, t: float = 0.0, base_twist=np.zeros(6)):
+def robot_state(model, t: float = 0.0, base_twist=np.zeros(6)):  # noqa: B008
     """The nominal pose, the base moving with a constant twist (ω_WB, v_WB in W) for t seconds."""
     q, v = model.q_nominal.copy(), np.zeros(model.nv)
     X = box_plus(

@@ -9,9 +9,9 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from alma.diagram import build
-from alma.station.sim.door_model import DoorModel
 from alma.manipulation.wiring import ContactStateMerge
 from alma.scenario import load_scenario, load_scenario_text
+from alma.station.sim.door_model import DoorModel
 
 
 def source(built, system, port: str) -> tuple[str, str]:

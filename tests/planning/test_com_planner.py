@@ -7,8 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import alma.planning.com_problem as com_problem
-from alma.planning.com_planner import ComPlanner, ComPlannerParams, PlanSegment, build_segments
+from alma.planning.com_planner import ComPlanner, ComPlannerParams, build_segments
 from alma.planning.com_problem import ComProblem
 from alma.planning.com_spline import HERMITE5, QuinticSpline, monomials
 from alma.planning.gait import standard_gaits

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from alma.planning.config import EarlyTouchdown
 from alma.estimation.limb_observer import LimbForceObserver
+from alma.planning.config import EarlyTouchdown
 from alma.planning.touchdown import TouchdownDetector, touchdown_evidence
 
 

@@ -11,9 +11,9 @@ import pytest
 from alma.cli import main
 from alma.diagram import build, diagram_dot
 from alma.scenario import load_scenario
-from alma.station.lcm.station import offline_lcm
 from alma.station.lcm.codec import state_message
 from alma.station.lcm.replay import read_states
+from alma.station.lcm.station import offline_lcm
 
 DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 

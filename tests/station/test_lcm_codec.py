@@ -18,9 +18,9 @@ from alma.station.lcm.codec import (
     decode_state,
     state_message,
 )
+from alma.station.lcm.lcmtypes import joint_command_t, robot_state_t
 from alma.station.lcm.safety import OUT_OF_SEQUENCE, REJECT_KINDS, GateBook, gate
 from alma.station.lcm.serializer import Received, TaggedSerializer, message_tag
-from alma.station.lcm.lcmtypes import joint_command_t, robot_state_t
 
 
 @pytest.fixture(scope="module")

@@ -25,8 +25,8 @@ import pytest
 from alma.run import RunOptions, run
 from alma.scenario import load_scenario
 from alma.station.lcm.config import DEFAULT_LCM_URL
-from alma.station.lcm.relay import LossyRelay, PythonLcm
 from alma.station.lcm.lcmtypes import controller_status_t, joint_command_t, robot_state_t
+from alma.station.lcm.relay import LossyRelay, PythonLcm
 
 DURATION = 6.0  # s of controlled standing with the gripper circle (≥ 5 s)
 

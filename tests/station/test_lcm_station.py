@@ -18,13 +18,13 @@ from pydrake.systems.analysis import Simulator
 
 from alma.diagram import build
 from alma.metrics.wbc import compute_wbc_metrics
-from alma.station.lcm.robot_sim import RobotSim
 from alma.run import RunOptions, run
 from alma.scenario import load_scenario
-from alma.station.lcm import station as lcm_station
 from alma.station import ports
+from alma.station.lcm import station as lcm_station
 from alma.station.lcm.applier import COMMANDED, DAMPING, TIMEOUT_DAMPING, WAITING, CommandApplier
 from alma.station.lcm.codec import command_message, damping_gains, state_message
+from alma.station.lcm.lcmtypes import controller_status_t, joint_command_t, robot_state_t
 from alma.station.lcm.loop import ControllerLoop
 from alma.station.lcm.receiver import (
     DAMPING_SEQUENCE,
@@ -36,9 +36,9 @@ from alma.station.lcm.receiver import (
     StateReceiver,
 )
 from alma.station.lcm.relay import LossyRelay
+from alma.station.lcm.robot_sim import RobotSim
 from alma.station.lcm.safety import REJECT_KINDS
 from alma.station.lcm.serializer import Received, message_tag
-from alma.station.lcm.lcmtypes import controller_status_t, joint_command_t, robot_state_t
 
 
 class Lockstep:

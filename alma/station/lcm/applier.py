@@ -28,8 +28,8 @@ import numpy as np
 from alma.robot.model import RobotModel
 from alma.station.lcm.codec import decode_command
 from alma.station.lcm.gated import GatedReceiver
-from alma.station.lcm.safety import GateBook
 from alma.station.lcm.lcmtypes import joint_command_t, robot_state_t
+from alma.station.lcm.safety import GateBook
 
 log = logging.getLogger("alma.station.lcm.robot_sim")
 

@@ -19,6 +19,7 @@ and judges nothing.
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
@@ -30,9 +31,8 @@ import time
 import uuid
 from pathlib import Path
 
-from alma.station.lcm.config import DEFAULT_LCM_URL
 from alma.bench.loop import machine
-import argparse
+from alma.station.lcm.config import DEFAULT_LCM_URL
 
 SCENARIO = "gripper_circle"
 QUICK_S, FULL_S = 2.0, 10.0  # s of the robot's time, controlled

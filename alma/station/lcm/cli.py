@@ -9,14 +9,16 @@ import gc
 import json
 import logging
 import math
+import os
 import signal
 import sys
 from pathlib import Path
-import os
+
 from pydrake.geometry import Meshcat
-from alma.station.lcm.robot_sim import RobotSim
+
 from alma.robot.model import load_robot_model
 from alma.station.lcm.replay import read_states, replay
+from alma.station.lcm.robot_sim import RobotSim
 from alma.viz.replay import write_replay
 
 # Shipped scenarios whose diagram `alma diagram --all` also writes on the lcm backend.

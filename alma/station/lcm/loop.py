@@ -32,9 +32,9 @@ import numpy as np
 
 from alma.station.lcm.clock import MessageClock
 from alma.station.lcm.codec import Rejection, command_message, damping_gains, decode_state
+from alma.station.lcm.lcmtypes import joint_command_t, robot_state_t
 from alma.station.lcm.receiver import RUNNING, SAFETY_ACCEPTED, SAFETY_MODE, SAFETY_REJECTS
 from alma.station.lcm.safety import REJECT_KINDS
-from alma.station.lcm.lcmtypes import joint_command_t, robot_state_t
 
 log = logging.getLogger("alma.lcm")
 

@@ -26,8 +26,8 @@ import numpy as np
 from alma.robot.model import RobotModel
 from alma.station.lcm.codec import decode_state
 from alma.station.lcm.gated import GatedReceiver
-from alma.station.lcm.safety import REJECT_KINDS, GateBook
 from alma.station.lcm.lcmtypes import controller_status_t, robot_state_t
+from alma.station.lcm.safety import REJECT_KINDS, GateBook
 
 log = logging.getLogger("alma.lcm")
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import os
 import random
 import threading
+
 import lcm
 
 

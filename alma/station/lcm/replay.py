@@ -14,12 +14,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import lcm
 import numpy as np
 
+from alma.scenario import Scenario
 from alma.station.lcm.codec import Rejection, decode_state
 from alma.station.lcm.lcmtypes import robot_state_t
-import lcm
-from alma.scenario import Scenario
 from alma.station.sim.station import make_sim_station
 from alma.viz.replay import frame_robot
 

@@ -38,6 +38,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, TriggerType
 from pydrake.systems.lcm import (
@@ -59,13 +60,12 @@ from alma.station.lcm.applier import (
 )
 from alma.station.lcm.codec import JointCommand, damping_gains, decode_command
 from alma.station.lcm.config import Channels
+from alma.station.lcm.lcmtypes import joint_command_t, robot_state_t
 from alma.station.lcm.safety import GateBook
 from alma.station.lcm.serializer import TaggedSerializer
 from alma.station.lcm.state_encoder import StateEncoder
-from alma.station.lcm.lcmtypes import joint_command_t, robot_state_t
-from alma.station.sim.station import make_sim_station
 from alma.station.sim.disturbances import PushGenerator
-from pydrake.lcm import DrakeLcm
+from alma.station.sim.station import make_sim_station
 
 log = logging.getLogger("alma.station.lcm.robot_sim")
 

@@ -18,6 +18,7 @@ from pydrake.systems.framework import LeafSystem
 
 from alma.robot.model import RobotModel
 from alma.station.lcm.codec import command_message, status_message
+from alma.station.lcm.lcmtypes import controller_status_t, joint_command_t
 from alma.station.lcm.receiver import (
     RUNNING,
     SAFETY_ACCEPTED,
@@ -28,7 +29,6 @@ from alma.station.lcm.receiver import (
     SAFETY_STATE_UTIME,
 )
 from alma.station.lcm.safety import REJECT_KINDS
-from alma.station.lcm.lcmtypes import controller_status_t, joint_command_t
 
 WBC_STATUS_SIZE = 5  # [status code, solve time s, QP failures, fallback ticks, clamp ticks]
 

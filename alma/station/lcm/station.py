@@ -24,16 +24,16 @@ from pydrake.lcm import DrakeLcm, DrakeLcmParams
 from pydrake.systems.framework import DiagramBuilder, TriggerType
 from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem, PySerializer
 
+from alma.control.wbc_config import TASK_NAMES
 from alma.robot.model import RobotModel, load_robot_model
 from alma.scenario import Scenario
 from alma.station import ports
 from alma.station.lcm.codec import damping_gains
 from alma.station.lcm.config import Channels, LcmConfig
+from alma.station.lcm.lcmtypes import controller_status_t, joint_command_t, robot_state_t
 from alma.station.lcm.receiver import StateReceiver
 from alma.station.lcm.sender import CommandSender, StatusSender
 from alma.station.lcm.serializer import TaggedSerializer
-from alma.station.lcm.lcmtypes import controller_status_t, joint_command_t, robot_state_t
-from alma.control.wbc_config import TASK_NAMES
 
 # LCM-only ports (never read by a controller).
 LCM_FOOT_CONTACTS = "lcm_foot_contacts"  # output: the robot's foot contact flags (model.legs order)

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
 from pydrake.geometry import (
     Box,
     CollisionFilterDeclaration,
@@ -21,16 +22,13 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction
 from pydrake.systems.framework import DiagramBuilder
 
-from alma.robot.model import RobotModel, add_robot
+from alma.robot.model import RobotModel, add_robot, load_robot_model
 from alma.scenario import Scenario, ScenarioError, resolve_model_file
 from alma.station import ports
-from alma.station.sim.sensing import add_sensing
-from alma.station.sim.grasp import CAPTURE
+from alma.station.sim.grasp import CAPTURE, GraspSpec
 from alma.station.sim.grasp_capture import GraspCapture
 from alma.station.sim.scene_models import needs_generated_model, scene_object_sdf
-from alma.station.sim.grasp import GraspSpec
-from alma.robot.model import load_robot_model
-from pydrake.common.eigen_geometry import Quaternion
+from alma.station.sim.sensing import add_sensing
 
 GROUND_COLOUR = np.array([0.78, 0.78, 0.74, 1.0])
 
