@@ -152,7 +152,7 @@ class Scenario:
     human: typing.Optional[HumanPull] = None
     outputs: Outputs = field(default_factory=Outputs)
     # Where the robot is: "sim" (a MultibodyPlant in this process) or "lcm" (over LCM, e.g. a
-    # real robot's bridge or `alma robot-sim`); `lcm` configures the link (`station/lcm_config.py`).
+    # real robot's bridge or `alma robot-sim`); `lcm` configures the link (`station/lcm/config.py`).
     backend: str = "sim"
     lcm: LcmConfig = field(default_factory=LcmConfig)
     # Acceptance thresholds for `fell` in metrics.
