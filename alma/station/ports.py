@@ -1,7 +1,7 @@
 """The station's port contract: every port a station exports, by name.
 
 The sim station (`station/sim/station.py`: MultibodyPlant + SceneGraph) and the LCM station
-(`station/lcm.py`: the link to a robot, or to `alma robot-sim`) export exactly the
+(`station/lcm/station.py`: the link to a robot, or to `alma robot-sim`) export exactly the
 controller-facing ports below with the same sizes, so one function builds the controller
 diagram against either. Sim-only ports (`sim_*`) exist for disturbances and evaluation, as
 the LCM station has its `lcm_*` extras (`station/lcm.py`); controllers never read them.
