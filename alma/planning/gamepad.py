@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from alma.common.layouts import GAMEPAD_STATE as L
+
 GAIT_TOGGLE_BUTTON, ARM_MODE_BUTTON, FRAME_BUTTON = 0, 1, 2
 
 
@@ -81,54 +83,50 @@ class GamepadCommand(LeafSystem):
         super().__init__()
         self.set_name("gamepad_command")
         self._meshcat, self._limits, self._toggle = meshcat, limits, tuple(toggle)
-        # [vx, vy, yaw rate, gait index, previous A, arm mode, previous B, frame, previous X, twist (6)]
-        x0 = np.zeros(15)
-        x0[3] = float(toggle[1])
-        x0[7] = float(gripper_frame)  # the gripper reference's frame to start in (0 = I, 1 = B)
+        x0 = np.zeros(L.size)  # `GAMEPAD_STATE`
+        x0[L.index("gait")] = float(toggle[1])
+        x0[L.index("frame")] = float(
+            gripper_frame
+        )  # the gripper reference's to start in (0 = I, 1 = B)
         self._state = self.DeclareDiscreteState(x0)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / rate_hz, 0.0, self._poll)
-        self.DeclareVectorOutputPort(
-            "base_velocity_command",
-            3,
-            lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[:3]),
-            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
-        )
-        self.DeclareVectorOutputPort(
-            "gait_command",
-            1,
-            lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[3:4]),
-            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
-        )
-        self.DeclareVectorOutputPort(
-            "gripper_twist",
-            6,
-            lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[9:15]),
-            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
-        )
-        self.DeclareVectorOutputPort(
-            "gripper_frame",
-            1,
-            lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[7:8]),
-            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
-        )
+        for port, block in (
+            ("base_velocity_command", "base_velocity"),
+            ("gait_command", "gait"),
+            ("gripper_twist", "gripper_twist"),
+            ("gripper_frame", "frame"),
+        ):
+            rows = L[block]
+            self.DeclareVectorOutputPort(
+                port,
+                rows.stop - rows.start,
+                lambda c, o, rows=rows: o.SetFromVector(
+                    c.get_discrete_state(self._state).get_value()[rows]
+                ),
+                prerequisites_of_calc={self.discrete_state_ticket(self._state)},
+            )
 
     def _poll(self, context, discrete_state):
         x = context.get_discrete_state(self._state).get_value().copy()
         pad = self._meshcat.GetGamepad()
         if pad.index is None:  # no gamepad: stop
-            x[:3] = 0.0
-            x[9:15] = 0.0
+            x[L["base_velocity"]] = 0.0
+            x[L["gripper_twist"]] = 0.0
         else:
-            for button, prev, slot in ((ARM_MODE_BUTTON, 6, 5), (FRAME_BUTTON, 8, 7)):  # toggles
+            for button, prev, slot in (
+                (ARM_MODE_BUTTON, L.index("previous_b"), L.index("arm_mode")),
+                (FRAME_BUTTON, L.index("previous_x"), L.index("frame")),
+            ):  # toggles
                 pressed = _pressed(pad, button)
                 if pressed and x[prev] < 0.5:
                     x[slot] = 1.0 - x[slot]
                 x[prev] = 1.0 if pressed else 0.0
-            arm = x[5] > 0.5
-            x[:3] = 0.0 if arm else gamepad_to_command(pad.axes, self._limits)
-            x[9:15] = gamepad_to_twist(pad.axes, self._limits) if arm else 0.0
+            arm = x[L.index("arm_mode")] > 0.5
+            x[L["base_velocity"]] = 0.0 if arm else gamepad_to_command(pad.axes, self._limits)
+            x[L["gripper_twist"]] = gamepad_to_twist(pad.axes, self._limits) if arm else 0.0
             pressed = _pressed(pad, GAIT_TOGGLE_BUTTON)
-            if pressed and x[4] < 0.5 and not arm:
-                x[3] = self._toggle[0] if int(x[3]) == self._toggle[1] else self._toggle[1]
-            x[4] = 1.0 if pressed else 0.0
+            if pressed and x[L.index("previous_a")] < 0.5 and not arm:
+                g = L.index("gait")
+                x[g] = self._toggle[0] if int(x[g]) == self._toggle[1] else self._toggle[1]
+            x[L.index("previous_a")] = 1.0 if pressed else 0.0
         discrete_state.get_mutable_vector(self._state).SetFromVector(x)
