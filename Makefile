@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 SCENARIO ?= fixed_gripper_trot
 
-.PHONY: .venv demo test test-all soak check-readme diagrams bench clean lcmtypes lcm-jar lcm-spy native native-dev test-asan
+.PHONY: .venv demo test test-all soak lint format check-readme diagrams bench clean lcmtypes lcm-jar lcm-spy native native-dev test-asan
 
 .venv: $(STAMP)
 
@@ -21,6 +21,21 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# ruff (pyproject.toml [tool.ruff]): lint and format check, zero findings; `make format` rewrites.
+# (ruff is pinned here, not in requirements.txt: adding it there would rebuild every .venv.)
+RUFF_VERSION := 0.17.5
+$(BIN)/ruff: $(STAMP)
+	$(BIN)/pip install -q ruff==$(RUFF_VERSION)
+
+lint: $(BIN)/ruff
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/python scripts/readme_layout.py --check
+
+format: $(BIN)/ruff
+	$(BIN)/ruff format .
+	$(BIN)/ruff check --fix .
 
 # Includes the long (full-form) experiment runs.
 test-all: $(STAMP)
@@ -43,15 +58,15 @@ diagrams: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/alma bench sim
 
-# LCM types: regenerate the committed Python from alma/station/lcmtypes/*.lcm (a test checks it).
+# LCM types: regenerate the committed Python from alma/station/lcm/lcmtypes/*.lcm (a test checks it).
 lcmtypes: $(STAMP)
-	$(BIN)/python -c "from alma.station.lcmtypes import generate; generate()"
+	$(BIN)/python -c "from alma.station.lcm.lcmtypes import generate; generate()"
 
 # The types as Java classes for lcm-spy (needs a JDK): out/lcmtypes/alma_lcmt.jar.
-LCM_JAR = $(shell $(BIN)/python -c "from alma.station.lcmtypes import lcm_jar; print(lcm_jar())" 2>/dev/null)
+LCM_JAR = $(shell $(BIN)/python -c "from alma.station.lcm.lcmtypes import lcm_jar; print(lcm_jar())" 2>/dev/null)
 lcm-jar: $(STAMP)
 	rm -rf out/lcmtypes
-	$(BIN)/python -c "from alma.station.lcmtypes import generate; generate('out/lcmtypes/src', 'java')"
+	$(BIN)/python -c "from alma.station.lcm.lcmtypes import generate; generate('out/lcmtypes/src', 'java')"
 	javac -nowarn -cp $(LCM_JAR) -d out/lcmtypes/classes out/lcmtypes/src/alma_lcmt/*.java
 	jar cf out/lcmtypes/alma_lcmt.jar -C out/lcmtypes/classes .
 

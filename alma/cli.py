@@ -1,4 +1,4 @@
-"""`alma` command line: list | run | diagram | bench | robot-sim | replay.  (`python -m alma` is the same.)"""
+"""`alma` command line: list | run | describe | diagram | bench | robot-sim | replay.  (`python -m alma` is the same.)"""
 
 from __future__ import annotations
 
@@ -7,27 +7,41 @@ import json
 import sys
 from pathlib import Path
 
+from pydrake.geometry import Meshcat
+
+from alma.bench.loop import bench_sim, bench_wbc
+from alma.bench.planner import bench_planner
+from alma.bench.report import bench_all, write
+from alma.campaign.command import add_command as add_campaign
+from alma.describe import describe
+from alma.diagram import build, write_diagram
+from alma.run import RunOptions, run
+from alma.scenario import (
+    ScenarioBuildError,
+    ScenarioError,
+    load_scenario,
+    resolve_scenario_path,
+    shipped_scenarios,
+)
+from alma.station.lcm import cli as lcm_cli
+from alma.station.lcm.cli import LCM_DIAGRAMS
+from alma.station.lcm.loop import LcmTimeout
+from alma.station.lcm.station import offline_lcm
+
 EXIT_USAGE = 2
 
 
 def _scenario(name: str):
-    from alma.scenario import load_scenario
-
     return load_scenario(name)
 
 
 def cmd_list(args) -> int:
-    from alma.scenario import load_scenario, shipped_scenarios
-
     for name, path in shipped_scenarios().items():
         print(f"{name:24s} {load_scenario(str(path)).description}")
     return 0
 
 
 def cmd_run(args) -> int:
-    from alma.run import RunOptions, run
-    from alma.station import lcm_cli
-
     scenario = _scenario(args.scenario)
     problem = lcm_cli.setup_run(scenario, args)
     if problem:
@@ -49,8 +63,6 @@ def cmd_run(args) -> int:
     diagram_dir = out if out and scenario.outputs.diagram else None
     meshcat = None
     if args.meshcat:
-        from pydrake.geometry import Meshcat
-
         meshcat = Meshcat()
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
     result = run(
@@ -99,15 +111,16 @@ def cmd_run(args) -> int:
     return 0
 
 
-def cmd_diagram(args) -> int:
-    from alma.diagram import build, write_diagram
-    from alma.scenario import shipped_scenarios
+def cmd_describe(args) -> int:
+    print(describe(_scenario(args.scenario)))
+    return 0
 
+
+def cmd_diagram(args) -> int:
     names = list(shipped_scenarios()) if args.all else [args.scenario]
     if not names or names == [None]:
         print("alma diagram: give a SCENARIO or --all", file=sys.stderr)
         return EXIT_USAGE
-    from alma.station.lcm_cli import LCM_DIAGRAMS
 
     jobs = [(name, args.backend or None) for name in names]
     if args.all and not args.backend:
@@ -116,8 +129,6 @@ def cmd_diagram(args) -> int:
         scenario = _scenario(name)
         lcm, label = None, scenario.name
         if (backend or scenario.backend) == "lcm":
-            from alma.station.lcm import offline_lcm
-
             lcm, label = offline_lcm(scenario.lcm.url), f"{scenario.name}_lcm"
         dot, svg = write_diagram(
             build(scenario, backend=backend, lcm=lcm).diagram, Path(args.out), label
@@ -127,8 +138,6 @@ def cmd_diagram(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from alma.bench import bench_sim, bench_wbc
-
     if args.what == "sim":
         results = bench_sim(args.scenario, args.duration, args.repeats)
     elif args.what == "wbc":
@@ -140,8 +149,6 @@ def cmd_bench(args) -> int:
         else:
             results = bench_wbc(args.ticks, args.solver, args.backend)
     elif args.what == "all":
-        from alma.bench_report import bench_all, write
-
         results = bench_all(quick=args.quick)
         print(
             write(
@@ -152,8 +159,6 @@ def cmd_bench(args) -> int:
             )
         )
     elif args.what == "planner":
-        from alma.bench_planner import bench_planner
-
         results = bench_planner(
             args.replans, tuple(args.horizons), args.trot_duration, args.foothold_calls, args.solver
         )
@@ -165,8 +170,6 @@ def cmd_bench(args) -> int:
 
 
 def make_parser() -> argparse.ArgumentParser:
-    from alma.station import lcm_cli
-
     p = argparse.ArgumentParser(
         prog="alma",
         description="ALMA on Drake: locomotion and manipulation for ANYmal B + Kinova Jaco2 "
@@ -199,6 +202,12 @@ def make_parser() -> argparse.ArgumentParser:
     )
     lcm_cli.add_run_flags(s)
     s.set_defaults(func=cmd_run)
+
+    s = sub.add_parser(
+        "describe", help="print a scenario's control hierarchy (levels, tasks, gains) and blocks"
+    )
+    s.add_argument("scenario", metavar="SCENARIO", help="shipped scenario name or YAML path")
+    s.set_defaults(func=cmd_describe)
 
     s = sub.add_parser("diagram", help="export a scenario's diagram as NAME.dot and NAME.svg")
     s.add_argument(
@@ -271,15 +280,11 @@ def make_parser() -> argparse.ArgumentParser:
 
     lcm_cli.add_commands(sub, _scenario)
 
-    from alma.campaign.command import add_command as add_campaign
-
     add_campaign(sub)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    from alma.scenario import ScenarioBuildError, ScenarioError, resolve_scenario_path
-
     args = make_parser().parse_args(argv)
     try:
         return args.func(args)
@@ -299,8 +304,6 @@ def main(argv: list[str] | None = None) -> int:
 
 def _lcm_errors() -> tuple:
     """Errors of the LCM link that deserve one line, not a traceback."""
-    from alma.station.lcm_loop import LcmTimeout
-
     return (LcmTimeout,)
 
 

@@ -8,12 +8,29 @@ import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
+from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
+from alma.control.joint_pd import JointPdController
+from alma.control.reference_source import ScriptedReferences
+from alma.control.references import PORT_SIZES
+from alma.control.wbc import model_mass_scales
+from alma.control.wbc_system import WholeBodyController
+from alma.manipulation.pose_integration import frame_index
+from alma.manipulation.wiring import add_manipulation
+from alma.planning.gamepad import GamepadCommand
+from alma.planning.system import OUTPUTS, LocomotionPlanner
+from alma.robot.model import load_robot_model
 from alma.scenario import JointPd, PassiveController, Scenario, Wbc
 from alma.station import ports
-from alma.station.sim import SimStation, make_sim_station
+from alma.station.lcm.station import connect_controller_status, make_lcm_station
+from alma.station.sim.disturbances import PushGenerator
+from alma.station.sim.grasp import GraspMonitor
+from alma.station.sim.measure import CenterOfPressureMeter, GraspWrenchMeter
+from alma.station.sim.station import SimStation, make_sim_station
+from alma.viz.overlays import LocomotionOverlay
 
 
 @dataclass
@@ -35,6 +52,9 @@ class Built:
     demand_log: object = (
         None  # VectorLogSink of the controller's τ_d before its clamp (`torque_demand`)
     )
+    robot: object = (
+        None  # the controller side's (plant, instance, RobotModel): one per diagram, injected
+    )
 
     @property
     def judged_state_log(self):
@@ -51,12 +71,8 @@ class Built:
 def make_controller(scenario: Scenario, model):
     c = scenario.controller
     if isinstance(c, JointPd):
-        from alma.control.joint_pd import JointPdController
-
         return JointPdController(c)
     if isinstance(c, Wbc):
-        from alma.control.wbc_system import WholeBodyController
-
         return WholeBodyController(c)
     if isinstance(c, PassiveController):
         source = ConstantVectorSource([0.0] * model.n_joints)
@@ -73,10 +89,8 @@ def controller_mass_scales(scenario: Scenario) -> dict | None:
     contact-force estimator too."""
     if not isinstance(scenario.controller, Wbc):
         return None
-    from alma.control.wbc import model_mass_scales
-    from alma.robot.model import load_robot_model
 
-    return model_mass_scales(load_robot_model()[0], scenario.controller)
+    return model_mass_scales(load_robot_model()[0], scenario.controller)  # (the cached model)
 
 
 def build(
@@ -85,6 +99,7 @@ def build(
     """The scenario's diagram on the `backend` station ("sim" or "lcm"; default: the scenario's).
     `lcm`: the DrakeLcm the lcm station talks on (default: one on `scenario.lcm.url`)."""
     backend = backend or scenario.backend
+    robot = load_robot_model()  # the controller side's one model of the robot, injected below
     builder = DiagramBuilder()
     station = _make_station(scenario, backend, meshcat, lcm)
     builder.AddNamedSystem("station", station.diagram)
@@ -114,16 +129,12 @@ def build(
     logs, references, manip = {}, None, None
     if isinstance(scenario.controller, Wbc):
         references, logs, manip = _wire_wbc(
-            builder, scenario, station, controller, period, meshcat, gamepad
+            builder, scenario, station, controller, period, robot, meshcat, gamepad
         )
     if backend == "lcm":
-        from alma.station.lcm import connect_controller_status
-
         connect_controller_status(builder, station, controller)
     forces = list(manip.force_sources) if manip is not None else []  # sim only: the human's pull
     if scenario.pushes and station.plant is not None:  # sim only: robot-sim applies them over LCM
-        from alma.station.disturbances import PushGenerator
-
         pusher = builder.AddSystem(PushGenerator(station.plant, scenario.pushes))
         forces.append(pusher.GetOutputPort("spatial_forces"))
     _connect_applied_forces(builder, station, forces)
@@ -131,8 +142,6 @@ def build(
     if getattr(station, "grasps", None) and any(
         g.engage_distance > 0 or g.force_limit > 0 for g in station.grasps
     ):
-        from alma.manipulation.grasp import GraspMonitor
-
         monitors.append(GraspMonitor(station.plant, station.grasps))
     for obj in scenario.scene_objects:
         if (
@@ -178,6 +187,7 @@ def build(
         monitors,
         true_log,
         demand_log,
+        robot,
     )
 
 
@@ -189,7 +199,6 @@ def _connect_applied_forces(builder, station, sources) -> None:
     if len(sources) == 1:
         builder.Connect(sources[0], port)
         return
-    from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
 
     mux = builder.AddSystem(ExternallyAppliedSpatialForceMultiplexer(len(sources)))
     mux.set_name("applied_force_mux")
@@ -207,7 +216,6 @@ def _make_station(scenario: Scenario, backend: str, meshcat, lcm):
                 "the lcm backend has no scene to draw: watch the robot with "
                 "`alma robot-sim --meshcat` or play a log with `alma replay`"
             )
-        from alma.station.lcm import make_lcm_station
 
         return make_lcm_station(scenario, lcm)
     raise ValueError(f"backend {backend!r} is not available (known: sim, lcm)")
@@ -215,8 +223,6 @@ def _make_station(scenario: Scenario, backend: str, meshcat, lcm):
 
 def _grasp_meter(builder, station, obj, period):
     """Ground truth of the wrench a grasped, world-welded object exerts on the gripper."""
-    from alma.station.measure import GraspWrenchMeter
-
     plant = station.plant
     instance = next(
         plant.GetModelInstanceByName(n)
@@ -244,8 +250,6 @@ def _grasp_meter(builder, station, obj, period):
 
 def _cop_meter(builder, station, period):
     """Ground truth: the centre of pressure of the feet's contacts (`CenterOfPressureMeter`)."""
-    from alma.station.measure import CenterOfPressureMeter
-
     plant, model = station.plant, station.model
     feet = [
         plant.GetFrameByName(model.foot_frames[leg], station.robot).body() for leg in model.legs
@@ -261,27 +265,20 @@ def _cop_meter(builder, station, period):
 
 
 def _instance_names(plant):
-    from pydrake.multibody.tree import ModelInstanceIndex
-
     return [
         plant.GetModelInstanceName(ModelInstanceIndex(i))
         for i in range(plant.num_model_instances())
     ]
 
 
-def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, gamepad=False):
+def _wire_wbc(builder, scenario, station, controller, period, robot, meshcat=None, gamepad=False):
     """Scripted references (if any) into the WBC; logs of references and WBC outputs."""
-    from alma.control.reference_source import ScriptedReferences
-    from alma.control.references import PORT_SIZES
-
     references = pad = None
     scales = controller_mass_scales(scenario)
     if gamepad and meshcat is None:
         raise ValueError("the gamepad is read from the Meshcat page: use it with --meshcat")
     if scenario.locomotion is not None:
-        from alma.planning.system import OUTPUTS, LocomotionPlanner
-
-        references = builder.AddSystem(LocomotionPlanner(scenario.locomotion, scales))
+        references = builder.AddSystem(LocomotionPlanner(scenario.locomotion, scales, robot))
         builder.Connect(
             station.diagram.GetOutputPort(ports.ESTIMATED_STATE),
             references.GetInputPort("estimated_state"),
@@ -293,20 +290,18 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
                 station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
                 references.GetInputPort("measured_joint_torques"),
             )
-        manip = _add_manipulation(builder, scenario, station, controller, period, references)
+        manip = _add_manipulation(builder, scenario, station, controller, period, references, robot)
         for name in OUTPUTS:
             if manip is None or name not in manip.owned:
                 builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
         if meshcat is not None:
-            from alma.viz.overlays import LocomotionOverlay
-
-            builder.AddSystem(LocomotionOverlay(meshcat, references, station.visualizer))
+            overlay = builder.AddSystem(LocomotionOverlay(meshcat, references, station.visualizer))
+            builder.Connect(
+                references.GetOutputPort("runtime"), overlay.GetInputPort("planner_runtime")
+            )
         if gamepad:
-            from alma.planning.gamepad import GamepadCommand
-
             names = references.gait_names
             walk = scenario.locomotion.gait if scenario.locomotion.gait != "stand" else "trot"
-            from alma.manipulation.pose_integration import frame_index
 
             frame0 = frame_index(scenario.gripper.frame) if scenario.gripper is not None else 0
             pad = builder.AddSystem(
@@ -327,19 +322,16 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
             station.diagram.GetOutputPort(ports.ESTIMATED_STATE),
             references.GetInputPort("estimated_state"),
         )
-        manip = _add_manipulation(builder, scenario, station, controller, period, references)
+        manip = _add_manipulation(builder, scenario, station, controller, period, references, robot)
         for name in PORT_SIZES:
             if manip is None or name not in manip.owned:
                 builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
     else:
-        manip = _add_manipulation(builder, scenario, station, controller, period, None)
+        manip = _add_manipulation(builder, scenario, station, controller, period, None, robot)
     if gamepad and manip is not None and manip.gripper is not None and manip.door is None:
         # arm mode of the gamepad (button B) drives the gripper reference's twist, X its frame
-        from alma.manipulation.pose_integration import frame_index
 
         if pad is None:
-            from alma.planning.gamepad import GamepadCommand
-
             pad = builder.AddSystem(
                 GamepadCommand(meshcat, (0, 0), gripper_frame=frame_index(scenario.gripper.frame))
             )
@@ -372,12 +364,11 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
     return references, logs, manip
 
 
-def _add_manipulation(builder, scenario, station, controller, period, references):
+def _add_manipulation(builder, scenario, station, controller, period, references, robot):
     """The scenario's manipulation systems (`alma/manipulation/wiring.py`), or None without any."""
     blocks = ("gripper", "contact_estimation", "force_walking", "door_opening", "human")
     if all(getattr(scenario, b) is None for b in blocks):
         return None
-    from alma.manipulation.wiring import add_manipulation
 
     return add_manipulation(
         builder,
@@ -387,6 +378,7 @@ def _add_manipulation(builder, scenario, station, controller, period, references
         period,
         getattr(references, "gait_names", None),
         controller_mass_scales(scenario),
+        robot,
     )
 
 

@@ -7,12 +7,18 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
+from alma.common.realtime import freeze_heap
 from alma.diagram import build, write_diagram
-from alma.metrics import compute_metrics, estimate_error_metrics
-from alma.realtime import freeze_heap
+from alma.metrics.cop import cop_metrics
+from alma.metrics.locomotion import compute_locomotion_metrics
+from alma.metrics.manipulation import compute_manipulation_metrics
+from alma.metrics.state import compute_metrics, estimate_error_metrics
+from alma.metrics.wbc import compute_wbc_metrics
 from alma.scenario import Scenario, ScenarioBuildError
+from alma.station.lcm.loop import run_lcm
 from alma.viz.replay import frame_robot, write_replay
 
 
@@ -40,19 +46,11 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
     options = options or RunOptions()
     meshcat = options.meshcat
     if meshcat is None and options.record is not None:
-        from pydrake.geometry import Meshcat
-
         meshcat = Meshcat()
     try:
         built = build(scenario, meshcat=meshcat, gamepad=options.gamepad)
-    except (
-        ValueError,
-        TypeError,
-        KeyError,
-        IndexError,
-        RuntimeError,
-    ) as e:  # what the scenario asked for
-        raise ScenarioBuildError(e) from e
+    except (ValueError, TypeError, KeyError, IndexError, RuntimeError) as e:
+        raise ScenarioBuildError(e) from e  # what the scenario asked for, refused while building
     simulator = Simulator(built.diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     for monitor in built.monitors:  # sim-only grasps (engage on reach, slip on overload)
@@ -68,15 +66,11 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
     context = simulator.get_mutable_context()
     lcm_metrics = {}
     if getattr(built.station, "is_lcm", False):  # the robot is over LCM: its messages clock the run
-        from alma.station.lcm_loop import run_lcm
-
         wall, lcm_metrics = run_lcm(built, simulator, duration)
     else:
         try:
             simulator.Initialize()
-        except (
-            RuntimeError
-        ) as e:  # a scene the plant cannot start from (a payload 1 km from the gripper)
+        except RuntimeError as e:  # a scene the plant cannot start from (a payload 1 km away)
             raise ScenarioBuildError(e) from e
         freeze_heap()
         start = time.perf_counter()
@@ -102,21 +96,13 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
         estimate = built.state_log.FindLog(context).data()
         metrics.update(estimate_error_metrics(built.station.model, judged.data(), estimate))
     if built.logs:
-        from alma.metrics_wbc import compute_wbc_metrics
-
         metrics.update(compute_wbc_metrics(built, context))
     if scenario.locomotion is not None:
-        from alma.metrics_locomotion import compute_locomotion_metrics
-
         metrics.update(compute_locomotion_metrics(scenario, judged.sample_times(), judged.data()))
         if "cop" in built.logs:
-            from alma.metrics_cop import cop_metrics
-
             metrics.update(cop_metrics(built, context))
-        metrics.update(built.references.core.diag.summary())
+        metrics.update(built.references.diagnostics(context))
     if built.manipulation is not None:
-        from alma.metrics_manipulation import compute_manipulation_metrics
-
         metrics.update(compute_manipulation_metrics(scenario, built, context))
     metrics.update(lcm_metrics)
     metrics["scenario"] = scenario.name

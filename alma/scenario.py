@@ -15,10 +15,11 @@ import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_load, yaml_load_typed
+from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 
+from alma.control.joint_pd_config import JointPd  # noqa: F401 - part of the scenario schema
 from alma.control.reference_plan import ReferencePlan
 from alma.control.wbc_config import TaskGains, Wbc  # noqa: F401 - part of the scenario schema
 from alma.manipulation.config import (  # noqa: F401 - part of the scenario schema
@@ -26,14 +27,15 @@ from alma.manipulation.config import (  # noqa: F401 - part of the scenario sche
     DoorOpeningConfig,
     ForceWalkingConfig,
     GripperReferenceConfig,
+    manipulation_problems,
 )
-from alma.manipulation.door_model import DoorModel
-from alma.manipulation.human import HumanPull
 from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - part of the schema
 from alma.scenario_checks import raw_shape_problems, scenario_problems
-from alma.station.disturbances import Push
-from alma.station.lcm_config import LcmConfig
-from alma.station.sensing import Sensing
+from alma.station.lcm.config import LcmConfig
+from alma.station.sim.disturbances import Push
+from alma.station.sim.door_model import DoorModel
+from alma.station.sim.human import HumanPull
+from alma.station.sim.sensing import Sensing
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
@@ -117,24 +119,6 @@ class SceneObject:
 
 
 @dataclass
-class JointPd:
-    """Joint-space PD about the nominal pose + gravity compensation through the stance feet.
-
-    τ = Kp (q_j* − q_j) − Kd q̇_j + τ_g,  τ_g = g_j − J_c,jᵀ λ_g,  J_c,bᵀ λ_g = g_b (min-norm λ_g).
-    Leg gains are given directly (the legs carry the body); arm gains follow from a natural
-    frequency and damping ratio on each joint's own inertia M_ii at the nominal pose
-    (Kp = M_ii ω², Kd = 2ζω M_ii), which keeps the light wrist stable at the sample rate.
-    """
-
-    rate_hz: float = 400.0
-    kp_leg: float = 300.0
-    kd_leg: float = 8.0
-    arm_frequency_hz: float = 6.0
-    arm_damping_ratio: float = 0.9
-    gravity_compensation: bool = True
-
-
-@dataclass
 class PassiveController:
     """Zero torques (the robot collapses): a baseline for tests and benchmarks."""
 
@@ -184,7 +168,7 @@ class Scenario:
     human: typing.Optional[HumanPull] = None
     outputs: Outputs = field(default_factory=Outputs)
     # Where the robot is: "sim" (a MultibodyPlant in this process) or "lcm" (over LCM, e.g. a
-    # real robot's bridge or `alma robot-sim`); `lcm` configures the link (`station/lcm_config.py`).
+    # real robot's bridge or `alma robot-sim`); `lcm` configures the link (`station/lcm/config.py`).
     backend: str = "sim"
     lcm: LcmConfig = field(default_factory=LcmConfig)
     # Acceptance thresholds for `fell` in metrics.
@@ -341,7 +325,6 @@ def _check_values(s: Scenario, source: str) -> None:
         )
     if s.locomotion is not None and not isinstance(s.controller, Wbc):
         problems.append(("locomotion", "needs the whole-body controller (`controller: !Wbc`)"))
-    from alma.manipulation.config import manipulation_problems
 
     problems += manipulation_problems(s)
     if any(
@@ -397,7 +380,7 @@ def _locate(schema, raw, prefix: str) -> tuple[str, str]:
                     return where, why
         default = getattr(defaults, key)
         wrapper = dataclasses.make_dataclass(
-            "_Field", [("x", sub, field(default_factory=lambda: default))]
+            "_Field", [("x", sub, field(default_factory=lambda d=default: d))]
         )
         try:
             yaml_load_typed(schema=wrapper, data=_dump({"x": value}))
@@ -437,6 +420,4 @@ def _dict_value_dataclass(hint):
 
 
 def _dump(value) -> str:
-    from pydrake.common.yaml import yaml_dump
-
     return yaml_dump(value)

@@ -41,7 +41,7 @@ def block_problems(s) -> list[Problem]:
 
 def name_problems(s) -> list[Problem]:
     """Names against the registries (the WBC's tasks, the gaits, the solvers, the robot)."""
-    from alma.control.qp_backends import BACKENDS
+    from alma.common.qp import BACKENDS
     from alma.control.wbc_config import TASK_NAMES, Wbc
     from alma.planning.gait import STANDARD_LIFTOFF_PHASES
 

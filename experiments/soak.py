@@ -30,8 +30,8 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from alma.diagram import build
 from alma.manipulation.config import GripperReferenceConfig
-from alma.metrics import compute_metrics
-from alma.metrics_wbc import compute_wbc_metrics
+from alma.metrics.state import compute_metrics
+from alma.metrics.wbc import compute_wbc_metrics
 from alma.planning.config import VelocityCommand
 from alma.scenario import load_scenario
 

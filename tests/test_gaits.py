@@ -92,7 +92,7 @@ def _pace_phases(lead_in=0.4):
 
 def _solve(phases):
     from alma.planning.com_planner import ComPlanner
-    from alma.planning.locomotion import com_planner_params
+    from alma.planning.planner_params import com_planner_params
     from alma.planning.zmp import planned_zmp_violations
 
     planner = ComPlanner(com_planner_params(Locomotion(), "fixed"))
@@ -161,7 +161,8 @@ def test_swing_leaves_and_reaches_the_ground_at_the_requested_speeds():
 
 # ------------------------------------------------------------------ configuration
 def test_gait_parameters_resolution_and_validation():
-    from alma.planning.locomotion import LocomotionCore, com_planner_params
+    from alma.planning.locomotion import LocomotionCore
+    from alma.planning.planner_params import com_planner_params
 
     cfg = Locomotion(
         gait="pace",
@@ -206,7 +207,7 @@ def test_gait_parameters_resolution_and_validation():
 
 # ------------------------------------------------------------------ metrics
 def test_flight_metrics_from_foot_clearance(robot):
-    from alma.metrics_locomotion import flight_metrics
+    from alma.metrics.locomotion import flight_metrics
 
     plant, _, model = robot
     q = model.q_nominal.copy()
@@ -237,7 +238,7 @@ def _foot(plant, model, q, leg):
 
 def test_velocity_metric_uses_whole_gait_cycles():
     """A pace sways +-4 cm: a mean over a non-integer number of cycles would be biased."""
-    from alma.metrics_locomotion import compute_locomotion_metrics
+    from alma.metrics.locomotion import compute_locomotion_metrics
     from alma.scenario import Scenario
 
     # the next command comes after the end of the run (a shortened run): cut at the run's end
@@ -323,7 +324,7 @@ def test_pronk_full():
 
 
 def _check_switches(r, expected):
-    core = r.built.references.core
+    core = r.built.references.runtime(r.simulator.get_context())
     log = core.schedule.switch_log
     assert [(e.from_gait, e.to_gait) for e in log] == expected
     times = r.built.logs["contact_state"].FindLog(r.simulator.get_context()).sample_times()
@@ -349,7 +350,7 @@ def test_gait_transitions_short():
 @pytest.mark.slow
 def test_gait_transitions_full():
     r = run_scenario("gait_transitions")
-    m = check_run(r, v_rms=0.027)  # measured 0.0094 m/s (README)
+    check_run(r, v_rms=0.027)  # measured 0.0094 m/s (README)
     _check_switches(
         r,
         [

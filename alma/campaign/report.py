@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 
 from alma.campaign.runner import TrialResult
@@ -153,10 +155,7 @@ def write_report(out: Path, results: list[TrialResult], env: Envelope, meta: dic
 
 
 def _plots(out: Path, results: list[TrialResult], env: Envelope) -> list[Path]:
-    import matplotlib
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     if not results:
         return []

@@ -41,9 +41,12 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
+from alma.common.layouts import DOOR_COMMANDS, DOOR_SCALARS, DOOR_STATE
+from alma.common.so3 import log_so3, yaw_from_matrix, yaw_from_wxyz
 from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
-from alma.manipulation.config import stand_walk_indices
-from alma.manipulation.pose_integration import pose_exp, pose_log, rotation_log
+from alma.manipulation.pose_integration import pose_exp, pose_from_vector, pose_log
+from alma.planning.gait import stand_walk_indices
+from alma.robot.model import load_robot_model
 
 WAIT, APPROACH, CLOSING, PUSH, GAVE_UP = 0, 1, 2, 3, 4
 WALK_NOT_YET, WALKING, WALKED = 0, 1, 2
@@ -54,7 +57,7 @@ SERVO_NEAR_M = 0.02  # the tracking offset is learnt once the reference is this 
 def door_angle(R_WG: np.ndarray, R_WG0: np.ndarray) -> float:
     """θ̂: the gripper's rotation about the world vertical since the grasp."""
     M = np.asarray(R_WG) @ np.asarray(R_WG0).T
-    return math.atan2(M[1, 0], M[0, 0])
+    return yaw_from_matrix(M)
 
 
 def push_direction(d0: np.ndarray, theta: float) -> np.ndarray:
@@ -173,7 +176,7 @@ class DoorOpeningCore:
         """The approach twist and the grasp check (APPROACH ⇄ CLOSING → PUSH); `s` is updated."""
         c = self.config
         X_T = self.approach_target(s)
-        e_R = rotation_log(X_T.rotation().matrix() @ X_ref.rotation().matrix().T)
+        e_R = log_so3(X_T.rotation().matrix() @ X_ref.rotation().matrix().T)
         e_p = X_T.translation() - X_ref.translation()
         twist = np.concatenate(
             [
@@ -282,56 +285,38 @@ STATUS = (
     "walked_m",
     "push_start_s",
 )
-_SCALARS = (
-    "phase",
-    "t_phase",
-    "theta",
-    "force",
-    "integral",
-    "v_des",
-    "v_along",
-    "walk",
-    "walked",
-    "t_push",
-    "line_integral",
-    "t_approach",
-)
-_R0 = slice(len(_SCALARS) + 3, len(_SCALARS) + 12)  # R_WG0, after the walk origin
-_OFFSET = slice(_R0.stop, _R0.stop + 6)
-_ERROR = slice(_OFFSET.stop, _OFFSET.stop + 7)  # [has error, error (6)]
-_OUT = _ERROR.stop  # where the commands start in the state vector
+_SCALARS = DOOR_SCALARS
 _STATUS_ROWS = [
-    _SCALARS.index(n)
+    DOOR_STATE.index(n)
     for n in ("phase", "theta", "force", "v_des", "v_along", "walk", "walked", "t_push")
 ]
+_OUT = DOOR_STATE.size  # the commands (`DOOR_COMMANDS`) follow the DoorState in the state vector
 
 
 def pack_state(s: DoorState) -> np.ndarray:
     """The DoorState as the LeafSystem's discrete state (before the commands)."""
     R0 = s.R_WG0 if s.R_WG0 is not None else np.eye(3)
     has_error = s.error is not None
-    return np.concatenate(
-        [
-            [float(getattr(s, n)) for n in _SCALARS],
-            s.walk_origin,
-            np.ravel(R0),
-            s.offset,
-            [float(has_error)],
-            s.error if has_error else np.zeros(6),
-        ]
+    return DOOR_STATE.pack(
+        **{n: float(getattr(s, n)) for n in _SCALARS},
+        walk_origin=s.walk_origin,
+        R_WG0=np.ravel(R0),
+        offset=s.offset,
+        has_error=float(has_error),
+        error=s.error if has_error else np.zeros(6),
     )
 
 
 def unpack_state(x: np.ndarray) -> DoorState:
-    v = dict(zip(_SCALARS, (float(a) for a in x[: len(_SCALARS)])))
+    v = dict(zip(_SCALARS, (float(a) for a in x[DOOR_STATE["scalars"]])))
     v["phase"], v["walk"] = int(v["phase"]), int(v["walk"])
-    n = len(_SCALARS)
+    L = DOOR_STATE
     return DoorState(
         **v,
-        walk_origin=tuple(float(a) for a in x[n : n + 3]),
-        R_WG0=x[_R0].reshape(3, 3).copy(),
-        offset=x[_OFFSET].copy(),
-        error=x[_ERROR][1:].copy() if x[_ERROR][0] > 0.5 else None,
+        walk_origin=tuple(float(a) for a in x[L["walk_origin"]]),
+        R_WG0=x[L["R_WG0"]].reshape(3, 3).copy(),
+        offset=x[L["offset"]].copy(),
+        error=x[L["error"]].copy() if x[L.index("has_error")] > 0.5 else None,
     )
 
 
@@ -341,31 +326,26 @@ class DoorOpening(LeafSystem):
     GripperReference; `base_velocity_command` (3), `gait_command` (1) for the planner; `status`
     (the `STATUS` names)."""
 
-    def __init__(self, config, X_WH: RigidTransform, gait_names):
+    def __init__(self, config, X_WH: RigidTransform, gait_names, robot=None):
         super().__init__()
         self.set_name("door_opening")
         self.core = DoorOpeningCore(config, X_WH)
         self._gaits = stand_walk_indices("door_opening", config, gait_names)
-        from alma.robot.model import load_robot_model
 
-        plant, _, model = load_robot_model()
+        plant, _, model = robot or load_robot_model()  # the diagram's (plant, instance, model)
         self._plant, self._model = plant, model
         self._fk = plant.CreateDefaultContext()
         self._G = plant.GetFrameByName(model.gripper_frame)
         self._x = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
         self._ref = self.DeclareVectorInputPort("gripper_ref", 19)
-        # pack_state(DoorState) + outputs [twist (6), mode, wrench (6), velocity (3), gait]
-        self._state = self.DeclareDiscreteState(_OUT + 17)
+        # pack_state(DoorState) (`DOOR_STATE`), then the outputs (`DOOR_COMMANDS`)
+        self._state = self.DeclareDiscreteState(_OUT + DOOR_COMMANDS.size)
         self.DeclareInitializationDiscreteUpdateEvent(self._init)
         self.DeclarePeriodicDiscreteUpdateEvent(self.core.dt, 0.0, self._update)
         ticket = {self.discrete_state_ticket(self._state)}
-        for name, sl in (
-            ("twist_command", slice(_OUT, _OUT + 6)),
-            ("mode_command", slice(_OUT + 6, _OUT + 7)),
-            ("wrench_command", slice(_OUT + 7, _OUT + 13)),
-            ("base_velocity_command", slice(_OUT + 13, _OUT + 16)),
-            ("gait_command", slice(_OUT + 16, _OUT + 17)),
-        ):
+        for name in DOOR_COMMANDS.names:
+            block = DOOR_COMMANDS[name]
+            sl = slice(_OUT + block.start, _OUT + block.stop)
             self.DeclareVectorOutputPort(
                 name,
                 sl.stop - sl.start,
@@ -383,9 +363,9 @@ class DoorOpening(LeafSystem):
         return context.get_discrete_state(self._state).get_value()
 
     def _init(self, context, state):
-        x = np.zeros(_OUT + 17)
+        x = np.zeros(_OUT + DOOR_COMMANDS.size)
         x[:_OUT] = pack_state(DoorState())
-        x[_OUT + 16] = self._gaits[0]
+        x[_OUT + DOOR_COMMANDS.index("gait_command")] = self._gaits[0]
         state.get_mutable_vector(self._state).SetFromVector(x)
 
     def _update(self, context, state):
@@ -399,23 +379,23 @@ class DoorOpening(LeafSystem):
         X_WG = self._G.CalcPoseInWorld(self._fk)
         v_WG = self._G.CalcSpatialVelocityInWorld(self._fk).translational()
         ref = self._ref.Eval(context)
-        from alma.manipulation.pose_integration import pose_from_vector
 
         X_ref = pose_from_vector(ref[:7]) if np.all(np.isfinite(ref[:7])) else X_WG
         q = X[: m.nq]
-        from alma.manipulation.force_walking import base_yaw
 
         s, cmd = self.core.step(
-            s, context.get_time(), X_ref, X_WG, v_WG, (q[4], q[5], base_yaw(q[0:4]))
+            s, context.get_time(), X_ref, X_WG, v_WG, (q[4], q[5], yaw_from_wxyz(q[0:4]))
         )
         out = np.concatenate(
             [
                 pack_state(s),
-                cmd.twist,
-                [cmd.mode],
-                cmd.wrench,
-                cmd.base_velocity,
-                [self._gaits[int(cmd.walk_gait)]],
+                DOOR_COMMANDS.pack(
+                    twist_command=cmd.twist,
+                    mode_command=cmd.mode,
+                    wrench_command=cmd.wrench,
+                    base_velocity_command=cmd.base_velocity,
+                    gait_command=self._gaits[int(cmd.walk_gait)],
+                ),
             ]
         )
         state.get_mutable_vector(self._state).SetFromVector(out)

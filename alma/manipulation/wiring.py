@@ -23,11 +23,25 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
 from alma.control.references import GRIPPER_WRENCH
+from alma.manipulation.config import (
+    ContactEstimationConfig,
+    GripperReferenceConfig,
+    manipulation_problems,
+)
+from alma.manipulation.contact_estimation import ContactForceEstimator
+from alma.manipulation.door import DoorOpening
+from alma.manipulation.force_walking import ForceTriggeredWalking
+from alma.manipulation.gripper_reference import GripperReference
+from alma.manipulation.gripper_trajectory import GripperTrajectory
 from alma.station import ports
+from alma.station.sim.ground_truth import BodyPoseMeter, FootContactForceMeter
+from alma.station.sim.human import HumanPuller
 
 GRIPPER_PORTS = ("gripper_ref", "gripper_wrench_ref", "gripper_mode")
 
@@ -86,19 +100,40 @@ class Manipulation:
                 references.GetOutputPort("contact_state"), self.merge.GetInputPort("contact_state")
             )
         drivers = [s for s in (self.walker, self.door) if s is not None]
-        if len(drivers) > 1:
-            raise ValueError("force_walking and door_opening both drive the base: use one")
-        if drivers:
-            if references is None or not references.HasInputPort("base_velocity_command"):
-                raise ValueError(
-                    "force_walking / door_opening need the locomotion planner (`locomotion:`)"
-                )
+        if drivers:  # (one at most, with a locomotion planner: `manipulation_problems`)
             for name in ("base_velocity_command", "gait_command"):
                 b.Connect(drivers[0].GetOutputPort(name), references.GetInputPort(name))
         if self.merge is not None:
             logs["contact_state"] = _log(
                 b, self.merge.GetOutputPort("contact_state"), self.period, "contact_state"
             )
+
+
+def gripper_trajectory(config: GripperReferenceConfig) -> GripperTrajectory | None:
+    """The planned trajectory of a `gripper:` block (None without waypoints)."""
+    if not config.waypoints:
+        return None
+    return GripperTrajectory.from_waypoints(
+        config.waypoints, config.waypoints_frame, config.waypoints_relative
+    )
+
+
+def make_gripper_reference(
+    config: GripperReferenceConfig, rate_hz: float, robot=None
+) -> GripperReference:
+    return GripperReference(
+        rate_hz, frame=config.frame, trajectory=gripper_trajectory(config), robot=robot
+    )
+
+
+def make_contact_estimator(
+    config: ContactEstimationConfig, plant_time_step: float, mass_scales: dict | None = None
+) -> ContactForceEstimator:
+    """`rate_hz` 0: the plant's step (1/time_step)."""
+    rate = config.rate_hz if config.rate_hz > 0 else 1.0 / plant_time_step
+    return ContactForceEstimator(
+        rate, config.gain, tuple(config.contacts), config.always_gripper, mass_scales
+    )
 
 
 def _log(builder, port, period, name):
@@ -115,15 +150,22 @@ def add_manipulation(
     period: float,
     gait_names=None,
     mass_scales: dict | None = None,
+    robot=None,
 ) -> Manipulation:
     """Adds the scenario's manipulation systems (see the module docstring); their logs are in
     `Manipulation.logs`. `gait_names`: the planner's (for the walking behaviours' gait commands);
-    `mass_scales`: the controller side's model errors (`diagram.controller_mass_scales`)."""
+    `mass_scales`: the controller side's model errors (`diagram.controller_mass_scales`);
+    `robot`: the diagram's one (plant, instance, RobotModel) of the controller side."""
+    problems = manipulation_problems(scenario)  # the one statement of the blocks' rules
+    if problems:
+        raise ValueError("; ".join(f"{where}: {why}" for where, why in problems))
     m = Manipulation(builder=builder, station=station, period=period)
     state = station.diagram.GetOutputPort(ports.ESTIMATED_STATE)
     plant = station.plant
     if scenario.gripper is not None:
-        m.gripper = builder.AddSystem(scenario.gripper.make(scenario.controller.rate_hz))
+        m.gripper = builder.AddSystem(
+            make_gripper_reference(scenario.gripper, scenario.controller.rate_hz, robot)
+        )
         builder.Connect(state, m.gripper.GetInputPort("estimated_state"))
         for name in GRIPPER_PORTS:
             builder.Connect(m.gripper.GetOutputPort(name), controller.GetInputPort(name))
@@ -138,7 +180,9 @@ def add_manipulation(
         m.owned = set(GRIPPER_PORTS) | {"contact_state"}
     if scenario.contact_estimation is not None:
         m.estimator = builder.AddSystem(
-            scenario.contact_estimation.make(scenario.plant.time_step, mass_scales)
+            make_contact_estimator(
+                scenario.contact_estimation, scenario.plant.time_step, mass_scales
+            )
         )
         builder.Connect(state, m.estimator.GetInputPort("estimated_state"))
         builder.Connect(
@@ -153,8 +197,6 @@ def add_manipulation(
             builder, m.estimator.GetOutputPort("contact_forces"), period, "estimated_contact_forces"
         )
         if plant is not None:
-            from alma.manipulation.ground_truth import FootContactForceMeter
-
             feet = builder.AddSystem(FootContactForceMeter(plant, station.model, station.robot))
             builder.Connect(
                 station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS),
@@ -164,11 +206,9 @@ def add_manipulation(
                 builder, feet.GetOutputPort("foot_forces"), period, "true_foot_forces"
             )
     if scenario.force_walking is not None:
-        if m.estimator is None:
-            raise ValueError(
-                "force_walking needs contact_estimation (it walks on the estimated gripper force)"
-            )
-        m.walker = builder.AddSystem(scenario.force_walking.make(gait_names))
+        m.walker = builder.AddSystem(
+            ForceTriggeredWalking(scenario.force_walking, gait_names, robot)
+        )
         builder.Connect(
             m.estimator.GetOutputPort("contact_forces"), m.walker.GetInputPort("contact_forces")
         )
@@ -183,10 +223,8 @@ def add_manipulation(
             "base_velocity_command",
         )
     if scenario.door_opening is not None:
-        if m.gripper is None:
-            raise ValueError("door_opening needs the gripper reference (`gripper:`)")
         m.door = builder.AddSystem(
-            scenario.door_opening.make(handle_pose(scenario, station), gait_names)
+            DoorOpening(scenario.door_opening, handle_pose(scenario, station), gait_names, robot)
         )
         builder.Connect(state, m.door.GetInputPort("estimated_state"))
         builder.Connect(m.gripper.GetOutputPort("gripper_ref"), m.door.GetInputPort("gripper_ref"))
@@ -209,8 +247,6 @@ def handle_pose(scenario, station):
     """X_WH, the handle's grasp frame as placed in the scene: what the behaviour is told."""
     c = scenario.door_opening
     if c.handle_pose:
-        from pydrake.math import RigidTransform, RollPitchYaw
-
         if len(c.handle_pose) != 6:
             raise ValueError("door_opening.handle_pose: needs [x, y, z, roll, pitch, yaw (deg)]")
         return RigidTransform(RollPitchYaw(np.radians(c.handle_pose[3:])), c.handle_pose[:3])
@@ -222,8 +258,6 @@ def handle_pose(scenario, station):
 
 
 def _instance(plant, name: str):
-    from pydrake.multibody.tree import ModelInstanceIndex
-
     for i in range(plant.num_model_instances()):
         if plant.GetModelInstanceName(ModelInstanceIndex(i)).startswith(f"{name}::"):
             return ModelInstanceIndex(i)
@@ -233,8 +267,6 @@ def _instance(plant, name: str):
 def _add_sim_parts(m: Manipulation, builder, scenario, station, period: float) -> None:
     plant = station.plant
     if scenario.human is not None:
-        from alma.manipulation.human import HumanPuller
-
         instance = _instance(plant, scenario.human.object)
         body = plant.get_body(plant.GetBodyIndices(instance)[0])
         m.human = builder.AddSystem(HumanPuller(plant, body, scenario.human))
@@ -244,7 +276,6 @@ def _add_sim_parts(m: Manipulation, builder, scenario, station, period: float) -
         )
         m.force_sources.append(m.human.GetOutputPort("spatial_forces"))
         m.logs["human"] = _log(builder, m.human.GetOutputPort("hand"), period, "human")
-    from alma.manipulation.ground_truth import BodyPoseMeter
 
     for obj in scenario.scene_objects:
         instance = _instance(plant, obj.name)

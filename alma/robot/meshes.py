@@ -13,6 +13,7 @@ import re
 import tempfile
 from pathlib import Path
 
+import fast_simplification
 import numpy as np
 import trimesh
 
@@ -62,8 +63,6 @@ def _colour(mesh: trimesh.Trimesh) -> np.ndarray:
 
 def _decimate(mesh: trimesh.Trimesh, target_faces: int) -> trimesh.Trimesh:
     """Quadric decimation to about `target_faces`, keeping colour and (mapped) UVs."""
-    import fast_simplification
-
     if len(mesh.faces) <= target_faces or target_faces < 4:
         return mesh
     points = np.ascontiguousarray(mesh.vertices, dtype=np.float64)

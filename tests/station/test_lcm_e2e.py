@@ -24,9 +24,9 @@ import pytest
 
 from alma.run import RunOptions, run
 from alma.scenario import load_scenario
-from alma.station.lcm_config import DEFAULT_LCM_URL
-from alma.station.lcm_relay import LossyRelay, PythonLcm
-from alma.station.lcmtypes import controller_status_t, joint_command_t, robot_state_t
+from alma.station.lcm.config import DEFAULT_LCM_URL
+from alma.station.lcm.lcmtypes import controller_status_t, joint_command_t, robot_state_t
+from alma.station.lcm.relay import LossyRelay, PythonLcm
 from tests.station.realtime_margin import RATES, direct_real_time_factor, rate_for, skip_reason
 
 DURATION = 6.0  # s of controlled standing with the gripper circle (≥ 5 s)
@@ -311,7 +311,7 @@ def test_lossy_link_still_stands_and_a_killed_controller_leaves_the_robot_dampin
     try:
         with processes(tmp_path) as start:
             # (durations bound how long a process can outlive a crashed test run)
-            robot = start(
+            start(
                 "robot-sim",
                 *_alma(
                     "robot-sim",
@@ -320,8 +320,6 @@ def test_lossy_link_still_stands_and_a_killed_controller_leaves_the_robot_dampin
                     robot_prefix,
                     "--duration",
                     "30",
-                    "--summary",
-                    str(summary_file),
                 ),
             )
             controller = start(
