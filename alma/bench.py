@@ -54,71 +54,71 @@ def bench_sim(scenario_name: str = "stand", duration: float = 5.0, repeats: int 
     return result
 
 
-def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "python") -> dict:
+def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "native") -> dict:
     """Per-tick cost of the whole-body controller in a closed-loop stand + gripper-circle run.
 
-    The `gripper_circle` scenario is simulated for `ticks` controller ticks; every tick's
-    split (dynamics terms, task assembly, each level's solve, total) is recorded from the
-    controller's own timers. `backend` "native": the compiled core
-    (`alma.control.native.NativeWholeBodyControlAdapter`) runs the loop, and its tick is timed
-    whole from Python (packing the references, the C++ tick, the output); "python": the
-    reference `WholeBodyControl` (its own timer).
+    The `gripper_circle` scenario is simulated with `backend` for `ticks` controller ticks.
+    `tick` is the backend's pure step as the LeafSystem calls it, timed from Python (native: the
+    binding's call, the C++ tick and its output tuple; python: the reference tick);
+    `core` the C++ tick alone (its own timer; native only); `update` the whole LeafSystem update
+    (reading ports and references, the tick, writing state), from the controller's `diagnostics`
+    port (`wbc_status.DIAGNOSTICS`), and `glue` = update − tick. The split (dynamics terms, task
+    assembly, each level's solve, the solve paths) is from the tick's own timers.
     """
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
+    from alma.control.wbc_status import DIAGNOSTICS
     from alma.diagram import build
 
     import numpy as np
 
     scenario = load_scenario("gripper_circle")
+    scenario.controller.backend = backend
     if solver:
         scenario.controller.solver = solver
     built = build(scenario)
     controller = built.controller
-    if backend == "native":
-        from alma.control.native import NativeWholeBodyControlAdapter
-        from alma.robot.model import load_robot_model
-
-        plant, _, model = load_robot_model()
-        controller.core = NativeWholeBodyControlAdapter(plant, model, scenario.controller)
+    core = controller.core
     simulator = Simulator(built.diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     simulator.Initialize()
     freeze_heap()
-    samples = {"terms": [], "tasks": [], "solve": [], "total": [], "update": [], "core": []}
+    samples = {"terms": [], "tasks": [], "solve": [], "total": [], "core": []}
     levels: list[list[float]] = []
     paths: dict[str, int] = {}
-    sizes = set()
-    level_rows: dict[tuple, int] = {}
-    original = controller.core.step
+    name = "step_raw" if backend == "native" else "step"
+    original = getattr(core, name)
 
-    def timed_step(q, u, refs, *args):
-        if controller.last_update_s is not None:  # (the previous periodic update, whole)
-            samples["update"].append(controller.last_update_s)
+    def timed(*args):  # (instrumentation of the bench only: the system reads none of it)
         t0 = time.perf_counter()
-        out = original(q, u, refs, *args)
-        if backend == "native":  # the whole call, from Python (and the C++ tick alone)
-            out.timing["total"] = time.perf_counter() - t0
-            samples["core"].append(out.timing.get("core", 0.0))
-        for key in ("terms", "tasks", "solve", "total"):
-            samples[key].append(out.timing.get(key, 0.0))
-        levels.append(out.timing.get("levels", []))
-        for k, path in enumerate(out.timing.get("paths", ())):
+        res = original(*args)
+        total = time.perf_counter() - t0
+        if backend == "native":
+            times, lv, ps = res[5], res[6] or [], res[7] or []
+            timing = {"terms": times[0], "tasks": times[1], "solve": times[2], "core": times[3]}
+        else:
+            timing = res[0].timing
+            lv, ps = timing.get("levels", []), timing.get("paths", ())
+        for key in ("terms", "tasks", "solve", "core"):
+            if key in timing:
+                samples[key].append(timing[key])
+        samples["total"].append(total)
+        levels.append(lv)
+        for k, path in enumerate(ps):
             paths[f"level {k + 1}: {path}"] = paths.get(f"level {k + 1}: {path}", 0) + 1
-        return out
+        return res
 
-    controller.core.step = timed_step
+    setattr(core, name, timed)
     period = 1.0 / scenario.controller.rate_hz
     simulator.AdvanceTo(ticks * period)
-    controller.core.step = original
-    for solver_obj in controller.core._solvers.values():
-        sizes.add(solver_obj.n)
-    for assembled in controller.core._assemblies.values():
-        for k, lv in enumerate(assembled):
-            level_rows[(k + 1, lv.A.shape[0], lv.C.shape[0], lv.A.shape[1])] = 1
+    delattr(core, name)
+    diag = built.logs["diagnostics"].FindLog(simulator.get_context()).data()
+    update = diag[DIAGNOSTICS["update_s"], 1:]  # (the first sample: the initialization's tick)
 
     def stats(values):
         v = np.asarray(values) * 1e6
+        if not v.size:
+            return {"median_us": float("nan"), "p99_us": float("nan")}
         return {"median_us": float(np.median(v)), "p99_us": float(np.percentile(v, 99))}
 
     n_levels = max((len(lv) for lv in levels), default=0)
@@ -130,36 +130,38 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "pyth
         "solver": "eiquadprog" if backend == "native" else scenario.controller.solver,
         "backend": backend,
         "ticks": len(samples["total"]),
-        "xi_sizes": sorted(sizes),
         "terms": stats(samples["terms"]),
         "tasks": stats(samples["tasks"]),
         "solve": stats(samples["solve"]),
         "levels": per_level,
-        "level_sizes": [{"level": k, "equalities": me, "inequalities": mi, "n": n}
-                        for (k, me, mi, n) in sorted(level_rows)],
         "paths": paths,
-        "system_update": stats(samples["update"]),
         "core": stats(samples["core"]) if samples["core"] else None,
+        "system_update": stats(update),
+        "glue_median_us": stats(update)["median_us"] - stats(samples["total"])["median_us"],
         "tick_median_us": stats(samples["total"])["median_us"],
         "tick_p99_us": stats(samples["total"])["p99_us"],
+        "update_median_us": stats(update)["median_us"],
+        "update_p99_us": stats(update)["p99_us"],
     }
     print(f"alma bench wbc — {backend} backend, {scenario.name}, {result['ticks']} ticks, solver {result['solver']}, "
-          f"on {result['machine']}; ξ sizes {result['xi_sizes']}")
-    for size in result["level_sizes"]:
-        print(f"  level {size['level']}: {size['equalities']} equalities, {size['inequalities']} inequalities"
-              f" over n = {size['n']}")
+          f"on {result['machine']}")
     print(f"  {'part':18s} {'median µs':>10s} {'p99 µs':>10s}")
-    for name in ("terms", "tasks", "solve"):
-        print(f"  {name:18s} {result[name]['median_us']:10.1f} {result[name]['p99_us']:10.1f}")
+    for key in ("terms", "tasks", "solve"):
+        print(f"  {key:18s} {result[key]['median_us']:10.1f} {result[key]['p99_us']:10.1f}")
     for k, lv in enumerate(per_level):
         print(f"  {'  level ' + str(k + 1):18s} {lv['median_us']:10.1f} {lv['p99_us']:10.1f}")
-    print(f"  {'total tick':18s} {result['tick_median_us']:10.1f} {result['tick_p99_us']:10.1f}")
     if result["core"]:
-        print(f"  {'  C++ tick alone':18s} {result['core']['median_us']:10.1f} {result['core']['p99_us']:10.1f}"
-              "   (the rest: references packed, outputs built, in Python)")
-    su = result["system_update"]
-    print(f"  {'LeafSystem update':18s} {su['median_us']:10.1f} {su['p99_us']:10.1f}"
-          "   (the tick + reading ports and references + writing state)")
+        c = result["core"]
+        print(f"  {'C++ tick alone':18s} {c['median_us']:10.1f} {c['p99_us']:10.1f}")
+    print(f"  {'tick (from Python)':18s} {result['tick_median_us']:10.1f} "
+          f"{result['tick_p99_us']:10.1f}")
+    print(f"  {'glue':18s} {result['glue_median_us']:10.1f} {'':>10s}"
+          "   (median update − median tick: ports, references, state)")
+    print(f"  {'LeafSystem update':18s} {result['update_median_us']:10.1f} "
+          f"{result['update_p99_us']:10.1f}")
     print("  solve paths: " + ", ".join(f"{k} ×{v}" for k, v in sorted(paths.items())))
-    print(f"  tick_median_us={result['tick_median_us']:.1f} tick_p99_us={result['tick_p99_us']:.1f}")
+    print(f"  tick_median_us={result['tick_median_us']:.1f} "
+          f"tick_p99_us={result['tick_p99_us']:.1f} "
+          f"update_median_us={result['update_median_us']:.1f} "
+          f"glue_median_us={result['glue_median_us']:.1f}")
     return result

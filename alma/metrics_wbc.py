@@ -74,13 +74,12 @@ def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
         out["qp_failures"] = int(status[2, -1])
         out["fallback_ticks"] = int(status[3, -1])
         out["wbc_solve_time_median_us"] = float(np.median(status[1, 1:]) * 1e6) if status.shape[1] > 1 else 0.0
-    core = getattr(built.controller, "core", None)
-    if hasattr(core, "abort_speed_spikes"):
-        out["abort_speed_spikes"] = int(core.abort_speed_spikes)
-    events = getattr(built.controller, "fallback_events", None)
-    if events:
-        out["fallback_engagements"] = len(events)
-        out["fallback_first_s"], out["fallback_first_reason"] = events[0]
+    if "diagnostics" in logs:  # the fallback's engagements, the speed spikes (wbc_status)
+        from alma.control.wbc_status import diagnostics_metrics
+
+        d = logs["diagnostics"].FindLog(context).data()
+        if d.size:
+            out.update(diagnostics_metrics(d[:, -1], built.controller.config.abort_joint_speed))
     if "payload_estimate" in logs:  # (zeros with identification off)
         from alma.estimation.payload import PayloadEstimate
 

@@ -250,7 +250,7 @@ def _check_values(s: Scenario, source: str) -> None:
     if not 0 < s.controller.rate_hz <= 10_000:
         problems.append(("controller.rate_hz", f"must be in (0, 10000] Hz, got {s.controller.rate_hz}"))
     if isinstance(s.controller, Wbc):
-        problems += s.controller.payload.problems()
+        problems += s.controller.problems()
         if not 1 <= s.controller.abort_after_ticks <= 1000:
             problems.append(("controller.abort_after_ticks", f"must be in [1, 1000], got {s.controller.abort_after_ticks}"))
     if len(s.initial_pose.base_xy) != 2:

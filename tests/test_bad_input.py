@@ -81,14 +81,18 @@ def test_non_finite_references_on_any_port_fall_back_safely_and_recover(wbc_syst
     system.GetInputPort("estimated_state").FixValue(context, x)
     sim = Simulator(system, context)
     sim.Initialize()  # captures the hold references from the state
-    good = system._stored_hold(context).port_vectors()[port]
+    good = system.hold_references(context).port_vectors()[port]
     v = np.array(good, float)
     v[data.draw(st.integers(0, v.size - 1))] = bad
     system.GetInputPort(port).FixValue(context, v)
     sim.AdvanceTo(context.get_time() + 0.01)
     tau, status = system.GetOutputPort("actuation").Eval(context), system.GetOutputPort("status").Eval(context)
     assert np.all(np.isfinite(tau)) and status[0] == STATUS_FALLBACK and status[3] >= 1
-    assert port in system.last_output.message
+    from alma.control.wbc_status import DIAGNOSTICS, reason_text
+
+    d = system.GetOutputPort("diagnostics").Eval(context)
+    why = reason_text(d[DIAGNOSTICS["last_reason"]], d[DIAGNOSTICS["last_detail"]])
+    assert why == f"non-finite input on port {port!r}"
     system.GetInputPort(port).FixValue(context, good)  # the input heals: so does the controller
     sim.AdvanceTo(context.get_time() + 0.01)
     tau, status = system.GetOutputPort("actuation").Eval(context), system.GetOutputPort("status").Eval(context)

@@ -11,7 +11,7 @@ import pytest
 
 from alma.campaign.runner import judge
 from alma.control.references import hold_references
-from alma.control.wbc import STATUS_FALLBACK, WholeBodyControl
+from alma.control.wbc import STATUS_FALLBACK, StatefulWholeBodyControl
 from alma.control.wbc_config import Wbc
 from alma.metrics import torque_metrics
 from alma.robot.model import RobotModel, load_robot_model
@@ -65,7 +65,7 @@ def test_the_wbc_reports_its_demand_before_the_clamp(robot):
     levels = [[n for n in level if n != "torque_limits"] for level in Wbc().levels]
     q, u = model.q_nominal.copy(), np.zeros(model.nv)
     for clamp in (True, False):
-        core = WholeBodyControl(plant, low, Wbc(levels=levels, torque_clamp=clamp))
+        core = StatefulWholeBodyControl(plant, low, Wbc(levels=levels, torque_clamp=clamp))
         out = core.step(q, u, hold_references(core.terms.update(q, u), model.legs))
         assert out.status != STATUS_FALLBACK
         over = np.abs(out.tau_demand) > low.effort_limit
@@ -81,7 +81,7 @@ def test_the_fallback_reports_its_demand_too(robot):
     """The posture-holding fallback (here: a non-finite reference) clamps like τ_d, and says so."""
     plant, _, model = robot
     low = dataclasses.replace(model, effort_limit=0.05 * model.effort_limit)
-    core = WholeBodyControl(plant, low, Wbc())
+    core = StatefulWholeBodyControl(plant, low, Wbc())
     q, u = model.q_nominal.copy(), np.zeros(model.nv)
     refs = hold_references(core.terms.update(q, u), model.legs)
     refs.com.p = np.full(3, np.nan)

@@ -10,7 +10,7 @@ assembled task structures per contact pattern) live in the C++ object.
 
 `NativeWholeBodyControlAdapter` keeps the memory itself and has today's stateful
 ``step(q, u, refs, tau_measured=None, now=None)``: it stands in for `WholeBodyControl` (tick by
-tick comparisons, `alma bench wbc --backend native`, the current LeafSystem).
+tick comparisons in tests; the LeafSystem keeps the memory in its Context instead).
 
 Arguments are checked at the boundary: a wrong dtype or shape raises TypeError / ValueError
 naming the argument, and a non-finite `memory` raises ValueError. Non-finite state, references
@@ -27,7 +27,7 @@ import numpy as np
 from alma.control.native_model import load_native, robot_index, scaled_urdf
 from alma.control.references import WbcReferences
 from alma.control.terms import DynamicsTerms
-from alma.control.wbc import WbcOutput, model_mass_scales
+from alma.control.wbc import PayloadView, WbcOutput, model_mass_scales
 from alma.control.wbc_config import TASK_NAMES, TaskGains, Wbc
 from alma.robot.model import RobotModel
 
@@ -112,31 +112,20 @@ class NativeWholeBodyControl:
         t1 = time.perf_counter()
         return _output(self.core.step(q, u, r, tau_measured, now, memory), t1 - t0, self._nj, self._nv)
 
+    def step_raw(self, q, u, refs: np.ndarray, tau_measured, now, memory) -> tuple:
+        """One tick on the references vector (`pack_references`' layout: the reference ports'
+        vectors concatenated); the core's own tuple (the LeafSystem's path: no `WbcOutput`)."""
+        return self.core.step(q, u, refs, tau_measured, now, memory)
+
     def fallback(self, q, u, message: str, memory) -> tuple[WbcOutput, np.ndarray]:
         """The safe output alone (posture hold + gravity compensation; zero torque without a state)."""
         return _output(self.core.fallback(q, u, message, memory), 0.0, self._nj, self._nv)
 
+    def fallback_raw(self, q, u, message: str, memory) -> tuple:
+        return self.core.fallback(q, u, message, memory)
+
     def payload_wants_update(self, memory, now: float) -> bool:
         return bool(self.core.payload_wants_update(memory, now))
-
-
-class _PayloadView:
-    """The identified payload of an adapter's memory (read-only, like `PayloadIdentifier`)."""
-
-    def __init__(self, owner: "NativeWholeBodyControlAdapter"):
-        self._owner = owner
-
-    @property
-    def mass(self) -> float:
-        return float(self._owner.memory_view()["payload_mass"][0])
-
-    @property
-    def c_G(self) -> np.ndarray:
-        return self._owner.memory_view()["payload_c_G"].copy()
-
-    def wants_update(self, now: float) -> bool:
-        o = self._owner
-        return o.payload_wants_update(o.memory, now)
 
 
 class NativeWholeBodyControlAdapter(NativeWholeBodyControl):
@@ -145,8 +134,8 @@ class NativeWholeBodyControlAdapter(NativeWholeBodyControl):
     def __init__(self, plant, model: RobotModel, config: Wbc):
         super().__init__(plant, model, config)
         self.memory = self.initial_memory()
-        self.terms = DynamicsTerms(plant, model, self.mass_scales)  # (the LeafSystem's hold capture)
-        self.payload = _PayloadView(self) if config.payload.enabled else None
+        self.terms = DynamicsTerms(plant, model, self.mass_scales)  # (hold references for tests)
+        self.payload = PayloadView(self) if config.payload.enabled else None
         self._solvers: dict = {}
         self._assemblies: dict = {}
         self.last_terms = None
@@ -160,9 +149,4 @@ class NativeWholeBodyControlAdapter(NativeWholeBodyControl):
 
     def step(self, q, u, refs: WbcReferences, tau_measured=None, now=None) -> WbcOutput:
         out, self.memory = super().step(q, u, refs, tau_measured, now, self.memory)
-        return out
-
-    def _fallback(self, t, message: str, t0: float) -> WbcOutput:
-        q, u = (None, None) if t is None else (t.q, t.u)
-        out, self.memory = super().fallback(q, u, message, self.memory)
         return out

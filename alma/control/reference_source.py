@@ -49,7 +49,7 @@ class ScriptedReferences(LeafSystem):
     def _refs(self, context) -> dict[str, np.ndarray]:
         v = context.get_discrete_state(self._hold).get_value()
         t = context.get_time()
-        key = (t, v[0] > 0.5)
+        key = (t, v.tobytes())  # (the hold too: two contexts may share a time)
         if self._cache_key == key and v[0] > 0.5:
             return self._cache
         hold = unpack(v)

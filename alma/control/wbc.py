@@ -7,6 +7,12 @@ last resort, counted; `WbcOutput.tau_demand` keeps τ_d as computed, before the 
 metrics judge the torque limits on it, not on the clamped τ). When the highest level cannot be
 solved, or the input is not finite, the output is the safe fallback: gravity compensation
 through the stance feet plus joint damping — flagged and counted, never NaN.
+
+The tick is a pure step over a flat memory vector, ``step(q, u, refs, tau_measured, now,
+memory) -> (WbcOutput, memory)``: every bit of state (hold posture, last τ, counters, the arm's
+momentum observer, the payload estimate) is in `memory`, laid out by name
+(`wbc_status.memory_layout`, the compiled core's layout too), so one Context serves both
+backends. `StatefulWholeBodyControl` keeps a memory itself (tests, benchmarks).
 """
 
 from __future__ import annotations
@@ -26,8 +32,10 @@ from alma.control.assembly import assemble
 from alma.control.tasks import Layout, Limb, Structure, Tick, floor_limb_jacobians, support_jacobian, wrench_mode
 from alma.control.terms import DynamicsTerms, Terms
 from alma.control.wbc_config import TASK_NAMES, Wbc
-from alma.estimation.limb_observer import LimbForceObserver
-from alma.estimation.payload import PayloadIdentifier, add_point_mass, point_mass_terms
+from alma.control.wbc_status import memory_layout
+from alma.estimation.limb_observer import observer_force, observer_update
+from alma.estimation.payload import (add_point_mass, identifier_update, identifier_wants_update,
+                                     point_mass_terms)
 from alma.robot.model import RobotModel
 
 STATUS_OK, STATUS_LOWER_LEVEL_FAILED, STATUS_FALLBACK = 0, 1, 2
@@ -93,11 +101,8 @@ class WholeBodyControl:
         self._limb_cols["arm"] = np.array([v[j] for j in model.arm_joints])
         self.last_terms: Terms | None = None
         self._q_nominal = model.nominal_joint_positions
-        self._q_hold = self._q_nominal.copy()  # the joint posture the fallback holds
         self._tau_tol = self._tau_max * (1 + 1e-6) + 1e-6
         self._cos_abort_tilt = float(np.cos(config.abort_tilt))
-        self._over_speed = 0  # consecutive ticks beyond abort_joint_speed
-        self.abort_speed_spikes = 0  # ticks beyond it that did not last (not a fall)
         self._assemblies: dict = {}
         self._layouts: dict = {}
         self._wrench_index: dict = {}
@@ -115,16 +120,38 @@ class WholeBodyControl:
         # An unmodelled gripper payload, identified from the arm's torques and carried (config.payload)
         pc = config.payload
         self._arm_act = np.array([model.actuator_index[j] for j in model.arm_joints])
-        self._tau_u = np.zeros(model.nv)  # Sᵀτ on the arm's rows
-        self._tau_last = np.zeros(model.n_joints)  # the last command: τ_meas when none is given
-        self._ticks = 0
-        self.payload = self._arm_observer = None
-        if pc.enabled:
-            self._arm_observer = LimbForceObserver({"arm": self._limb_cols["arm"]}, pc.observer_gain, damping=0.02)
-            self.payload = PayloadIdentifier(pc.time_constant_s, pc.max_mass_kg, pc.max_offset_m, pc.until_s)
+        self._tau_u = np.zeros(model.nv)  # Sᵀτ on the arm's rows (scratch: set before each use)
+        if pc.enabled and not (pc.observer_gain > 0 and math.isfinite(pc.observer_gain)):
+            raise ValueError(f"observer gain must be > 0, got {pc.observer_gain}")
+        n_arm = len(self._limb_cols["arm"])
+        self.memory_layout = memory_layout(model.n_joints, model.nv, n_arm)
+        self.memory_size = max(s.stop for s in self.memory_layout.values())
+        self._arm_group = (slice(0, n_arm),)
         s2 = config.sigma_min**2
         self._s2I_legs = s2 * np.eye(n_l)
         self._s2I_arm = s2 * np.eye(len(self._limb_cols["arm"]))
+
+    def initial_memory(self) -> np.ndarray:
+        """Memory before the first tick: hold the nominal joint posture, nothing observed yet."""
+        m = np.zeros(self.memory_size)
+        m[self.memory_layout["q_hold"]] = self._q_nominal
+        return m
+
+    def memory_view(self, memory: np.ndarray) -> dict[str, np.ndarray]:
+        """Named views (no copies) of a memory vector."""
+        return {name: memory[s] for name, s in self.memory_layout.items()}
+
+    def payload_wants_update(self, memory, now: float) -> bool:
+        """Whether the tick at `now` reads the measured torques (the payload identifies)."""
+        if not self.config.payload.enabled:
+            return False
+        m = self.memory_view(memory)
+        return identifier_wants_update(self._payload_views(m), self.config.payload.until_s, now)
+
+    @staticmethod
+    def _payload_views(m: dict) -> dict:
+        return {"started": m["payload_started"], "t": m["payload_t"], "mass": m["payload_mass"],
+                "c_G": m["payload_c_G"], "N": m["payload_N"].reshape(3, 3), "b": m["payload_b"]}
 
     def _solver(self, n: int) -> HierarchicalQP:
         s = self._solvers.get(n)
@@ -167,47 +194,71 @@ class WholeBodyControl:
             a = self._assemblies[S] = assemble(self.config.levels, S, self.config, self._limb_cols)
         return a
 
-    def _carry_payload(self, t: Terms, refs: WbcReferences, tau_measured, now: float) -> None:
-        """Identify the gripper payload (arm momentum observer → `PayloadIdentifier`) and put its
-        point mass into M, h and g (alma.estimation.payload)."""
+    def _carry_payload(self, t: Terms, refs: WbcReferences, tau_measured, now: float,
+                       m: dict) -> None:
+        """Identify the gripper payload (arm momentum observer → `identifier_update`) and put its
+        point mass into M, h and g (alma.estimation.payload); state in the memory views `m`."""
         R_WG = t.X_WG.rotation().matrix()
-        p = self.payload
-        if p.wants_update(now):  # (held after the identification window)
-            tau = self._tau_last if tau_measured is None else tau_measured
+        pc = self.config.payload
+        ps = self._payload_views(m)
+        if identifier_wants_update(ps, pc.until_s, now):  # (held after the identification window)
+            tau = m["tau_last"] if tau_measured is None else tau_measured
             if not math.isfinite(float(np.sum(tau))):
-                tau = self._tau_last
-            self._tau_u[self._limb_cols["arm"]] = tau[self._arm_act]
-            obs = self._arm_observer
-            obs.update(now, t.M, t.h, t.u, self._tau_u)
+                tau = m["tau_last"]
+            arm = self._limb_cols["arm"]
+            self._tau_u[arm] = tau[self._arm_act]
+            obs = {"running": m["observer_running"], "t": m["observer_t"],
+                   "M": m["observer_M"].reshape(len(arm), -1), "h": m["observer_h"],
+                   "u": m["observer_u"], "r": m["observer_r"]}
+            observer_update(obs, arm, self._arm_group, pc.observer_gain, now, t.M, t.h, t.u,
+                            self._tau_u)
             free = refs.gripper_mode == GRIPPER_MOTION and not refs.contact[len(self.model.legs)]
-            p.update(now, obs.force("arm", t.J_G), R_WG, active=free)
-        if p.mass > 0.0:
-            J_p, Jdu_p = point_mass_terms(t.J_G, t.Jdu_G, t.V_WG, R_WG, p.c_G)
-            t.M, t.h, t.g = add_point_mass(t.M, t.h, t.g, p.mass, J_p, Jdu_p)
+            w = observer_force(obs["r"], t.J_G, arm, 0.02)
+            identifier_update(ps, now, w, R_WG, free, pc.time_constant_s, pc.max_mass_kg,
+                              pc.max_offset_m, pc.until_s)
+        mass = float(ps["mass"][0])
+        if mass > 0.0:
+            J_p, Jdu_p = point_mass_terms(t.J_G, t.Jdu_G, t.V_WG, R_WG, ps["c_G"].copy())
+            t.M, t.h, t.g = add_point_mass(t.M, t.h, t.g, mass, J_p, Jdu_p)
 
-    def step(self, q: np.ndarray, u: np.ndarray, refs: WbcReferences, tau_measured: np.ndarray | None = None,
-             now: float | None = None) -> WbcOutput:
+    def step(self, q: np.ndarray, u: np.ndarray, refs: WbcReferences,
+             tau_measured: np.ndarray | None, now: float | None,
+             memory: np.ndarray) -> tuple[WbcOutput, np.ndarray]:
         """One tick at (q, u) with the references; `tau_measured`: the joint torques measured
-        over the last period (default: the last command), `now`: the time (default: ticks / rate)."""
+        over the last period (None: the last command), `now`: the time (None: ticks / rate).
+        `memory` is not changed: the new memory is returned beside the output."""
+        memory = np.array(memory, float)
+        return self._step(q, u, refs, tau_measured, now, memory, self.memory_view(memory)), memory
+
+    def fallback(self, q, u, message: str, memory) -> tuple[WbcOutput, np.ndarray]:
+        """The safe output alone (posture hold + gravity compensation; zero torque without a
+        state); the new memory beside it."""
+        memory = np.array(memory, float)
+        t = None if q is None or u is None else self.terms.update(q, u)
+        return self._fallback(t, message, time.perf_counter(), self.memory_view(memory)), memory
+
+    def _step(self, q, u, refs: WbcReferences, tau_measured, now, memory, m: dict) -> WbcOutput:
         t0 = time.perf_counter()
-        self._ticks += 1
+        m["ticks"][0] += 1.0
         if not (math.isfinite(float(q.sum())) and math.isfinite(float(u.sum()))):
-            return self._fallback(None, "non-finite estimated state", t0)
+            return self._fallback(None, "non-finite estimated state", t0, m)
         t = self.terms.update(q, u)
-        self.last_terms = t
+        self.last_terms = t  # (for inspection only: nothing reads it back)
         cfg = self.config
         if np.abs(u[6:]).max() > cfg.abort_joint_speed:
-            self._over_speed += 1
-            if self._over_speed >= cfg.abort_after_ticks:
+            m["over_speed"][0] += 1.0
+            if m["over_speed"][0] >= cfg.abort_after_ticks:
                 return self._fallback(t, f"falling: joint speed beyond {cfg.abort_joint_speed:g} rad/s for "
-                                         f"{self._over_speed} ticks", t0)
-        elif self._over_speed:  # a spike that did not last
-            self.abort_speed_spikes += self._over_speed if self._over_speed < cfg.abort_after_ticks else 0
-            self._over_speed = 0
+                                         f"{int(m['over_speed'][0])} ticks", t0, m)
+        elif m["over_speed"][0]:  # a spike that did not last
+            over = m["over_speed"][0]
+            m["abort_speed_spikes"][0] += over if over < cfg.abort_after_ticks else 0.0
+            m["over_speed"][0] = 0.0
         if t.R_WB[2, 2] < self._cos_abort_tilt:
-            return self._fallback(t, "falling: base tilt beyond the abort limit", t0)
-        if self.payload is not None:
-            self._carry_payload(t, refs, tau_measured, (self._ticks - 1) / cfg.rate_hz if now is None else now)
+            return self._fallback(t, "falling: base tilt beyond the abort limit", t0, m)
+        if cfg.payload.enabled:
+            now = (m["ticks"][0] - 1) / cfg.rate_hz if now is None else now
+            self._carry_payload(t, refs, tau_measured, now, m)
         t1 = time.perf_counter()
         contact = refs.contact
         key = (tuple(bool(c) for c in contact), refs.gripper_mode)
@@ -227,21 +278,22 @@ class WholeBodyControl:
             assembled = self._structure(S)
             tasks = [level.fill(tick) for level in assembled]
         except ValueError as e:  # a non-finite reference (or bad gains): say so, stay safe
-            return self._fallback(t, f"bad reference: {e}", t0)
+            return self._fallback(t, f"bad reference: {e}", t0, m)
         t2 = time.perf_counter()
         result = self._solver(L.n).solve([[task] for task in tasks])
         t3 = time.perf_counter()
         if not result.ok and result.failed_level == 0:
-            return self._fallback(t, result.message, t0)
+            return self._fallback(t, result.message, t0, m)
         infeasible = _priority_one_violation(result.levels[0], tasks[0]) if result.levels else ""
         if infeasible:  # the physics level cannot hold: no solution is consistent with it
-            return self._fallback(t, f"priority 1 infeasible: {infeasible}", t0)
+            return self._fallback(t, f"priority 1 infeasible: {infeasible}", t0, m)
         xi = result.xi
         n_u = L.n_u
         udot, lam = xi[:n_u], xi[n_u:]
         tau = t.M[6:] @ udot + t.h[6:] - lam @ J_s[:, 6:]
         if not math.isfinite(float(tau.sum())):  # the last guard: NaN never leaves the controller
-            return self._fallback(t, f"non-finite torques from the solution ({result.message or 'ok'})", t0)
+            why = f"non-finite torques from the solution ({result.message or 'ok'})"
+            return self._fallback(t, why, t0, m)
         # The torque-limit task lets τ sit on its limit up to the solver's tolerance; only a
         # real excess (a failed or softened level) counts as clamping.
         tau_demand = tau.copy()
@@ -251,8 +303,8 @@ class WholeBodyControl:
         errors = np.zeros(len(TASK_NAMES))
         for level in assembled[: len(result.levels)]:
             level.errors(xi, errors)
-        self._q_hold = q[7:].copy()
-        self._tau_last = tau
+        m["q_hold"][:] = q[7:]
+        m["tau_last"][:] = tau
         t4 = time.perf_counter()
         return WbcOutput(
             tau=tau,
@@ -281,7 +333,7 @@ class WholeBodyControl:
         out[idx] = lam
         return out
 
-    def _fallback(self, t: Terms | None, message: str, t0: float) -> WbcOutput:
+    def _fallback(self, t: Terms | None, message: str, t0: float, m: dict) -> WbcOutput:
         """Safe output: hold the last good joint posture (soft PD) with gravity compensation
         through all feet; zero torque when even the state is not finite. Clamped to the limits
         like τ_d (`tau_demand`: before the clamp, counted in `clamped`)."""
@@ -290,10 +342,10 @@ class WholeBodyControl:
         if t is not None:
             J_c = np.vstack([t.J_feet[leg] for leg in self.model.legs])
             tau_g, _ = contact_gravity_compensation(t.g, J_c)
-            demand = tau_g + FALLBACK_KP * (self._q_hold - t.q[7:]) - FALLBACK_KD * t.u[6:]
+            demand = tau_g + FALLBACK_KP * (m["q_hold"] - t.q[7:]) - FALLBACK_KD * t.u[6:]
             demand = np.nan_to_num(demand, nan=0.0, posinf=0.0, neginf=0.0)
         tau = np.clip(demand, -self._tau_max, self._tau_max)
-        self._tau_last = tau
+        m["tau_last"][:] = tau
         return WbcOutput(
             tau=tau,
             tau_demand=demand,
@@ -306,3 +358,47 @@ class WholeBodyControl:
             clamped=int(np.count_nonzero(np.abs(demand) > self._tau_tol)),
             timing={"total": time.perf_counter() - t0},
         )
+
+
+class PayloadView:
+    """The identified payload in a stateful wrapper's memory (read-only: m̂, ĉ)."""
+
+    def __init__(self, owner):
+        self._owner = owner
+
+    @property
+    def mass(self) -> float:
+        return float(self._owner.memory_view()["payload_mass"][0])
+
+    @property
+    def c_G(self) -> np.ndarray:
+        return self._owner.memory_view()["payload_c_G"].copy()
+
+    def wants_update(self, now: float) -> bool:
+        o = self._owner
+        return o.payload_wants_update(o.memory, now)
+
+
+class StatefulWholeBodyControl(WholeBodyControl):
+    """`WholeBodyControl` keeping its memory itself: ``step(q, u, refs, tau_measured=None,
+    now=None) -> WbcOutput`` (tests, benchmarks; the LeafSystem keeps the memory in its Context)."""
+
+    def __init__(self, plant, model: RobotModel, config: Wbc):
+        super().__init__(plant, model, config)
+        self.memory = self.initial_memory()
+        self.payload = PayloadView(self) if config.payload.enabled else None
+
+    def memory_view(self, memory: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        return super().memory_view(self.memory if memory is None else memory)
+
+    @property
+    def abort_speed_spikes(self) -> int:
+        return int(self.memory[self.memory_layout["abort_speed_spikes"]][0])
+
+    def step(self, q, u, refs: WbcReferences, tau_measured=None, now=None) -> WbcOutput:
+        out, self.memory = super().step(q, u, refs, tau_measured, now, self.memory)
+        return out
+
+    def _fallback_now(self, t: Terms | None, message: str) -> WbcOutput:
+        """The fallback at the terms `t` (None: no state), this wrapper's memory updated."""
+        return self._fallback(t, message, time.perf_counter(), self.memory_view())

@@ -94,6 +94,9 @@ class Wbc:
     """Whole-body controller by hierarchical optimization over ξ = [u̇; λ] (Sec. IV)."""
 
     rate_hz: float = 400.0
+    # The tick's implementation: "native" (the compiled core, alma._native) or "python" (the
+    # reference, alma.control.wbc); both keep the same named memory in the Context
+    backend: str = "native"
     solver: str = "daqp"  # or "quadprog" (Goldfarb–Idnani; can loop forever on degenerate rows, quadprog#32)
     levels: list[list[str]] = field(default_factory=_default_levels)
     gains: dict[str, TaskGains] = field(default_factory=_default_gains)
@@ -118,3 +121,14 @@ class Wbc:
     model_mass_error: float = 0.0
     model_mass_seed: int = 0
     payload: PayloadCompensation = field(default_factory=PayloadCompensation)
+
+    def problems(self, prefix: str = "controller") -> list[tuple[str, str]]:
+        """(field, why) for each parameter out of its range."""
+        out = []
+        if self.backend not in BACKENDS:
+            why = f"must be one of {', '.join(BACKENDS)}, got {self.backend!r}"
+            out.append((f"{prefix}.backend", why))
+        return out + self.payload.problems(f"{prefix}.payload")
+
+
+BACKENDS = ("native", "python")

@@ -1,39 +1,60 @@
-"""`WholeBodyController`: the LeafSystem adapter of `wbc.WholeBodyControl`, at its real rate.
+"""`WholeBodyController`: the LeafSystem adapter of the whole-body controller, at its real rate.
 
 A periodic update at `rate_hz` (400 Hz by default) reads the estimated state, the contact
 state and the references, runs one tick of the hierarchical QP and stores the torques, which
-are held until the next tick. Reference inputs that are not connected hold the configuration
-measured at the first tick (a WBC with no references stands still); an unconnected
-`contact_state` means all feet in contact and the gripper free.
+are held until the next tick. The tick is the `backend`'s pure step (`native`: the compiled
+core `alma.control.native.NativeWholeBodyControl`; `python`: the reference
+`alma.control.wbc.WholeBodyControl`) over the controller's memory, which is discrete state of
+the Context (the named layout `wbc_status.memory_layout`, the same for both backends), as are
+the hold references and the fallback bookkeeping: the system keeps nothing between updates
+outside its Context. Reference inputs that are not connected hold the configuration measured
+at the first tick (a WBC with no references stands still); an unconnected `contact_state` means
+all feet in contact and the gripper free.
 
 Optional input: `measured_joint_torques` (18; the payload observer's, else the last command).
 Outputs: `actuation` (18 τ_d, clamped to the effort limits), `torque_demand` (18 τ_d as
 computed, before the clamp: the torque limits are judged on it), `contact_wrenches` (λ*: 4 × 3
 foot forces + gripper wrench), `task_errors` (one per name in `wbc_config.TASK_NAMES`), `status`
-([status code, solve time s, QP failures, fallback ticks, clamp ticks] — the last three are
-totals since the start; a clamp tick has a joint whose τ_d exceeds its limit, the fallback's
-included), `payload_estimate` (`estimation.payload.PayloadEstimate`: m̂, ĉ; zeros without
-identification). Torque vectors are in `RobotModel.joint_names` order.
+(`wbc_status.STATUS`: [status code, solve time s, QP failures, fallback ticks, clamp ticks] — the
+last three are totals since the start; a clamp tick has a joint whose τ_d exceeds its limit, the
+fallback's included), `diagnostics` (`wbc_status.DIAGNOSTICS`: the fallback's engagements, the
+first one's time and reason, speed spikes, the tick's and the update's cost),
+`payload_estimate` (`estimation.payload.PayloadEstimate`: m̂, ĉ; zeros without identification).
+Torque vectors are in `RobotModel.joint_names` order.
 """
 
 from __future__ import annotations
 
 import math
 import time
-import weakref
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from alma.control.references import PACKED_SIZE, PORT_SIZES, WbcReferences, from_port_vectors, hold_references, pack, unpack
-from alma.control.wbc import STATUS_FALLBACK, STATUS_LOWER_LEVEL_FAILED, WholeBodyControl
+from alma.control.references import PACKED_SIZE, PORT_SIZES, hold_references, pack, unpack
+from alma.control.wbc import STATUS_FALLBACK, WholeBodyControl
 from alma.control.wbc_config import TASK_NAMES, Wbc
+from alma.control.wbc_status import (DIAGNOSTICS, DIAGNOSTICS_SIZE, STATUS_SIZE, count_qp_failure,
+                                     fallback_reason)
 from alma.estimation.payload import PayloadEstimate
 from alma.robot.model import load_robot_model
 
-STATUS_SIZE = 5
-MAX_EVENTS = 100  # fallback engagements kept for the metrics
+_D = DIAGNOSTICS
+_PORT_SLICES = []  # the reference ports' slices of the references vector (PORT_SIZES order)
+for _size in PORT_SIZES.values():
+    _o = _PORT_SLICES[-1].stop if _PORT_SLICES else 0
+    _PORT_SLICES.append(slice(_o, _o + _size))
 
+
+def make_core(config: Wbc, plant, model):
+    """The tick of `config.backend` (ValueError for an unknown one)."""
+    if config.backend == "native":
+        from alma.control.native import NativeWholeBodyControl
+
+        return NativeWholeBodyControl(plant, model, config)
+    if config.backend == "python":
+        return WholeBodyControl(plant, model, config)
+    raise ValueError(f"controller.backend must be native or python, got {config.backend!r}")
 
 
 class WholeBodyController(LeafSystem):
@@ -41,23 +62,38 @@ class WholeBodyController(LeafSystem):
         super().__init__()
         self.set_name("whole_body_controller")
         plant, _, model = load_robot_model()
-        self.core = WholeBodyControl(plant, model, config)
+        self.core = make_core(config, plant, model)
+        self.native = config.backend == "native"
         self.model = model
-        self._config = config
+        self.config = config  # (configuration only: nothing here changes after construction)
+        if self.native:  # (the hold capture's terms: the Python model, with the same mass errors)
+            from alma.control.terms import DynamicsTerms
+
+            self.terms = DynamicsTerms(plant, model, self.core.mass_scales)
+        else:
+            self.terms = self.core.terms
+        layout = self.core.memory_layout
+        self._pay_mass, self._pay_c = layout["payload_mass"].start, layout["payload_c_G"]
+        self._spikes = layout["abort_speed_spikes"].start
+        self._over = layout["over_speed"].start
+        self._nq, self._nj, self._nv = model.nq, model.n_joints, model.nv
+        self._payload = config.payload.enabled
         self._state_port = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
-        self._ref_ports = {name: self.DeclareVectorInputPort(name, size) for name, size in PORT_SIZES.items()}
+        self._ref_ports = [self.DeclareVectorInputPort(name, size)
+                           for name, size in PORT_SIZES.items()]
         # optional: the joint torques measured over the last period (the payload observer's
         # input; unconnected, the controller's own last command stands in)
         self._tau_port = self.DeclareVectorInputPort("measured_joint_torques", model.n_joints)
         n = model.n_joints
         self._tau = self.DeclareDiscreteState(n)
         self._demand = self.DeclareDiscreteState(n)
-        self._payload = self.DeclareDiscreteState(PayloadEstimate.SIZE)
+        self._payload_state = self.DeclareDiscreteState(PayloadEstimate.SIZE)
         self._wrench = self.DeclareDiscreteState(3 * len(model.legs) + 6)
         self._errors = self.DeclareDiscreteState(len(TASK_NAMES))
         self._status = self.DeclareDiscreteState(STATUS_SIZE)
-        # The hold references as one vector ([valid; port vectors]): discrete state is cheap to
-        # copy at every update, where an abstract (Python) value would be deep-copied.
+        self._diag = self.DeclareDiscreteState(DIAGNOSTICS_SIZE)
+        self._memory = self.DeclareDiscreteState(self.core.initial_memory())
+        # The hold references as one vector ([valid; port vectors]).
         self._hold = self.DeclareDiscreteState(PACKED_SIZE)
         self.DeclareInitializationDiscreteUpdateEvent(self._capture)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate_hz, 0.0, self._update)
@@ -66,104 +102,129 @@ class WholeBodyController(LeafSystem):
         self.DeclareStateOutputPort("contact_wrenches", self._wrench)
         self.DeclareStateOutputPort("task_errors", self._errors)
         self.DeclareStateOutputPort("status", self._status)
-        self.DeclareStateOutputPort("payload_estimate", self._payload)
-        self.last_output = None
-        self.last_update_s: float | None = None
-        # (time, message) each time the fallback engages: why the controller went safe
-        self.fallback_events: list[tuple[float, str]] = []
-        self._in_fallback = False
-        self._hold_cache = None  # (packed hold vector, its WbcReferences)
-        self._connected_for = weakref.WeakKeyDictionary()  # context -> which reference inputs have values
+        self.DeclareStateOutputPort("diagnostics", self._diag)
+        self.DeclareStateOutputPort("payload_estimate", self._payload_state)
+
+    def memory(self, context) -> np.ndarray:
+        """The controller's memory in `context` (a view; layout `core.memory_layout`)."""
+        return context.get_discrete_state(self._memory).get_value()
+
+    def hold_references(self, context):
+        """The references held for unconnected inputs (None before a finite state was seen)."""
+        return unpack(context.get_discrete_state(self._hold).get_value())
 
     def _capture(self, context, state):
         """At initialization: the references that hold the measured configuration, and a
         first tick, so the torque output is meaningful before the first periodic update."""
+        t0 = time.perf_counter()
         hold = self._capture_hold(context, state)
         if hold is not None:
             # Other systems' outputs are not initialized yet: the first tick holds.
-            self._tick(context, state, hold, use_inputs=False)
+            self._tick(context, state, hold, False, t0)
 
-    def _capture_hold(self, context, state) -> WbcReferences | None:
+    def _capture_hold(self, context, state) -> np.ndarray | None:
         x = self._state_port.Eval(context)
         m = self.model
         if not np.all(np.isfinite(x)):
             return None
-        hold = hold_references(self.core.terms.update(x[: m.nq], x[m.nq :]), m.legs)
-        state.get_mutable_vector(self._hold).SetFromVector(pack(hold))
+        hold = pack(hold_references(self.terms.update(x[: m.nq], x[m.nq :]), m.legs))
+        state.get_mutable_vector(self._hold).SetFromVector(hold)
         return hold
-
-    def _stored_hold(self, context) -> WbcReferences | None:
-        v = context.get_discrete_state(self._hold).get_value()
-        cached = self._hold_cache
-        if cached is not None and np.array_equal(cached[0], v):  # (unpacked once, not per tick)
-            return cached[1]
-        hold = unpack(v)
-        self._hold_cache = (v.copy(), hold)
-        return hold
-
-    def _connected(self, context) -> tuple:
-        """Which reference inputs have a value (connected or fixed): asked once per context
-        (held weakly: a new context, even at a reused address, is asked again)."""
-        flags = self._connected_for.get(context)
-        if flags is None:
-            flags = self._connected_for[context] = tuple(p.HasValue(context) for p in self._ref_ports.values())
-        return flags
-
-    def _references(self, context, hold, use_inputs: bool = True) -> tuple[WbcReferences | None, str | None]:
-        """The references (inputs where they have values, else the hold) and the name of the
-        first input that is not finite (then no references)."""
-        vectors, held = {}, None
-        connected = self._connected(context) if use_inputs else (False,) * len(self._ref_ports)
-        for (name, port), has_value in zip(self._ref_ports.items(), connected):
-            if has_value:
-                vectors[name] = port.Eval(context)
-            else:
-                held = held or hold.port_vectors()
-                vectors[name] = held[name]
-            if has_value and not math.isfinite(float(vectors[name].sum())):
-                return None, name
-        return from_port_vectors(vectors), None
 
     def _update(self, context, state):
         t0 = time.perf_counter()
-        hold = self._stored_hold(context)
-        if hold is None:  # the initial state was not finite: there is nothing to hold yet
+        hold = context.get_discrete_state(self._hold).get_value()
+        if hold[0] < 0.5:  # the initial state was not finite: there is nothing to hold yet
             hold = self._capture_hold(context, state)
-        self._tick(context, state, hold)
-        self.last_update_s = time.perf_counter() - t0  # the whole update, for `alma bench wbc`
+        self._tick(context, state, hold, True, t0)
 
-    def _tick(self, context, state, hold, use_inputs: bool = True):
+    def _references(self, context, hold, use_inputs: bool):
+        """The references vector (inputs where they have values, else the hold) and the index
+        of the first input that is not finite (then no references)."""
+        if not use_inputs:
+            return hold[1:], None
+        parts = []
+        for k, port in enumerate(self._ref_ports):
+            if port.HasValue(context):
+                v = port.Eval(context)
+                if not math.isfinite(float(v.sum())):
+                    return None, k
+                parts.append(v)
+            else:
+                parts.append(hold[1 + _PORT_SLICES[k].start : 1 + _PORT_SLICES[k].stop])
+        return np.concatenate(parts), None
+
+    def _tick(self, context, state, hold, use_inputs: bool, t0: float):
         x = self._state_port.Eval(context)
-        m = self.model
-        q, u = x[: m.nq], x[m.nq :]
-        finite = math.isfinite(float(x.sum())) and hold is not None
+        q, u = x[: self._nq], x[self._nq :]
+        memory = context.get_discrete_state(self._memory).get_value()
+        core = self.core
+        finite = hold is not None and math.isfinite(float(x.sum()))
         refs, bad = self._references(context, hold, use_inputs) if finite else (None, None)
-        payload = self.core.payload  # the measured torques matter only while it identifies
+        detail = 0.0
+        fallback = core.fallback_raw if self.native else core.fallback
         if not finite:
-            out = self.core._fallback(None, "non-finite estimated state", time.perf_counter())
+            res = fallback(None, None, "non-finite estimated state", memory)
         elif bad is not None:  # a reference input with NaN/inf: stay safe, say which
-            out = self.core._fallback(self.core.terms.update(q, u), f"non-finite input on port {bad!r}",
-                                      time.perf_counter())
+            res = fallback(q, u, f"non-finite input on port {list(PORT_SIZES)[bad]!r}", memory)
+            detail = float(bad)
         else:
             now = float(context.get_time())
-            tau_m = (self._tau_port.Eval(context) if payload is not None and payload.wants_update(now)
-                     and self._tau_port.HasValue(context) else None)
-            out = self.core.step(q, u, refs, tau_m, now)
-        self.last_output = out
-        fallback = out.status == STATUS_FALLBACK
-        if fallback and not self._in_fallback and len(self.fallback_events) < MAX_EVENTS:
-            self.fallback_events.append((float(context.get_time()), out.message))
-        self._in_fallback = fallback
+            measure = (self._payload and self._tau_port.HasValue(context)
+                       and core.payload_wants_update(memory, now))
+            tau_m = self._tau_port.Eval(context) if measure else None
+            if self.native:
+                res = core.step_raw(q, u, refs, tau_m, now, memory)
+            else:
+                res = core.step(q, u, unpack(np.concatenate(((1.0,), refs))), tau_m, now, memory)
+        if self.native:
+            flat, code, message, solve_s, clamped, times, _, _, memory = res
+            nj = self._nj
+            w = nj + 18
+            e = w + self._nv + len(TASK_NAMES)
+            tau, wrenches, errors, demand = flat[:nj], flat[nj:w], flat[w + self._nv : e], flat[e:]
+            tick_s = times[3]
+        else:
+            out, memory = res
+            tau, wrenches, errors, demand = out.tau, out.wrenches, out.task_errors, out.tau_demand
+            code, message, solve_s, clamped = out.status, out.message, out.solve_time_s, out.clamped
+            tick_s = out.timing["total"]
         status = context.get_discrete_state(self._status).get_value().copy()
-        status[0] = out.status
-        status[1] = out.solve_time_s
-        status[2] += out.status == STATUS_LOWER_LEVEL_FAILED or out.status == STATUS_FALLBACK and "failed" in out.message
-        status[3] += out.status == STATUS_FALLBACK
-        status[4] += out.clamped > 0
-        state.get_mutable_vector(self._tau).SetFromVector(out.tau)
-        state.get_mutable_vector(self._demand).SetFromVector(out.tau_demand)
-        if payload is not None:
-            state.get_mutable_vector(self._payload).SetFromVector(payload.estimate.to_vector())
-        state.get_mutable_vector(self._wrench).SetFromVector(out.wrenches)
-        state.get_mutable_vector(self._errors).SetFromVector(out.task_errors)
+        status[0] = code
+        status[1] = solve_s
+        fallback = code == STATUS_FALLBACK
+        if code:
+            status[2] += count_qp_failure(code, message)
+        status[3] += fallback
+        status[4] += clamped > 0
+        diag = context.get_discrete_state(self._diag).get_value().copy()
+        if fallback:
+            reason = fallback_reason(message)
+            if reason == 3:
+                detail = memory[self._over]
+            if not diag[_D["in_fallback"]]:
+                diag[_D["fallback_engagements"]] += 1.0
+                if diag[_D["fallback_engagements"]] == 1.0:
+                    diag[_D["fallback_first_s"]] = context.get_time()
+                    diag[_D["fallback_first_reason"]] = reason
+                    diag[_D["fallback_first_detail"]] = detail
+            diag[_D["last_reason"]], diag[_D["last_detail"]] = reason, detail
+        else:
+            diag[_D["last_reason"]] = diag[_D["last_detail"]] = 0.0
+        diag[_D["in_fallback"]] = fallback
+        diag[_D["abort_speed_spikes"]] = memory[self._spikes]
+        diag[_D["tick_s"]] = tick_s
+        state.get_mutable_vector(self._memory).SetFromVector(memory)
+        state.get_mutable_vector(self._tau).SetFromVector(tau)
+        state.get_mutable_vector(self._demand).SetFromVector(demand)
+        if self._payload:
+            p = state.get_mutable_vector(self._payload_state)
+            p.SetAtIndex(0, memory[self._pay_mass])
+            p.SetAtIndex(1, memory[self._pay_c.start])
+            p.SetAtIndex(2, memory[self._pay_c.start + 1])
+            p.SetAtIndex(3, memory[self._pay_c.start + 2])
+        state.get_mutable_vector(self._wrench).SetFromVector(wrenches)
+        state.get_mutable_vector(self._errors).SetFromVector(errors)
         state.get_mutable_vector(self._status).SetFromVector(status)
+        diag[_D["update_s"]] = time.perf_counter() - t0  # (the whole update but this last write)
+        state.get_mutable_vector(self._diag).SetFromVector(diag)

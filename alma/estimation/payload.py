@@ -90,8 +90,55 @@ class PayloadEstimate:
         return cls(float(v[0]), tuple(float(x) for x in v[1:4]))
 
 
+PAYLOAD_STATE_FIELDS = (("started", 1), ("t", 1), ("mass", 1), ("c_G", 3), ("N", 9), ("b", 3))
+
+
+def payload_state_views(state: np.ndarray) -> dict[str, np.ndarray]:
+    """Named views of a flat identifier state (`PAYLOAD_STATE_FIELDS`; "N" shaped 3 × 3)."""
+    views, o = {}, 0
+    for name, n in PAYLOAD_STATE_FIELDS:
+        views[name], o = state[o : o + n], o + n
+    views["N"] = views["N"].reshape(3, 3)
+    return views
+
+
+def identifier_wants_update(s: dict, until_s: float, now: float) -> bool:
+    """Whether a tick at `now` can change the estimate: inside the window, or a restart (time
+    went back). Outside it the caller can skip measuring the wrench."""
+    started, t = s["started"][0] != 0.0, s["t"][0]
+    return (not started or t <= until_s) or (started and now < t)
+
+
+def identifier_update(s: dict, t: float, w: np.ndarray, R_WG: np.ndarray, active: bool,
+                      time_constant_s: float, max_mass_kg: float, max_offset_m: float,
+                      until_s: float) -> None:
+    """One identification tick on the state views `s` (in place; module docstring)."""
+    dt = 0.0 if s["started"][0] == 0.0 else t - s["t"][0]
+    if dt < 0:  # time went back (a new simulation): start over
+        for name in ("mass", "c_G", "N", "b"):
+            s[name][...] = 0.0
+        dt = 0.0
+    s["started"][0] = 1.0
+    s["t"][0] = float(t)
+    if not (active and t <= until_s and dt > 0 and np.all(np.isfinite(w))):
+        return
+    beta = min(dt / time_constant_s, 1.0)
+    m_raw = min(max(-float(w[5]) / GRAVITY, 0.0), max_mass_kg)
+    s["mass"][0] += beta * (m_raw - s["mass"][0])
+    A = moment_regressor(np.array([0.0, 0.0, float(w[5])]), R_WG)
+    N, b = s["N"], s["b"]
+    N += beta * (A.T @ A - N)
+    b += beta * (A.T @ w[:3] - b)
+    # Tikhonov term toward c = 0: small against a real payload's curvature ((m g)², ~240 N² at
+    # 1.6 kg), large against noise on a light or absent one
+    c = np.linalg.solve(N + C_PRIOR * np.eye(3), b)
+    n = float(np.linalg.norm(c))
+    s["c_G"][:] = c if n <= max_offset_m else c * (max_offset_m / n)
+
+
 class PayloadIdentifier:
-    """m̂ and ĉ from the estimated gripper wrench (module docstring)."""
+    """m̂ and ĉ from the estimated gripper wrench (module docstring); its whole state is the flat
+    vector `state` (`PAYLOAD_STATE_FIELDS`), updated by `identifier_update`."""
 
     def __init__(self, time_constant_s: float, max_mass_kg: float, max_offset_m: float, until_s: float):
         for name, v in (("time_constant_s", time_constant_s), ("max_mass_kg", max_mass_kg),
@@ -104,45 +151,34 @@ class PayloadIdentifier:
         self.max_mass_kg = float(max_mass_kg)
         self.max_offset_m = float(max_offset_m)
         self.until_s = float(until_s)
-        self.reset()
+        self.state = np.zeros(sum(n for _, n in PAYLOAD_STATE_FIELDS))
+        self._s = payload_state_views(self.state)
 
     def reset(self) -> None:
-        self.mass = 0.0
-        self.c_G = np.zeros(3)
-        self._N = np.zeros((3, 3))
-        self._b = np.zeros(3)
-        self._t: float | None = None
+        self.state[:] = 0.0
+
+    @property
+    def mass(self) -> float:
+        return float(self._s["mass"][0])
+
+    @property
+    def c_G(self) -> np.ndarray:
+        return self._s["c_G"].copy()
 
     def wants_update(self, now: float) -> bool:
         """Whether a tick at `now` can change the estimate: inside the window, or a restart
         (time went back). Outside it the caller can skip measuring the wrench."""
-        return self.identifying or (self._t is not None and now < self._t)
+        return identifier_wants_update(self._s, self.until_s, now)
 
     @property
     def identifying(self) -> bool:
-        return self._t is None or self._t <= self.until_s
+        return bool(self._s["started"][0] == 0.0 or self._s["t"][0] <= self.until_s)
 
     def update(self, t: float, w: np.ndarray, R_WG: np.ndarray, active: bool = True) -> None:
         """One tick with the estimated wrench w = [n; f] (environment on the robot, at G, W);
         `active` False (the gripper in wrench mode) holds the estimate."""
-        dt = 0.0 if self._t is None else t - self._t
-        if dt < 0:  # time went back (a new simulation): start over
-            self.reset()
-            dt = 0.0
-        self._t = float(t)
-        if not (active and t <= self.until_s and dt > 0 and np.all(np.isfinite(w))):
-            return
-        beta = min(dt / self.time_constant_s, 1.0)
-        m_raw = min(max(-float(w[5]) / GRAVITY, 0.0), self.max_mass_kg)
-        self.mass += beta * (m_raw - self.mass)
-        A = moment_regressor(np.array([0.0, 0.0, float(w[5])]), R_WG)
-        self._N += beta * (A.T @ A - self._N)
-        self._b += beta * (A.T @ w[:3] - self._b)
-        # Tikhonov term toward c = 0: small against a real payload's curvature ((m g)², ~240 N² at
-        # 1.6 kg), large against noise on a light or absent one
-        c = np.linalg.solve(self._N + C_PRIOR * np.eye(3), self._b)
-        n = float(np.linalg.norm(c))
-        self.c_G = c if n <= self.max_offset_m else c * (self.max_offset_m / n)
+        identifier_update(self._s, t, w, R_WG, active, self.time_constant_s, self.max_mass_kg,
+                          self.max_offset_m, self.until_s)
 
     @property
     def estimate(self) -> PayloadEstimate:

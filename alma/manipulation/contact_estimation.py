@@ -36,6 +36,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import LeafSystem
 
 from alma.control.terms import DynamicsTerms
+from alma.estimation.limb_observer import momentum_observer_step
 from alma.robot.model import RobotModel, load_robot_model
 
 FOOT_DIM, GRIPPER_DIM = 3, 6
@@ -49,10 +50,7 @@ def observer_gain_fraction(gain: float, dt: float) -> float:
     return alpha
 
 
-def observer_step(r, M_prev, h_prev, u_prev, u, tau_gen, alpha: float, dt: float) -> np.ndarray:
-    """One tick of the discrete momentum observer (module docstring); tau_gen = Sᵀτ_m."""
-    raw = M_prev @ ((u - u_prev) / dt) + h_prev - tau_gen
-    return (1.0 - alpha) * r + alpha * raw
+observer_step = momentum_observer_step  # (one implementation: alma.estimation.limb_observer)
 
 
 def generalized_actuation(model: RobotModel) -> np.ndarray:

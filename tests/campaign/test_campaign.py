@@ -143,7 +143,8 @@ def test_a_trials_model_errors_reach_every_controller_side_model(robot):
     plant, _, model = robot
     built = build(trial_scenario(draw_trial(7, 3, ["door"], Envelope())))  # planner, estimator, WBC
     q, u = model.q_nominal, np.zeros(model.nv)
-    models = [built.controller.core.terms, built.references._terms, built.manipulation.estimator._jac.terms]
+    models = [built.controller.terms, built.references._terms,
+              built.manipulation.estimator._jac.terms]
     M = [terms.update(q, u).M.copy() for terms in models]
     assert all(np.array_equal(M[0], m) for m in M[1:])
     assert len({terms.mass for terms in models}) == 1 and models[0].mass != pytest.approx(model.total_mass, rel=1e-4)

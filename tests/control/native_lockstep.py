@@ -1,5 +1,6 @@
 """Lock-step runs for the agreement tests: a shipped scenario in closed loop with the Python
-reference (`WholeBodyControl`) in control, and at every 400 Hz tick the compiled core
+reference (`WholeBodyControl`, backend python) in control, and at every 400 Hz tick the compiled
+core
 (`NativeWholeBodyControlAdapter`) given the very same (q, u, references, measured torques, time).
 Each tick's pair of outputs is recorded; the tests compare them."""
 
@@ -10,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from alma.control.native import NativeWholeBodyControlAdapter
+from alma.control.wbc import StatefulWholeBodyControl
 from alma.robot.model import load_robot_model
 
 
@@ -39,23 +41,26 @@ def run_lockstep(name: str, n_ticks: int, edit=None, perturb=None) -> Lockstep:
     from alma.scenario import load_scenario
 
     scenario = load_scenario(name)
+    scenario.controller.backend = "python"
     if edit is not None:
         edit(scenario)
     built = build(scenario)
     core = built.controller.core
     plant, _, model = load_robot_model()
     native = NativeWholeBodyControlAdapter(plant, model, scenario.controller)
+    python = StatefulWholeBodyControl(plant, model, scenario.controller)  # (its last memory)
     record = Lockstep(name)
     python_step = core.step
 
-    def step(q, u, refs, tau_measured=None, now=None):
+    def step(q, u, refs, tau_measured, now, memory):
         if perturb is not None:
             q, u, refs = perturb(len(record.ticks), q.copy(), u.copy(), refs)
-        out = python_step(q, u, refs, tau_measured, now)
+        out, memory = python_step(q, u, refs, tau_measured, now, memory)
+        python.memory = memory
         nat = native.step(q, u, refs, tau_measured, now)
         tm = None if tau_measured is None else np.array(tau_measured)
         record.ticks.append(Tick(np.array(q), np.array(u), refs, tm, now, out, nat))
-        return out
+        return out, memory
 
     core.step = step
     simulator = Simulator(built.diagram)
@@ -63,7 +68,7 @@ def run_lockstep(name: str, n_ticks: int, edit=None, perturb=None) -> Lockstep:
     simulator.Initialize()
     simulator.AdvanceTo((n_ticks - 1) / scenario.controller.rate_hz)
     record.native = native
-    record.python = core
+    record.python = python
     return record
 
 

@@ -97,7 +97,7 @@ def test_singular_arm_floors_alike():
     pair arbitrarily, and two SVDs may floor differently.)"""
     from alma.control.native import NativeWholeBodyControlAdapter
     from alma.control.references import hold_references
-    from alma.control.wbc import WholeBodyControl
+    from alma.control.wbc import StatefulWholeBodyControl
     from alma.control.wbc_config import Wbc
     from alma.robot.model import load_robot_model
 
@@ -106,7 +106,8 @@ def test_singular_arm_floors_alike():
     q[7 + 12 :] = [0.0, np.pi - 0.02, np.pi - 0.03, 0.3, np.pi - 0.04, 0.2]
     u = np.zeros(24)
     u[18:] = 0.3
-    py, nat = WholeBodyControl(plant, model, Wbc()), NativeWholeBodyControlAdapter(plant, model, Wbc())
+    py = StatefulWholeBodyControl(plant, model, Wbc())
+    nat = NativeWholeBodyControlAdapter(plant, model, Wbc())
     refs = hold_references(py.terms.update(q, u), model.legs)
     refs.gripper_p.p = refs.gripper_p.p + np.array([0.3, 0.0, 0.0])  # out of reach
     for _ in range(3):

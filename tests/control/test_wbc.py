@@ -14,14 +14,15 @@ from pydrake.multibody.tree import MultibodyForces
 from alma.control import wbc as wbc_module
 from alma.control.references import GRIPPER_WRENCH, hold_references
 from alma.control.tasks import Layout, floor_limb_jacobians, floor_singular_values
-from alma.control.wbc import STATUS_FALLBACK, STATUS_LOWER_LEVEL_FAILED, STATUS_OK, WholeBodyControl
+from alma.control.wbc import (STATUS_FALLBACK, STATUS_LOWER_LEVEL_FAILED, STATUS_OK,
+                               StatefulWholeBodyControl)
 from alma.control.wbc_config import Wbc
 
 
 @pytest.fixture(scope="module")
 def wbc(robot):
     plant, _, model = robot
-    return WholeBodyControl(plant, model, Wbc())
+    return StatefulWholeBodyControl(plant, model, Wbc())
 
 
 def perturbed_state(model, seed):
@@ -114,7 +115,7 @@ def test_non_finite_input_falls_back_safely(robot, wbc):
 
 def test_injected_solver_failures_are_reported(robot, monkeypatch):
     plant, _, model = robot
-    core = WholeBodyControl(plant, model, Wbc())
+    core = StatefulWholeBodyControl(plant, model, Wbc())
     q, u = model.q_nominal.copy(), np.zeros(24)
     refs = hold_references(core.terms.update(q, u), model.legs)
     ok = core.step(q, u, refs)
@@ -143,11 +144,11 @@ def test_injected_solver_failures_are_reported(robot, monkeypatch):
 def test_hierarchy_is_data(robot):
     plant, _, model = robot
     with pytest.raises(ValueError, match="unknown task"):
-        WholeBodyControl(plant, model, Wbc(levels=[["eom", "no_such_task"]]))
+        StatefulWholeBodyControl(plant, model, Wbc(levels=[["eom", "no_such_task"]]))
     # Moving the torso orientation below the gripper still solves, with its own error.
     levels = [["eom", "torque_limits", "friction_cone", "no_contact_motion"],
               ["com_xy", "torso_height", "gripper_motion"], ["torso_orientation"], ["contact_wrench_min"]]
-    core = WholeBodyControl(plant, model, Wbc(levels=levels))
+    core = StatefulWholeBodyControl(plant, model, Wbc(levels=levels))
     q, u = model.q_nominal.copy(), np.zeros(24)
     refs = hold_references(core.terms.update(q, u), model.legs)
     assert core.step(q, u, refs).status == STATUS_OK
@@ -182,7 +183,7 @@ def test_limb_floor_fast_check_agrees_with_the_svd(robot, knee, singular):
     """The Cholesky shortcut of `_limbs` floors exactly what the SVD-based floor does: a
     straight knee (singular leg) is floored, a bent one is passed through untouched."""
     plant, _, model = robot
-    core = WholeBodyControl(plant, model, Wbc())
+    core = StatefulWholeBodyControl(plant, model, Wbc())
     q = model.q_nominal.copy()
     knee_joint = model.leg_joints["LF"][-1]
     q[model.q_start[knee_joint]] = knee
@@ -203,7 +204,7 @@ def test_wrong_model_masses_change_the_model_only(robot):
     """`model_mass_error` scales the controller's model (its total mass moves, within ±e) and
     it still stands the robot: the solution carries the model's weight."""
     plant, _, model = robot
-    core = WholeBodyControl(plant, model, Wbc(model_mass_error=0.1, model_mass_seed=3))
+    core = StatefulWholeBodyControl(plant, model, Wbc(model_mass_error=0.1, model_mass_seed=3))
     assert core.terms.mass != pytest.approx(model.total_mass, rel=1e-6)
     assert abs(core.terms.mass / model.total_mass - 1.0) < 0.1
     q, u = model.q_nominal.copy(), np.zeros(24)
@@ -211,14 +212,14 @@ def test_wrong_model_masses_change_the_model_only(robot):
     assert out.status == STATUS_OK
     assert out.wrenches[2:12:3].sum() == pytest.approx(core.terms.mass * 9.81, rel=0.05)
     with pytest.raises(ValueError, match="model_mass_error"):
-        WholeBodyControl(plant, model, Wbc(model_mass_error=1.5))
+        StatefulWholeBodyControl(plant, model, Wbc(model_mass_error=1.5))
 
 
 def test_an_infeasible_top_level_engages_the_fallback_and_says_why(robot):
     """A minimum normal force the robot's weight cannot provide (4 × 3000 N): priority 1 has no
     exact solution; the minimum-violation compromise is not sent, the safe output is."""
     plant, _, model = robot
-    core = WholeBodyControl(plant, model, Wbc(min_normal_force=3000.0))
+    core = StatefulWholeBodyControl(plant, model, Wbc(min_normal_force=3000.0))
     q, u = model.q_nominal.copy(), np.zeros(24)
     out = core.step(q, u, hold_references(core.terms.update(q, u), model.legs))
     assert out.status == STATUS_FALLBACK and "priority 1 infeasible" in out.message
@@ -229,7 +230,7 @@ def test_a_joint_speed_spike_is_counted_but_a_lasting_one_aborts(robot):
     """A touchdown's one-tick velocity spike beyond `abort_joint_speed` is no fall: the solution
     goes out and the spike is counted; beyond it for `abort_after_ticks` ticks, the fallback."""
     plant, _, model = robot
-    core = WholeBodyControl(plant, model, Wbc(abort_after_ticks=3))
+    core = StatefulWholeBodyControl(plant, model, Wbc(abort_after_ticks=3))
     q, u = model.q_nominal.copy(), np.zeros(24)
     refs = hold_references(core.terms.update(q, u), model.legs)
     fast = u.copy()
