@@ -114,6 +114,8 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "nati
     delattr(core, name)
     diag = built.logs["diagnostics"].FindLog(simulator.get_context()).data()
     update = diag[DIAGNOSTICS["update_s"], 1:]  # (the first sample: the initialization's tick)
+    inputs = diag[DIAGNOSTICS["inputs_s"], 1:]
+    iso = _isolated_update(controller, simulator.get_context(), original, backend)
 
     def stats(values):
         v = np.asarray(values) * 1e6
@@ -142,6 +144,8 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "nati
         "tick_p99_us": stats(samples["total"])["p99_us"],
         "update_median_us": stats(update)["median_us"],
         "update_p99_us": stats(update)["p99_us"],
+        "inputs": stats(inputs),
+        "isolated": iso,
     }
     print(f"alma bench wbc — {backend} backend, {scenario.name}, {result['ticks']} ticks, solver {result['solver']}, "
           f"on {result['machine']}")
@@ -157,11 +161,58 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "nati
           f"{result['tick_p99_us']:10.1f}")
     print(f"  {'glue':18s} {result['glue_median_us']:10.1f} {'':>10s}"
           "   (median update − median tick: ports, references, state)")
+    print(f"  {'  reading inputs':18s} {result['inputs']['median_us']:10.1f} "
+          f"{result['inputs']['p99_us']:10.1f}   (the systems upstream evaluated in them)")
     print(f"  {'LeafSystem update':18s} {result['update_median_us']:10.1f} "
           f"{result['update_p99_us']:10.1f}")
+    print(f"  isolated (inputs fixed, {iso['n']} updates): update {iso['update_median_us']:.1f}, "
+          f"tick {iso['tick_median_us']:.1f}, glue {iso['glue_median_us']:.1f} µs median")
     print("  solve paths: " + ", ".join(f"{k} ×{v}" for k, v in sorted(paths.items())))
     print(f"  tick_median_us={result['tick_median_us']:.1f} "
           f"tick_p99_us={result['tick_p99_us']:.1f} "
           f"update_median_us={result['update_median_us']:.1f} "
           f"glue_median_us={result['glue_median_us']:.1f}")
     return result
+
+
+def _isolated_update(controller, root_context, step, backend: str, n: int = 300) -> dict:
+    """The LeafSystem update alone: the controller's state and inputs of the run's last instant
+    copied into a context of its own (inputs fixed: nothing upstream to evaluate), `n` updates
+    (`EvalUniquePeriodicDiscreteUpdate`) against `n` ticks of the same inputs in the same run."""
+    import numpy as np
+
+    sub = controller.GetMyContextFromRoot(root_context)
+    ctx = controller.CreateDefaultContext()
+    ctx.SetTimeStateAndParametersFrom(sub)
+    for k in range(controller.num_input_ports()):
+        port = controller.get_input_port(k)
+        if port.HasValue(sub):
+            port.FixValue(ctx, port.Eval(sub).copy())
+    t = ctx.get_time()
+    memory = controller.memory(ctx).copy()
+    x = controller.get_input_port(0).Eval(ctx)
+    q, u = x[: controller.model.nq], x[controller.model.nq :]
+    refs = np.concatenate([controller.GetInputPort(name).Eval(ctx) if controller.GetInputPort(name)
+                           .HasValue(ctx) else np.zeros(size) for name, size in _port_sizes().items()])
+    if backend != "native":
+        from alma.control.references import unpack
+
+        refs = unpack(np.concatenate(((1.0,), refs)))
+    updates, ticks = [], []
+    for k in range(n):
+        ctx.SetTime(t + (k % 2) * 1e-9)  # (a new time: the cached update is computed again)
+        t0 = time.perf_counter()
+        controller.EvalUniquePeriodicDiscreteUpdate(ctx)
+        t1 = time.perf_counter()
+        step(q, u, refs, None, t, memory)
+        t2 = time.perf_counter()
+        updates.append(t1 - t0)
+        ticks.append(t2 - t1)
+    up, tk = float(np.median(updates)) * 1e6, float(np.median(ticks)) * 1e6
+    return {"n": n, "update_median_us": up, "tick_median_us": tk, "glue_median_us": up - tk}
+
+
+def _port_sizes() -> dict:
+    from alma.control.references import PORT_SIZES
+
+    return PORT_SIZES

@@ -15,7 +15,8 @@ names at the same offsets; a test checks the two layouts are equal):
 ticks]; the LCM status channel carries it), `DIAGNOSTICS` the `diagnostics` port: the fallback
 bookkeeping (whether it is engaged, how often it engaged, when first and why, as a reason code of
 `FALLBACK_REASONS` with one detail number), the touchdown speed spikes, and the last update's cost
-(C++ or Python tick, whole LeafSystem update; seconds).
+(seconds: the tick as called; reading the inputs, which evaluates the systems upstream; the
+whole LeafSystem update).
 """
 
 from __future__ import annotations
@@ -48,12 +49,12 @@ STATUS = {name: i for i, name in enumerate(STATUS_FIELDS)}
 STATUS_SIZE = len(STATUS_FIELDS)
 
 DIAGNOSTICS_FIELDS = ("in_fallback", "fallback_engagements", "fallback_first_s",
-                      "fallback_first_reason", "fallback_first_detail", "last_reason", "last_detail", "abort_speed_spikes",
-                      "tick_s", "update_s")
+                      "fallback_first_reason", "fallback_first_detail", "last_reason",
+                      "last_detail", "abort_speed_spikes", "tick_s", "inputs_s", "update_s")
 DIAGNOSTICS = {name: i for i, name in enumerate(DIAGNOSTICS_FIELDS)}
 DIAGNOSTICS_SIZE = len(DIAGNOSTICS_FIELDS)
 # (the fields that are timings: the only ones that differ between two runs of one scenario)
-DIAGNOSTICS_TIMINGS = (DIAGNOSTICS["tick_s"], DIAGNOSTICS["update_s"])
+DIAGNOSTICS_TIMINGS = (DIAGNOSTICS["tick_s"], DIAGNOSTICS["inputs_s"], DIAGNOSTICS["update_s"])
 
 # Why the fallback engaged: the message's kind (code = index; 0: none). The detail number is the
 # port's index in `references.PORT_SIZES` for a non-finite input, the ticks for an over-speed.

@@ -73,7 +73,9 @@ class WholeBodyController(LeafSystem):
         else:
             self.terms = self.core.terms
         layout = self.core.memory_layout
-        self._pay_mass, self._pay_c = layout["payload_mass"].start, layout["payload_c_G"]
+        # m̂ and ĉ: adjacent in the memory, as the payload_estimate port lays them out
+        self._pay = slice(layout["payload_mass"].start, layout["payload_c_G"].stop)
+        assert self._pay.stop - self._pay.start == PayloadEstimate.SIZE
         self._spikes = layout["abort_speed_spikes"].start
         self._over = layout["over_speed"].start
         self._nq, self._nj, self._nv = model.nq, model.n_joints, model.nv
@@ -92,9 +94,19 @@ class WholeBodyController(LeafSystem):
         self._errors = self.DeclareDiscreteState(len(TASK_NAMES))
         self._status = self.DeclareDiscreteState(STATUS_SIZE)
         self._diag = self.DeclareDiscreteState(DIAGNOSTICS_SIZE)
-        self._memory = self.DeclareDiscreteState(self.core.initial_memory())
-        # The hold references as one vector ([valid; port vectors]).
-        self._hold = self.DeclareDiscreteState(PACKED_SIZE)
+        # The controller's own state, one vector (one read per update): [the core's memory; the
+        # hold references ([valid; port vectors]); the status and diagnostics counters as the
+        # output ports show them; which inputs have a value, per reference port and the measured
+        # torques (a port that has one keeps one: set once seen, the others asked each update)]
+        m = self.core.memory_size
+        self._mem = slice(0, m)
+        self._hold = slice(m, m + PACKED_SIZE)
+        self._stat = slice(self._hold.stop, self._hold.stop + STATUS_SIZE)
+        self._dg = slice(self._stat.stop, self._stat.stop + DIAGNOSTICS_SIZE)
+        self._has = slice(self._dg.stop, self._dg.stop + len(PORT_SIZES) + 1)
+        initial = np.zeros(self._has.stop)
+        initial[self._mem] = self.core.initial_memory()
+        self._internal = self.DeclareDiscreteState(initial)
         self.DeclareInitializationDiscreteUpdateEvent(self._capture)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate_hz, 0.0, self._update)
         self.DeclareStateOutputPort("actuation", self._tau)
@@ -107,60 +119,68 @@ class WholeBodyController(LeafSystem):
 
     def memory(self, context) -> np.ndarray:
         """The controller's memory in `context` (a view; layout `core.memory_layout`)."""
-        return context.get_discrete_state(self._memory).get_value()
+        return context.get_discrete_state(self._internal).get_value()[self._mem]
 
     def hold_references(self, context):
         """The references held for unconnected inputs (None before a finite state was seen)."""
-        return unpack(context.get_discrete_state(self._hold).get_value())
+        return unpack(context.get_discrete_state(self._internal).get_value()[self._hold])
 
     def _capture(self, context, state):
         """At initialization: the references that hold the measured configuration, and a
         first tick, so the torque output is meaningful before the first periodic update."""
         t0 = time.perf_counter()
-        hold = self._capture_hold(context, state)
-        if hold is not None:
+        internal = state.get_mutable_value(self._internal)  # (pre-set to the current values)
+        if self._capture_hold(context, internal):
             # Other systems' outputs are not initialized yet: the first tick holds.
-            self._tick(context, state, hold, False, t0)
+            self._tick(context, state, internal, False, t0)
 
-    def _capture_hold(self, context, state) -> np.ndarray | None:
+    def _capture_hold(self, context, internal: np.ndarray) -> bool:
+        """The hold references of the measured state into `internal` (False: not finite)."""
         x = self._state_port.Eval(context)
         m = self.model
         if not np.all(np.isfinite(x)):
-            return None
-        hold = pack(hold_references(self.terms.update(x[: m.nq], x[m.nq :]), m.legs))
-        state.get_mutable_vector(self._hold).SetFromVector(hold)
-        return hold
+            return False
+        hold = hold_references(self.terms.update(x[: m.nq], x[m.nq :]), m.legs)
+        internal[self._hold] = pack(hold)
+        return True
 
     def _update(self, context, state):
         t0 = time.perf_counter()
-        hold = context.get_discrete_state(self._hold).get_value()
-        if hold[0] < 0.5:  # the initial state was not finite: there is nothing to hold yet
-            hold = self._capture_hold(context, state)
-        self._tick(context, state, hold, True, t0)
+        internal = state.get_mutable_value(self._internal)  # (pre-set to the current values)
+        if internal[self._hold.start] < 0.5:  # the initial state was not finite: nothing held yet
+            self._capture_hold(context, internal)
+        self._tick(context, state, internal, True, t0)
 
-    def _references(self, context, hold, use_inputs: bool):
+    def _references(self, context, hold, has, use_inputs: bool):
         """The references vector (inputs where they have values, else the hold) and the index
         of the first input that is not finite (then no references)."""
         if not use_inputs:
             return hold[1:], None
         parts = []
-        for k, port in enumerate(self._ref_ports):
-            if port.HasValue(context):
-                v = port.Eval(context)
-                if not math.isfinite(float(v.sum())):
-                    return None, k
-                parts.append(v)
+        for k, (port, sl) in enumerate(zip(self._ref_ports, _PORT_SLICES)):
+            if has[k] or port.HasValue(context):
+                has[k] = 1.0
+                parts.append(port.Eval(context))
             else:
-                parts.append(hold[1 + _PORT_SLICES[k].start : 1 + _PORT_SLICES[k].stop])
-        return np.concatenate(parts), None
+                parts.append(hold[1 + sl.start : 1 + sl.stop])
+        refs = np.concatenate(parts)
+        if math.isfinite(float(refs.sum())):
+            return refs, None
+        for k, sl in enumerate(_PORT_SLICES):  # (held parts are finite: they were checked)
+            if not np.all(np.isfinite(refs[sl])):
+                return None, k
+        return None, 0  # (a sum overflowing to inf: report the first port)
 
-    def _tick(self, context, state, hold, use_inputs: bool, t0: float):
+    def _tick(self, context, state, internal: np.ndarray, use_inputs: bool, t0: float):
         x = self._state_port.Eval(context)
         q, u = x[: self._nq], x[self._nq :]
-        memory = context.get_discrete_state(self._memory).get_value()
+        memory = internal[self._mem]
+        hold = internal[self._hold]
         core = self.core
-        finite = hold is not None and math.isfinite(float(x.sum()))
-        refs, bad = self._references(context, hold, use_inputs) if finite else (None, None)
+        finite = hold[0] > 0.5 and math.isfinite(float(x.sum()))
+        has = internal[self._has]
+        refs, bad = self._references(context, hold, has, use_inputs) if finite else (None, None)
+        t_in = time.perf_counter()
         detail = 0.0
         fallback = core.fallback_raw if self.native else core.fallback
         if not finite:
@@ -170,9 +190,11 @@ class WholeBodyController(LeafSystem):
             detail = float(bad)
         else:
             now = float(context.get_time())
-            measure = (self._payload and self._tau_port.HasValue(context)
-                       and core.payload_wants_update(memory, now))
+            if self._payload and not has[-1] and self._tau_port.HasValue(context):
+                has[-1] = 1.0
+            measure = self._payload and has[-1] and core.payload_wants_update(memory, now)
             tau_m = self._tau_port.Eval(context) if measure else None
+            t_in = time.perf_counter()
             if self.native:
                 res = core.step_raw(q, u, refs, tau_m, now, memory)
             else:
@@ -189,42 +211,44 @@ class WholeBodyController(LeafSystem):
             tau, wrenches, errors, demand = out.tau, out.wrenches, out.task_errors, out.tau_demand
             code, message, solve_s, clamped = out.status, out.message, out.solve_time_s, out.clamped
             tick_s = out.timing["total"]
-        status = context.get_discrete_state(self._status).get_value().copy()
+        internal[self._mem] = memory
+        status = internal[self._stat]
         status[0] = code
         status[1] = solve_s
-        fallback = code == STATUS_FALLBACK
+        if clamped > 0:
+            status[4] += 1.0
+        diag = internal[self._dg]
         if code:
             status[2] += count_qp_failure(code, message)
-        status[3] += fallback
-        status[4] += clamped > 0
-        diag = context.get_discrete_state(self._diag).get_value().copy()
-        if fallback:
-            reason = fallback_reason(message)
-            if reason == 3:
-                detail = memory[self._over]
-            if not diag[_D["in_fallback"]]:
-                diag[_D["fallback_engagements"]] += 1.0
-                if diag[_D["fallback_engagements"]] == 1.0:
-                    diag[_D["fallback_first_s"]] = context.get_time()
-                    diag[_D["fallback_first_reason"]] = reason
-                    diag[_D["fallback_first_detail"]] = detail
-            diag[_D["last_reason"]], diag[_D["last_detail"]] = reason, detail
-        else:
-            diag[_D["last_reason"]] = diag[_D["last_detail"]] = 0.0
-        diag[_D["in_fallback"]] = fallback
+        if code == STATUS_FALLBACK:
+            status[3] += 1.0
+            self._fallback_bookkeeping(diag, message, detail, memory, float(context.get_time()))
+        elif diag[_D["in_fallback"]] or diag[_D["last_reason"]]:
+            diag[_D["in_fallback"]] = diag[_D["last_reason"]] = diag[_D["last_detail"]] = 0.0
         diag[_D["abort_speed_spikes"]] = memory[self._spikes]
         diag[_D["tick_s"]] = tick_s
-        state.get_mutable_vector(self._memory).SetFromVector(memory)
-        state.get_mutable_vector(self._tau).SetFromVector(tau)
-        state.get_mutable_vector(self._demand).SetFromVector(demand)
+        diag[_D["inputs_s"]] = t_in - t0
+        set_value = state.set_value
+        set_value(self._tau, tau)
+        set_value(self._demand, demand)
         if self._payload:
-            p = state.get_mutable_vector(self._payload_state)
-            p.SetAtIndex(0, memory[self._pay_mass])
-            p.SetAtIndex(1, memory[self._pay_c.start])
-            p.SetAtIndex(2, memory[self._pay_c.start + 1])
-            p.SetAtIndex(3, memory[self._pay_c.start + 2])
-        state.get_mutable_vector(self._wrench).SetFromVector(wrenches)
-        state.get_mutable_vector(self._errors).SetFromVector(errors)
-        state.get_mutable_vector(self._status).SetFromVector(status)
-        diag[_D["update_s"]] = time.perf_counter() - t0  # (the whole update but this last write)
-        state.get_mutable_vector(self._diag).SetFromVector(diag)
+            set_value(self._payload_state, memory[self._pay])
+        set_value(self._wrench, wrenches)
+        set_value(self._errors, errors)
+        set_value(self._status, status)
+        diag[_D["update_s"]] = time.perf_counter() - t0  # (the whole update but the last write)
+        set_value(self._diag, diag)
+
+    def _fallback_bookkeeping(self, diag, message: str, detail: float, memory, now: float) -> None:
+        """The diagnostics of a fallback tick: its reason, and the engagement's count and time."""
+        reason = fallback_reason(message)
+        if reason == 3:  # (falling: the over-speed ticks)
+            detail = memory[self._over]
+        if not diag[_D["in_fallback"]]:
+            diag[_D["fallback_engagements"]] += 1.0
+            if diag[_D["fallback_engagements"]] == 1.0:
+                diag[_D["fallback_first_s"]] = now
+                diag[_D["fallback_first_reason"]] = reason
+                diag[_D["fallback_first_detail"]] = detail
+        diag[_D["last_reason"]], diag[_D["last_detail"]] = reason, detail
+        diag[_D["in_fallback"]] = 1.0
