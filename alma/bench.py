@@ -16,13 +16,24 @@ def machine() -> str:
     return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
+PASSIVE = "passive"  # bench_sim's name for the plant alone: `stand` with zero torques (the floor)
+
+
 def bench_sim(scenario_name: str = "stand", duration: float = 5.0, repeats: int = 3) -> dict:
-    """Real-time factor of a scenario's closed-loop simulation (no visualisation)."""
+    """Real-time factor of a scenario's closed-loop simulation (no visualisation);
+    `PASSIVE`: the plant alone (the `stand` robot, zero torques), the floor of every RTF."""
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
     from alma.diagram import build
 
-    scenario = load_scenario(scenario_name)
+    if scenario_name == PASSIVE:
+        from alma.scenario import PassiveController
+
+        scenario = load_scenario("stand")
+        scenario.controller = PassiveController()
+        scenario.name = PASSIVE
+    else:
+        scenario = load_scenario(scenario_name)
     rtfs, builds = [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -147,8 +158,8 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "nati
         "inputs": stats(inputs),
         "isolated": iso,
     }
-    print(f"alma bench wbc — {backend} backend, {scenario.name}, {result['ticks']} ticks, solver {result['solver']}, "
-          f"on {result['machine']}")
+    print(f"alma bench wbc — {backend} backend, {scenario.name}, {result['ticks']} ticks, "
+          f"solver {result['solver']}, on {result['machine']}")
     print(f"  {'part':18s} {'median µs':>10s} {'p99 µs':>10s}")
     for key in ("terms", "tasks", "solve"):
         print(f"  {key:18s} {result[key]['median_us']:10.1f} {result[key]['p99_us']:10.1f}")
@@ -192,8 +203,10 @@ def _isolated_update(controller, root_context, step, backend: str, n: int = 300)
     memory = controller.memory(ctx).copy()
     x = controller.get_input_port(0).Eval(ctx)
     q, u = x[: controller.model.nq], x[controller.model.nq :]
-    refs = np.concatenate([controller.GetInputPort(name).Eval(ctx) if controller.GetInputPort(name)
-                           .HasValue(ctx) else np.zeros(size) for name, size in _port_sizes().items()])
+    hold = controller.hold_references(ctx).port_vectors()
+    refs = np.concatenate([controller.GetInputPort(name).Eval(ctx)
+                           if controller.GetInputPort(name).HasValue(ctx) else hold[name]
+                           for name in _port_sizes()])
     if backend != "native":
         from alma.control.references import unpack
 

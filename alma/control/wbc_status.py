@@ -108,6 +108,7 @@ def diagnostics_metrics(d: np.ndarray, abort_joint_speed: float = 25.0) -> dict:
     if n:
         out["fallback_engagements"] = n
         out["fallback_first_s"] = float(d[DIAGNOSTICS["fallback_first_s"]])
-        code, detail = d[DIAGNOSTICS["fallback_first_reason"]], d[DIAGNOSTICS["fallback_first_detail"]]
+        code = d[DIAGNOSTICS["fallback_first_reason"]]
+        detail = d[DIAGNOSTICS["fallback_first_detail"]]
         out["fallback_first_reason"] = reason_text(code, detail, abort_joint_speed)
     return out

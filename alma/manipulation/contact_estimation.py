@@ -104,17 +104,27 @@ class ContactJacobians:
         self._radius = float(model.foot_radius)
 
     def update(self, q, u) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
-        """(M, h, [J_LF, J_RF, J_LH, J_RH, J_G]) at (q, u)."""
-        t = self.terms.update(q, u)
-        ctx, W = self.terms.context, self._plant.world_frame()
+        """(M, h, [J_LF, J_RF, J_LH, J_RH, J_G]) at (q, u): only these (the queries of
+        `DynamicsTerms.update` that give them, the same numbers; not its ~15 others)."""
+        tr, plant = self.terms, self._plant
+        ctx, W = tr.context, plant.world_frame()
+        x = tr._x
+        x[: q.shape[0]] = q
+        x[q.shape[0] :] = u
+        plant.SetPositionsAndVelocities(ctx, x)
+        M = plant.CalcMassMatrix(ctx)
+        g = tr._gravity @ M[3:6]  # (τ_g = M[3:6]ᵀ g: gravity acts through the COM)
+        g *= -1.0
+        h = plant.CalcBiasTerm(ctx) + g
         jacobians = []
         for frame in self._feet:
             R_WF = frame.CalcPoseInWorld(ctx).rotation()
             p_sole = self._centre + R_WF.inverse() @ np.array([0.0, 0.0, -self._radius])
             jacobians.append(self._plant.CalcJacobianTranslationalVelocity(
                 ctx, JacobianWrtVariable.kV, frame, p_sole, W, W))
-        jacobians.append(t.J_G)
-        return t.M, t.h, jacobians
+        jacobians.append(plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, tr._gripper,
+                                                           tr._zero3, W, W))
+        return M, h, jacobians
 
 
 class ContactForceEstimator(LeafSystem):
