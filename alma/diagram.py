@@ -256,7 +256,7 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
         builder.Connect(pad.GetOutputPort("gripper_twist"), manip.gripper.GetInputPort("twist_command"))
         builder.Connect(pad.GetOutputPort("gripper_frame"), manip.gripper.GetInputPort("frame_command"))
     logs = {}
-    for name in ("status", "diagnostics", "task_errors", "contact_wrenches", "payload_estimate"):
+    for name in ("status", "task_errors", "contact_wrenches", "payload_estimate", "diagnostics"):
         logs[name] = LogVectorOutput(controller.GetOutputPort(name), builder, period)
         logs[name].set_name(f"{name}_log")
     if references is not None:

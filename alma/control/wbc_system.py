@@ -114,8 +114,8 @@ class WholeBodyController(LeafSystem):
         self.DeclareStateOutputPort("contact_wrenches", self._wrench)
         self.DeclareStateOutputPort("task_errors", self._errors)
         self.DeclareStateOutputPort("status", self._status)
-        self.DeclareStateOutputPort("diagnostics", self._diag)
         self.DeclareStateOutputPort("payload_estimate", self._payload_state)
+        self.DeclareStateOutputPort("diagnostics", self._diag)
 
     def memory(self, context) -> np.ndarray:
         """The controller's memory in `context` (a view; layout `core.memory_layout`)."""
