@@ -272,7 +272,7 @@ def _check_values(s: Scenario, source: str) -> None:
             ("controller.rate_hz", f"must be in (0, 10000] Hz, got {s.controller.rate_hz}")
         )
     if isinstance(s.controller, Wbc):
-        problems += s.controller.payload.problems()
+        problems += s.controller.problems()
         if not 1 <= s.controller.abort_after_ticks <= 1000:
             problems.append(
                 (

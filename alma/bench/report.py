@@ -17,7 +17,17 @@ from alma.bench.planner import bench_planner
 from alma.station.lcm.bench import bench_lcm
 
 BEGIN, END = "<!-- bench:begin -->", "<!-- bench:end -->"
-SIM_SCENARIOS = ("stand", "wbc_stand", "gripper_circle", "trot")
+# (the plant alone first: the floor; then the closed loops with their RTF targets of issue 14)
+SIM_SCENARIOS = (
+    "passive",
+    "stand",
+    "wbc_stand",
+    "gripper_circle",
+    "trot",
+    "fixed_gripper_trot",
+    "door",
+    "payload_human",
+)
 
 
 def bench_all(quick: bool = False) -> dict:
@@ -56,11 +66,29 @@ def markdown(r: dict) -> str:
         ("solve", "hierarchical QP (3 levels)"),
     ):
         lines.append(f"| {label} | {_f(w[key]['median_us'])} | {_f(w[key]['p99_us'])} |")
-    lines.append(f"| **tick** | **{_f(w['tick_median_us'])}** | **{_f(w['tick_p99_us'])}** |")
+    if w.get("core"):
+        lines.append(
+            f"| C++ tick alone | {_f(w['core']['median_us'])} | {_f(w['core']['p99_us'])} |"
+        )
     lines.append(
-        f"| LeafSystem update (tick + ports) | {_f(w['system_update']['median_us'])} | "
+        f"| **tick** (as the LeafSystem calls it) | **{_f(w['tick_median_us'])}** | "
+        f"**{_f(w['tick_p99_us'])}** |"
+    )
+    if w.get("inputs"):
+        lines.append(
+            f"| reading the inputs (systems upstream evaluated) | "
+            f"{_f(w['inputs']['median_us'])} | {_f(w['inputs']['p99_us'])} |"
+        )
+    lines.append(
+        f"| LeafSystem update (inputs + tick + state) | {_f(w['system_update']['median_us'])} | "
         f"{_f(w['system_update']['p99_us'])} |"
     )
+    if w.get("isolated"):
+        i = w["isolated"]
+        lines.append(
+            f"| update with fixed inputs − its tick (the adapter's glue) | "
+            f"{_f(i['glue_median_us'])} | – |"
+        )
     p = r["planner"]
     lines += [
         "",

@@ -36,6 +36,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import LeafSystem
 
 from alma.control.terms import DynamicsTerms
+from alma.estimation.limb_observer import momentum_observer_step
 from alma.robot.model import RobotModel, load_robot_model
 
 FOOT_DIM, GRIPPER_DIM = 3, 6
@@ -51,10 +52,7 @@ def observer_gain_fraction(gain: float, dt: float) -> float:
     return alpha
 
 
-def observer_step(r, M_prev, h_prev, u_prev, u, tau_gen, alpha: float, dt: float) -> np.ndarray:
-    """One tick of the discrete momentum observer (module docstring); tau_gen = Sᵀτ_m."""
-    raw = M_prev @ ((u - u_prev) / dt) + h_prev - tau_gen
-    return (1.0 - alpha) * r + alpha * raw
+observer_step = momentum_observer_step  # (one implementation: alma.estimation.limb_observer)
 
 
 def generalized_actuation(model: RobotModel) -> np.ndarray:
@@ -108,9 +106,18 @@ class ContactJacobians:
         self._radius = float(model.foot_radius)
 
     def update(self, q, u) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
-        """(M, h, [J_LF, J_RF, J_LH, J_RH, J_G]) at (q, u)."""
-        t = self.terms.update(q, u)
-        ctx, W = self.terms.context, self._plant.world_frame()
+        """(M, h, [J_LF, J_RF, J_LH, J_RH, J_G]) at (q, u): only these (the queries of
+        `DynamicsTerms.update` that give them, the same numbers; not its ~15 others)."""
+        tr, plant = self.terms, self._plant
+        ctx, W = tr.context, plant.world_frame()
+        x = tr._x
+        x[: q.shape[0]] = q
+        x[q.shape[0] :] = u
+        plant.SetPositionsAndVelocities(ctx, x)
+        M = plant.CalcMassMatrix(ctx)
+        g = tr._gravity @ M[3:6]  # (τ_g = M[3:6]ᵀ g: gravity acts through the COM)
+        g *= -1.0
+        h = plant.CalcBiasTerm(ctx) + g
         jacobians = []
         for frame in self._feet:
             R_WF = frame.CalcPoseInWorld(ctx).rotation()
@@ -120,8 +127,12 @@ class ContactJacobians:
                     ctx, JacobianWrtVariable.kV, frame, p_sole, W, W
                 )
             )
-        jacobians.append(t.J_G)
-        return t.M, t.h, jacobians
+        jacobians.append(
+            plant.CalcJacobianSpatialVelocity(
+                ctx, JacobianWrtVariable.kV, tr._gripper, tr._zero3, W, W
+            )
+        )
+        return M, h, jacobians
 
 
 class ContactForceEstimator(LeafSystem):

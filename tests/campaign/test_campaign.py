@@ -186,7 +186,7 @@ def test_a_trials_model_errors_reach_every_controller_side_model(robot):
     built = build(trial_scenario(draw_trial(7, 3, ["door"], Envelope())))  # planner, estimator, WBC
     q, u = model.q_nominal, np.zeros(model.nv)
     models = [
-        built.controller.core.terms,
+        built.controller.terms,
         built.references._terms,
         built.manipulation.estimator._jac.terms,
     ]

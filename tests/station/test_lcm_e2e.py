@@ -311,7 +311,7 @@ def test_lossy_link_still_stands_and_a_killed_controller_leaves_the_robot_dampin
     try:
         with processes(tmp_path) as start:
             # (durations bound how long a process can outlive a crashed test run)
-            start(
+            robot = start(
                 "robot-sim",
                 *_alma(
                     "robot-sim",
@@ -320,6 +320,8 @@ def test_lossy_link_still_stands_and_a_killed_controller_leaves_the_robot_dampin
                     robot_prefix,
                     "--duration",
                     "30",
+                    "--summary",
+                    str(summary_file),
                 ),
             )
             controller = start(
