@@ -32,7 +32,8 @@ find_package(Eigen3 REQUIRED)
 find_package(pinocchio REQUIRED)
 find_package(eiquadprog REQUIRED)
 
-# Pinocchio-heavy code lives in one translation unit (robot_model.cpp, ~60 s / 2.6 GB).
+# Pinocchio-heavy code lives in two translation units (robot_model.cpp, estimator_kinematics.cpp;
+# ~60 s / 2.6 GB each).
 set(ALMA_CORE_SOURCES
   cpp/src/robot_model.cpp
   cpp/src/householder.cpp
@@ -46,8 +47,13 @@ set(ALMA_CORE_SOURCES
   cpp/src/payload.cpp
   cpp/src/limbs.cpp
   cpp/src/wbc.cpp
+  # the state estimator (issue 15): the filter (Eigen), its leg kinematics (Pinocchio: one unit)
+  cpp/src/estimator.cpp
+  cpp/src/estimator_memory.cpp
+  cpp/src/estimator_kinematics.cpp
 )
-set(ALMA_BINDING_SOURCES cpp/src/bindings.cpp cpp/src/bindings_wbc.cpp cpp/src/bindings_hqp.cpp)
+set(ALMA_BINDING_SOURCES cpp/src/bindings.cpp cpp/src/bindings_wbc.cpp cpp/src/bindings_hqp.cpp
+  cpp/src/bindings_estimator.cpp)
 
 nanobind_add_module(_native NOMINSIZE NOSTRIP ${ALMA_CORE_SOURCES} ${ALMA_BINDING_SOURCES})
 target_include_directories(_native PRIVATE cpp/include)

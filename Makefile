@@ -68,7 +68,8 @@ native-dev: $(STAMP)
 	cmake -S . -B build/dev -G Ninja -DPython_EXECUTABLE=$(abspath $(BIN)/python) >/dev/null
 	ninja -C build/dev -j2
 
-# The core's tests once under AddressSanitizer + UndefinedBehaviorSanitizer (zero findings).
+# The core's tests (the WBC's, the state estimator's) once under AddressSanitizer +
+# UndefinedBehaviorSanitizer (zero findings).
 # The Python host is not instrumented, so libasan is preloaded; leaks of the interpreter are
 # not ours (detect_leaks=0).
 ASAN_LIB = $(shell g++ -print-file-name=libasan.so)
@@ -81,7 +82,8 @@ test-asan: $(STAMP)
 	  ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
 	  LD_LIBRARY_PATH=$(shell $(BIN)/python -m cmeel lib) \
 	  $(BIN)/python -m pytest -q -p no:cacheprovider tests/control/test_native_terms.py \
-	  tests/control/test_native_wbc.py tests/control/test_native_boundary.py tests/control/test_hqp.py
+	  tests/control/test_native_wbc.py tests/control/test_native_boundary.py tests/control/test_hqp.py \
+	  tests/estimation/test_native_estimator.py tests/estimation/test_native_estimator_boundary.py
 
 clean:
 	rm -rf out .pytest_cache

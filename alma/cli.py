@@ -121,6 +121,10 @@ def cmd_bench(args) -> int:
         results = bench_all(quick=args.quick)
         print(write(results, None, Path(args.markdown) if args.markdown else None,
                     Path(args.readme) if args.readme else None))
+    elif args.what == "estimator":
+        from alma.bench_estimator import bench_estimator
+
+        results = bench_estimator(args.ticks, args.scenario if args.scenario != "stand" else "trot")
     elif args.what == "planner":
         from alma.bench_planner import bench_planner
 
@@ -170,9 +174,10 @@ def make_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_diagram)
 
     s = sub.add_parser("bench", help="benchmarks that print numbers (no pass/fail)")
-    s.add_argument("what", choices=["sim", "wbc", "planner", "all"],
+    s.add_argument("what", choices=["sim", "wbc", "planner", "estimator", "all"],
                    help="sim: real-time factor of a scenario's simulation; wbc: per-tick cost of the whole-body controller; "
-                   "planner: COM re-plan cost against the horizon, foothold QP, trot real-time factor")
+                   "planner: COM re-plan cost against the horizon, foothold QP, trot real-time factor; "
+                   "estimator: the state estimator's tick (numpy reference, compiled core) on a recorded trot")
     s.add_argument("--scenario", default="stand")
     s.add_argument("--duration", type=float, default=5.0, help="simulated seconds per repeat")
     s.add_argument("--repeats", type=int, default=3)

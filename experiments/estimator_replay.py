@@ -33,11 +33,11 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
-from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
 
 from alma.control.terms import DynamicsTerms
 from alma.estimation.estimator_layout import STATUS, EstimatorConfig, EstimatorInputs
+from alma.estimation.leg_kinematics import LegKinematics
 from alma.estimation.limb_observer import LimbForceObserver
 from alma.estimation.state_estimator import StateEstimator, rotation_from_wxyz
 from alma.robot.model import load_robot_model
@@ -117,36 +117,6 @@ def record(scenario: str = "trot", duration: float | None = None, imu: ImuSpec |
     rec = Recording(t=logs["imu"].sample_times()[: n - 1].copy(), schedule=sched.data()[:4, : n - 1].T.copy(),
                     **{k: v[1:n] for k, v in data.items()})
     return rec, result.metrics
-
-
-class LegKinematics:
-    """The caller's share of `EstimatorInputs`, from the encoders on the robot-alone plant."""
-
-    def __init__(self):
-        plant, _, model = load_robot_model()
-        self.plant, self.model = plant, model
-        self.context = plant.CreateDefaultContext()
-        self.q = model.q_nominal.copy()
-        self.q[0:7] = [1, 0, 0, 0, 0, 0, 0]  # base at the origin: world = base frame
-        self.frames = [plant.GetFrameByName(model.foot_frames[leg]) for leg in model.legs]
-        self.p_F = np.array(model.foot_sphere_center, float)
-        self.v_cols = [np.array([model.v_start[j] for j in model.leg_joints[leg]]) for leg in model.legs]
-        names = list(model.joint_names)
-        self.leg_joints = np.array([[names.index(j) for j in model.leg_joints[leg]] for leg in model.legs])
-        self.q_idx = model.joint_q_indices
-
-    def __call__(self, q_j: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(foot centres in B (4, 3), ∂/∂q_leg (4, 3, 3), foot angular-velocity Jacobians (4, 3, 3))."""
-        plant, ctx, W, kV = self.plant, self.context, self.plant.world_frame(), JacobianWrtVariable.kV
-        q = self.q
-        q[self.q_idx] = q_j
-        plant.SetPositions(ctx, q)
-        p, J, Jw = np.empty((4, 3)), np.empty((4, 3, 3)), np.empty((4, 3, 3))
-        for i, frame in enumerate(self.frames):
-            p[i] = plant.CalcPointsPositions(ctx, frame, self.p_F, W)[:, 0]
-            J[i] = plant.CalcJacobianTranslationalVelocity(ctx, kV, frame, self.p_F, W, W)[:, self.v_cols[i]]
-            Jw[i] = plant.CalcJacobianAngularVelocity(ctx, kV, frame, W, W)[:, self.v_cols[i]]
-        return p, J, Jw
 
 
 def make_estimator(config: EstimatorConfig | None = None) -> tuple[StateEstimator, LegKinematics]:

@@ -84,14 +84,12 @@ _C0 = ERROR.slice("c").start
 _XP, _XV, _XR = NOMINAL.slice("p"), NOMINAL.slice("v"), NOMINAL.slice("R")
 _XC, _XBA, _XBG = NOMINAL.slice("c"), NOMINAL.slice("b_a"), NOMINAL.slice("b_g")
 _MX, _MP, _MB = MEMORY.slice("x"), MEMORY.slice("P"), MEMORY.slice("book")
-_EZ = np.array([0.0, 0.0, 1.0])
 _I3 = np.eye(3)
 _B = {name: BOOK.index(name) for name in BOOK.names if BOOK.slice(name).stop - BOOK.slice(name).start == 1}
 _ST, _LAST_IMU = BOOK.slice("stance_time"), BOOK.slice("last_imu")
 _LAST_Q, _LAST_QD, _SLIPPED = BOOK.slice("last_q_j"), BOOK.slice("last_qd_j"), BOOK.slice("slipped_now")
 _STATUS_FROM_BOOK = np.array([_B.get(name, 0) for name in STATUS.names])  # (feet_in_stance: computed)
 _FEET_IN_STANCE = STATUS.index("feet_in_stance")
-
 
 _SKEW = np.zeros((3, 9))  # vec([a]×) = a @ _SKEW (row-major vec)
 _SKEW[0, [5, 7]] = [-1.0, 1.0]
@@ -153,20 +151,18 @@ class StateEstimator:
         q = np.zeros(NE)
         q[_P], q[_V] = c.accel_noise_density**2 * dt**3 / 3.0, c.accel_noise_density**2 * dt
         q[_TH] = c.gyro_noise_density**2 * dt
-        q[_BA] = c.accel_bias_walk**2 * dt
-        q[_BG] = c.gyro_bias_walk**2 * dt
+        q[_BA], q[_BG] = c.accel_bias_walk**2 * dt, c.gyro_bias_walk**2 * dt
         self._q_diag = q
         self._q_foot = c.foothold_walk**2 * dt
         self._Rv = np.diag(np.asarray(c.kinematic_velocity_sigma, float) ** 2)
         self._Rp = c.kinematic_position_sigma**2 * _I3
-        self._sq2 = c.encoders.resolution**2 / 12.0 + c.encoders.position_noise**2
-        self._sqd2 = c.encoders.velocity_noise**2
+        self._sq2, self._sqd2 = c.encoders.resolution**2 / 12.0 + c.encoders.position_noise**2, \
+            c.encoders.velocity_noise**2
         self._gate = chi2.ppf(c.divergence_probability, np.arange(1, 6 * N_FEET + 1))  # by row count
 
     # ---- memory ---------------------------------------------------------------------------
     def initial_memory(self, q0: np.ndarray, v0: np.ndarray | None = None) -> np.ndarray:
         """The filter at the base state q0 (25; v0 (24), default at rest), no foot anchored yet."""
-        c = self.config
         q0 = np.asarray(q0, float)
         v0 = np.zeros(6 + self.n_joints) if v0 is None else np.asarray(v0, float)
         R_WB = rotation_from_wxyz(q0[0:4])
@@ -177,19 +173,24 @@ class StateEstimator:
         x[_XP] = q0[4:7] + R_WB @ self.p_BS
         x[_XV] = v0[3:6] + np.cross(w_W, R_WB @ self.p_BS)
         x[_XR] = R_WS.ravel()
-        P = np.zeros(NE)
-        P[_P], P[_V] = c.initial_position_sigma**2, c.initial_velocity_sigma**2
-        P[_TH] = [c.initial_roll_pitch_sigma**2, c.initial_roll_pitch_sigma**2, c.initial_yaw_sigma**2]
-        P[_C0 : _C0 + 3 * N_FEET] = c.max_xy_sigma**2  # unanchored: replaced at touchdown
-        P[_BA] = (c.initial_bias_scale * c.imu.accel_turn_on_bias) ** 2
-        P[_BG] = (c.initial_bias_scale * c.imu.gyro_turn_on_bias) ** 2
-        m[_MP] = np.diag(P).ravel()
+        m[_MP] = np.diag(self.initial_covariance_diagonal()).ravel()
         book = m[_MB]
         book[_ST] = -1.0
         book[_LAST_IMU] = np.concatenate([-(R_WS.T @ self.g), R_WS.T @ w_W])
         book[_LAST_Q] = q0[7:]
         book[_LAST_QD] = v0[6:]
         return m
+
+    def initial_covariance_diagonal(self) -> np.ndarray:
+        """diag(P₀) in δ's order."""
+        c = self.config
+        P = np.zeros(NE)
+        P[_P], P[_V] = c.initial_position_sigma**2, c.initial_velocity_sigma**2
+        P[_TH] = [c.initial_roll_pitch_sigma**2, c.initial_roll_pitch_sigma**2, c.initial_yaw_sigma**2]
+        P[_C0 : _C0 + 3 * N_FEET] = c.max_xy_sigma**2  # unanchored: replaced at touchdown
+        P[_BA], P[_BG] = (c.initial_bias_scale * c.imu.accel_turn_on_bias) ** 2, \
+            (c.initial_bias_scale * c.imu.gyro_turn_on_bias) ** 2
+        return P
 
     @staticmethod
     def unpack(memory: np.ndarray):
@@ -405,8 +406,7 @@ class StateEstimator:
         x[_XV] += dx[_V]
         x[_XR] = _orthonormal(exp_so3(dx[_TH]) @ x[_XR].reshape(3, 3)).ravel()
         x[_XC] += dx[_C0 : _C0 + 3 * N_FEET]
-        x[_XBA] += dx[_BA]
-        x[_XBG] += dx[_BG]
+        x[_XBA], x[_XBG] = x[_XBA] + dx[_BA], x[_XBG] + dx[_BG]
         return x
 
     def _bound_unobservable(self, P) -> None:

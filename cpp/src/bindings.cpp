@@ -109,4 +109,5 @@ NB_MODULE(_native, m) {
   nb::set_leak_warnings(false);
   bind_wbc(m);
   bind_hqp(m);
+  bind_estimator(m);
 }

@@ -9,4 +9,5 @@ namespace alma::py {
 RobotIndex robot_index(const nanobind::dict& d);
 void bind_wbc(nanobind::module_& m);
 void bind_hqp(nanobind::module_& m);
+void bind_estimator(nanobind::module_& m);
 }  // namespace alma::py
