@@ -11,6 +11,7 @@ from pathlib import Path
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
+from alma.estimation.estimation_config import ESTIMATOR_CONTACT, uses_filter
 from alma.scenario import JointPd, PassiveController, Scenario, Wbc
 from alma.station import ports
 from alma.station.sim import SimStation, make_sim_station
@@ -29,6 +30,7 @@ class Built:
     monitors: list = field(default_factory=list)  # Simulator monitors (sim-only grasps); `alma.run` installs them
     true_state_log: object = None  # VectorLogSink of the simulated robot's true state (sim, noisy sensing)
     demand_log: object = None  # VectorLogSink of the controller's τ_d before its clamp (`torque_demand`)
+    estimator_status_log: object = None  # VectorLogSink of the state estimator's status (`!Filter`)
 
     @property
     def judged_state_log(self):
@@ -79,6 +81,10 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
     backend = backend or scenario.backend
     builder = DiagramBuilder()
     station = _make_station(scenario, backend, meshcat, lcm)
+    if uses_filter(scenario):  # the state estimator between the raw sensors and the controllers
+        from alma.estimation.estimator_wiring import with_estimator
+
+        station = with_estimator(scenario, station)
     builder.AddNamedSystem("station", station.diagram)
     ports.check_station(station.diagram, ports.PortSizes(station.model.nq, station.model.nv, station.model.n_joints))
     controller = builder.AddSystem(make_controller(scenario, station.model))
@@ -95,6 +101,12 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
     logs, references, manip = {}, None, None
     if isinstance(scenario.controller, Wbc):
         references, logs, manip = _wire_wbc(builder, scenario, station, controller, period, meshcat, gamepad)
+    estimator_log = None
+    if uses_filter(scenario):
+        if references is not None and references.HasOutputPort("contact_state"):
+            builder.Connect(references.GetOutputPort("contact_state"), station.diagram.GetInputPort(ESTIMATOR_CONTACT))
+        estimator_log = LogVectorOutput(station.diagram.GetOutputPort("estimator_status"), builder, period)
+        estimator_log.set_name("estimator_status_log")
     if backend == "lcm":
         from alma.station.lcm import connect_controller_status
 
@@ -117,7 +129,8 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
     state_log = LogVectorOutput(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), builder, period)
     state_log.set_name("state_log")
     true_log = None
-    if scenario.sensing.noisy and station.diagram.HasOutputPort(ports.SIM_TRUE_STATE):  # truth ≠ estimate
+    noisy = scenario.sensing.noisy or uses_filter(scenario)
+    if noisy and station.diagram.HasOutputPort(ports.SIM_TRUE_STATE):  # truth ≠ estimate
         true_log = LogVectorOutput(station.diagram.GetOutputPort(ports.SIM_TRUE_STATE), builder, period)
         true_log.set_name("true_state_log")
     torque_log = LogVectorOutput(torque_port, builder, period)
@@ -131,7 +144,7 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
     diagram = builder.Build()
     diagram.set_name(scenario.name or "alma")
     return Built(diagram, station, controller, state_log, torque_log, logs, references, manip, monitors, true_log,
-                 demand_log)
+                 demand_log, estimator_log)
 
 
 def _connect_applied_forces(builder, station, sources) -> None:

@@ -23,6 +23,7 @@ from alma.control.reference_plan import ReferencePlan
 from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - part of the schema
 from alma.station.disturbances import Push
 from alma.station.sensing import Sensing
+from alma.estimation.estimation_config import Estimation, Filter, TrueState  # noqa: F401 - the schema
 from alma.station.lcm_config import LcmConfig
 from alma.control.wbc_config import TaskGains, Wbc  # noqa: F401 - part of the scenario schema
 from alma.manipulation.config import (  # noqa: F401 - part of the scenario schema
@@ -149,6 +150,9 @@ class Scenario:
     locomotion: typing.Optional[Locomotion] = None  # the locomotion planner (Sec. III)
     pushes: list[Push] = field(default_factory=list)  # sim-only disturbances on robot bodies
     sensing: Sensing = field(default_factory=Sensing)  # sim-only measurement noise and actuation latency
+    # what the controllers read: `!TrueState {}` (the station's state) or `!Filter {...}` (the
+    # state estimator on the raw IMU and encoders, `alma/estimation/estimation_config.py`)
+    estimation: Estimation = field(default_factory=TrueState)
     # Manipulation (Sec. III-A, IV-A, V): the gripper reference, contact-force estimation from the
     # joint torques, force-triggered walking, door opening; `human` is a sim-only puller.
     gripper: typing.Optional[GripperReferenceConfig] = None
@@ -275,6 +279,10 @@ def _check_values(s: Scenario, source: str) -> None:
     if s.backend not in ("sim", "lcm"):
         problems.append(("backend", f"must be sim or lcm, got {s.backend!r}"))
     problems += s.lcm.problems()
+    if isinstance(s.estimation, Filter):
+        problems += s.estimation.problems()
+        if s.backend != "sim":
+            problems.append(("estimation", "!Filter needs the sim backend (the LCM link carries no raw IMU yet)"))
     if s.locomotion is not None and not s.references.is_empty:
         problems.append(("locomotion", "cannot be combined with scripted `references` (both drive the WBC)"))
     if s.locomotion is not None and not isinstance(s.controller, Wbc):

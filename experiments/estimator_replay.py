@@ -32,14 +32,14 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
 
 from alma.control.terms import DynamicsTerms
 from alma.estimation.estimator_layout import STATUS, EstimatorConfig, EstimatorInputs
 from alma.estimation.leg_kinematics import LegKinematics
 from alma.estimation.limb_observer import LimbForceObserver
-from alma.estimation.state_estimator import StateEstimator, rotation_from_wxyz
+from alma.estimation.state_estimator import StateEstimator
+from alma.metrics_estimator import estimator_metrics
 from alma.robot.model import load_robot_model
 from alma.robot.sensor_models import EncoderSpec, ImuSpec
 from alma.station import imu_sensors
@@ -173,29 +173,10 @@ def replay(rec: Recording, config: EstimatorConfig | None = None, keep_inputs: b
             "foot_force_z": forces, "memory": memory, "inputs": inputs, "initial_memory": initial}
 
 
-def _rpy(q_wxyz: np.ndarray) -> np.ndarray:
-    return RollPitchYaw(RotationMatrix(rotation_from_wxyz(q_wxyz))).vector()
-
-
 def accuracy(rec: Recording, est_state: np.ndarray, settle_s: float = 0.0) -> dict:
     """The issue's figures of the estimate against the true state (from `settle_s` on)."""
     k0 = int(np.searchsorted(rec.t, settle_s))
-    X, E = rec.true_state[k0:], est_state[k0:]
-    v_err = E[:, 28:31] - X[:, 28:31]
-    rpy_t = np.array([_rpy(q) for q in X[:, 0:4]])
-    rpy_e = np.array([_rpy(q) for q in E[:, 0:4]])
-    d_rpy = (rpy_e - rpy_t + np.pi) % (2 * np.pi) - np.pi
-    dist = float(np.sum(np.linalg.norm(np.diff(X[:, 4:6], axis=0), axis=1)))
-    drift_xy = float(np.linalg.norm((E[-1, 4:6] - E[0, 4:6]) - (X[-1, 4:6] - X[0, 4:6])))
-    return {
-        "estimator_velocity_rms_error_mps": float(np.sqrt(np.mean(np.sum(v_err**2, axis=1)))),
-        "estimator_attitude_rms_error_deg": float(np.degrees(np.sqrt(np.mean(np.sum(d_rpy[:, :2] ** 2, axis=1))))),
-        "estimator_height_rms_error_m": float(np.sqrt(np.mean((E[:, 6] - X[:, 6]) ** 2))),
-        "estimator_drift_per_m": drift_xy / dist if dist > 1e-6 else float("nan"),
-        "estimator_horizontal_drift_m": drift_xy,
-        "estimator_distance_m": dist,
-        "estimator_yaw_drift_deg": float(np.degrees(abs(d_rpy[-1, 2] - d_rpy[0, 2]))),
-    }
+    return estimator_metrics(rec.true_state[k0:].T, est_state[k0:].T)
 
 
 def plot(rec: Recording, est_state: np.ndarray, path: Path, metrics: dict) -> Path:

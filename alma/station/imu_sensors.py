@@ -52,12 +52,10 @@ from pydrake.systems.sensors import Accelerometer, Gyroscope
 
 from alma.robot.sensor_models import BIAS_SIZE, IMU_SIZE, EncoderSpec, ImuSpec, encoder_step, imu_ideal_from_motion, \
     imu_step, imu_turn_on_bias
+from alma.station.ports import MEASURED_IMU, MEASURED_JOINT_POSITIONS, MEASURED_JOINT_VELOCITIES, SENSOR_OUTPUTS
 
 IMU_FRAME = "imu_link"
-MEASURED_IMU = "measured_imu"  # [f_S (3) m/s²; ω_S (3) rad/s], IMU frame
-MEASURED_JOINT_POSITIONS = "measured_joint_positions"  # (18) rad
-MEASURED_JOINT_VELOCITIES = "measured_joint_velocities"  # (18) rad/s
-SENSOR_PORTS = (MEASURED_IMU, MEASURED_JOINT_POSITIONS, MEASURED_JOINT_VELOCITIES)
+SENSOR_PORTS = SENSOR_OUTPUTS  # (the port names are the station's contract, `ports.py`)
 
 # ImuSampler's discrete state
 _BIAS = slice(0, BIAS_SIZE)  # b_k of the interval being sampled

@@ -16,6 +16,13 @@ ACTUATION = "actuation"  # input: τ (18) in RobotModel.joint_names order, N·m
 ESTIMATED_STATE = "estimated_state"  # output: [q (25); v (24)], Drake's floating-base layout
 MEASURED_JOINT_TORQUES = "measured_joint_torques"  # output: τ_meas (18), N·m
 
+# The robot's raw sensors (the sim station exports them when the scenario's estimation is a
+# `!Filter`, the state estimator's inputs; `alma/station/imu_sensors.py`).
+MEASURED_IMU = "measured_imu"  # output: [f_S (3) m/s²; ω_S (3) rad/s], IMU frame
+MEASURED_JOINT_POSITIONS = "measured_joint_positions"  # output: encoders (n_joints), rad
+MEASURED_JOINT_VELOCITIES = "measured_joint_velocities"  # output: (n_joints), rad/s
+SENSOR_OUTPUTS = (MEASURED_IMU, MEASURED_JOINT_POSITIONS, MEASURED_JOINT_VELOCITIES)
+
 # Sim-only ports: disturbances and ground truth, never read by a controller.
 SIM_APPLIED_SPATIAL_FORCE = "sim_applied_spatial_force"  # input: list of ExternallyAppliedSpatialForce
 SIM_CONTACT_RESULTS = "sim_contact_results"  # output: ContactResults (evaluation only)
@@ -38,13 +45,17 @@ class PortSizes:
     nv: int
     nu: int
 
-    def expected(self) -> dict[str, int]:
-        return {ACTUATION: self.nu, ESTIMATED_STATE: self.nq + self.nv, MEASURED_JOINT_TORQUES: self.nu}
+    def expected(self, sensors: bool = False) -> dict[str, int]:
+        out = {ACTUATION: self.nu, ESTIMATED_STATE: self.nq + self.nv, MEASURED_JOINT_TORQUES: self.nu}
+        if sensors:
+            out.update({MEASURED_IMU: 6, MEASURED_JOINT_POSITIONS: self.nu, MEASURED_JOINT_VELOCITIES: self.nu})
+        return out
 
 
-def check_station(station, sizes: PortSizes) -> None:
-    """Raises if `station` does not export the controller-facing contract with these sizes."""
-    for name, size in sizes.expected().items():
+def check_station(station, sizes: PortSizes, sensors: bool = False) -> None:
+    """Raises if `station` does not export the controller-facing contract with these sizes
+    (with `sensors`, the raw sensors' ports too)."""
+    for name, size in sizes.expected(sensors).items():
         if name in CONTROLLER_INPUTS:
             if not station.HasInputPort(name):
                 raise ValueError(f"station lacks input port {name!r}")

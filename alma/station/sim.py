@@ -21,6 +21,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction
 from pydrake.systems.framework import DiagramBuilder
 
+from alma.estimation.estimation_config import uses_filter
 from alma.robot.model import RobotModel, add_robot
 from alma.scenario import Scenario, ScenarioError, resolve_model_file
 from alma.station import ports
@@ -63,6 +64,13 @@ def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None 
     builder.ExportInput(actuation, ports.ACTUATION)
     builder.ExportOutput(state, ports.ESTIMATED_STATE)
     builder.ExportOutput(torques, ports.MEASURED_JOINT_TORQUES)
+    if uses_filter(scenario):  # the raw sensors, for the state estimator
+        from alma.station.imu_sensors import add_imu_sensors
+
+        e = scenario.estimation
+        sensors = add_imu_sensors(builder, plant, robot, model, e.imu_spec(), seed=e.seed)
+        for name in ports.SENSOR_OUTPUTS:
+            builder.ExportOutput(sensors[name], name)
     captured = [g for g in grasps if g.engage_distance > 0]  # the closing gripper pulls before the weld
     if captured:
         from alma.manipulation.grasp import CAPTURE

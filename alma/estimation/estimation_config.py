@@ -1,0 +1,79 @@
+"""The scenario's `estimation:` (a tagged union): what the controllers read as the robot's state.
+
+    estimation: !TrueState {}       # the station's `estimated_state`: the plant's state (plus
+                                    # `sensing` noise); for debugging and A/B comparisons
+    estimation: !Filter {...}       # the state estimator in the loop (issue 15): the sim station
+                                    # gets the raw sensors (IMU, encoders), the controllers read
+                                    # `alma.estimation.estimator_system.StateEstimator`'s estimate
+
+The IMU's error model is `alma.robot.sensor_models.ImuSpec` (Xsens MTi-100), its noise and
+biases scaled by `imu_noise_scale` / `imu_bias_scale`; the filter's own tuning is
+`EstimatorConfig`'s, with the fields below overriding it.
+"""
+
+
+import math
+import typing
+from dataclasses import dataclass, field, replace
+
+
+@dataclass
+class TrueState:
+    """The controllers read the station's `estimated_state` (no estimator in the loop)."""
+
+
+@dataclass
+class Filter:
+    """The state estimator in the loop."""
+
+    backend: str = "native"  # the compiled core, or "python" (the numpy reference)
+    seed: int = 0  # the sensors' noise draws (IMU stream 0, encoders stream 1)
+    imu_noise_scale: float = 1.0  # × the MTi-100's noise densities
+    imu_bias_scale: float = 1.0  # × its turn-on biases and bias instabilities
+    ground_sink_rate: float = 0.0  # m/s, a stance contact point's sink (EstimatorConfig)
+    foothold_walk: float = 0.02  # m/√s, a stance contact point's random walk
+    kinematic_velocity_sigma: list[float] = field(default_factory=lambda: [0.05, 0.05, 0.15])  # m/s
+    stance_force_threshold: float = 82.0  # N
+
+    def problems(self) -> list[tuple[str, str]]:
+        out = []
+        if self.backend not in ("native", "python"):
+            out.append(("estimation.backend", f"must be native or python, got {self.backend!r}"))
+        for name in ("imu_noise_scale", "imu_bias_scale", "foothold_walk", "stance_force_threshold"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                out.append((f"estimation.{name}", f"must be > 0, got {v}"))
+        if not (math.isfinite(self.ground_sink_rate) and self.ground_sink_rate >= 0):
+            out.append(("estimation.ground_sink_rate", f"must be >= 0, got {self.ground_sink_rate}"))
+        s = self.kinematic_velocity_sigma
+        if len(s) != 3 or not all(math.isfinite(x) and x > 0 for x in s):
+            out.append(("estimation.kinematic_velocity_sigma", f"needs 3 values > 0, got {s}"))
+        if not 0 <= self.seed < 2**31:
+            out.append(("estimation.seed", f"must be in [0, 2^31), got {self.seed}"))
+        return out
+
+    def imu_spec(self):
+        from alma.robot.sensor_models import ImuSpec
+
+        base, n, b = ImuSpec(), self.imu_noise_scale, self.imu_bias_scale
+        return replace(base, accel_noise_density=n * base.accel_noise_density,
+                       gyro_noise_density=n * base.gyro_noise_density,
+                       accel_bias_instability=b * base.accel_bias_instability,
+                       gyro_bias_instability=b * base.gyro_bias_instability,
+                       accel_turn_on_bias=b * base.accel_turn_on_bias, gyro_turn_on_bias=b * base.gyro_turn_on_bias)
+
+    def estimator_config(self, rate_hz: float = 400.0):
+        from alma.estimation.estimator_layout import EstimatorConfig
+
+        return EstimatorConfig(rate_hz=rate_hz, imu=self.imu_spec(), ground_sink_rate=self.ground_sink_rate,
+                               foothold_walk=self.foothold_walk,
+                               kinematic_velocity_sigma=tuple(float(x) for x in self.kinematic_velocity_sigma),
+                               stance_force_threshold=self.stance_force_threshold)
+
+
+Estimation = typing.Union[TrueState, Filter]
+ESTIMATOR_CONTACT = "estimator_contact_state"  # the station-with-estimator's input: the planner's contact_state
+
+
+def uses_filter(scenario) -> bool:
+    return isinstance(getattr(scenario, "estimation", None), Filter)
