@@ -30,7 +30,8 @@ class Built:
     monitors: list = field(default_factory=list)  # Simulator monitors (sim-only grasps); `alma.run` installs them
     true_state_log: object = None  # VectorLogSink of the simulated robot's true state (sim, noisy sensing)
     demand_log: object = None  # VectorLogSink of the controller's τ_d before its clamp (`torque_demand`)
-    estimator_status_log: object = None  # VectorLogSink of the state estimator's status (`!Filter`)
+    # `!Filter`: VectorLogSinks of the state estimator's status and inputs (`estimator_wiring.log_estimator`)
+    estimator_logs: dict = field(default_factory=dict)
 
     @property
     def judged_state_log(self):
@@ -101,12 +102,15 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
     logs, references, manip = {}, None, None
     if isinstance(scenario.controller, Wbc):
         references, logs, manip = _wire_wbc(builder, scenario, station, controller, period, meshcat, gamepad)
-    estimator_log = None
+    estimator_logs = {}
     if uses_filter(scenario):
-        if references is not None and references.HasOutputPort("contact_state"):
-            builder.Connect(references.GetOutputPort("contact_state"), station.diagram.GetInputPort(ESTIMATOR_CONTACT))
-        estimator_log = LogVectorOutput(station.diagram.GetOutputPort("estimator_status"), builder, period)
-        estimator_log.set_name("estimator_status_log")
+        from alma.estimation.estimator_wiring import log_estimator
+
+        contact = references.GetOutputPort("contact_state") if references is not None and \
+            references.HasOutputPort("contact_state") else None
+        if contact is not None:
+            builder.Connect(contact, station.diagram.GetInputPort(ESTIMATOR_CONTACT))
+        estimator_logs = log_estimator(builder, station.diagram, contact, period)
     if backend == "lcm":
         from alma.station.lcm import connect_controller_status
 
@@ -144,7 +148,7 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
     diagram = builder.Build()
     diagram.set_name(scenario.name or "alma")
     return Built(diagram, station, controller, state_log, torque_log, logs, references, manip, monitors, true_log,
-                 demand_log, estimator_log)
+                 demand_log, estimator_logs)
 
 
 def _connect_applied_forces(builder, station, sources) -> None:

@@ -88,11 +88,11 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
     if built.true_state_log is not None:  # the estimate's own error, apart from the judged metrics
         estimate = built.state_log.FindLog(context).data()
         metrics.update(estimate_error_metrics(built.station.model, judged.data(), estimate))
-        if built.estimator_status_log is not None:  # the state estimator in the loop (`!Filter`)
+        if built.estimator_logs:  # the state estimator in the loop (`!Filter`)
             from alma.metrics_estimator import estimator_metrics, estimator_status_metrics
 
             metrics.update(estimator_metrics(judged.data(), estimate))
-            metrics.update(estimator_status_metrics(built.estimator_status_log.FindLog(context).data()))
+            metrics.update(estimator_status_metrics(built.estimator_logs["status"].FindLog(context).data()))
     if built.logs:
         from alma.metrics_wbc import compute_wbc_metrics
 

@@ -55,3 +55,63 @@ def with_estimator(scenario, station):
     diagram = b.Build()
     diagram.set_name("station")
     return replace(station, diagram=diagram)
+
+
+# what `log_estimator` logs: name -> the station-with-estimator's port (the contact schedule apart)
+LOGGED = {"status": "estimator_status", "imu": ports.MEASURED_IMU, "q_j": ports.MEASURED_JOINT_POSITIONS,
+          "qd_j": ports.MEASURED_JOINT_VELOCITIES, "tau": ports.MEASURED_JOINT_TORQUES,
+          "estimate": ports.ESTIMATED_STATE}
+
+
+def log_estimator(builder, station_diagram, contact_port, period: float) -> dict:
+    """VectorLogSinks (400 Hz) of the estimator's status, of its estimate and of every input it
+    ticks on, as its update at t_k reads them: each through a ZeroOrderHold sampled at t_k (the
+    same discrete update), logged at t_{k+1}. (A log alone publishes before the updates at t_k,
+    and at a plant step's time the plant's state moves in between.)"""
+    from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
+
+    sources = {name: station_diagram.GetOutputPort(port) for name, port in LOGGED.items()}
+    if contact_port is not None:
+        sources["contact_state"] = contact_port
+    logs = {}
+    for name, port in sources.items():
+        zoh = builder.AddNamedSystem(f"estimator_{name}_hold", ZeroOrderHold(period, port.size()))
+        builder.Connect(port, zoh.get_input_port())
+        logs[name] = LogVectorOutput(zoh.get_output_port(), builder, period)
+        logs[name].set_name(f"estimator_{name}_log")
+    return logs
+
+
+def replay_closed_loop(built, context, backend: str | None = None):
+    """The run's estimator inputs (`built.estimator_logs`) through a fresh `EstimatorPipeline`:
+    (times t_k, the replayed [q; v] of each tick (T, nq + nv), the estimate the loop's tick gave),
+    from tick 1 (tick 0 is the initial estimate). The tick at t_k uses the contact schedule of
+    t_{k−1}, as the system does."""
+    import numpy as np
+
+    from alma.estimation.estimator_system import FEET
+
+    system = _estimator_of(built)
+    pipe = system.pipeline if backend is None or backend == system.pipeline.backend else \
+        type(system.pipeline)(built.station.model, system.config, backend)
+    logs = {k: v.FindLog(context) for k, v in built.estimator_logs.items()}
+    t = logs["imu"].sample_times()[:-1]  # the hold's log at t_{k+1} shows its sample of t_k
+    data = {k: log.data().T[1:] for k, log in logs.items()}  # row k: what the update at t_k read
+    contact = {k: log.data().T for k, log in logs.items()}.get("contact_state")  # row k: the sample of t_{k−1}
+    memory = system.initial_memory.copy()
+    states = []
+    for k in range(1, t.size):
+        s = contact[k, :FEET] if contact is not None else np.ones(FEET)
+        memory, out, _ = pipe.step(memory, t[k], data["imu"][k], data["q_j"][k], data["qd_j"][k], data["tau"][k],
+                                   np.where(np.isfinite(s), s, 0.0))
+        states.append(out.state)
+    return t[1:], np.array(states), data["estimate"][1 : t.size]
+
+
+def _estimator_of(built):
+    from alma.estimation.estimator_system import StateEstimator
+
+    for system in built.station.diagram.GetSystems():
+        if isinstance(system, StateEstimator):
+            return system
+    raise ValueError("this run has no state estimator (estimation: !TrueState)")

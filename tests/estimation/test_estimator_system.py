@@ -66,7 +66,7 @@ def test_a_trot_with_the_filter_in_the_loop(trot_closed_loop):
     estimate = res.built.state_log.FindLog(ctx).data()
     truth = res.built.true_state_log.FindLog(ctx).data()
     assert not np.array_equal(estimate, truth)  # an estimate, not the plant's state
-    status = res.built.estimator_status_log.FindLog(ctx).data()
+    status = res.built.estimator_logs["status"].FindLog(ctx).data()
     assert status.shape[0] == STATUS.size and status[STATUS.index("feet_in_stance"), -1] >= 2
 
 
@@ -85,7 +85,7 @@ def test_true_state_scenarios_have_no_sensors_and_no_estimator():
 
     built = build(load_scenario("stand"))
     assert not built.station.diagram.HasOutputPort(ports.MEASURED_IMU)
-    assert built.estimator_status_log is None
+    assert built.estimator_logs == {}
 
 
 @pytest.fixture(scope="module")
@@ -151,3 +151,17 @@ def test_the_system_holds_between_ticks_and_keeps_its_memory_in_the_context():
     other = est.GetMyContextFromRoot(sims[1].get_context())
     assert est.GetOutputPort("estimator_status").Eval(other)[STATUS.index("ticks")] == 4  # its own memory
     assert est.GetOutputPort("estimator_status").Eval(ctx)[STATUS.index("ticks")] == 11
+
+
+def test_the_closed_loop_estimate_replays_exactly_from_its_logged_inputs(trot_closed_loop):
+    """The run's logged sensor inputs through a fresh pipeline give the estimate the controllers
+    read in the loop, bit for bit (and the python backend within 1e-9)."""
+    from alma.estimation.estimator_wiring import replay_closed_loop
+
+    res = trot_closed_loop
+    ctx = res.simulator.get_context()
+    t, states, in_loop = replay_closed_loop(res.built, ctx)
+    assert t.size >= 900 and np.allclose(np.diff(t), 1 / 400)
+    assert np.array_equal(states, in_loop)
+    _, python, _ = replay_closed_loop(res.built, ctx, backend="python")
+    np.testing.assert_allclose(python[:400], states[:400], rtol=1e-9, atol=1e-9)
