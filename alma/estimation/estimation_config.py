@@ -30,7 +30,11 @@ class Filter:
     seed: int = 0  # the sensors' noise draws (IMU stream 0, encoders stream 1)
     imu_noise_scale: float = 1.0  # × the MTi-100's noise densities
     imu_bias_scale: float = 1.0  # × its turn-on biases and bias instabilities
-    ground_sink_rate: float = 0.0  # m/s, a stance contact point's sink (EstimatorConfig)
+    # m/s, a stance contact point's sink (EstimatorConfig): the sim's SAP point contact lets a
+    # loaded foot creep down (measured on the 20 s trot: 5.1 mm/s median over the settled stance,
+    # 1.9 mm per stance); 4 mm/s minimises the replayed trot's height error (4.7 cm RMS at 0,
+    # 1.3 mm at 4 mm/s, 1.1 cm at 5 mm/s). A robot on firm ground: 0.
+    ground_sink_rate: float = 0.004
     foothold_walk: float = 0.02  # m/√s, a stance contact point's random walk
     kinematic_velocity_sigma: list[float] = field(default_factory=lambda: [0.05, 0.05, 0.15])  # m/s
     stance_force_threshold: float = 82.0  # N
