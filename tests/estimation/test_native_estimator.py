@@ -184,3 +184,31 @@ def test_the_core_leg_kinematics_agree_with_drake(trot):
                                         u.foot_force_z)
         m_b, o_b = native.step(m_b, u)
         _close(o_a.state, o_b.state, "state", 0)
+
+
+@pytest.fixture
+def native_synthetic(monkeypatch):
+    """tests/estimation/synthetic.py's runs on the compiled filter."""
+    import tests.estimation.synthetic as syn
+
+    reference = syn.estimator
+    monkeypatch.setattr(syn, "estimator", lambda config=None: NativeStateEstimator(reference(config)))
+
+
+def test_the_compiled_filter_passes_the_filter_alone_acceptance(native_synthetic):
+    """Issue 15's filter-alone acceptance on the compiled core: standing with a noisy, biased IMU
+    (10 s here; 60 s below with --run-slow): drift <= 1 cm, roll/pitch <= 0.2°; Pronto's 2 s drop:
+    landing height within 2 cm."""
+    from tests.estimation.test_state_estimator import _check_standing, drop_and_land
+
+    _check_standing(10.0, 7)
+    err, out = drop_and_land(3)
+    assert all(abs(e[2]) <= 0.02 for e in err.values()) and out.status_value("diverged") == 0
+
+
+@pytest.mark.slow
+def test_the_compiled_filter_standing_60_s(native_synthetic):
+    from tests.estimation.test_state_estimator import _check_standing
+
+    for seed in (0, 1, 2):
+        _check_standing(60.0, seed)
