@@ -176,8 +176,8 @@ def make_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("bench", help="benchmarks that print numbers (no pass/fail)")
     s.add_argument("what", choices=["sim", "wbc", "planner", "estimator", "all"],
                    help="sim: real-time factor of a scenario's simulation; wbc: per-tick cost of the whole-body controller; "
-                   "planner: COM re-plan cost against the horizon, foothold QP, trot real-time factor; "
-                   "estimator: the state estimator's tick (numpy reference, compiled core) on a recorded trot")
+                   "planner: COM re-plan cost against the horizon, foothold QP, trot real-time factor"
+                   "; estimator: the state estimator's tick (numpy reference, compiled core)")
     s.add_argument("--scenario", default="stand")
     s.add_argument("--duration", type=float, default=5.0, help="simulated seconds per repeat")
     s.add_argument("--repeats", type=int, default=3)

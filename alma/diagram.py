@@ -30,7 +30,7 @@ class Built:
     monitors: list = field(default_factory=list)  # Simulator monitors (sim-only grasps); `alma.run` installs them
     true_state_log: object = None  # VectorLogSink of the simulated robot's true state (sim, noisy sensing)
     demand_log: object = None  # VectorLogSink of the controller's τ_d before its clamp (`torque_demand`)
-    # `!Filter`: VectorLogSinks of the state estimator's status and inputs (`estimator_wiring.log_estimator`)
+    # `!Filter`: VectorLogSinks of the estimator's status and inputs (`estimator_wiring`)
     estimator_logs: dict = field(default_factory=dict)
 
     @property

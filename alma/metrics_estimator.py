@@ -37,7 +37,9 @@ def estimator_metrics(true_states: np.ndarray, estimates: np.ndarray) -> dict:
     drift_xy = float(np.linalg.norm((E[-1, 4:6] - E[0, 4:6]) - (X[-1, 4:6] - X[0, 4:6])))
     return {
         "estimator_velocity_rms_error_mps": float(np.sqrt(np.mean(np.sum(v_err**2, axis=1)))),
-        "estimator_attitude_rms_error_deg": float(np.degrees(np.sqrt(np.mean(np.sum(d_rpy[:, :2] ** 2, axis=1))))),
+        "estimator_attitude_rms_error_deg": float(
+            np.degrees(np.sqrt(np.mean(np.sum(d_rpy[:, :2] ** 2, axis=1))))
+        ),
         "estimator_height_rms_error_m": float(np.sqrt(np.mean((E[:, 6] - X[:, 6]) ** 2))),
         "estimator_drift_per_m": drift_xy / dist if dist > 1e-6 else float("nan"),
         "estimator_horizontal_drift_m": drift_xy,
@@ -51,8 +53,10 @@ def estimator_status_metrics(status: np.ndarray) -> dict:
     from alma.estimation.estimator_layout import DIVERGED_REASONS, STATUS
 
     last = status[:, -1]
-    out = {f"estimator_{name}": float(last[STATUS.index(name)])
-           for name in ("imu_rejected", "encoder_rejected", "slips")}
+    out = {
+        f"estimator_{name}": float(last[STATUS.index(name)])
+        for name in ("imu_rejected", "encoder_rejected", "slips")
+    }
     code = int(last[STATUS.index("diverged")])
     out["estimator_diverged"] = code
     out["estimator_diverged_reason"] = DIVERGED_REASONS.get(code, "unknown")

@@ -92,7 +92,8 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
             from alma.metrics_estimator import estimator_metrics, estimator_status_metrics
 
             metrics.update(estimator_metrics(judged.data(), estimate))
-            metrics.update(estimator_status_metrics(built.estimator_logs["status"].FindLog(context).data()))
+            status = built.estimator_logs["status"].FindLog(context).data()
+            metrics.update(estimator_status_metrics(status))
     if built.logs:
         from alma.metrics_wbc import compute_wbc_metrics
 

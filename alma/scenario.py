@@ -23,7 +23,7 @@ from alma.control.reference_plan import ReferencePlan
 from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - part of the schema
 from alma.station.disturbances import Push
 from alma.station.sensing import Sensing
-from alma.estimation.estimation_config import Estimation, Filter, TrueState  # noqa: F401 - the schema
+from alma.estimation.estimation_config import Estimation, Filter, TrueState  # noqa: F401
 from alma.station.lcm_config import LcmConfig
 from alma.control.wbc_config import TaskGains, Wbc  # noqa: F401 - part of the scenario schema
 from alma.manipulation.config import (  # noqa: F401 - part of the scenario schema
@@ -282,7 +282,7 @@ def _check_values(s: Scenario, source: str) -> None:
     if isinstance(s.estimation, Filter):
         problems += s.estimation.problems()
         if s.backend != "sim":
-            problems.append(("estimation", "!Filter needs the sim backend (the LCM link carries no raw IMU yet)"))
+            problems.append(("estimation", "!Filter needs the sim backend (no raw IMU over LCM yet)"))
     if s.locomotion is not None and not s.references.is_empty:
         problems.append(("locomotion", "cannot be combined with scripted `references` (both drive the WBC)"))
     if s.locomotion is not None and not isinstance(s.controller, Wbc):

@@ -11,7 +11,6 @@ biases scaled by `imu_noise_scale` / `imu_bias_scale`; the filter's own tuning i
 `EstimatorConfig`'s, with the fields below overriding it.
 """
 
-
 import math
 import typing
 from dataclasses import dataclass, field, replace
@@ -35,6 +34,7 @@ class Filter:
     # 1.9 mm per stance); 4 mm/s minimises the replayed trot's height error (4.7 cm RMS at 0,
     # 1.3 mm at 4 mm/s, 1.1 cm at 5 mm/s). A robot on firm ground: 0.
     ground_sink_rate: float = 0.004
+    ground_compliance: float = 0.0  # m/s per N: a load-proportional sink on top (EstimatorConfig)
     foothold_walk: float = 0.02  # m/√s, a stance contact point's random walk
     kinematic_velocity_sigma: list[float] = field(default_factory=lambda: [0.05, 0.05, 0.15])  # m/s
     stance_force_threshold: float = 82.0  # N
@@ -43,12 +43,19 @@ class Filter:
         out = []
         if self.backend not in ("native", "python"):
             out.append(("estimation.backend", f"must be native or python, got {self.backend!r}"))
-        for name in ("imu_noise_scale", "imu_bias_scale", "foothold_walk", "stance_force_threshold"):
+        for name in (
+            "imu_noise_scale",
+            "imu_bias_scale",
+            "foothold_walk",
+            "stance_force_threshold",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 out.append((f"estimation.{name}", f"must be > 0, got {v}"))
-        if not (math.isfinite(self.ground_sink_rate) and self.ground_sink_rate >= 0):
-            out.append(("estimation.ground_sink_rate", f"must be >= 0, got {self.ground_sink_rate}"))
+        for name in ("ground_sink_rate", "ground_compliance"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                out.append((f"estimation.{name}", f"must be >= 0, got {v}"))
         s = self.kinematic_velocity_sigma
         if len(s) != 3 or not all(math.isfinite(x) and x > 0 for x in s):
             out.append(("estimation.kinematic_velocity_sigma", f"needs 3 values > 0, got {s}"))
@@ -60,23 +67,34 @@ class Filter:
         from alma.robot.sensor_models import ImuSpec
 
         base, n, b = ImuSpec(), self.imu_noise_scale, self.imu_bias_scale
-        return replace(base, accel_noise_density=n * base.accel_noise_density,
-                       gyro_noise_density=n * base.gyro_noise_density,
-                       accel_bias_instability=b * base.accel_bias_instability,
-                       gyro_bias_instability=b * base.gyro_bias_instability,
-                       accel_turn_on_bias=b * base.accel_turn_on_bias, gyro_turn_on_bias=b * base.gyro_turn_on_bias)
+        return replace(
+            base,
+            accel_noise_density=n * base.accel_noise_density,
+            gyro_noise_density=n * base.gyro_noise_density,
+            accel_bias_instability=b * base.accel_bias_instability,
+            gyro_bias_instability=b * base.gyro_bias_instability,
+            accel_turn_on_bias=b * base.accel_turn_on_bias,
+            gyro_turn_on_bias=b * base.gyro_turn_on_bias,
+        )
 
     def estimator_config(self, rate_hz: float = 400.0):
         from alma.estimation.estimator_layout import EstimatorConfig
 
-        return EstimatorConfig(rate_hz=rate_hz, imu=self.imu_spec(), ground_sink_rate=self.ground_sink_rate,
-                               foothold_walk=self.foothold_walk,
-                               kinematic_velocity_sigma=tuple(float(x) for x in self.kinematic_velocity_sigma),
-                               stance_force_threshold=self.stance_force_threshold)
+        return EstimatorConfig(
+            rate_hz=rate_hz,
+            imu=self.imu_spec(),
+            ground_sink_rate=self.ground_sink_rate,
+            ground_compliance=self.ground_compliance,
+            foothold_walk=self.foothold_walk,
+            kinematic_velocity_sigma=tuple(float(x) for x in self.kinematic_velocity_sigma),
+            stance_force_threshold=self.stance_force_threshold,
+        )
 
 
 Estimation = typing.Union[TrueState, Filter]
-ESTIMATOR_CONTACT = "estimator_contact_state"  # the station-with-estimator's input: the planner's contact_state
+ESTIMATOR_CONTACT = (
+    "estimator_contact_state"  # the station-with-estimator's input: the planner's contact_state
+)
 
 
 def uses_filter(scenario) -> bool:

@@ -25,26 +25,48 @@ from __future__ import annotations
 
 import numpy as np
 
-from alma.estimation.estimator_layout import MEMORY, EstimatorConfig, EstimatorInputs, EstimatorOutput, Layout
+from alma.estimation.estimator_layout import (
+    MEMORY,
+    EstimatorConfig,
+    EstimatorInputs,
+    EstimatorOutput,
+    Layout,
+)
 from alma.estimation.leg_kinematics import LegKinematics, leg_joint_indices
 from alma.estimation.state_estimator import StateEstimator
 
-OBSERVER_GAIN = 50.0  # 1/s, the momentum observer's bandwidth (the planner's early-touchdown observer's order)
+OBSERVER_GAIN = (
+    50.0  # 1/s, the momentum observer's bandwidth (the planner's early-touchdown observer's order)
+)
 BACKENDS = ("native", "python")
 
 
 def observer_layout(nv: int, n_rows: int) -> Layout:
     """The observer's memory: M's leg rows, h, u of the last tick, the residuals r, the legs'
     J_i,j blocks (row-major 3 × 3 each)."""
-    return Layout([("running", 1), ("t", 1), ("M_rows", n_rows * nv), ("h", nv), ("u", nv), ("r", n_rows),
-                   ("J_legs", 3 * n_rows)])
+    return Layout(
+        [
+            ("running", 1),
+            ("t", 1),
+            ("M_rows", n_rows * nv),
+            ("h", nv),
+            ("u", nv),
+            ("r", n_rows),
+            ("J_legs", 3 * n_rows),
+        ]
+    )
 
 
 class EstimatorPipeline:
     """The filter, its leg kinematics and its foot-force observer for `model` (a RobotModel)."""
 
-    def __init__(self, model, config: EstimatorConfig | None = None, backend: str = "native",
-                 observer_gain: float = OBSERVER_GAIN):
+    def __init__(
+        self,
+        model,
+        config: EstimatorConfig | None = None,
+        backend: str = "native",
+        observer_gain: float = OBSERVER_GAIN,
+    ):
         from dataclasses import replace
 
         from alma.robot.model import load_robot_model
@@ -58,8 +80,14 @@ class EstimatorPipeline:
             config = replace(config, robot_weight=model.total_mass * 9.81)
         plant, instance, _ = load_robot_model()
         X_BS = base_to_imu(plant, instance, model.base_body)
-        self.reference = StateEstimator(config, X_BS.rotation().matrix(), X_BS.translation(), model.foot_radius,
-                                        leg_joint_indices(model), model.n_joints)
+        self.reference = StateEstimator(
+            config,
+            X_BS.rotation().matrix(),
+            X_BS.translation(),
+            model.foot_radius,
+            leg_joint_indices(model),
+            model.n_joints,
+        )
         self.config = config
         legs = [[model.v_start[j] for j in model.leg_joints[leg]] for leg in model.legs]
         self.rows = np.array(legs).ravel()  # the legs' joint columns in u, leg by leg
@@ -89,6 +117,7 @@ class EstimatorPipeline:
             def terms(q, v):
                 t = dynamics.update(q, v)
                 return t.M, t.h, t.J_feet_all
+
         self._terms = terms
 
     def initial_memory(self, q0: np.ndarray, v0: np.ndarray | None = None) -> np.ndarray:
@@ -98,7 +127,9 @@ class EstimatorPipeline:
     def output(self, memory: np.ndarray) -> EstimatorOutput:
         return self.filter.output(memory[: MEMORY.size])
 
-    def step(self, memory, t: float, imu, q_j, qd_j, tau, schedule) -> tuple[np.ndarray, EstimatorOutput, np.ndarray]:
+    def step(
+        self, memory, t: float, imu, q_j, qd_j, tau, schedule
+    ) -> tuple[np.ndarray, EstimatorOutput, np.ndarray]:
         """One tick at time t: (memory, output, foot normal forces (4) the filter used)."""
         fm, om = memory[: MEMORY.size], memory[MEMORY.size :]
         q_j, qd_j = np.asarray(q_j, float), np.asarray(qd_j, float)
@@ -110,9 +141,14 @@ class EstimatorPipeline:
             if np.isfinite(q_j).all():
                 p, J, Jw = self.kinematics(q_j)
             else:
-                p, J, Jw = np.full((4, 3), np.nan), np.full((4, 3, 3), np.nan), np.full((4, 3, 3), np.nan)
-            fm, out = self.filter.step(fm, EstimatorInputs(np.asarray(imu, float), q_j, qd_j, p, J, Jw, schedule,
-                                                           forces))
+                p, J, Jw = (
+                    np.full((4, 3), np.nan),
+                    np.full((4, 3, 3), np.nan),
+                    np.full((4, 3, 3), np.nan),
+                )
+            fm, out = self.filter.step(
+                fm, EstimatorInputs(np.asarray(imu, float), q_j, qd_j, p, J, Jw, schedule, forces)
+            )
         return np.concatenate([fm, om]), out, forces
 
     def _observe(self, om, t, fm, q_j, qd_j, tau):
@@ -132,15 +168,20 @@ class EstimatorPipeline:
                 dt = t - t_prev
                 a = min(self.gain * dt, 1.0)
                 M_prev = om[L.slice("M_rows")].reshape(self.rows.size, self.nv)
-                raw = M_prev @ ((v - om[L.slice("u")]) / dt) + om[L.slice("h")][self.rows] - tau_u[self.rows]
+                raw = (
+                    M_prev @ ((v - om[L.slice("u")]) / dt)
+                    + om[L.slice("h")][self.rows]
+                    - tau_u[self.rows]
+                )
                 r[:] = (1.0 - a) * r + a * raw
             elif om[L.index("running")] and t < t_prev - 1e-9:  # time went back: restart
                 r[:] = 0.0
             om[L.index("running")], om[L.index("t")] = 1.0, t
             om[L.slice("M_rows")] = M[self.rows].ravel()
             om[L.slice("h")], om[L.slice("u")] = h, v
-            om[L.slice("J_legs")] = np.array([J_feet[3 * i : 3 * i + 3, self.rows[3 * i : 3 * i + 3]]
-                                              for i in range(4)]).ravel()
+            om[L.slice("J_legs")] = np.array(
+                [J_feet[3 * i : 3 * i + 3, self.rows[3 * i : 3 * i + 3]] for i in range(4)]
+            ).ravel()
         forces = np.zeros(4)
         J_legs = om[L.slice("J_legs")].reshape(4, 3, 3)
         for i in range(4):

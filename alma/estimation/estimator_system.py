@@ -35,13 +35,26 @@ CONTACT_STATE_SIZE = 5
 
 def tick_layout(memory_size: int, nx: int) -> Layout:
     """The `estimator_memory` output: the memory, then this tick's outputs."""
-    return Layout([("memory", memory_size), ("state", nx), ("covariance_diagonal", NE), ("status", STATUS.size),
-                   ("foot_force_z", FEET)])
+    return Layout(
+        [
+            ("memory", memory_size),
+            ("state", nx),
+            ("covariance_diagonal", NE),
+            ("status", STATUS.size),
+            ("foot_force_z", FEET),
+        ]
+    )
 
 
 class StateEstimator(LeafSystem):
-    def __init__(self, model, q0: np.ndarray, config: EstimatorConfig | None = None, backend: str = "native",
-                 v0: np.ndarray | None = None):
+    def __init__(
+        self,
+        model,
+        q0: np.ndarray,
+        config: EstimatorConfig | None = None,
+        backend: str = "native",
+        v0: np.ndarray | None = None,
+    ):
         super().__init__()
         self.set_name("state_estimator")
         self.pipeline = p = EstimatorPipeline(model, config, backend)
@@ -54,23 +67,40 @@ class StateEstimator(LeafSystem):
         self._qd = self.DeclareVectorInputPort("measured_joint_velocities", n)
         self._tau = self.DeclareVectorInputPort("measured_joint_torques", n)
         self._contact = self.DeclareVectorInputPort("contact_state", CONTACT_STATE_SIZE)
-        memory0 = p.initial_memory(np.asarray(q0, float), None if v0 is None else np.asarray(v0, float))
-        memory0[MEMORY.slice("book").start + BOOK.index("ticks")] = 1.0  # (q0, v0) is tick 0's estimate
+        memory0 = p.initial_memory(
+            np.asarray(q0, float), None if v0 is None else np.asarray(v0, float)
+        )
+        memory0[MEMORY.slice("book").start + BOOK.index("ticks")] = (
+            1.0  # (q0, v0) is tick 0's estimate
+        )
         self.initial_memory = memory0
-        self._stored = self.DeclareDiscreteState(self._outputs(memory0, np.zeros(FEET)))  # the last tick's
+        self._stored = self.DeclareDiscreteState(
+            self._outputs(memory0, np.zeros(FEET))
+        )  # the last tick's
         self._t_last = self.DeclareDiscreteState(np.zeros(1))  # the last tick's time
-        self._schedule = self.DeclareDiscreteState(np.ones(FEET))  # the planner's, stored at each tick
+        self._schedule = self.DeclareDiscreteState(
+            np.ones(FEET)
+        )  # the planner's, stored at each tick
         # (not a prerequisite: the schedule of t_{k−1} serves the tick at t_k, so no reader of
         # the estimate can close an algebraic loop through the planner)
-        deps = {self.input_port_ticket(port.get_index()) for port in (self._imu, self._q, self._qd, self._tau)}
+        deps = {
+            self.input_port_ticket(port.get_index())
+            for port in (self._imu, self._q, self._qd, self._tau)
+        }
         deps |= {self.time_ticket(), self.xd_ticket()}
-        self._tick_port = self.DeclareVectorOutputPort("estimator_memory", self.tick.size, self._calc_tick,
-                                                       prerequisites_of_calc=deps)
-        for port, name in (("estimated_state", "state"), ("covariance_diagonal", "covariance_diagonal"),
-                           ("estimator_status", "status"), ("foot_force_z", "foot_force_z")):
+        self._tick_port = self.DeclareVectorOutputPort(
+            "estimator_memory", self.tick.size, self._calc_tick, prerequisites_of_calc=deps
+        )
+        for port, name in (
+            ("estimated_state", "state"),
+            ("covariance_diagonal", "covariance_diagonal"),
+            ("estimator_status", "status"),
+            ("foot_force_z", "foot_force_z"),
+        ):
             s = self.tick.slice(name)
-            self.DeclareVectorOutputPort(port, s.stop - s.start, self._slice_of(name),
-                                         prerequisites_of_calc=deps)
+            self.DeclareVectorOutputPort(
+                port, s.stop - s.start, self._slice_of(name), prerequisites_of_calc=deps
+            )
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
 
     def _outputs(self, memory, forces, out=None) -> np.ndarray:
@@ -88,9 +118,15 @@ class StateEstimator(LeafSystem):
             output.SetFromVector(stored)
             return
         schedule = context.get_discrete_state(self._schedule).value()
-        memory, out, forces = self.pipeline.step(stored[self.tick.slice("memory")], context.get_time(),
-                                                 self._imu.Eval(context), self._q.Eval(context),
-                                                 self._qd.Eval(context), self._tau.Eval(context), schedule)
+        memory, out, forces = self.pipeline.step(
+            stored[self.tick.slice("memory")],
+            context.get_time(),
+            self._imu.Eval(context),
+            self._q.Eval(context),
+            self._qd.Eval(context),
+            self._tau.Eval(context),
+            schedule,
+        )
         output.SetFromVector(self._outputs(memory, forces, out))
 
     def _slice_of(self, name: str):
@@ -98,8 +134,12 @@ class StateEstimator(LeafSystem):
         return lambda context, output: output.SetFromVector(self._tick_port.Eval(context)[s])
 
     def _update(self, context, state):
-        schedule = self._contact.Eval(context)[:FEET] if self._contact.HasValue(context) else np.ones(FEET)
+        schedule = (
+            self._contact.Eval(context)[:FEET] if self._contact.HasValue(context) else np.ones(FEET)
+        )
         if self._due(context):
             state.get_mutable_vector(self._stored).SetFromVector(self._tick_port.Eval(context))
             state.get_mutable_vector(self._t_last).SetFromVector([context.get_time()])
-        state.get_mutable_vector(self._schedule).SetFromVector(np.where(np.isfinite(schedule), schedule, 0.0))
+        state.get_mutable_vector(self._schedule).SetFromVector(
+            np.where(np.isfinite(schedule), schedule, 0.0)
+        )

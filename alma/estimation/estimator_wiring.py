@@ -21,8 +21,11 @@ from pydrake.systems.framework import DiagramBuilder
 from alma.estimation.estimation_config import ESTIMATOR_CONTACT
 from alma.station import ports
 
-EXTRA_OUTPUTS = {"covariance_diagonal": "estimator_covariance_diagonal", "estimator_status": "estimator_status",
-                 "foot_force_z": "estimator_foot_force_z"}
+EXTRA_OUTPUTS = {
+    "covariance_diagonal": "estimator_covariance_diagonal",
+    "estimator_status": "estimator_status",
+    "foot_force_z": "estimator_foot_force_z",
+}
 SIM_SENSED_STATE = "sim_sensed_state"
 
 
@@ -32,13 +35,20 @@ def with_estimator(scenario, station):
     from alma.station.sim import initial_robot_configuration
 
     inner = station.diagram
-    ports.check_station(inner, ports.PortSizes(station.model.nq, station.model.nv, station.model.n_joints),
-                        sensors=True)
+    ports.check_station(
+        inner,
+        ports.PortSizes(station.model.nq, station.model.nv, station.model.n_joints),
+        sensors=True,
+    )
     b = DiagramBuilder()
     b.AddNamedSystem("sim_station", inner)
     q0 = initial_robot_configuration(scenario)[0]
     e = scenario.estimation
-    est = b.AddSystem(StateEstimator(station.model, q0, e.estimator_config(scenario.controller.rate_hz), e.backend))
+    est = b.AddSystem(
+        StateEstimator(
+            station.model, q0, e.estimator_config(scenario.controller.rate_hz), e.backend
+        )
+    )
     for name in ports.SENSOR_OUTPUTS + (ports.MEASURED_JOINT_TORQUES,):
         b.Connect(inner.GetOutputPort(name), est.GetInputPort(name))
     for i in range(inner.num_input_ports()):
@@ -58,9 +68,14 @@ def with_estimator(scenario, station):
 
 
 # what `log_estimator` logs: name -> the station-with-estimator's port (the contact schedule apart)
-LOGGED = {"status": "estimator_status", "imu": ports.MEASURED_IMU, "q_j": ports.MEASURED_JOINT_POSITIONS,
-          "qd_j": ports.MEASURED_JOINT_VELOCITIES, "tau": ports.MEASURED_JOINT_TORQUES,
-          "estimate": ports.ESTIMATED_STATE}
+LOGGED = {
+    "status": "estimator_status",
+    "imu": ports.MEASURED_IMU,
+    "q_j": ports.MEASURED_JOINT_POSITIONS,
+    "qd_j": ports.MEASURED_JOINT_VELOCITIES,
+    "tau": ports.MEASURED_JOINT_TORQUES,
+    "estimate": ports.ESTIMATED_STATE,
+}
 
 
 def log_estimator(builder, station_diagram, contact_port, period: float) -> dict:
@@ -92,18 +107,30 @@ def replay_closed_loop(built, context, backend: str | None = None):
     from alma.estimation.estimator_system import FEET
 
     system = _estimator_of(built)
-    pipe = system.pipeline if backend is None or backend == system.pipeline.backend else \
-        type(system.pipeline)(built.station.model, system.config, backend)
+    pipe = (
+        system.pipeline
+        if backend is None or backend == system.pipeline.backend
+        else type(system.pipeline)(built.station.model, system.config, backend)
+    )
     logs = {k: v.FindLog(context) for k, v in built.estimator_logs.items()}
     t = logs["imu"].sample_times()[:-1]  # the hold's log at t_{k+1} shows its sample of t_k
     data = {k: log.data().T[1:] for k, log in logs.items()}  # row k: what the update at t_k read
-    contact = {k: log.data().T for k, log in logs.items()}.get("contact_state")  # row k: the sample of t_{k−1}
+    contact = {k: log.data().T for k, log in logs.items()}.get(
+        "contact_state"
+    )  # row k: the sample of t_{k−1}
     memory = system.initial_memory.copy()
     states = []
     for k in range(1, t.size):
         s = contact[k, :FEET] if contact is not None else np.ones(FEET)
-        memory, out, _ = pipe.step(memory, t[k], data["imu"][k], data["q_j"][k], data["qd_j"][k], data["tau"][k],
-                                   np.where(np.isfinite(s), s, 0.0))
+        memory, out, _ = pipe.step(
+            memory,
+            t[k],
+            data["imu"][k],
+            data["q_j"][k],
+            data["qd_j"][k],
+            data["tau"][k],
+            np.where(np.isfinite(s), s, 0.0),
+        )
         states.append(out.state)
     return t[1:], np.array(states), data["estimate"][1 : t.size]
 

@@ -53,8 +53,8 @@ point is re-anchored each tick, c_i = p + R s_c, its covariance rows from δc_i 
 (+ kinematic noise): the limit of the RSS 2012 filter's infinite swing-foot process noise. A
 stance foot whose 3-row innovation is beyond the χ²(3) gate at full trust (a slip) is left out
 and re-anchored, its trust ramping up again: the estimate does not jump. A slower slide is taken
-up by σ_c (the feet creep in turns). On soft ground a stance contact point sinks at
-`ground_sink_rate` (c_i,z and the velocity row; the sim's SAP contact creeps ~2.5 mm per stance).
+up by σ_c (the feet creep in turns). On soft ground a stance contact point sinks at ṡ =
+`ground_sink_rate` + `ground_compliance`·f_z (c_i,z, velocity row; the sim's SAP creeps ∝ load).
 
 **Faults and observability.** A non-finite IMU sample is replaced by the last finite one (the
 prediction goes on; counted, flagged); non-finite encoders skip the update (joints held).
@@ -127,8 +127,7 @@ def _orthonormal(R: np.ndarray) -> np.ndarray:
     return R @ (1.5 * _I3 - 0.5 * (R.T @ R))
 
 
-def _c(i: int) -> slice:  # foot i's contact point in δ
-    return slice(_C0 + 3 * i, _C0 + 3 * i + 3)
+_c = lambda i: slice(_C0 + 3 * i, _C0 + 3 * i + 3)  # noqa: E731 - foot i's contact point in δ
 
 
 class StateEstimator:
@@ -143,17 +142,15 @@ class StateEstimator:
         config.check()
         self.config = c = config
         self.R_BS, self.p_BS = np.asarray(R_BS, float), np.asarray(p_BS, float)
-        self.radius = float(foot_radius)
+        self.radius, self.n_joints = float(foot_radius), n_joints
         self.leg_joints = np.asarray(leg_joints, int).reshape(N_FEET, 3)
-        self.n_joints = n_joints
         self.dt = dt = 1.0 / c.rate_hz
         self.g = np.asarray(c.gravity, float)
         q = np.zeros(NE)
         q[_P], q[_V] = c.accel_noise_density**2 * dt**3 / 3.0, c.accel_noise_density**2 * dt
         q[_TH] = c.gyro_noise_density**2 * dt
         q[_BA], q[_BG] = c.accel_bias_walk**2 * dt, c.gyro_bias_walk**2 * dt
-        self._q_diag = q
-        self._q_foot = c.foothold_walk**2 * dt
+        self._q_diag, self._q_foot = q, c.foothold_walk**2 * dt
         self._Rv = np.diag(np.asarray(c.kinematic_velocity_sigma, float) ** 2)
         self._Rp = c.kinematic_position_sigma**2 * _I3
         self._sq2, self._sqd2 = c.encoders.resolution**2 / 12.0 + c.encoders.position_noise**2, \
@@ -186,10 +183,10 @@ class StateEstimator:
         c = self.config
         P = np.zeros(NE)
         P[_P], P[_V] = c.initial_position_sigma**2, c.initial_velocity_sigma**2
-        P[_TH] = [c.initial_roll_pitch_sigma**2, c.initial_roll_pitch_sigma**2, c.initial_yaw_sigma**2]
+        P[_TH] = np.array([c.initial_roll_pitch_sigma] * 2 + [c.initial_yaw_sigma]) ** 2
         P[_C0 : _C0 + 3 * N_FEET] = c.max_xy_sigma**2  # unanchored: replaced at touchdown
-        P[_BA], P[_BG] = (c.initial_bias_scale * c.imu.accel_turn_on_bias) ** 2, \
-            (c.initial_bias_scale * c.imu.gyro_turn_on_bias) ** 2
+        b0 = c.initial_bias_scale * np.array([c.imu.accel_turn_on_bias, c.imu.gyro_turn_on_bias])
+        P[_BA.start :] = np.repeat(b0**2, 3)
         return P
 
     @staticmethod
@@ -226,11 +223,14 @@ class StateEstimator:
             book[_B["encoder_rejected"]] += 1
         # the memory holds the estimate at the previous tick's time (the initial one at tick 0's):
         # predict over the interval this IMU sample ends, then update with this tick's kinematics
-        x, P = (x0.copy(), P0.copy()) if book[_B["ticks"]] == 1 else self._predict(x0, P0, imu, book)
+        c = self.config
+        sink = c.ground_sink_rate + c.ground_compliance * np.maximum(u.foot_force_z, 0.0)
+        x, P = (x0.copy(), P0.copy()) if book[_B["ticks"]] == 1 else \
+            self._predict(x0, P0, imu, book, sink)
         book[_SLIPPED] = 0.0
         book[_B["nis"]] = book[_B["rows"]] = 0.0
         if enc_ok:
-            x, P = self._contacts_and_update(x, P, imu, u, book)
+            x, P = self._contacts_and_update(x, P, imu, u, book, sink)
         else:
             st = book[_ST]
             st[st >= 0] += self.dt
@@ -242,7 +242,7 @@ class StateEstimator:
         memory = self.pack(x, P, book)
         return memory, self.output(memory)
 
-    def _predict(self, x, P, imu, book):
+    def _predict(self, x, P, imu, book, sink):
         dt, g = self.dt, self.g
         x = x.copy()
         R = x[_XR].reshape(3, 3)
@@ -271,7 +271,7 @@ class StateEstimator:
         st = book[_ST]
         for i in np.flatnonzero(st >= 0):
             q[_c(i)] = self._q_foot
-            x[_XC.start + 3 * i + 2] -= self.config.ground_sink_rate * dt
+            x[_XC.start + 3 * i + 2] -= sink[i] * dt
         P[np.diag_indices(NE)] += q
         return x, P
 
@@ -293,7 +293,7 @@ class StateEstimator:
         trust[sched ^ force] = c.uncertain_trust
         return trust
 
-    def _contacts_and_update(self, x, P, imu, u: EstimatorInputs, book):
+    def _contacts_and_update(self, x, P, imu, u: EstimatorInputs, book, sink_rate):
         c = self.config
         trust = self._trust(u, book)
         feet = np.flatnonzero(trust > 0.0)
@@ -330,7 +330,7 @@ class StateEstimator:
         Hv[:, :, 24:27] = np.matmul(R, skew(s))
         y = np.empty(m)
         yv = -(x[_XV] + Rui)  # the contact point's velocity: 0, or sinking
-        yv[st[feet] >= 0, 2] -= c.ground_sink_rate
+        yv[:, 2] -= np.where(st[feet] >= 0, sink_rate[feet], 0.0)
         y[: 3 * nf] = yv.ravel()
         blocks = np.empty((nb, 3, 3))
         blocks[:nf] = (self._Rv + np.matmul(RJ, RJ.transpose(0, 2, 1)) * self._sqd2) / trust[feet][:, None, None]

@@ -52,7 +52,8 @@ from pydrake.systems.sensors import Accelerometer, Gyroscope
 
 from alma.robot.sensor_models import BIAS_SIZE, IMU_SIZE, EncoderSpec, ImuSpec, encoder_step, imu_ideal_from_motion, \
     imu_step, imu_turn_on_bias
-from alma.station.ports import MEASURED_IMU, MEASURED_JOINT_POSITIONS, MEASURED_JOINT_VELOCITIES, SENSOR_OUTPUTS
+from alma.station.ports import (MEASURED_IMU, MEASURED_JOINT_POSITIONS, MEASURED_JOINT_VELOCITIES,
+                                SENSOR_OUTPUTS)
 
 IMU_FRAME = "imu_link"
 SENSOR_PORTS = SENSOR_OUTPUTS  # (the port names are the station's contract, `ports.py`)

@@ -46,9 +46,11 @@ class PortSizes:
     nu: int
 
     def expected(self, sensors: bool = False) -> dict[str, int]:
-        out = {ACTUATION: self.nu, ESTIMATED_STATE: self.nq + self.nv, MEASURED_JOINT_TORQUES: self.nu}
+        out = {ACTUATION: self.nu, ESTIMATED_STATE: self.nq + self.nv,
+               MEASURED_JOINT_TORQUES: self.nu}
         if sensors:
-            out.update({MEASURED_IMU: 6, MEASURED_JOINT_POSITIONS: self.nu, MEASURED_JOINT_VELOCITIES: self.nu})
+            out.update({MEASURED_IMU: 6, MEASURED_JOINT_POSITIONS: self.nu,
+                        MEASURED_JOINT_VELOCITIES: self.nu})
         return out
 
 

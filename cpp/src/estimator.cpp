@@ -77,11 +77,13 @@ void StateEstimatorCore::step(const double* mem_in, const EstimatorSample& u, do
   const Mat27 P0 = P_;
   // the memory holds the estimate at the previous tick's time: predict over the interval this
   // IMU sample ends (not at the first tick), then update with this tick's kinematics
-  if (b[L.ticks] != 1.0) predict(imu);
+  double sink[kLegs];  // a stance contact point's sink rate: ṡ = ground_sink_rate + ground_compliance f_z
+  for (int i = 0; i < kLegs; ++i) sink[i] = p_.ground_sink_rate + p_.ground_compliance * std::max(u.force_z[i], 0.0);
+  if (b[L.ticks] != 1.0) predict(imu, sink);
   for (int i = 0; i < kLegs; ++i) b[L.slipped_now + i] = 0.0;
   b[L.nis] = b[L.rows] = 0.0;
   if (enc_ok) {
-    contacts_and_update(imu, u);
+    contacts_and_update(imu, u, sink);
   } else {
     for (int i = 0; i < kLegs; ++i)
       if (b[L.stance_time + i] >= 0) b[L.stance_time + i] += p_.dt;
@@ -98,7 +100,7 @@ void StateEstimatorCore::step(const double* mem_in, const EstimatorSample& u, do
   Eigen::Map<VectorXd>(mem_out + L.book, book_.size()) = book_;
 }
 
-void StateEstimatorCore::predict(const double* imu) {
+void StateEstimatorCore::predict(const double* imu, const double* sink) {
   const double dt = p_.dt;
   const Matrix3d R = Eigen::Map<const RowMat3>(x_.data() + kXR);
   const Vector3d f = Vector3d(imu[0], imu[1], imu[2]) - x_.segment<3>(kXba);
@@ -129,7 +131,7 @@ void StateEstimatorCore::predict(const double* imu) {
   for (int i = 0; i < kLegs; ++i) {
     if (st[i] < 0) continue;
     q.segment<3>(kEc + 3 * i).setConstant(p_.q_foot);
-    x_[kXc + 3 * i + 2] -= p_.ground_sink_rate * dt;
+    x_[kXc + 3 * i + 2] -= sink[i] * dt;
   }
   P_.diagonal() += q;
 }
@@ -159,7 +161,7 @@ void StateEstimatorCore::trust(const EstimatorSample& u, std::array<double, kLeg
   }
 }
 
-void StateEstimatorCore::contacts_and_update(const double* imu, const EstimatorSample& u) {
+void StateEstimatorCore::contacts_and_update(const double* imu, const EstimatorSample& u, const double* sink) {
   const EstimatorLayout& L = layout_;
   std::array<double, kLegs> tr;
   trust(u, tr);
@@ -208,7 +210,7 @@ void StateEstimatorCore::contacts_and_update(const double* imu, const EstimatorS
     H.block<3, 3>(3 * k, kEth) = -skew(Rui);
     H.block<3, 3>(3 * k, kEbg) = R * skew(s[k]);
     Vector3d yv = -(v + Rui);  // the contact point's velocity: 0, or sinking
-    if (st[i] >= 0) yv.z() -= p_.ground_sink_rate;
+    yv.z() -= st[i] >= 0 ? sink[i] : 0.0;
     y.segment<3>(3 * k) = yv;
     blocks[k] = (p_.Rv + RJ[k] * RJ[k].transpose() * p_.sqd2) / tr[i];
     owner[k] = i;

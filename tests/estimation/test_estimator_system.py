@@ -1,5 +1,5 @@
-"""The state estimator in the loop (issue 15): `estimation: !Filter` in a scenario, the sim station's
-raw sensors, the `StateEstimator` system between them and the controllers, its metrics against
+"""The state estimator in the loop (issue 15): `estimation: !Filter` in a scenario, the sim
+station's raw sensors, the `StateEstimator` system between them and the controllers, its metrics against
 the true state; the system's pure tick on both backends."""
 
 from __future__ import annotations
@@ -11,25 +11,38 @@ from alma.estimation.estimation_config import Filter, TrueState
 from alma.estimation.estimator_layout import STATUS
 from alma.scenario import ScenarioError, load_scenario, load_scenario_text
 
-ESTIMATOR_KEYS = ("estimator_velocity_rms_error_mps", "estimator_attitude_rms_error_deg",
-                  "estimator_height_rms_error_m", "estimator_drift_per_m", "estimator_yaw_drift_deg")
+ESTIMATOR_KEYS = (
+    "estimator_velocity_rms_error_mps",
+    "estimator_attitude_rms_error_deg",
+    "estimator_height_rms_error_m",
+    "estimator_drift_per_m",
+    "estimator_yaw_drift_deg",
+)
 
 
 def test_scenarios_choose_the_filter_or_the_true_state():
     assert isinstance(load_scenario_text("").estimation, TrueState)
-    s = load_scenario_text("estimation: !Filter {backend: python, seed: 3, ground_sink_rate: 0.004}\n")
+    s = load_scenario_text(
+        "estimation: !Filter {backend: python, seed: 3, ground_sink_rate: 0.004}\n"
+    )
     assert s.estimation == Filter(backend="python", seed=3, ground_sink_rate=0.004)
     assert isinstance(load_scenario_text("estimation: !TrueState {}\n").estimation, TrueState)
 
 
-@pytest.mark.parametrize("text, where", [
-    ("estimation: !Filter {backend: gpu}\n", "estimation.backend: must be native or python"),
-    ("estimation: !Filter {bogus: 1}\n", "estimation.bogus: unknown field"),
-    ("estimation: !Kalman {}\n", "estimation: The yaml type tag value 'Kalman' did not match"),
-    ("estimation: !Filter {kinematic_velocity_sigma: [1, 2]}\n", "estimation.kinematic_velocity_sigma: needs 3"),
-    ("estimation: !Filter {imu_noise_scale: 0}\n", "estimation.imu_noise_scale: must be > 0"),
-    ("estimation: !Filter {}\nbackend: lcm\n", "estimation: !Filter needs the sim backend"),
-])
+@pytest.mark.parametrize(
+    "text, where",
+    [
+        ("estimation: !Filter {backend: gpu}\n", "estimation.backend: must be native or python"),
+        ("estimation: !Filter {bogus: 1}\n", "estimation.bogus: unknown field"),
+        ("estimation: !Kalman {}\n", "estimation: The yaml type tag value 'Kalman' did not match"),
+        (
+            "estimation: !Filter {kinematic_velocity_sigma: [1, 2]}\n",
+            "estimation.kinematic_velocity_sigma: needs 3",
+        ),
+        ("estimation: !Filter {imu_noise_scale: 0}\n", "estimation.imu_noise_scale: must be > 0"),
+        ("estimation: !Filter {}\nbackend: lcm\n", "estimation: !Filter needs the sim backend"),
+    ],
+)
 def test_a_bad_estimation_is_one_line_naming_the_file_and_field(text, where):
     with pytest.raises(ScenarioError) as e:
         load_scenario_text(text, "x.yaml")
@@ -74,7 +87,11 @@ def test_the_station_exports_the_raw_sensors_and_the_true_state(trot_closed_loop
     from alma.station import ports
 
     station = trot_closed_loop.built.station.diagram
-    for name in ports.SENSOR_OUTPUTS + (ports.SIM_TRUE_STATE, "estimator_status", "estimator_covariance_diagonal"):
+    for name in ports.SENSOR_OUTPUTS + (
+        ports.SIM_TRUE_STATE,
+        "estimator_status",
+        "estimator_covariance_diagonal",
+    ):
         assert station.HasOutputPort(name), name
     ports.check_station(station, ports.PortSizes(25, 24, 18), sensors=True)
 
@@ -109,14 +126,19 @@ def test_the_tick_agrees_on_both_backends(recording):
     for k in range(rec.t.size):
         outs = []
         for i, p in enumerate(pipes):
-            mems[i], out, forces = p.step(mems[i], rec.t[k], rec.imu[k], rec.q_j[k], rec.qd_j[k], rec.tau[k],
-                                          rec.schedule[k])
+            mems[i], out, forces = p.step(
+                mems[i], rec.t[k], rec.imu[k], rec.q_j[k], rec.qd_j[k], rec.tau[k], rec.schedule[k]
+            )
             outs.append((out, forces))
         (a, fa), (b, fb) = outs
-        np.testing.assert_allclose(fa, fb, rtol=1e-7, atol=1e-6)  # N (the dynamics terms to rounding)
+        np.testing.assert_allclose(
+            fa, fb, rtol=1e-7, atol=1e-6
+        )  # N (the dynamics terms to rounding)
         np.testing.assert_allclose(a.state, b.state, rtol=1e-9, atol=1e-9)
         worst = max(worst, float(np.abs(a.state - b.state).max()))
-    print(f"native against python pipeline over {rec.t.size} ticks: worst state difference {worst:.3g}")
+    print(
+        f"native against python pipeline, {rec.t.size} ticks: worst state difference {worst:.3g}"
+    )
     assert a.status_value("feet_in_stance") >= 2
 
 
@@ -134,10 +156,16 @@ def test_the_system_holds_between_ticks_and_keeps_its_memory_in_the_context():
     b = DiagramBuilder()
     est = b.AddSystem(StateEstimator(model, q0))
     imu = np.array([0.0, 0.0, -9.81, 0.0, 0.0, 0.0])  # at rest, the IMU upside down
-    for name, value in (("measured_imu", imu), ("measured_joint_positions", q0[7:]),
-                        ("measured_joint_velocities", np.zeros(18)), ("measured_joint_torques", np.zeros(18)),
-                        ("contact_state", np.r_[np.ones(4), 0.0])):
-        b.Connect(b.AddSystem(ConstantVectorSource(value)).get_output_port(), est.GetInputPort(name))
+    for name, value in (
+        ("measured_imu", imu),
+        ("measured_joint_positions", q0[7:]),
+        ("measured_joint_velocities", np.zeros(18)),
+        ("measured_joint_torques", np.zeros(18)),
+        ("contact_state", np.r_[np.ones(4), 0.0]),
+    ):
+        b.Connect(
+            b.AddSystem(ConstantVectorSource(value)).get_output_port(), est.GetInputPort(name)
+        )
     diagram = b.Build()
     sims = [Simulator(diagram) for _ in range(2)]
     for sim in sims:
@@ -149,7 +177,9 @@ def test_the_system_holds_between_ticks_and_keeps_its_memory_in_the_context():
     assert status[STATUS.index("ticks")] == 11  # tick 0 is the initial estimate
     sims[1].AdvanceTo(0.0025 * 3)
     other = est.GetMyContextFromRoot(sims[1].get_context())
-    assert est.GetOutputPort("estimator_status").Eval(other)[STATUS.index("ticks")] == 4  # its own memory
+    assert (
+        est.GetOutputPort("estimator_status").Eval(other)[STATUS.index("ticks")] == 4
+    )  # its own memory
     assert est.GetOutputPort("estimator_status").Eval(ctx)[STATUS.index("ticks")] == 11
 
 

@@ -31,8 +31,9 @@ def compare(est, native, memory0, inputs) -> dict:
     for k, u in enumerate(inputs):
         m_py, o_py = est.step(m_py, u)
         m_nat, o_nat = native.step(m_nat, u)
-        np.testing.assert_array_equal(np.delete(o_nat.status, NIS), np.delete(o_py.status, NIS),
-                                      err_msg=f"tick {k}: status")  # (counts and flags exactly)
+        np.testing.assert_array_equal(
+            np.delete(o_nat.status, NIS), np.delete(o_py.status, NIS), err_msg=f"tick {k}: status"
+        )  # (counts and flags exactly)
         _close(o_nat.status[NIS], o_py.status[NIS], "nis", k)
         _close(o_nat.state, o_py.state, "state", k)
         _close(o_nat.covariance_diagonal, o_py.covariance_diagonal, "covariance", k)
@@ -84,7 +85,9 @@ def synthetic_walk(seconds: float, seed: int, config=None):
         if k % 457 == 200:
             u = _replace(u, imu=np.array([np.nan, 0, 0, 0, np.inf, 0]))
         if k % 613 == 300:
-            u = _replace(u, joint_positions=np.full(18, np.nan), foot_positions=np.full((4, 3), np.nan))
+            u = _replace(
+                u, joint_positions=np.full(18, np.nan), foot_positions=np.full((4, 3), np.nan)
+            )
         inputs.append(u)
         p = p + v * DT
     return run, memory0, inputs
@@ -106,9 +109,12 @@ def test_layouts_agree():
     core = NativeStateEstimator(run.est).core
     assert core.memory_size == MEMORY.size
     assert [(n, o, s) for n, (o, s) in core.memory_layout] == [
-        (n, MEMORY.slice(n).start, MEMORY.slice(n).stop - MEMORY.slice(n).start) for n in MEMORY.names]
+        (n, MEMORY.slice(n).start, MEMORY.slice(n).stop - MEMORY.slice(n).start)
+        for n in MEMORY.names
+    ]
     assert [(n, o, s) for n, (o, s) in core.book_layout] == [
-        (n, BOOK.slice(n).start, BOOK.slice(n).stop - BOOK.slice(n).start) for n in BOOK.names]
+        (n, BOOK.slice(n).start, BOOK.slice(n).stop - BOOK.slice(n).start) for n in BOOK.names
+    ]
     assert list(core.status_names) == list(STATUS.names)
 
 
@@ -133,14 +139,24 @@ def test_a_synthetic_walk_with_slips_and_rejected_samples_agrees(walk):
 
 
 def test_ground_sink_and_no_compliance_agree():
-    run, memory0, inputs = synthetic_walk(2.0, 9, EstimatorConfig(ground_sink_rate=0.004, foot_stiffness=0.0,
-                                                                  trust_ramp_s=0.0))
+    run, memory0, inputs = synthetic_walk(
+        2.0,
+        9,
+        EstimatorConfig(
+            ground_sink_rate=0.004, ground_compliance=2e-5, foot_stiffness=0.0, trust_ramp_s=0.0
+        ),
+    )
     compare(run.est, NativeStateEstimator(run.est), memory0, inputs)
 
 
 def test_divergence_flags_agree():
-    config = EstimatorConfig(kinematic_velocity_sigma=(1e-4, 1e-4, 1e-4), kinematic_position_sigma=1e-5,
-                             slip_gate=1e12, divergence_ticks=5, max_xy_sigma=0.01)
+    config = EstimatorConfig(
+        kinematic_velocity_sigma=(1e-4, 1e-4, 1e-4),
+        kinematic_position_sigma=1e-5,
+        slip_gate=1e12,
+        divergence_ticks=5,
+        max_xy_sigma=0.01,
+    )
     run, memory0, inputs = synthetic_walk(1.0, 2, config)
     status = compare(run.est, NativeStateEstimator(run.est), memory0, inputs)
     assert status["diverged"] != 0
@@ -173,15 +189,20 @@ def test_the_core_leg_kinematics_agree_with_drake(trot):
     for k in range(0, rec.t.size, 7):
         p, J, Jw = native.leg_kinematics(rec.q_j[k])
         u = res["inputs"][k]
-        for a, b in ((p, u.foot_positions), (J, u.foot_jacobians), (Jw, u.foot_rotational_jacobians)):
+        for a, b in (
+            (p, u.foot_positions),
+            (J, u.foot_jacobians),
+            (Jw, u.foot_rotational_jacobians),
+        ):
             worst = max(worst, float(np.abs(a - b).max()))
     print(f"leg kinematics: Pinocchio against Drake, worst {worst:.3g}")
     assert worst <= 1e-12
     # a whole tick from the raw sensors equals the tick on the replay's kinematics
     m_a = m_b = res["initial_memory"]
     for u in res["inputs"][:400]:
-        m_a, o_a = native.step_encoders(m_a, u.imu, u.joint_positions, u.joint_velocities, u.contact_schedule,
-                                        u.foot_force_z)
+        m_a, o_a = native.step_encoders(
+            m_a, u.imu, u.joint_positions, u.joint_velocities, u.contact_schedule, u.foot_force_z
+        )
         m_b, o_b = native.step(m_b, u)
         _close(o_a.state, o_b.state, "state", 0)
 
@@ -192,7 +213,9 @@ def native_synthetic(monkeypatch):
     import tests.estimation.synthetic as syn
 
     reference = syn.estimator
-    monkeypatch.setattr(syn, "estimator", lambda config=None: NativeStateEstimator(reference(config)))
+    monkeypatch.setattr(
+        syn, "estimator", lambda config=None: NativeStateEstimator(reference(config))
+    )
 
 
 def test_the_compiled_filter_passes_the_filter_alone_acceptance(native_synthetic):

@@ -25,15 +25,33 @@ def standing():
 
 
 def _args(run, u):
-    return dict(memory=run.memory.copy(), imu=u.imu, joint_positions=u.joint_positions,
-                joint_velocities=u.joint_velocities, foot_positions=u.foot_positions,
-                foot_jacobians=u.foot_jacobians, foot_rotational_jacobians=u.foot_rotational_jacobians,
-                contact_schedule=u.contact_schedule, foot_force_z=u.foot_force_z)
+    return dict(
+        memory=run.memory.copy(),
+        imu=u.imu,
+        joint_positions=u.joint_positions,
+        joint_velocities=u.joint_velocities,
+        foot_positions=u.foot_positions,
+        foot_jacobians=u.foot_jacobians,
+        foot_rotational_jacobians=u.foot_rotational_jacobians,
+        contact_schedule=u.contact_schedule,
+        foot_force_z=u.foot_force_z,
+    )
 
 
-@pytest.mark.parametrize("name", ["memory", "imu", "joint_positions", "joint_velocities", "foot_positions",
-                                  "foot_jacobians", "foot_rotational_jacobians", "contact_schedule",
-                                  "foot_force_z"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "memory",
+        "imu",
+        "joint_positions",
+        "joint_velocities",
+        "foot_positions",
+        "foot_jacobians",
+        "foot_rotational_jacobians",
+        "contact_schedule",
+        "foot_force_z",
+    ],
+)
 def test_a_wrong_shape_or_dtype_names_the_argument(standing, name):
     run, native, u = standing
     args = _args(run, u)
@@ -54,14 +72,30 @@ def test_a_non_finite_memory_schedule_or_force_raises(standing, name):
     args = _args(run, u)
     x = args[name].copy()
     x[1] = np.nan
-    with pytest.raises(ValueError, match=f"argument '{name}' has a non-finite entry at flat index 1"):
+    with pytest.raises(
+        ValueError, match=f"argument '{name}' has a non-finite entry at flat index 1"
+    ):
         native.core.step(**dict(args, **{name: x}))
 
 
 @settings(max_examples=20, deadline=None)
-@given(st.sampled_from(["imu", "joint_positions", "joint_velocities", "foot_positions", "foot_jacobians",
-                        "foot_rotational_jacobians"]), st.integers(0, 35), st.sampled_from([np.nan, np.inf, -np.inf]))
-def test_a_non_finite_sample_is_rejected_counted_and_flagged_as_the_reference_does(standing, name, index, value):
+@given(
+    st.sampled_from(
+        [
+            "imu",
+            "joint_positions",
+            "joint_velocities",
+            "foot_positions",
+            "foot_jacobians",
+            "foot_rotational_jacobians",
+        ]
+    ),
+    st.integers(0, 35),
+    st.sampled_from([np.nan, np.inf, -np.inf]),
+)
+def test_a_non_finite_sample_is_rejected_counted_and_flagged_as_the_reference_does(
+    standing, name, index, value
+):
     run, native, u = standing
     args = _args(run, u)
     x = np.array(args[name], float)
@@ -75,7 +109,10 @@ def test_a_non_finite_sample_is_rejected_counted_and_flagged_as_the_reference_do
     np.testing.assert_array_equal(np.delete(status, nis), np.delete(out.status, nis))
     np.testing.assert_allclose(status[nis], out.status[nis], rtol=1e-9)
     which = "imu" if name == "imu" else "encoder"
-    assert out.status_value(f"{which}_rejected_now") == 1 and out.status_value(f"{which}_rejected") == 1
+    assert (
+        out.status_value(f"{which}_rejected_now") == 1
+        and out.status_value(f"{which}_rejected") == 1
+    )
     np.testing.assert_allclose(m_nat, m_py, rtol=1e-9, atol=1e-12)
     if which == "encoder":  # no update: the prediction and the held joints
         np.testing.assert_array_equal(q[7:], native.output(run.memory).q[7:])
@@ -84,8 +121,14 @@ def test_a_non_finite_sample_is_rejected_counted_and_flagged_as_the_reference_do
 def test_step_encoders_rejects_non_finite_encoders_and_needs_a_model(standing):
     run, native, u = standing
     with pytest.raises(ValueError, match="without a model"):
-        native.step_encoders(run.memory, u.imu, u.joint_positions, u.joint_velocities, u.contact_schedule,
-                             u.foot_force_z)
+        native.step_encoders(
+            run.memory,
+            u.imu,
+            u.joint_positions,
+            u.joint_velocities,
+            u.contact_schedule,
+            u.foot_force_z,
+        )
 
 
 def test_step_is_pure_and_the_input_memory_untouched(standing):
@@ -106,7 +149,13 @@ def test_bad_construction_arguments_raise():
     with pytest.raises(ValueError, match="leg_joints"):
         core(native_params(est), est.R_BS, est.p_BS, [[0, 1, 2]], 18)
     with pytest.raises(ValueError, match="out of range"):
-        core(native_params(est), est.R_BS, est.p_BS, [[0, 1, 2], [3, 4, 5], [6, 7, 8], [9, 10, 99]], 18)
+        core(
+            native_params(est),
+            est.R_BS,
+            est.p_BS,
+            [[0, 1, 2], [3, 4, 5], [6, 7, 8], [9, 10, 99]],
+            18,
+        )
     with pytest.raises(ValueError, match="argument 'R_BS'"):
         core(native_params(est), np.eye(2), est.p_BS, est.leg_joints.tolist(), 18)
     with pytest.raises(KeyError, match="missing 'dt'"):

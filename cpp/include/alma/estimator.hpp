@@ -37,7 +37,7 @@ struct EstimatorParams {
   double sq2 = 0.0, sqd2 = 0.0;            // encoder position / rate variances
   std::vector<double> gate;                // χ²(m) at divergence_probability, m = 1..24
   Eigen::Matrix<double, kEstNe, 1> p0_diag;  // the initial covariance's diagonal
-  double radius = 0.0, foot_stiffness = 0.0, ground_sink_rate = 0.0;
+  double radius = 0.0, foot_stiffness = 0.0, ground_sink_rate = 0.0, ground_compliance = 0.0;
   double stance_force_threshold = 82.0, stance_force_fraction = 0.5, robot_weight = 0.0;
   double uncertain_trust = 0.01, trust_ramp_s = 0.02, slip_gate = 16.27;
   int divergence_ticks = 40;
@@ -102,9 +102,9 @@ class StateEstimatorCore {
   const LegJoints& leg_joints() const { return legs_; }
 
  private:
-  void predict(const double* imu);
+  void predict(const double* imu, const double* sink);
   void trust(const EstimatorSample& u, std::array<double, kLegs>& trust);
-  void contacts_and_update(const double* imu, const EstimatorSample& u);
+  void contacts_and_update(const double* imu, const EstimatorSample& u, const double* sink);
   void anchor(int foot, const Matrix3d& R, const Vector3d& s_c, const Matrix3d& RJ);
   void inject(const Vec27& dx);
   void bound_unobservable();
