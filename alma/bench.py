@@ -48,9 +48,13 @@ def bench_sim(scenario_name: str = "stand", duration: float = 5.0, repeats: int 
         "controller_rate_hz": scenario.controller.rate_hz,
     }
     print(f"alma bench sim — {scenario.name} on {result['machine']}")
-    print(f"  plant dt {scenario.plant.time_step * 1e3:.1f} ms, controller {scenario.controller.rate_hz:.0f} Hz")
-    print(f"  real-time factor: median {result['real_time_factor_median']:.2f} "
-          f"(runs: {', '.join(f'{r:.2f}' for r in rtfs)}), build {result['build_s_median']:.2f} s")
+    print(
+        f"  plant dt {scenario.plant.time_step * 1e3:.1f} ms, controller {scenario.controller.rate_hz:.0f} Hz"
+    )
+    print(
+        f"  real-time factor: median {result['real_time_factor_median']:.2f} "
+        f"(runs: {', '.join(f'{r:.2f}' for r in rtfs)}), build {result['build_s_median']:.2f} s"
+    )
     return result
 
 
@@ -64,11 +68,10 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "pyth
     whole from Python (packing the references, the C++ tick, the output); "python": the
     reference `WholeBodyControl` (its own timer).
     """
+    import numpy as np
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
     from alma.diagram import build
-
-    import numpy as np
 
     scenario = load_scenario("gripper_circle")
     if solver:
@@ -135,19 +138,25 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "pyth
         "tasks": stats(samples["tasks"]),
         "solve": stats(samples["solve"]),
         "levels": per_level,
-        "level_sizes": [{"level": k, "equalities": me, "inequalities": mi, "n": n}
-                        for (k, me, mi, n) in sorted(level_rows)],
+        "level_sizes": [
+            {"level": k, "equalities": me, "inequalities": mi, "n": n}
+            for (k, me, mi, n) in sorted(level_rows)
+        ],
         "paths": paths,
         "system_update": stats(samples["update"]),
         "core": stats(samples["core"]) if samples["core"] else None,
         "tick_median_us": stats(samples["total"])["median_us"],
         "tick_p99_us": stats(samples["total"])["p99_us"],
     }
-    print(f"alma bench wbc — {backend} backend, {scenario.name}, {result['ticks']} ticks, solver {result['solver']}, "
-          f"on {result['machine']}; ξ sizes {result['xi_sizes']}")
+    print(
+        f"alma bench wbc — {backend} backend, {scenario.name}, {result['ticks']} ticks, solver {result['solver']}, "
+        f"on {result['machine']}; ξ sizes {result['xi_sizes']}"
+    )
     for size in result["level_sizes"]:
-        print(f"  level {size['level']}: {size['equalities']} equalities, {size['inequalities']} inequalities"
-              f" over n = {size['n']}")
+        print(
+            f"  level {size['level']}: {size['equalities']} equalities, {size['inequalities']} inequalities"
+            f" over n = {size['n']}"
+        )
     print(f"  {'part':18s} {'median µs':>10s} {'p99 µs':>10s}")
     for name in ("terms", "tasks", "solve"):
         print(f"  {name:18s} {result[name]['median_us']:10.1f} {result[name]['p99_us']:10.1f}")
@@ -155,11 +164,17 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "pyth
         print(f"  {'  level ' + str(k + 1):18s} {lv['median_us']:10.1f} {lv['p99_us']:10.1f}")
     print(f"  {'total tick':18s} {result['tick_median_us']:10.1f} {result['tick_p99_us']:10.1f}")
     if result["core"]:
-        print(f"  {'  C++ tick alone':18s} {result['core']['median_us']:10.1f} {result['core']['p99_us']:10.1f}"
-              "   (the rest: references packed, outputs built, in Python)")
+        print(
+            f"  {'  C++ tick alone':18s} {result['core']['median_us']:10.1f} {result['core']['p99_us']:10.1f}"
+            "   (the rest: references packed, outputs built, in Python)"
+        )
     su = result["system_update"]
-    print(f"  {'LeafSystem update':18s} {su['median_us']:10.1f} {su['p99_us']:10.1f}"
-          "   (the tick + reading ports and references + writing state)")
+    print(
+        f"  {'LeafSystem update':18s} {su['median_us']:10.1f} {su['p99_us']:10.1f}"
+        "   (the tick + reading ports and references + writing state)"
+    )
     print("  solve paths: " + ", ".join(f"{k} ×{v}" for k, v in sorted(paths.items())))
-    print(f"  tick_median_us={result['tick_median_us']:.1f} tick_p99_us={result['tick_p99_us']:.1f}")
+    print(
+        f"  tick_median_us={result['tick_median_us']:.1f} tick_p99_us={result['tick_p99_us']:.1f}"
+    )
     return result

@@ -24,9 +24,13 @@ def bench_all(quick: bool = False) -> dict:
 
     results = {"machine": machine(), "date": datetime.date.today().isoformat(), "quick": quick}
     results["wbc"] = bench_wbc(200 if quick else 2000)
-    results["planner"] = bench_planner(*((5, (1.0,), 0.5, 20) if quick else (200, (0.5, 1.0, 2.0, 4.0), 4.0, 500)))
-    results["sim"] = {name: bench_sim(name, 0.3 if quick else 5.0, 1 if quick else 3)
-                      for name in (SIM_SCENARIOS[:1] if quick else SIM_SCENARIOS)}
+    results["planner"] = bench_planner(
+        *((5, (1.0,), 0.5, 20) if quick else (200, (0.5, 1.0, 2.0, 4.0), 4.0, 500))
+    )
+    results["sim"] = {
+        name: bench_sim(name, 0.3 if quick else 5.0, 1 if quick else 3)
+        for name in (SIM_SCENARIOS[:1] if quick else SIM_SCENARIOS)
+    }
     try:
         from alma.station.lcm_bench import bench_lcm  # (the LCM backend's round trip, if present)
     except ImportError:
@@ -42,28 +46,50 @@ def _f(x, fmt="{:.1f}") -> str:
 
 def markdown(r: dict) -> str:
     w = r["wbc"]
-    lines = [f"Measured by `alma bench all` on {r['machine']}, {r['date']}"
-             f"{' (quick sizes)' if r.get('quick') else ''}. Shared 2-core machine: compare ratios "
-             "within one run.", "",
-             "| whole-body controller tick (µs) | median | p99 |", "|---|---|---|"]
-    for key, label in (("terms", "dynamics terms (M, h, J, J̇u)"), ("tasks", "task assembly"),
-                       ("solve", "hierarchical QP (3 levels)")):
+    lines = [
+        f"Measured by `alma bench all` on {r['machine']}, {r['date']}"
+        f"{' (quick sizes)' if r.get('quick') else ''}. Shared 2-core machine: compare ratios "
+        "within one run.",
+        "",
+        "| whole-body controller tick (µs) | median | p99 |",
+        "|---|---|---|",
+    ]
+    for key, label in (
+        ("terms", "dynamics terms (M, h, J, J̇u)"),
+        ("tasks", "task assembly"),
+        ("solve", "hierarchical QP (3 levels)"),
+    ):
         lines.append(f"| {label} | {_f(w[key]['median_us'])} | {_f(w[key]['p99_us'])} |")
     lines.append(f"| **tick** | **{_f(w['tick_median_us'])}** | **{_f(w['tick_p99_us'])}** |")
-    lines.append(f"| LeafSystem update (tick + ports) | {_f(w['system_update']['median_us'])} | "
-                 f"{_f(w['system_update']['p99_us'])} |")
+    lines.append(
+        f"| LeafSystem update (tick + ports) | {_f(w['system_update']['median_us'])} | "
+        f"{_f(w['system_update']['p99_us'])} |"
+    )
     p = r["planner"]
-    lines += ["", "| COM re-plan (ms) | median | p99 |", "|---|---|---|",
-              f"| one gait cycle, free-height SQP | {_f(p.get('replan_median_ms'), '{:.2f}')} | "
-              f"{_f(p.get('replan_p99_ms'), '{:.2f}')} |"]
-    lines += ["", "| simulation (1 ms SAP plant, 400 Hz controller) | real-time factor |", "|---|---|"]
+    lines += [
+        "",
+        "| COM re-plan (ms) | median | p99 |",
+        "|---|---|---|",
+        f"| one gait cycle, free-height SQP | {_f(p.get('replan_median_ms'), '{:.2f}')} | "
+        f"{_f(p.get('replan_p99_ms'), '{:.2f}')} |",
+    ]
+    lines += [
+        "",
+        "| simulation (1 ms SAP plant, 400 Hz controller) | real-time factor |",
+        "|---|---|",
+    ]
     for name, s in r["sim"].items():
         lines.append(f"| {name} | {_f(s['real_time_factor_median'], '{:.2f}')} |")
-    lines.append(f"| trot with planner + WBC (`alma bench planner`) | {_f(p.get('trot_real_time_factor'), '{:.2f}')} |")
+    lines.append(
+        f"| trot with planner + WBC (`alma bench planner`) | {_f(p.get('trot_real_time_factor'), '{:.2f}')} |"
+    )
     if "lcm" in r:
         lc = r["lcm"]
-        lines += ["", f"LCM state → command round trip: median {_f(lc.get('round_trip_median_ms'), '{:.2f}')} ms, "
-                      f"p99 {_f(lc.get('round_trip_p99_ms'), '{:.2f}')} ms."]
+        lines += [
+            "",
+            f"LCM state → command round trip: median {_f(lc.get('round_trip_median_ms'), '{:.2f}')} ms, "
+            f"p99 {_f(lc.get('round_trip_p99_ms'), '{:.2f}')} ms.",
+        ]
     return "\n".join(lines) + "\n"
 
 

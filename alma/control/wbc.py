@@ -19,11 +19,19 @@ import numpy as np
 from pydrake.multibody.tree import BodyIndex
 from scipy.linalg.lapack import dpotrf as _dpotrf
 
+from alma.control.assembly import assemble
 from alma.control.gravity import contact_gravity_compensation
 from alma.control.hqp import HierarchicalQP
 from alma.control.references import GRIPPER_MOTION, WbcReferences
-from alma.control.assembly import assemble
-from alma.control.tasks import Layout, Limb, Structure, Tick, floor_limb_jacobians, support_jacobian, wrench_mode
+from alma.control.tasks import (
+    Layout,
+    Limb,
+    Structure,
+    Tick,
+    floor_limb_jacobians,
+    support_jacobian,
+    wrench_mode,
+)
 from alma.control.terms import DynamicsTerms, Terms
 from alma.control.wbc_config import TASK_NAMES, Wbc
 from alma.estimation.limb_observer import LimbForceObserver
@@ -40,12 +48,16 @@ FALLBACK_KD = 3.0  # N·m·s/rad
 class WbcOutput:
     tau: np.ndarray  # (18,) τ_d as applied: clamped to the effort limits
     tau_demand: np.ndarray  # (18,) τ_d as computed, before the clamp (the fallback's too)
-    wrenches: np.ndarray  # (18,) λ* as [LF f, RF f, LH f, RH f (3 each), gripper (6)], 0 if not in contact
+    wrenches: (
+        np.ndarray
+    )  # (18,) λ* as [LF f, RF f, LH f, RH f (3 each), gripper (6)], 0 if not in contact
     udot: np.ndarray  # (24,)
     status: int  # STATUS_*
     message: str
     solve_time_s: float
-    task_errors: np.ndarray  # (len(TASK_NAMES),) ‖Aξ* − b‖ or max inequality violation; 0 if inactive
+    task_errors: (
+        np.ndarray
+    )  # (len(TASK_NAMES),) ‖Aξ* − b‖ or max inequality violation; 0 if inactive
     clamped: int  # number of joints clamped to their limits this tick
     timing: dict = field(default_factory=dict)  # seconds: terms, tasks, levels (list), total
 
@@ -75,7 +87,9 @@ def model_mass_scales(plant, config: Wbc) -> dict | None:
     if not (0.0 < e < 1.0):
         raise ValueError(f"controller.model_mass_error must be in [0, 1), got {e!r}")
     rng = np.random.default_rng(int(config.model_mass_seed))
-    bodies = [plant.get_body(BodyIndex(i)) for i in range(1, plant.num_bodies())]  # (0 is the world)
+    bodies = [
+        plant.get_body(BodyIndex(i)) for i in range(1, plant.num_bodies())
+    ]  # (0 is the world)
     return {b.name(): 1.0 + rng.uniform(-e, e) for b in bodies if b.default_mass() > 0}
 
 
@@ -83,13 +97,17 @@ class WholeBodyControl:
     def __init__(self, plant, model: RobotModel, config: Wbc):
         unknown = [n for level in config.levels for n in level if n not in TASK_NAMES]
         if unknown:
-            raise ValueError(f"controller.levels: unknown task(s) {unknown} (known: {', '.join(TASK_NAMES)})")
+            raise ValueError(
+                f"controller.levels: unknown task(s) {unknown} (known: {', '.join(TASK_NAMES)})"
+            )
         self.model, self.config = model, config
         self.terms = DynamicsTerms(plant, model, model_mass_scales(plant, config))
         self._solvers: dict[int, HierarchicalQP] = {}
         self._tau_max = np.asarray(model.effort_limit, float)
         v = model.v_start
-        self._limb_cols = {leg: np.array([v[j] for j in js]) for leg, js in model.leg_joints.items()}
+        self._limb_cols = {
+            leg: np.array([v[j] for j in js]) for leg, js in model.leg_joints.items()
+        }
         self._limb_cols["arm"] = np.array([v[j] for j in model.arm_joints])
         self.last_terms: Terms | None = None
         self._q_nominal = model.nominal_joint_positions
@@ -120,8 +138,12 @@ class WholeBodyControl:
         self._ticks = 0
         self.payload = self._arm_observer = None
         if pc.enabled:
-            self._arm_observer = LimbForceObserver({"arm": self._limb_cols["arm"]}, pc.observer_gain, damping=0.02)
-            self.payload = PayloadIdentifier(pc.time_constant_s, pc.max_mass_kg, pc.max_offset_m, pc.until_s)
+            self._arm_observer = LimbForceObserver(
+                {"arm": self._limb_cols["arm"]}, pc.observer_gain, damping=0.02
+            )
+            self.payload = PayloadIdentifier(
+                pc.time_constant_s, pc.max_mass_kg, pc.max_offset_m, pc.until_s
+            )
         s2 = config.sigma_min**2
         self._s2I_legs = s2 * np.eye(n_l)
         self._s2I_arm = s2 * np.eye(len(self._limb_cols["arm"]))
@@ -129,7 +151,9 @@ class WholeBodyControl:
     def _solver(self, n: int) -> HierarchicalQP:
         s = self._solvers.get(n)
         if s is None:
-            s = self._solvers[n] = HierarchicalQP(n, solver=self.config.solver, reg=self.config.regularization)
+            s = self._solvers[n] = HierarchicalQP(
+                n, solver=self.config.solver, reg=self.config.regularization
+            )
         return s
 
     def _limbs(self, t: Terms) -> list:
@@ -185,8 +209,14 @@ class WholeBodyControl:
             J_p, Jdu_p = point_mass_terms(t.J_G, t.Jdu_G, t.V_WG, R_WG, p.c_G)
             t.M, t.h, t.g = add_point_mass(t.M, t.h, t.g, p.mass, J_p, Jdu_p)
 
-    def step(self, q: np.ndarray, u: np.ndarray, refs: WbcReferences, tau_measured: np.ndarray | None = None,
-             now: float | None = None) -> WbcOutput:
+    def step(
+        self,
+        q: np.ndarray,
+        u: np.ndarray,
+        refs: WbcReferences,
+        tau_measured: np.ndarray | None = None,
+        now: float | None = None,
+    ) -> WbcOutput:
         """One tick at (q, u) with the references; `tau_measured`: the joint torques measured
         over the last period (default: the last command), `now`: the time (default: ticks / rate)."""
         t0 = time.perf_counter()
@@ -199,15 +229,23 @@ class WholeBodyControl:
         if np.abs(u[6:]).max() > cfg.abort_joint_speed:
             self._over_speed += 1
             if self._over_speed >= cfg.abort_after_ticks:
-                return self._fallback(t, f"falling: joint speed beyond {cfg.abort_joint_speed:g} rad/s for "
-                                         f"{self._over_speed} ticks", t0)
+                return self._fallback(
+                    t,
+                    f"falling: joint speed beyond {cfg.abort_joint_speed:g} rad/s for "
+                    f"{self._over_speed} ticks",
+                    t0,
+                )
         elif self._over_speed:  # a spike that did not last
-            self.abort_speed_spikes += self._over_speed if self._over_speed < cfg.abort_after_ticks else 0
+            self.abort_speed_spikes += (
+                self._over_speed if self._over_speed < cfg.abort_after_ticks else 0
+            )
             self._over_speed = 0
         if t.R_WB[2, 2] < self._cos_abort_tilt:
             return self._fallback(t, "falling: base tilt beyond the abort limit", t0)
         if self.payload is not None:
-            self._carry_payload(t, refs, tau_measured, (self._ticks - 1) / cfg.rate_hz if now is None else now)
+            self._carry_payload(
+                t, refs, tau_measured, (self._ticks - 1) / cfg.rate_hz if now is None else now
+            )
         t1 = time.perf_counter()
         contact = refs.contact
         key = (tuple(bool(c) for c in contact), refs.gripper_mode)
@@ -241,7 +279,9 @@ class WholeBodyControl:
         udot, lam = xi[:n_u], xi[n_u:]
         tau = t.M[6:] @ udot + t.h[6:] - lam @ J_s[:, 6:]
         if not math.isfinite(float(tau.sum())):  # the last guard: NaN never leaves the controller
-            return self._fallback(t, f"non-finite torques from the solution ({result.message or 'ok'})", t0)
+            return self._fallback(
+                t, f"non-finite torques from the solution ({result.message or 'ok'})", t0
+            )
         # The torque-limit task lets τ sit on its limit up to the solver's tolerance; only a
         # real excess (a failed or softened level) counts as clamping.
         tau_demand = tau.copy()
@@ -264,8 +304,14 @@ class WholeBodyControl:
             solve_time_s=t3 - t2,
             task_errors=errors,
             clamped=clamped,
-            timing={"terms": t1 - t0, "tasks": t2 - t1, "levels": [r.time_s for r in result.levels],
-                    "paths": [r.path or r.status for r in result.levels], "solve": t3 - t2, "total": t4 - t0},
+            timing={
+                "terms": t1 - t0,
+                "tasks": t2 - t1,
+                "levels": [r.time_s for r in result.levels],
+                "paths": [r.path or r.status for r in result.levels],
+                "solve": t3 - t2,
+                "total": t4 - t0,
+            },
         )
 
     def _wrenches(self, L: Layout, lam: np.ndarray) -> np.ndarray:
@@ -276,7 +322,9 @@ class WholeBodyControl:
             rows = [np.arange(3 * legs.index(leg), 3 * legs.index(leg) + 3) for leg in L.stance]
             if L.gripper_contact:
                 rows.append(np.arange(3 * len(legs), 3 * len(legs) + 6))
-            idx = self._wrench_index[L] = np.concatenate(rows) if rows else np.zeros(0, dtype=np.intp)
+            idx = self._wrench_index[L] = (
+                np.concatenate(rows) if rows else np.zeros(0, dtype=np.intp)
+            )
         out = np.zeros(3 * len(self.model.legs) + 6)
         out[idx] = lam
         return out

@@ -25,7 +25,15 @@ import weakref
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from alma.control.references import PACKED_SIZE, PORT_SIZES, WbcReferences, from_port_vectors, hold_references, pack, unpack
+from alma.control.references import (
+    PACKED_SIZE,
+    PORT_SIZES,
+    WbcReferences,
+    from_port_vectors,
+    hold_references,
+    pack,
+    unpack,
+)
 from alma.control.wbc import STATUS_FALLBACK, STATUS_LOWER_LEVEL_FAILED, WholeBodyControl
 from alma.control.wbc_config import TASK_NAMES, Wbc
 from alma.estimation.payload import PayloadEstimate
@@ -33,7 +41,6 @@ from alma.robot.model import load_robot_model
 
 STATUS_SIZE = 5
 MAX_EVENTS = 100  # fallback engagements kept for the metrics
-
 
 
 class WholeBodyController(LeafSystem):
@@ -45,7 +52,9 @@ class WholeBodyController(LeafSystem):
         self.model = model
         self._config = config
         self._state_port = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
-        self._ref_ports = {name: self.DeclareVectorInputPort(name, size) for name, size in PORT_SIZES.items()}
+        self._ref_ports = {
+            name: self.DeclareVectorInputPort(name, size) for name, size in PORT_SIZES.items()
+        }
         # optional: the joint torques measured over the last period (the payload observer's
         # input; unconnected, the controller's own last command stands in)
         self._tau_port = self.DeclareVectorInputPort("measured_joint_torques", model.n_joints)
@@ -73,7 +82,9 @@ class WholeBodyController(LeafSystem):
         self.fallback_events: list[tuple[float, str]] = []
         self._in_fallback = False
         self._hold_cache = None  # (packed hold vector, its WbcReferences)
-        self._connected_for = weakref.WeakKeyDictionary()  # context -> which reference inputs have values
+        self._connected_for = (
+            weakref.WeakKeyDictionary()
+        )  # context -> which reference inputs have values
 
     def _capture(self, context, state):
         """At initialization: the references that hold the measured configuration, and a
@@ -106,10 +117,14 @@ class WholeBodyController(LeafSystem):
         (held weakly: a new context, even at a reused address, is asked again)."""
         flags = self._connected_for.get(context)
         if flags is None:
-            flags = self._connected_for[context] = tuple(p.HasValue(context) for p in self._ref_ports.values())
+            flags = self._connected_for[context] = tuple(
+                p.HasValue(context) for p in self._ref_ports.values()
+            )
         return flags
 
-    def _references(self, context, hold, use_inputs: bool = True) -> tuple[WbcReferences | None, str | None]:
+    def _references(
+        self, context, hold, use_inputs: bool = True
+    ) -> tuple[WbcReferences | None, str | None]:
         """The references (inputs where they have values, else the hold) and the name of the
         first input that is not finite (then no references)."""
         vectors, held = {}, None
@@ -142,12 +157,20 @@ class WholeBodyController(LeafSystem):
         if not finite:
             out = self.core._fallback(None, "non-finite estimated state", time.perf_counter())
         elif bad is not None:  # a reference input with NaN/inf: stay safe, say which
-            out = self.core._fallback(self.core.terms.update(q, u), f"non-finite input on port {bad!r}",
-                                      time.perf_counter())
+            out = self.core._fallback(
+                self.core.terms.update(q, u),
+                f"non-finite input on port {bad!r}",
+                time.perf_counter(),
+            )
         else:
             now = float(context.get_time())
-            tau_m = (self._tau_port.Eval(context) if payload is not None and payload.wants_update(now)
-                     and self._tau_port.HasValue(context) else None)
+            tau_m = (
+                self._tau_port.Eval(context)
+                if payload is not None
+                and payload.wants_update(now)
+                and self._tau_port.HasValue(context)
+                else None
+            )
             out = self.core.step(q, u, refs, tau_m, now)
         self.last_output = out
         fallback = out.status == STATUS_FALLBACK
@@ -157,7 +180,11 @@ class WholeBodyController(LeafSystem):
         status = context.get_discrete_state(self._status).get_value().copy()
         status[0] = out.status
         status[1] = out.solve_time_s
-        status[2] += out.status == STATUS_LOWER_LEVEL_FAILED or out.status == STATUS_FALLBACK and "failed" in out.message
+        status[2] += (
+            out.status == STATUS_LOWER_LEVEL_FAILED
+            or out.status == STATUS_FALLBACK
+            and "failed" in out.message
+        )
         status[3] += out.status == STATUS_FALLBACK
         status[4] += out.clamped > 0
         state.get_mutable_vector(self._tau).SetFromVector(out.tau)

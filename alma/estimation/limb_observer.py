@@ -52,7 +52,9 @@ class LimbForceObserver:
     def running(self) -> bool:
         return self._M is not None
 
-    def update(self, t: float, M: np.ndarray, h: np.ndarray, u: np.ndarray, tau_u: np.ndarray) -> None:
+    def update(
+        self, t: float, M: np.ndarray, h: np.ndarray, u: np.ndarray, tau_u: np.ndarray
+    ) -> None:
         """One tick; a repeated (non-advancing) t only refreshes the stored state."""
         if self._t is not None and t > self._t + 1e-9:
             dt = t - self._t
@@ -61,10 +63,14 @@ class LimbForceObserver:
             for limb, idx in self.limb_rows.items():
                 raw = self._M[limb] @ du + self._h[idx] - tau_u[idx]
                 self.r[limb] = (1.0 - alpha) * self.r[limb] + alpha * raw
-        elif self._t is not None and t < self._t - 1e-9:  # time went back (a new simulation): restart
+        elif (
+            self._t is not None and t < self._t - 1e-9
+        ):  # time went back (a new simulation): restart
             self.reset()
         self._t = float(t)
-        self._M = {limb: M[idx].copy() for limb, idx in self.limb_rows.items()}  # the limbs' rows only
+        self._M = {
+            limb: M[idx].copy() for limb, idx in self.limb_rows.items()
+        }  # the limbs' rows only
         self._h = np.asarray(h, float).copy()
         self._u = np.asarray(u, float).copy()
 

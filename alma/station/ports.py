@@ -24,17 +24,27 @@ MEASURED_JOINT_VELOCITIES = "measured_joint_velocities"  # output: (n_joints), r
 SENSOR_OUTPUTS = (MEASURED_IMU, MEASURED_JOINT_POSITIONS, MEASURED_JOINT_VELOCITIES)
 
 # Sim-only ports: disturbances and ground truth, never read by a controller.
-SIM_APPLIED_SPATIAL_FORCE = "sim_applied_spatial_force"  # input: list of ExternallyAppliedSpatialForce
+SIM_APPLIED_SPATIAL_FORCE = (
+    "sim_applied_spatial_force"  # input: list of ExternallyAppliedSpatialForce
+)
 SIM_CONTACT_RESULTS = "sim_contact_results"  # output: ContactResults (evaluation only)
 SIM_QUERY_OBJECT = "sim_query_object"  # output: SceneGraph QueryObject (visualisation only)
 SIM_REACTION_FORCES = "sim_reaction_forces"  # output: joint reaction forces (evaluation only)
 SIM_BODY_POSES = "sim_body_poses"  # output: body poses (evaluation only)
-SIM_TRUE_STATE = "sim_true_state"  # output: the robot's true [q; v], before sensing (evaluation only)
+SIM_TRUE_STATE = (
+    "sim_true_state"  # output: the robot's true [q; v], before sensing (evaluation only)
+)
 
 CONTROLLER_INPUTS = (ACTUATION,)
 CONTROLLER_OUTPUTS = (ESTIMATED_STATE, MEASURED_JOINT_TORQUES)
 SIM_ONLY_INPUTS = (SIM_APPLIED_SPATIAL_FORCE,)
-SIM_ONLY_OUTPUTS = (SIM_CONTACT_RESULTS, SIM_QUERY_OBJECT, SIM_REACTION_FORCES, SIM_BODY_POSES, SIM_TRUE_STATE)
+SIM_ONLY_OUTPUTS = (
+    SIM_CONTACT_RESULTS,
+    SIM_QUERY_OBJECT,
+    SIM_REACTION_FORCES,
+    SIM_BODY_POSES,
+    SIM_TRUE_STATE,
+)
 
 
 @dataclass(frozen=True)
@@ -46,11 +56,19 @@ class PortSizes:
     nu: int
 
     def expected(self, sensors: bool = False) -> dict[str, int]:
-        out = {ACTUATION: self.nu, ESTIMATED_STATE: self.nq + self.nv,
-               MEASURED_JOINT_TORQUES: self.nu}
+        out = {
+            ACTUATION: self.nu,
+            ESTIMATED_STATE: self.nq + self.nv,
+            MEASURED_JOINT_TORQUES: self.nu,
+        }
         if sensors:
-            out.update({MEASURED_IMU: 6, MEASURED_JOINT_POSITIONS: self.nu,
-                        MEASURED_JOINT_VELOCITIES: self.nu})
+            out.update(
+                {
+                    MEASURED_IMU: 6,
+                    MEASURED_JOINT_POSITIONS: self.nu,
+                    MEASURED_JOINT_VELOCITIES: self.nu,
+                }
+            )
         return out
 
 

@@ -136,9 +136,7 @@ def test_the_tick_agrees_on_both_backends(recording):
         )  # N (the dynamics terms to rounding)
         np.testing.assert_allclose(a.state, b.state, rtol=1e-9, atol=1e-9)
         worst = max(worst, float(np.abs(a.state - b.state).max()))
-    print(
-        f"native against python pipeline, {rec.t.size} ticks: worst state difference {worst:.3g}"
-    )
+    print(f"native against python pipeline, {rec.t.size} ticks: worst state difference {worst:.3g}")
     assert a.status_value("feet_in_stance") >= 2
 
 
