@@ -9,6 +9,7 @@ from pathlib import Path
 
 from pydrake.geometry import Meshcat
 
+from alma.bench.estimator import bench_estimator
 from alma.bench.loop import bench_sim, bench_wbc
 from alma.bench.planner import bench_planner
 from alma.bench.report import bench_all, write
@@ -158,6 +159,8 @@ def cmd_bench(args) -> int:
                 Path(args.readme) if args.readme else None,
             )
         )
+    elif args.what == "estimator":
+        results = bench_estimator(args.ticks, args.scenario if args.scenario != "stand" else "trot")
     elif args.what == "planner":
         results = bench_planner(
             args.replans, tuple(args.horizons), args.trot_duration, args.foothold_calls, args.solver
@@ -228,9 +231,10 @@ def make_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("bench", help="benchmarks that print numbers (no pass/fail)")
     s.add_argument(
         "what",
-        choices=["sim", "wbc", "planner", "all"],
+        choices=["sim", "wbc", "planner", "estimator", "all"],
         help="sim: real-time factor of a scenario's simulation; wbc: per-tick cost of the whole-body controller; "
-        "planner: COM re-plan cost against the horizon, foothold QP, trot real-time factor",
+        "planner: COM re-plan cost against the horizon, foothold QP, trot real-time factor"
+        "; estimator: the state estimator's tick (numpy reference, compiled core)",
     )
     s.add_argument("--scenario", default="stand")
     s.add_argument("--duration", type=float, default=5.0, help="simulated seconds per repeat")

@@ -18,6 +18,7 @@ from alma.control.reference_source import ScriptedReferences
 from alma.control.references import PORT_SIZES
 from alma.control.wbc import model_mass_scales
 from alma.control.wbc_system import WholeBodyController
+from alma.estimation.estimation_config import ESTIMATOR_CONTACT, uses_filter
 from alma.manipulation.pose_integration import frame_index
 from alma.manipulation.wiring import add_manipulation
 from alma.planning.gamepad import GamepadCommand
@@ -55,6 +56,8 @@ class Built:
     robot: object = (
         None  # the controller side's (plant, instance, RobotModel): one per diagram, injected
     )
+    # `!Filter`: VectorLogSinks of the estimator's status and inputs (`estimator_wiring`)
+    estimator_logs: dict = field(default_factory=dict)
 
     @property
     def judged_state_log(self):
@@ -102,6 +105,10 @@ def build(
     robot = load_robot_model()  # the controller side's one model of the robot, injected below
     builder = DiagramBuilder()
     station = _make_station(scenario, backend, meshcat, lcm)
+    if uses_filter(scenario):  # the state estimator between the raw sensors and the controllers
+        from alma.estimation.estimator_wiring import with_estimator
+
+        station = with_estimator(scenario, station)
     builder.AddNamedSystem("station", station.diagram)
     ports.check_station(
         station.diagram, ports.PortSizes(station.model.nq, station.model.nv, station.model.n_joints)
@@ -131,6 +138,18 @@ def build(
         references, logs, manip = _wire_wbc(
             builder, scenario, station, controller, period, robot, meshcat, gamepad
         )
+    estimator_logs = {}
+    if uses_filter(scenario):
+        from alma.estimation.estimator_wiring import log_estimator
+
+        contact = (
+            references.GetOutputPort("contact_state")
+            if references is not None and references.HasOutputPort("contact_state")
+            else None
+        )
+        if contact is not None:
+            builder.Connect(contact, station.diagram.GetInputPort(ESTIMATOR_CONTACT))
+        estimator_logs = log_estimator(builder, station.diagram, contact, period)
     if backend == "lcm":
         connect_controller_status(builder, station, controller)
     forces = list(manip.force_sources) if manip is not None else []  # sim only: the human's pull
@@ -156,9 +175,8 @@ def build(
     )
     state_log.set_name("state_log")
     true_log = None
-    if scenario.sensing.noisy and station.diagram.HasOutputPort(
-        ports.SIM_TRUE_STATE
-    ):  # truth ≠ estimate
+    noisy = scenario.sensing.noisy or uses_filter(scenario)
+    if noisy and station.diagram.HasOutputPort(ports.SIM_TRUE_STATE):  # truth ≠ estimate
         true_log = LogVectorOutput(
             station.diagram.GetOutputPort(ports.SIM_TRUE_STATE), builder, period
         )
@@ -188,6 +206,7 @@ def build(
         true_log,
         demand_log,
         robot,
+        estimator_logs,
     )
 
 

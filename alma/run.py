@@ -95,6 +95,12 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
     if built.true_state_log is not None:  # the estimate's own error, apart from the judged metrics
         estimate = built.state_log.FindLog(context).data()
         metrics.update(estimate_error_metrics(built.station.model, judged.data(), estimate))
+        if built.estimator_logs:  # the state estimator in the loop (`!Filter`)
+            from alma.metrics.estimator import estimator_metrics, estimator_status_metrics
+
+            metrics.update(estimator_metrics(judged.data(), estimate))
+            status = built.estimator_logs["status"].FindLog(context).data()
+            metrics.update(estimator_status_metrics(status))
     if built.logs:
         metrics.update(compute_wbc_metrics(built, context))
     if scenario.locomotion is not None:

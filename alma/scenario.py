@@ -22,6 +22,7 @@ from pydrake.systems.analysis import SimulatorConfig
 from alma.control.joint_pd_config import JointPd  # noqa: F401 - part of the scenario schema
 from alma.control.reference_plan import ReferencePlan
 from alma.control.wbc_config import TaskGains, Wbc  # noqa: F401 - part of the scenario schema
+from alma.estimation.estimation_config import Estimation, Filter, TrueState  # noqa: F401
 from alma.manipulation.config import (  # noqa: F401 - part of the scenario schema
     ContactEstimationConfig,
     DoorOpeningConfig,
@@ -159,6 +160,9 @@ class Scenario:
     sensing: Sensing = field(
         default_factory=Sensing
     )  # sim-only measurement noise and actuation latency
+    # what the controllers read: `!TrueState {}` (the station's state) or `!Filter {...}` (the
+    # state estimator on the raw IMU and encoders, `alma/estimation/estimation_config.py`)
+    estimation: Estimation = field(default_factory=TrueState)
     # Manipulation (Sec. III-A, IV-A, V): the gripper reference, contact-force estimation from the
     # joint torques, force-triggered walking, door opening; `human` is a sim-only puller.
     gripper: typing.Optional[GripperReferenceConfig] = None
@@ -319,6 +323,12 @@ def _check_values(s: Scenario, source: str) -> None:
     if s.backend not in ("sim", "lcm"):
         problems.append(("backend", f"must be sim or lcm, got {s.backend!r}"))
     problems += s.lcm.problems()
+    if isinstance(s.estimation, Filter):
+        problems += s.estimation.problems()
+        if s.backend != "sim":
+            problems.append(
+                ("estimation", "!Filter needs the sim backend (no raw IMU over LCM yet)")
+            )
     if s.locomotion is not None and not s.references.is_empty:
         problems.append(
             ("locomotion", "cannot be combined with scripted `references` (both drive the WBC)")

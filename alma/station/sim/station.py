@@ -22,11 +22,13 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction
 from pydrake.systems.framework import DiagramBuilder
 
+from alma.estimation.estimation_config import uses_filter
 from alma.robot.model import RobotModel, add_robot, load_robot_model
 from alma.scenario import Scenario, ScenarioError, resolve_model_file
 from alma.station import ports
 from alma.station.sim.grasp import CAPTURE, GraspSpec
 from alma.station.sim.grasp_capture import GraspCapture
+from alma.station.sim.imu_sensors import add_imu_sensors
 from alma.station.sim.scene_models import needs_generated_model, scene_object_sdf
 from alma.station.sim.sensing import add_sensing
 
@@ -73,6 +75,11 @@ def make_sim_station(
     builder.ExportInput(actuation, ports.ACTUATION)
     builder.ExportOutput(state, ports.ESTIMATED_STATE)
     builder.ExportOutput(torques, ports.MEASURED_JOINT_TORQUES)
+    if uses_filter(scenario):  # the raw sensors, for the state estimator
+        e = scenario.estimation
+        sensors = add_imu_sensors(builder, plant, robot, model, e.imu_spec(), seed=e.seed)
+        for name in ports.SENSOR_OUTPUTS:
+            builder.ExportOutput(sensors[name], name)
     captured = [
         g for g in grasps if g.engage_distance > 0
     ]  # the closing gripper pulls before the weld
