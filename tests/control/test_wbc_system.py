@@ -57,3 +57,32 @@ def test_nan_state_gives_a_finite_safe_output_and_says_so(robot):
     status = controller.GetOutputPort("status").Eval(context)
     assert np.all(np.isfinite(tau))
     assert status[0] == STATUS_FALLBACK and status[3] >= 4
+
+
+def test_diagnostics_port_tells_when_and_why_the_fallback_engaged(robot):
+    """The fallback's bookkeeping is state: one engagement (however long it lasts), its first
+    time and reason on the `diagnostics` port, as the metrics read them; and it heals."""
+    from alma.control.wbc_status import DIAGNOSTICS, DIAGNOSTICS_SIZE, diagnostics_metrics
+
+    _, _, model = robot
+    good = np.concatenate([model.q_nominal, np.zeros(24)])
+    controller, context = make(good)
+    assert controller.GetOutputPort("diagnostics").size() == DIAGNOSTICS_SIZE
+    sim = Simulator(controller, context)
+    sim.Initialize()
+    sim.AdvanceTo(0.01)
+    d = controller.GetOutputPort("diagnostics").Eval(context)
+    assert d[DIAGNOSTICS["fallback_engagements"]] == 0 and d[DIAGNOSTICS["tick_s"]] > 0
+    assert diagnostics_metrics(d) == {"abort_speed_spikes": 0}
+    bad = good.copy()
+    bad[30] = np.nan
+    controller.GetInputPort("estimated_state").FixValue(context, bad)
+    sim.AdvanceTo(0.02)  # four ticks in the fallback: one engagement
+    controller.GetInputPort("estimated_state").FixValue(context, good)
+    sim.AdvanceTo(0.03)
+    d = controller.GetOutputPort("diagnostics").Eval(context)
+    assert d[DIAGNOSTICS["in_fallback"]] == 0 and d[DIAGNOSTICS["last_reason"]] == 0
+    m = diagnostics_metrics(d)
+    assert m["fallback_engagements"] == 1 and m["fallback_first_reason"] == "non-finite estimated state"
+    assert 0.01 <= m["fallback_first_s"] <= 0.0125
+    assert controller.GetOutputPort("status").Eval(context)[3] == 4
