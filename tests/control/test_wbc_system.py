@@ -83,6 +83,7 @@ def test_diagnostics_port_tells_when_and_why_the_fallback_engaged(robot):
     d = controller.GetOutputPort("diagnostics").Eval(context)
     assert d[DIAGNOSTICS["in_fallback"]] == 0 and d[DIAGNOSTICS["last_reason"]] == 0
     m = diagnostics_metrics(d)
-    assert m["fallback_engagements"] == 1 and m["fallback_first_reason"] == "non-finite estimated state"
+    assert m["fallback_engagements"] == 1
+    assert m["fallback_first_reason"] == "non-finite estimated state"
     assert 0.01 <= m["fallback_first_s"] <= 0.0125
     assert controller.GetOutputPort("status").Eval(context)[3] == 4
