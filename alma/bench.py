@@ -59,9 +59,13 @@ def bench_sim(scenario_name: str = "stand", duration: float = 5.0, repeats: int 
         "controller_rate_hz": scenario.controller.rate_hz,
     }
     print(f"alma bench sim — {scenario.name} on {result['machine']}")
-    print(f"  plant dt {scenario.plant.time_step * 1e3:.1f} ms, controller {scenario.controller.rate_hz:.0f} Hz")
-    print(f"  real-time factor: median {result['real_time_factor_median']:.2f} "
-          f"(runs: {', '.join(f'{r:.2f}' for r in rtfs)}), build {result['build_s_median']:.2f} s")
+    print(
+        f"  plant dt {scenario.plant.time_step * 1e3:.1f} ms, controller {scenario.controller.rate_hz:.0f} Hz"
+    )
+    print(
+        f"  real-time factor: median {result['real_time_factor_median']:.2f} "
+        f"(runs: {', '.join(f'{r:.2f}' for r in rtfs)}), build {result['build_s_median']:.2f} s"
+    )
     return result
 
 
@@ -76,12 +80,11 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "nati
     port (`wbc_status.DIAGNOSTICS`), and `glue` = update − tick. The split (dynamics terms, task
     assembly, each level's solve, the solve paths) is from the tick's own timers.
     """
+    import numpy as np
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
     from alma.control.wbc_status import DIAGNOSTICS
     from alma.diagram import build
-
-    import numpy as np
 
     scenario = load_scenario("gripper_circle")
     scenario.controller.backend = backend
@@ -158,8 +161,10 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "nati
         "inputs": stats(inputs),
         "isolated": iso,
     }
-    print(f"alma bench wbc — {backend} backend, {scenario.name}, {result['ticks']} ticks, "
-          f"solver {result['solver']}, on {result['machine']}")
+    print(
+        f"alma bench wbc — {backend} backend, {scenario.name}, {result['ticks']} ticks, "
+        f"solver {result['solver']}, on {result['machine']}"
+    )
     print(f"  {'part':18s} {'median µs':>10s} {'p99 µs':>10s}")
     for key in ("terms", "tasks", "solve"):
         print(f"  {key:18s} {result[key]['median_us']:10.1f} {result[key]['p99_us']:10.1f}")
@@ -168,21 +173,33 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "nati
     if result["core"]:
         c = result["core"]
         print(f"  {'C++ tick alone':18s} {c['median_us']:10.1f} {c['p99_us']:10.1f}")
-    print(f"  {'tick (from Python)':18s} {result['tick_median_us']:10.1f} "
-          f"{result['tick_p99_us']:10.1f}")
-    print(f"  {'glue':18s} {result['glue_median_us']:10.1f} {'':>10s}"
-          "   (median update − median tick: ports, references, state)")
-    print(f"  {'  reading inputs':18s} {result['inputs']['median_us']:10.1f} "
-          f"{result['inputs']['p99_us']:10.1f}   (the systems upstream evaluated in them)")
-    print(f"  {'LeafSystem update':18s} {result['update_median_us']:10.1f} "
-          f"{result['update_p99_us']:10.1f}")
-    print(f"  isolated (inputs fixed, {iso['n']} updates): update {iso['update_median_us']:.1f}, "
-          f"tick {iso['tick_median_us']:.1f}, glue {iso['glue_median_us']:.1f} µs median")
+    print(
+        f"  {'tick (from Python)':18s} {result['tick_median_us']:10.1f} "
+        f"{result['tick_p99_us']:10.1f}"
+    )
+    print(
+        f"  {'glue':18s} {result['glue_median_us']:10.1f} {'':>10s}"
+        "   (median update − median tick: ports, references, state)"
+    )
+    print(
+        f"  {'  reading inputs':18s} {result['inputs']['median_us']:10.1f} "
+        f"{result['inputs']['p99_us']:10.1f}   (the systems upstream evaluated in them)"
+    )
+    print(
+        f"  {'LeafSystem update':18s} {result['update_median_us']:10.1f} "
+        f"{result['update_p99_us']:10.1f}"
+    )
+    print(
+        f"  isolated (inputs fixed, {iso['n']} updates): update {iso['update_median_us']:.1f}, "
+        f"tick {iso['tick_median_us']:.1f}, glue {iso['glue_median_us']:.1f} µs median"
+    )
     print("  solve paths: " + ", ".join(f"{k} ×{v}" for k, v in sorted(paths.items())))
-    print(f"  tick_median_us={result['tick_median_us']:.1f} "
-          f"tick_p99_us={result['tick_p99_us']:.1f} "
-          f"update_median_us={result['update_median_us']:.1f} "
-          f"glue_median_us={result['glue_median_us']:.1f}")
+    print(
+        f"  tick_median_us={result['tick_median_us']:.1f} "
+        f"tick_p99_us={result['tick_p99_us']:.1f} "
+        f"update_median_us={result['update_median_us']:.1f} "
+        f"glue_median_us={result['glue_median_us']:.1f}"
+    )
     return result
 
 
@@ -204,9 +221,14 @@ def _isolated_update(controller, root_context, step, backend: str, n: int = 300)
     x = controller.get_input_port(0).Eval(ctx)
     q, u = x[: controller.model.nq], x[controller.model.nq :]
     hold = controller.hold_references(ctx).port_vectors()
-    refs = np.concatenate([controller.GetInputPort(name).Eval(ctx)
-                           if controller.GetInputPort(name).HasValue(ctx) else hold[name]
-                           for name in _port_sizes()])
+    refs = np.concatenate(
+        [
+            controller.GetInputPort(name).Eval(ctx)
+            if controller.GetInputPort(name).HasValue(ctx)
+            else hold[name]
+            for name in _port_sizes()
+        ]
+    )
     if backend != "native":
         from alma.control.references import unpack
 

@@ -59,13 +59,24 @@ def _stats_ms(seconds) -> dict:
     ms = np.asarray(seconds, dtype=float) * 1e3
     if ms.size == 0:
         return {"median_ms": math.nan, "p99_ms": math.nan, "max_ms": math.nan}
-    return {"median_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99)),
-            "max_ms": float(ms.max())}
+    return {
+        "median_ms": float(np.median(ms)),
+        "p99_ms": float(np.percentile(ms, 99)),
+        "max_ms": float(ms.max()),
+    }
 
 
-def bench_com(gait_name: str = "trot", cycles: float = 1.0, height_mode: str = "fixed",
-              replans: int = 200, rate_hz: float = 50.0, v=(0.5, 0.0), solver: str | None = None,
-              seed: int = 0, structure_cache: int | None = None) -> dict:
+def bench_com(
+    gait_name: str = "trot",
+    cycles: float = 1.0,
+    height_mode: str = "fixed",
+    replans: int = 200,
+    rate_hz: float = 50.0,
+    v=(0.5, 0.0),
+    solver: str | None = None,
+    seed: int = 0,
+    structure_cache: int | None = None,
+) -> dict:
     """Per-re-plan cost of the COM planner over a receding-horizon sequence (module doc).
     ``structure_cache=0`` rebuilds the duration-dependent structure at every re-plan."""
     gait = standard_gaits()[gait_name]
@@ -73,8 +84,9 @@ def bench_com(gait_name: str = "trot", cycles: float = 1.0, height_mode: str = "
     kw = {"solver": solver} if solver else {}
     if structure_cache is not None:
         kw["structure_cache"] = structure_cache
-    planner = ComPlanner(ComPlannerParams(horizon=horizon, height_mode=height_mode, w_centroid=0.0,
-                                          **kw))
+    planner = ComPlanner(
+        ComPlannerParams(horizon=horizon, height_mode=height_mode, w_centroid=0.0, **kw)
+    )
     off, rng = _OFFSET[gait_name], np.random.default_rng(seed)
     sch = GaitSchedule(gait, t_start=-off)
     sch.advance_to(0.0)
@@ -103,9 +115,15 @@ def bench_com(gait_name: str = "trot", cycles: float = 1.0, height_mode: str = "
         rows.append(planner.last_problem_size[1])
     hits, misses = planner.structure_hits, planner.structure_misses
     return {
-        "gait": gait_name, "height_mode": height_mode, "cycles": cycles, "horizon_s": horizon,
-        "replans": len(times), "rate_hz": rate_hz, "solver": planner.params.solver,
-        **_stats_ms(times), "cold_start_ms": 1e3 * cold,
+        "gait": gait_name,
+        "height_mode": height_mode,
+        "cycles": cycles,
+        "horizon_s": horizon,
+        "replans": len(times),
+        "rate_hz": rate_hz,
+        "solver": planner.params.solver,
+        **_stats_ms(times),
+        "cold_start_ms": 1e3 * cold,
         "qp_solver_median_ms": _stats_ms(qp)["median_ms"],
         "qp_per_replan": float(np.mean(iters)) if iters else 0.0,
         "feasible_fraction": feasible / max(len(times), 1),
@@ -129,8 +147,19 @@ def bench_footholds(calls: int = 500, seed: int = 0) -> dict:
             v_meas = np.array([0.5, 0.0]) + rng.normal(0.0, 0.05, 2)
             prev = {leg: np.array(HIPS[leg]) + com + rng.normal(0.0, 0.02, 2) for leg in legs}
             t0 = time.perf_counter()
-            plan_footholds(legs, HIPS, com, v_meas, H_NOM, 0.1, (0.5, 0.0), 0.2,
-                           {leg: 0.2 for leg in legs}, {leg: 0.48 for leg in legs}, prev)
+            plan_footholds(
+                legs,
+                HIPS,
+                com,
+                v_meas,
+                H_NOM,
+                0.1,
+                (0.5, 0.0),
+                0.2,
+                {leg: 0.2 for leg in legs},
+                {leg: 0.48 for leg in legs},
+                prev,
+            )
             ts.append(time.perf_counter() - t0)
         out[name] = _stats_ms(ts)
     return out
@@ -147,14 +176,18 @@ def bench_trot_loop(duration: float = 4.0) -> dict:
     solves = list(core.diag.com_solve_times)
     wall = float(m["wall_time_s"])
     hits, misses = core.com.structure_hits, core.com.structure_misses
-    return {"sim_seconds": duration, "wall_time_s": wall,
-            "real_time_factor": float(m["real_time_factor"]), "fell": bool(m["fell"]),
-            "com_replans": len(solves), **{f"com_replan_{k}": v for k, v in
-                                           _stats_ms(solves).items()},
-            "com_planner_wall_fraction": float(sum(solves)) / wall if wall > 0 else math.nan,
-            "com_horizon_s": core.com.params.horizon,
-            "com_height_mode": core.com.params.height_mode,
-            "com_structure_cache_hit_rate": hits / max(hits + misses, 1)}
+    return {
+        "sim_seconds": duration,
+        "wall_time_s": wall,
+        "real_time_factor": float(m["real_time_factor"]),
+        "fell": bool(m["fell"]),
+        "com_replans": len(solves),
+        **{f"com_replan_{k}": v for k, v in _stats_ms(solves).items()},
+        "com_planner_wall_fraction": float(sum(solves)) / wall if wall > 0 else math.nan,
+        "com_horizon_s": core.com.params.horizon,
+        "com_height_mode": core.com.params.height_mode,
+        "com_structure_cache_hit_rate": hits / max(hits + misses, 1),
+    }
 
 
 def _growth_exponents(rows: list[dict]) -> list[float]:
@@ -162,21 +195,31 @@ def _growth_exponents(rows: list[dict]) -> list[float]:
     out = []
     for a, b in zip(rows, rows[1:]):
         ok = a["median_ms"] > 0 and b["median_ms"] > 0 and b["horizon_s"] != a["horizon_s"]
-        out.append(math.log(b["median_ms"] / a["median_ms"]) / math.log(b["horizon_s"] /
-                                                                    a["horizon_s"])
-                   if ok else math.nan)
+        out.append(
+            math.log(b["median_ms"] / a["median_ms"]) / math.log(b["horizon_s"] / a["horizon_s"])
+            if ok
+            else math.nan
+        )
     return out
 
 
-def bench_planner(replans: int = 200, cycles=(0.5, 1.0, 2.0, 4.0), trot_duration: float = 4.0,
-                  foothold_calls: int = 500, solver: str | None = None) -> dict:
+def bench_planner(
+    replans: int = 200,
+    cycles=(0.5, 1.0, 2.0, 4.0),
+    trot_duration: float = 4.0,
+    foothold_calls: int = 500,
+    solver: str | None = None,
+) -> dict:
     """All of the module docstring; prints a table and returns the JSON-able results."""
     from alma.bench import machine
+
     cases = [("trot", "fixed"), ("trot", "free"), ("running_trot", "free")]
-    sweep = {f"{g}_{m}": [bench_com(g, c, m, replans, solver=solver) for c in cycles]
-             for g, m in cases}
-    one = {key: next((r for r in rows if r["cycles"] == 1.0), rows[0])
-           for key, rows in sweep.items()}
+    sweep = {
+        f"{g}_{m}": [bench_com(g, c, m, replans, solver=solver) for c in cycles] for g, m in cases
+    }
+    one = {
+        key: next((r for r in rows if r["cycles"] == 1.0), rows[0]) for key, rows in sweep.items()
+    }
     result = {
         "benchmark": "planner",
         "machine": machine(),
@@ -187,9 +230,10 @@ def bench_planner(replans: int = 200, cycles=(0.5, 1.0, 2.0, 4.0), trot_duration
         "replan_fixed_height_p99_ms": one["trot_fixed"]["p99_ms"],
         "horizon_sweep": sweep,
         "growth_exponents": {key: _growth_exponents(rows) for key, rows in sweep.items()},
-        "uncached_one_cycle": {f"trot_{m}": bench_com("trot", 1.0, m, replans, solver=solver,
-                                                      structure_cache=0)
-                               for m in ("fixed", "free")},
+        "uncached_one_cycle": {
+            f"trot_{m}": bench_com("trot", 1.0, m, replans, solver=solver, structure_cache=0)
+            for m in ("fixed", "free")
+        },
         "foothold_qp": bench_footholds(foothold_calls),
     }
     if trot_duration > 0.0:
@@ -216,33 +260,44 @@ def _json_safe(x):
 def _print(r: dict) -> None:
     print(f"alma bench planner — on {r['machine']}")
     print("  COM planner per re-plan (50 Hz receding horizon, warm-started; ms)")
-    print(f"  {'case':20s} {'cycles':>6s} {'horizon':>8s} {'median':>7s} {'p99':>7s} {'cold':>7s} "
-          f"{'in QP':>6s} {'QPs':>5s} {'segs':>5s} {'vars':>5s} {'rows':>5s} {'feas':>5s} "
-          f"{'cache':>5s}")
+    print(
+        f"  {'case':20s} {'cycles':>6s} {'horizon':>8s} {'median':>7s} {'p99':>7s} {'cold':>7s} "
+        f"{'in QP':>6s} {'QPs':>5s} {'segs':>5s} {'vars':>5s} {'rows':>5s} {'feas':>5s} "
+        f"{'cache':>5s}"
+    )
     for key, rows in r["horizon_sweep"].items():
         for x in rows:
-            print(f"  {key:20s} {x['cycles']:6.2f} {x['horizon_s']:7.2f}s {x['median_ms']:7.2f} "
-                  f"{x['p99_ms']:7.2f} {x['cold_start_ms']:7.2f} {x['qp_solver_median_ms']:6.2f} "
-                  f"{x['qp_per_replan']:5.2f} "
-                  f"{x['segments']:5.1f} {x['variables']:5.0f} {x['constraint_rows']:5.0f} "
-                  f"{x['feasible_fraction']:5.2f} {x['structure_cache_hit_rate']:5.2f}")
+            print(
+                f"  {key:20s} {x['cycles']:6.2f} {x['horizon_s']:7.2f}s {x['median_ms']:7.2f} "
+                f"{x['p99_ms']:7.2f} {x['cold_start_ms']:7.2f} {x['qp_solver_median_ms']:6.2f} "
+                f"{x['qp_per_replan']:5.2f} "
+                f"{x['segments']:5.1f} {x['variables']:5.0f} {x['constraint_rows']:5.0f} "
+                f"{x['feasible_fraction']:5.2f} {x['structure_cache_hit_rate']:5.2f}"
+            )
         ks = [f"{k:.2f}" for k in r["growth_exponents"][key] if math.isfinite(k)]
         if ks:
-            print(f"  {'':20s} median ~ horizon^k between successive horizons: k = "
-                  f"{', '.join(ks)}")
+            print(f"  {'':20s} median ~ horizon^k between successive horizons: k = {', '.join(ks)}")
     for key, x in r["uncached_one_cycle"].items():
-        print(f"  {key + ', no cache':20s} {x['cycles']:6.2f} {x['horizon_s']:7.2f}s "
-              f"{x['median_ms']:7.2f} {x['p99_ms']:7.2f}")
+        print(
+            f"  {key + ', no cache':20s} {x['cycles']:6.2f} {x['horizon_s']:7.2f}s "
+            f"{x['median_ms']:7.2f} {x['p99_ms']:7.2f}"
+        )
     for name, s in r["foothold_qp"].items():
-        print(f"  foothold QP, {name:9s}: median {1e3 * s['median_ms']:.0f} µs, "
-              f"p99 {1e3 * s['p99_ms']:.0f} µs")
+        print(
+            f"  foothold QP, {name:9s}: median {1e3 * s['median_ms']:.0f} µs, "
+            f"p99 {1e3 * s['p99_ms']:.0f} µs"
+        )
     if "trot_loop" in r:
         lp = r["trot_loop"]
-        print(f"  trot loop: {lp['sim_seconds']:.1f} s simulated in {lp['wall_time_s']:.2f} s, "
-              f"real-time factor {lp['real_time_factor']:.2f}; {lp['com_replans']} COM re-plans, "
-              f"median {lp['com_replan_median_ms']:.2f} ms, p99 {lp['com_replan_p99_ms']:.2f} ms "
-              f"({100 * lp['com_planner_wall_fraction']:.1f} % of the wall time; horizon "
-              f"{lp['com_horizon_s']:.2f} s, {lp['com_height_mode']} height, structure cache hits "
-              f"{100 * lp['com_structure_cache_hit_rate']:.0f} %)")
-    print(f"  headline (trot, free-height SQP, {r['replan_horizon_cycles']:g} cycle): median "
-          f"{r['replan_median_ms']:.2f} ms, p99 {r['replan_p99_ms']:.2f} ms")
+        print(
+            f"  trot loop: {lp['sim_seconds']:.1f} s simulated in {lp['wall_time_s']:.2f} s, "
+            f"real-time factor {lp['real_time_factor']:.2f}; {lp['com_replans']} COM re-plans, "
+            f"median {lp['com_replan_median_ms']:.2f} ms, p99 {lp['com_replan_p99_ms']:.2f} ms "
+            f"({100 * lp['com_planner_wall_fraction']:.1f} % of the wall time; horizon "
+            f"{lp['com_horizon_s']:.2f} s, {lp['com_height_mode']} height, structure cache hits "
+            f"{100 * lp['com_structure_cache_hit_rate']:.0f} %)"
+        )
+    print(
+        f"  headline (trot, free-height SQP, {r['replan_horizon_cycles']:g} cycle): median "
+        f"{r['replan_median_ms']:.2f} ms, p99 {r['replan_p99_ms']:.2f} ms"
+    )

@@ -34,10 +34,18 @@ def cmd_run(args) -> int:
         print(f"alma run: {problem}", file=sys.stderr)
         return EXIT_USAGE
     out = Path(args.out) if args.out else None
-    record = Path(args.record) if args.record else (out / "replay.html" if out and scenario.outputs.record else None)
+    record = (
+        Path(args.record)
+        if args.record
+        else (out / "replay.html" if out and scenario.outputs.record else None)
+    )
     if scenario.backend == "lcm":
         record = None  # no scene on this side: lcm-logger + `alma replay` record the robot
-    metrics = Path(args.metrics) if args.metrics else (out / "metrics.json" if out and scenario.outputs.metrics else None)
+    metrics = (
+        Path(args.metrics)
+        if args.metrics
+        else (out / "metrics.json" if out and scenario.outputs.metrics else None)
+    )
     diagram_dir = out if out and scenario.outputs.diagram else None
     meshcat = None
     if args.meshcat:
@@ -64,10 +72,24 @@ def cmd_run(args) -> int:
         f"height drift {m['max_base_height_drift_m'] * 1000:.1f} mm, "
         f"max |τ_d|/limit {m['max_torque_demand_ratio']:.2f} ({m['clamp_ticks']} clamp ticks)"
     )
-    extras = [f"{key} {m[key]:.4g}" for key in (
-        "com_rms_error_m", "torso_rms_error_rad", "gripper_rms_error_m", "gripper_rms_error_rad",
-        "wrench_tracking_rel_error", "velocity_tracking_rms_error", "qp_failures", "fallback_ticks",
-        "lcm_ticks", "lcm_damping_ticks", "lcm_fallback_ticks", "lcm_tick_median_ms") if key in m]
+    extras = [
+        f"{key} {m[key]:.4g}"
+        for key in (
+            "com_rms_error_m",
+            "torso_rms_error_rad",
+            "gripper_rms_error_m",
+            "gripper_rms_error_rad",
+            "wrench_tracking_rel_error",
+            "velocity_tracking_rms_error",
+            "qp_failures",
+            "fallback_ticks",
+            "lcm_ticks",
+            "lcm_damping_ticks",
+            "lcm_fallback_ticks",
+            "lcm_tick_median_ms",
+        )
+        if key in m
+    ]
     if extras:
         print("  " + ", ".join(extras))
     for kind, path in result.outputs.items():
@@ -97,7 +119,9 @@ def cmd_diagram(args) -> int:
             from alma.station.lcm import offline_lcm
 
             lcm, label = offline_lcm(scenario.lcm.url), f"{scenario.name}_lcm"
-        dot, svg = write_diagram(build(scenario, backend=backend, lcm=lcm).diagram, Path(args.out), label)
+        dot, svg = write_diagram(
+            build(scenario, backend=backend, lcm=lcm).diagram, Path(args.out), label
+        )
         print(f"{label}: {svg or dot}")
     return 0
 
@@ -119,13 +143,20 @@ def cmd_bench(args) -> int:
         from alma.bench_report import bench_all, write
 
         results = bench_all(quick=args.quick)
-        print(write(results, None, Path(args.markdown) if args.markdown else None,
-                    Path(args.readme) if args.readme else None))
+        print(
+            write(
+                results,
+                None,
+                Path(args.markdown) if args.markdown else None,
+                Path(args.readme) if args.readme else None,
+            )
+        )
     elif args.what == "planner":
         from alma.bench_planner import bench_planner
 
-        results = bench_planner(args.replans, tuple(args.horizons), args.trot_duration,
-                                args.foothold_calls, args.solver)
+        results = bench_planner(
+            args.replans, tuple(args.horizons), args.trot_duration, args.foothold_calls, args.solver
+        )
     else:  # pragma: no cover - argparse restricts choices
         return EXIT_USAGE
     if args.json:
@@ -149,48 +180,92 @@ def make_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("run", help="simulate a scenario; write replay, diagram and metrics")
     s.add_argument("scenario", metavar="SCENARIO", help="shipped scenario name or YAML path")
     s.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
-    s.add_argument("--meshcat", action="store_true", help="start Meshcat, print its URL and show the run live")
-    s.add_argument("--no-wait", action="store_true", help="with --meshcat: exit at the end instead of waiting")
+    s.add_argument(
+        "--meshcat", action="store_true", help="start Meshcat, print its URL and show the run live"
+    )
+    s.add_argument(
+        "--no-wait", action="store_true", help="with --meshcat: exit at the end instead of waiting"
+    )
     s.add_argument("--realtime", action="store_true", help="pace the simulation at real time")
-    s.add_argument("--gamepad", action="store_true",
-                   help="with --meshcat and a locomotion scenario: sticks command vx, vy, yaw rate; button A toggles stand/gait")
+    s.add_argument(
+        "--gamepad",
+        action="store_true",
+        help="with --meshcat and a locomotion scenario: sticks command vx, vy, yaw rate; button A toggles stand/gait",
+    )
     s.add_argument("--record", metavar="PATH.html", help="write a self-contained Meshcat replay")
     s.add_argument("--metrics", metavar="PATH.json", help="write the run's metrics as flat JSON")
-    s.add_argument("--out", metavar="DIR", help="write replay.html, metrics.json and the diagram here")
+    s.add_argument(
+        "--out", metavar="DIR", help="write replay.html, metrics.json and the diagram here"
+    )
     lcm_cli.add_run_flags(s)
     s.set_defaults(func=cmd_run)
 
     s = sub.add_parser("diagram", help="export a scenario's diagram as NAME.dot and NAME.svg")
-    s.add_argument("scenario", metavar="SCENARIO", nargs="?", help="shipped scenario name or YAML path")
+    s.add_argument(
+        "scenario", metavar="SCENARIO", nargs="?", help="shipped scenario name or YAML path"
+    )
     s.add_argument("--all", action="store_true", help="every shipped scenario")
-    s.add_argument("--out", metavar="DIR", default="diagrams", help="output folder (default: diagrams)")
-    s.add_argument("--backend", choices=["sim", "lcm"],
-                   help="the station (default: the scenario's; --all adds the lcm diagram of "
-                        f"{', '.join(lcm_cli.LCM_DIAGRAMS)}); lcm diagrams are named NAME_lcm")
+    s.add_argument(
+        "--out", metavar="DIR", default="diagrams", help="output folder (default: diagrams)"
+    )
+    s.add_argument(
+        "--backend",
+        choices=["sim", "lcm"],
+        help="the station (default: the scenario's; --all adds the lcm diagram of "
+        f"{', '.join(lcm_cli.LCM_DIAGRAMS)}); lcm diagrams are named NAME_lcm",
+    )
     s.set_defaults(func=cmd_diagram)
 
     s = sub.add_parser("bench", help="benchmarks that print numbers (no pass/fail)")
-    s.add_argument("what", choices=["sim", "wbc", "planner", "all"],
-                   help="sim: real-time factor of a scenario's simulation; wbc: per-tick cost of the whole-body controller; "
-                   "planner: COM re-plan cost against the horizon, foothold QP, trot real-time factor")
+    s.add_argument(
+        "what",
+        choices=["sim", "wbc", "planner", "all"],
+        help="sim: real-time factor of a scenario's simulation; wbc: per-tick cost of the whole-body controller; "
+        "planner: COM re-plan cost against the horizon, foothold QP, trot real-time factor",
+    )
     s.add_argument("--scenario", default="stand")
     s.add_argument("--duration", type=float, default=5.0, help="simulated seconds per repeat")
     s.add_argument("--repeats", type=int, default=3)
     s.add_argument("--ticks", type=int, default=2000, help="wbc: controller ticks to time")
-    s.add_argument("--solver", choices=["quadprog", "daqp"],
-                   help="wbc, planner: QP solver (default: the scenario's, the planner's)")
-    s.add_argument("--compare-solvers", action="store_true", help="wbc: quadprog and daqp in the same run")
-    s.add_argument("--backend", choices=["native", "python"], default="native",
-                   help="wbc: the compiled core (alma._native) or the Python reference (default: native)")
-    s.add_argument("--replans", type=int, default=200, help="planner: COM re-plans per horizon (50 Hz)")
-    s.add_argument("--horizons", type=float, nargs="+", default=[0.5, 1.0, 2.0, 4.0], metavar="CYCLES",
-                   help="planner: COM horizons in gait cycles")
-    s.add_argument("--trot-duration", type=float, default=4.0,
-                   help="planner: simulated seconds of the trot scenario (0: skip)")
-    s.add_argument("--foothold-calls", type=int, default=500, help="planner: foothold QP calls timed")
+    s.add_argument(
+        "--solver",
+        choices=["quadprog", "daqp"],
+        help="wbc, planner: QP solver (default: the scenario's, the planner's)",
+    )
+    s.add_argument(
+        "--compare-solvers", action="store_true", help="wbc: quadprog and daqp in the same run"
+    )
+    s.add_argument(
+        "--backend",
+        choices=["native", "python"],
+        default="native",
+        help="wbc: the compiled core (alma._native) or the Python reference (default: native)",
+    )
+    s.add_argument(
+        "--replans", type=int, default=200, help="planner: COM re-plans per horizon (50 Hz)"
+    )
+    s.add_argument(
+        "--horizons",
+        type=float,
+        nargs="+",
+        default=[0.5, 1.0, 2.0, 4.0],
+        metavar="CYCLES",
+        help="planner: COM horizons in gait cycles",
+    )
+    s.add_argument(
+        "--trot-duration",
+        type=float,
+        default=4.0,
+        help="planner: simulated seconds of the trot scenario (0: skip)",
+    )
+    s.add_argument(
+        "--foothold-calls", type=int, default=500, help="planner: foothold QP calls timed"
+    )
     s.add_argument("--json", metavar="PATH", help="also write the results as JSON")
     s.add_argument("--markdown", metavar="PATH", help="all: also write the Markdown table")
-    s.add_argument("--readme", metavar="PATH", help="all: rewrite the performance block of this README")
+    s.add_argument(
+        "--readme", metavar="PATH", help="all: rewrite the performance block of this README"
+    )
     s.add_argument("--quick", action="store_true", help="all: small sizes (a smoke run)")
     s.set_defaults(func=cmd_bench)
 

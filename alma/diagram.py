@@ -26,9 +26,15 @@ class Built:
     logs: dict = field(default_factory=dict)  # more VectorLogSinks by name (references, WBC status)
     references: object = None  # the reference source, when the scenario scripts references
     manipulation: object = None  # `alma.manipulation.wiring.Manipulation`, with manipulation blocks
-    monitors: list = field(default_factory=list)  # Simulator monitors (sim-only grasps); `alma.run` installs them
-    true_state_log: object = None  # VectorLogSink of the simulated robot's true state (sim, noisy sensing)
-    demand_log: object = None  # VectorLogSink of the controller's τ_d before its clamp (`torque_demand`)
+    monitors: list = field(
+        default_factory=list
+    )  # Simulator monitors (sim-only grasps); `alma.run` installs them
+    true_state_log: object = (
+        None  # VectorLogSink of the simulated robot's true state (sim, noisy sensing)
+    )
+    demand_log: object = (
+        None  # VectorLogSink of the controller's τ_d before its clamp (`torque_demand`)
+    )
 
     @property
     def judged_state_log(self):
@@ -73,28 +79,43 @@ def controller_mass_scales(scenario: Scenario) -> dict | None:
     return model_mass_scales(load_robot_model()[0], scenario.controller)
 
 
-def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad: bool = False, lcm=None) -> Built:
+def build(
+    scenario: Scenario, backend: str | None = None, meshcat=None, gamepad: bool = False, lcm=None
+) -> Built:
     """The scenario's diagram on the `backend` station ("sim" or "lcm"; default: the scenario's).
     `lcm`: the DrakeLcm the lcm station talks on (default: one on `scenario.lcm.url`)."""
     backend = backend or scenario.backend
     builder = DiagramBuilder()
     station = _make_station(scenario, backend, meshcat, lcm)
     builder.AddNamedSystem("station", station.diagram)
-    ports.check_station(station.diagram, ports.PortSizes(station.model.nq, station.model.nv, station.model.n_joints))
+    ports.check_station(
+        station.diagram, ports.PortSizes(station.model.nq, station.model.nv, station.model.n_joints)
+    )
     controller = builder.AddSystem(make_controller(scenario, station.model))
-    if controller.HasInputPort(ports.MEASURED_JOINT_TORQUES) and station.diagram.HasOutputPort(ports.MEASURED_JOINT_TORQUES):
-        builder.Connect(station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
-                        controller.GetInputPort(ports.MEASURED_JOINT_TORQUES))
+    if controller.HasInputPort(ports.MEASURED_JOINT_TORQUES) and station.diagram.HasOutputPort(
+        ports.MEASURED_JOINT_TORQUES
+    ):
+        builder.Connect(
+            station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
+            controller.GetInputPort(ports.MEASURED_JOINT_TORQUES),
+        )
     if controller.HasInputPort("estimated_state"):
         builder.Connect(
-            station.diagram.GetOutputPort(ports.ESTIMATED_STATE), controller.GetInputPort("estimated_state")
+            station.diagram.GetOutputPort(ports.ESTIMATED_STATE),
+            controller.GetInputPort("estimated_state"),
         )
-    torque_port = controller.GetOutputPort("actuation") if controller.HasOutputPort("actuation") else controller.get_output_port(0)
+    torque_port = (
+        controller.GetOutputPort("actuation")
+        if controller.HasOutputPort("actuation")
+        else controller.get_output_port(0)
+    )
     builder.Connect(torque_port, station.diagram.GetInputPort(ports.ACTUATION))
     period = 1.0 / scenario.controller.rate_hz
     logs, references, manip = {}, None, None
     if isinstance(scenario.controller, Wbc):
-        references, logs, manip = _wire_wbc(builder, scenario, station, controller, period, meshcat, gamepad)
+        references, logs, manip = _wire_wbc(
+            builder, scenario, station, controller, period, meshcat, gamepad
+        )
     if backend == "lcm":
         from alma.station.lcm import connect_controller_status
 
@@ -107,18 +128,31 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
         forces.append(pusher.GetOutputPort("spatial_forces"))
     _connect_applied_forces(builder, station, forces)
     monitors = []
-    if getattr(station, "grasps", None) and any(g.engage_distance > 0 or g.force_limit > 0 for g in station.grasps):
+    if getattr(station, "grasps", None) and any(
+        g.engage_distance > 0 or g.force_limit > 0 for g in station.grasps
+    ):
         from alma.manipulation.grasp import GraspMonitor
 
         monitors.append(GraspMonitor(station.plant, station.grasps))
     for obj in scenario.scene_objects:
-        if obj.attach == "world" and obj.grasp and not obj.grasp_frame and station.plant is not None:  # a rigid handle
+        if (
+            obj.attach == "world"
+            and obj.grasp
+            and not obj.grasp_frame
+            and station.plant is not None
+        ):  # a rigid handle
             logs[f"grasp_wrench_{obj.name}"] = _grasp_meter(builder, station, obj, period)
-    state_log = LogVectorOutput(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), builder, period)
+    state_log = LogVectorOutput(
+        station.diagram.GetOutputPort(ports.ESTIMATED_STATE), builder, period
+    )
     state_log.set_name("state_log")
     true_log = None
-    if scenario.sensing.noisy and station.diagram.HasOutputPort(ports.SIM_TRUE_STATE):  # truth ≠ estimate
-        true_log = LogVectorOutput(station.diagram.GetOutputPort(ports.SIM_TRUE_STATE), builder, period)
+    if scenario.sensing.noisy and station.diagram.HasOutputPort(
+        ports.SIM_TRUE_STATE
+    ):  # truth ≠ estimate
+        true_log = LogVectorOutput(
+            station.diagram.GetOutputPort(ports.SIM_TRUE_STATE), builder, period
+        )
         true_log.set_name("true_state_log")
     torque_log = LogVectorOutput(torque_port, builder, period)
     torque_log.set_name("torque_log")
@@ -126,12 +160,25 @@ def build(scenario: Scenario, backend: str | None = None, meshcat=None, gamepad:
     if controller.HasOutputPort("torque_demand"):
         demand_log = LogVectorOutput(controller.GetOutputPort("torque_demand"), builder, period)
         demand_log.set_name("torque_demand_log")
-    if scenario.locomotion is not None and station.plant is not None:  # the physical ZMP, beside the plan
+    if (
+        scenario.locomotion is not None and station.plant is not None
+    ):  # the physical ZMP, beside the plan
         logs["cop"] = _cop_meter(builder, station, period)
     diagram = builder.Build()
     diagram.set_name(scenario.name or "alma")
-    return Built(diagram, station, controller, state_log, torque_log, logs, references, manip, monitors, true_log,
-                 demand_log)
+    return Built(
+        diagram,
+        station,
+        controller,
+        state_log,
+        torque_log,
+        logs,
+        references,
+        manip,
+        monitors,
+        true_log,
+        demand_log,
+    )
 
 
 def _connect_applied_forces(builder, station, sources) -> None:
@@ -156,8 +203,10 @@ def _make_station(scenario: Scenario, backend: str, meshcat, lcm):
         return make_sim_station(scenario, meshcat=meshcat)
     if backend == "lcm":
         if meshcat is not None:
-            raise ValueError("the lcm backend has no scene to draw: watch the robot with "
-                             "`alma robot-sim --meshcat` or play a log with `alma replay`")
+            raise ValueError(
+                "the lcm backend has no scene to draw: watch the robot with "
+                "`alma robot-sim --meshcat` or play a log with `alma replay`"
+            )
         from alma.station.lcm import make_lcm_station
 
         return make_lcm_station(scenario, lcm)
@@ -169,12 +218,25 @@ def _grasp_meter(builder, station, obj, period):
     from alma.station.measure import GraspWrenchMeter
 
     plant = station.plant
-    instance = next(plant.GetModelInstanceByName(n) for n in _instance_names(plant) if n.startswith(f"{obj.name}::"))
+    instance = next(
+        plant.GetModelInstanceByName(n)
+        for n in _instance_names(plant)
+        if n.startswith(f"{obj.name}::")
+    )
     body = plant.get_body(plant.GetBodyIndices(instance)[0])
-    joint = next(plant.get_joint(j) for j in plant.GetJointIndices(instance) if plant.get_joint(j).child_body().index() == body.index())
+    joint = next(
+        plant.get_joint(j)
+        for j in plant.GetJointIndices(instance)
+        if plant.get_joint(j).child_body().index() == body.index()
+    )
     meter = builder.AddSystem(GraspWrenchMeter(plant, joint, body.default_mass()))
-    builder.Connect(station.diagram.GetOutputPort(ports.SIM_REACTION_FORCES), meter.GetInputPort("reaction_forces"))
-    builder.Connect(station.diagram.GetOutputPort(ports.SIM_BODY_POSES), meter.GetInputPort("body_poses"))
+    builder.Connect(
+        station.diagram.GetOutputPort(ports.SIM_REACTION_FORCES),
+        meter.GetInputPort("reaction_forces"),
+    )
+    builder.Connect(
+        station.diagram.GetOutputPort(ports.SIM_BODY_POSES), meter.GetInputPort("body_poses")
+    )
     log = LogVectorOutput(meter.GetOutputPort("wrench"), builder, period)
     log.set_name(f"grasp_wrench_{obj.name}_log")
     return log
@@ -185,9 +247,14 @@ def _cop_meter(builder, station, period):
     from alma.station.measure import CenterOfPressureMeter
 
     plant, model = station.plant, station.model
-    feet = [plant.GetFrameByName(model.foot_frames[leg], station.robot).body() for leg in model.legs]
+    feet = [
+        plant.GetFrameByName(model.foot_frames[leg], station.robot).body() for leg in model.legs
+    ]
     meter = builder.AddSystem(CenterOfPressureMeter(plant, feet))
-    builder.Connect(station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS), meter.GetInputPort("contact_results"))
+    builder.Connect(
+        station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS),
+        meter.GetInputPort("contact_results"),
+    )
     log = LogVectorOutput(meter.GetOutputPort("cop"), builder, period)
     log.set_name("cop_log")
     return log
@@ -196,13 +263,16 @@ def _cop_meter(builder, station, period):
 def _instance_names(plant):
     from pydrake.multibody.tree import ModelInstanceIndex
 
-    return [plant.GetModelInstanceName(ModelInstanceIndex(i)) for i in range(plant.num_model_instances())]
+    return [
+        plant.GetModelInstanceName(ModelInstanceIndex(i))
+        for i in range(plant.num_model_instances())
+    ]
 
 
 def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, gamepad=False):
     """Scripted references (if any) into the WBC; logs of references and WBC outputs."""
-    from alma.control.references import PORT_SIZES
     from alma.control.reference_source import ScriptedReferences
+    from alma.control.references import PORT_SIZES
 
     references = pad = None
     scales = controller_mass_scales(scenario)
@@ -212,10 +282,17 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
         from alma.planning.system import OUTPUTS, LocomotionPlanner
 
         references = builder.AddSystem(LocomotionPlanner(scenario.locomotion, scales))
-        builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))
-        if station.diagram.HasOutputPort(ports.MEASURED_JOINT_TORQUES):  # foot forces: early touchdown
-            builder.Connect(station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
-                            references.GetInputPort("measured_joint_torques"))
+        builder.Connect(
+            station.diagram.GetOutputPort(ports.ESTIMATED_STATE),
+            references.GetInputPort("estimated_state"),
+        )
+        if station.diagram.HasOutputPort(
+            ports.MEASURED_JOINT_TORQUES
+        ):  # foot forces: early touchdown
+            builder.Connect(
+                station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
+                references.GetInputPort("measured_joint_torques"),
+            )
         manip = _add_manipulation(builder, scenario, station, controller, period, references)
         for name in OUTPUTS:
             if manip is None or name not in manip.owned:
@@ -232,13 +309,24 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
             from alma.manipulation.pose_integration import frame_index
 
             frame0 = frame_index(scenario.gripper.frame) if scenario.gripper is not None else 0
-            pad = builder.AddSystem(GamepadCommand(meshcat, (names.index("stand"), names.index(walk)),
-                                                   gripper_frame=frame0))
-            builder.Connect(pad.GetOutputPort("base_velocity_command"), references.GetInputPort("base_velocity_command"))
-            builder.Connect(pad.GetOutputPort("gait_command"), references.GetInputPort("gait_command"))
+            pad = builder.AddSystem(
+                GamepadCommand(
+                    meshcat, (names.index("stand"), names.index(walk)), gripper_frame=frame0
+                )
+            )
+            builder.Connect(
+                pad.GetOutputPort("base_velocity_command"),
+                references.GetInputPort("base_velocity_command"),
+            )
+            builder.Connect(
+                pad.GetOutputPort("gait_command"), references.GetInputPort("gait_command")
+            )
     elif not scenario.references.is_empty:
         references = builder.AddSystem(ScriptedReferences(scenario.references, scales))
-        builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), references.GetInputPort("estimated_state"))
+        builder.Connect(
+            station.diagram.GetOutputPort(ports.ESTIMATED_STATE),
+            references.GetInputPort("estimated_state"),
+        )
         manip = _add_manipulation(builder, scenario, station, controller, period, references)
         for name in PORT_SIZES:
             if manip is None or name not in manip.owned:
@@ -252,16 +340,29 @@ def _wire_wbc(builder, scenario, station, controller, period, meshcat=None, game
         if pad is None:
             from alma.planning.gamepad import GamepadCommand
 
-            pad = builder.AddSystem(GamepadCommand(meshcat, (0, 0), gripper_frame=frame_index(scenario.gripper.frame)))
-        builder.Connect(pad.GetOutputPort("gripper_twist"), manip.gripper.GetInputPort("twist_command"))
-        builder.Connect(pad.GetOutputPort("gripper_frame"), manip.gripper.GetInputPort("frame_command"))
+            pad = builder.AddSystem(
+                GamepadCommand(meshcat, (0, 0), gripper_frame=frame_index(scenario.gripper.frame))
+            )
+        builder.Connect(
+            pad.GetOutputPort("gripper_twist"), manip.gripper.GetInputPort("twist_command")
+        )
+        builder.Connect(
+            pad.GetOutputPort("gripper_frame"), manip.gripper.GetInputPort("frame_command")
+        )
     logs = {}
     for name in ("status", "task_errors", "contact_wrenches", "payload_estimate", "diagnostics"):
         logs[name] = LogVectorOutput(controller.GetOutputPort(name), builder, period)
         logs[name].set_name(f"{name}_log")
     if references is not None:
-        for name in ("com_ref", "torso_ref", "swing_feet_ref", "gripper_ref", "gripper_wrench_ref", "gripper_mode",
-                     "contact_state"):
+        for name in (
+            "com_ref",
+            "torso_ref",
+            "swing_feet_ref",
+            "gripper_ref",
+            "gripper_wrench_ref",
+            "gripper_mode",
+            "contact_state",
+        ):
             if references.HasOutputPort(name) and (manip is None or name not in manip.owned):
                 logs[name] = LogVectorOutput(references.GetOutputPort(name), builder, period)
                 logs[name].set_name(f"{name}_log")
@@ -278,8 +379,15 @@ def _add_manipulation(builder, scenario, station, controller, period, references
         return None
     from alma.manipulation.wiring import add_manipulation
 
-    return add_manipulation(builder, scenario, station, controller, period, getattr(references, "gait_names", None),
-                            controller_mass_scales(scenario))
+    return add_manipulation(
+        builder,
+        scenario,
+        station,
+        controller,
+        period,
+        getattr(references, "gait_names", None),
+        controller_mass_scales(scenario),
+    )
 
 
 def canonical_dot(dot: str) -> str:
@@ -294,7 +402,9 @@ def canonical_dot(dot: str) -> str:
     def rename(m: re.Match) -> str:
         return m.group(1) + str(ids.setdefault(m.group(2), len(ids)))
 
-    text = re.sub(r"(\b_|\bclusters?|\bs|\bdrakelcminterface)(\d+)", rename, dot)  # (the last: an LCM's address)
+    text = re.sub(
+        r"(\b_|\bclusters?|\bs|\bdrakelcminterface)(\d+)", rename, dot
+    )  # (the last: an LCM's address)
     out, edges = [], []
     for line in text.splitlines():
         if " -> " in line:
@@ -319,6 +429,8 @@ def write_diagram(diagram, out_dir: Path, name: str) -> tuple[Path, Path | None]
     if exe is None:
         return dot_path, None
     svg_path = out_dir / f"{name}.svg"
-    svg = subprocess.run([exe, "-Tsvg"], input=dot_text.encode(), capture_output=True, check=True).stdout
+    svg = subprocess.run(
+        [exe, "-Tsvg"], input=dot_text.encode(), capture_output=True, check=True
+    ).stdout
     svg_path.write_bytes(svg)
     return dot_path, svg_path

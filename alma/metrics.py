@@ -51,7 +51,9 @@ def _longest_run(flags: np.ndarray) -> int:
     return best
 
 
-def torque_metrics(model: RobotModel, applied: np.ndarray, demand: np.ndarray | None = None) -> dict:
+def torque_metrics(
+    model: RobotModel, applied: np.ndarray, demand: np.ndarray | None = None
+) -> dict:
     """Torque limits judged before the clamp: `demand` (n_joints, T) is τ_d as the controller
     computed it (None: a controller that does not clamp, the applied τ is its demand), `applied`
     the τ the station got.
@@ -125,7 +127,9 @@ def compute_metrics(
     return out
 
 
-def estimate_error_metrics(model: RobotModel, true_states: np.ndarray, estimates: np.ndarray) -> dict:
+def estimate_error_metrics(
+    model: RobotModel, true_states: np.ndarray, estimates: np.ndarray
+) -> dict:
     """The estimate's own error against the truth (both (nq+nv, T), the same samples), apart from
     the run's metrics: estimate_base_position_error_max_m, estimate_base_angle_error_max_rad
     (the angle of q̂_WB q_WB⁻¹), estimate_joint_position_error_max_rad,
@@ -140,8 +144,12 @@ def estimate_error_metrics(model: RobotModel, true_states: np.ndarray, estimates
     cos_half = np.abs(np.sum(x[0:4] * y[0:4], axis=0)) / norms  # |q̂·q| = cos(angle / 2)
     dp_G = np.linalg.norm(gripper_positions(y) - gripper_positions(x), axis=1)
     return {
-        "estimate_base_position_error_max_m": float(np.nanmax(np.linalg.norm(y[4:7] - x[4:7], axis=0))),
-        "estimate_base_angle_error_max_rad": float(np.nanmax(2.0 * np.arccos(np.clip(cos_half, 0.0, 1.0)))),
+        "estimate_base_position_error_max_m": float(
+            np.nanmax(np.linalg.norm(y[4:7] - x[4:7], axis=0))
+        ),
+        "estimate_base_angle_error_max_rad": float(
+            np.nanmax(2.0 * np.arccos(np.clip(cos_half, 0.0, 1.0)))
+        ),
         "estimate_joint_position_error_max_rad": float(np.nanmax(np.abs(y[7:nq] - x[7:nq]))),
         "estimate_velocity_error_rms": float(np.sqrt(np.nanmean((y[nq:] - x[nq:]) ** 2))),
         "estimate_gripper_position_error_max_m": float(np.nanmax(dp_G)),

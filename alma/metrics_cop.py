@@ -33,7 +33,9 @@ from alma.planning.zmp import clearance
 from alma.station.measure import CopSample
 
 GRAVITY = 9.81
-COP_SUPPORT_TOL = 0.01  # m: the foot spheres roll (r = 31 mm), the contact moves under a tilted foot
+COP_SUPPORT_TOL = (
+    0.01  # m: the foot spheres roll (r = 31 mm), the contact moves under a tilted foot
+)
 LOADED_FRACTION = 0.02  # of the robot's weight: a foot carrying less is not in stance
 
 
@@ -52,9 +54,13 @@ def outside_support(points: list, q) -> float:
 
 def cop_metrics(built, context, settle_s: float = 1.0) -> dict:
     logs = built.logs
-    data = {k: logs[k].FindLog(context) for k in ("cop", "com_ref", "contact_state", "swing_feet_ref")}
+    data = {
+        k: logs[k].FindLog(context) for k in ("cop", "com_ref", "contact_state", "swing_feet_ref")
+    }
     t = data["cop"].sample_times()
-    cop, com, contact, feet = (data[k].data() for k in ("cop", "com_ref", "contact_state", "swing_feet_ref"))
+    cop, com, contact, feet = (
+        data[k].data() for k in ("cop", "com_ref", "contact_state", "swing_feet_ref")
+    )
     n = min(cop.shape[1], com.shape[1], contact.shape[1], feet.shape[1])
     weight = built.station.model.total_mass * GRAVITY
     legs = range(len(built.station.model.legs))
@@ -71,8 +77,11 @@ def cop_metrics(built, context, settle_s: float = 1.0) -> dict:
             continue
         zmp = ref.p[:2] - (ref.p[2] - c.z) * ref.a[:2] / f_z
         e_zmp.append(math.hypot(c.x - zmp[0], c.y - zmp[1]))
-        outside.append(outside_support([(float(feet[9 * i, k]), float(feet[9 * i + 1, k])) for i in stance],
-                                       (c.x, c.y)))
+        outside.append(
+            outside_support(
+                [(float(feet[9 * i, k]), float(feet[9 * i + 1, k])) for i in stance], (c.x, c.y)
+            )
+        )
     e_zmp, outside = np.array(e_zmp), np.array(outside)
     samples = e_zmp.size + mismatched
     return {

@@ -71,8 +71,11 @@ def flight_metrics(times: np.ndarray, states: np.ndarray) -> dict:
     if start is not None:
         durations.append(times[-1] - start)
     durations = [d for d in durations if d >= FLIGHT_MIN_DURATION_S - 1e-9]
-    return {"flight_fraction": fraction, "flight_phases": len(durations),
-            "flight_mean_duration_s": float(np.mean(durations)) if durations else 0.0}
+    return {
+        "flight_fraction": fraction,
+        "flight_phases": len(durations),
+        "flight_mean_duration_s": float(np.mean(durations)) if durations else 0.0,
+    }
 
 
 def _cycle_time(config, gait: str) -> float:
@@ -85,7 +88,9 @@ def _cycle_time(config, gait: str) -> float:
     return resolve_gait_parameters(config, gait).cycle_time or DEFAULT_GAIT_PARAMETERS[gait][0]
 
 
-def compute_locomotion_metrics(scenario, times: np.ndarray, states: np.ndarray, settle_s: float = 1.0) -> dict:
+def compute_locomotion_metrics(
+    scenario, times: np.ndarray, states: np.ndarray, settle_s: float = 1.0
+) -> dict:
     out = flight_metrics(times, states)
     cmds = sorted(scenario.locomotion.commands, key=lambda c: c.t)
     if not cmds:
@@ -112,17 +117,28 @@ def compute_locomotion_metrics(scenario, times: np.ndarray, states: np.ndarray, 
         vx = float(np.sum(np.cos(ang) * incr[0] + np.sin(ang) * incr[1]) / dt)
         vy = float(np.sum(-np.sin(ang) * incr[0] + np.cos(ang) * incr[1]) / dt)
         wz = float((yaw[k[-1]] - yaw[k[0]]) / dt)
-        segments.append({"t0": float(a), "t1": float(b), "commanded": [c.vx, c.vy, c.yaw_rate],
-                         "achieved": [vx, vy, wz], "distance_m": float(np.linalg.norm(d_world))})
+        segments.append(
+            {
+                "t0": float(a),
+                "t1": float(b),
+                "commanded": [c.vx, c.vy, c.yaw_rate],
+                "achieved": [vx, vy, wz],
+                "distance_m": float(np.linalg.norm(d_world)),
+            }
+        )
         err_v += [vx - c.vx, vy - c.vy]
         err_w.append(wz - c.yaw_rate)
     path = float(np.sum(np.linalg.norm(np.diff(xy, axis=1), axis=0)))
     rms_v = float(math.sqrt(np.mean(np.square(err_v)))) if err_v else 0.0
-    out.update({
-        "velocity_segments": segments,
-        "velocity_tracking_rms_error": rms_v,
-        "velocity_rms_error": rms_v,
-        "yaw_rate_tracking_rms_error": float(math.sqrt(np.mean(np.square(err_w)))) if err_w else 0.0,
-        "distance_travelled_m": path,
-    })
+    out.update(
+        {
+            "velocity_segments": segments,
+            "velocity_tracking_rms_error": rms_v,
+            "velocity_rms_error": rms_v,
+            "yaw_rate_tracking_rms_error": float(math.sqrt(np.mean(np.square(err_w))))
+            if err_w
+            else 0.0,
+            "distance_travelled_m": path,
+        }
+    )
     return out

@@ -117,7 +117,9 @@ def human_metrics(scenario, built, context) -> dict:
     X = state.data()
     m = min(X.shape[1], n)
     X_WG = gripper_poses(X[:, :m])
-    p_G_box = np.array([X_WG[k].inverse().multiply(poses[0:3, k]) for k in range(m)])  # box origin in G
+    p_G_box = np.array(
+        [X_WG[k].inverse().multiply(poses[0:3, k]) for k in range(m)]
+    )  # box origin in G
     sep = np.linalg.norm(p_G_box - p_G_box[0], axis=1)
     events = _grasp_events(built, h.object)
     released = events is not None and events.released_at is not None
@@ -161,8 +163,14 @@ def door_metrics(scenario, built, context, settle_s: float = 0.25) -> dict:
     t, poses = _log(built, context, f"object_poses_{c.door}")
     leaf = poses[7:14]  # bodies: frame, leaf
     R0 = RotationMatrix(_quat(leaf[3:7, 0])).matrix()
-    angle = np.array([abs(math.atan2(M[1, 0], M[0, 0])) for M in
-                      (RotationMatrix(_quat(leaf[3:7, k])).matrix() @ R0.T for k in range(leaf.shape[1]))])
+    angle = np.array(
+        [
+            abs(math.atan2(M[1, 0], M[0, 0]))
+            for M in (
+                RotationMatrix(_quat(leaf[3:7, k])).matrix() @ R0.T for k in range(leaf.shape[1])
+            )
+        ]
+    )
     X = built.judged_state_log.FindLog(context).data()
     base_D = np.array([X_WD.inverse().multiply(X[4:7, k]) for k in range(X.shape[1])])
     past = base_D[:, 0]
@@ -188,23 +196,30 @@ def door_metrics(scenario, built, context, settle_s: float = 0.25) -> dict:
     out["push_start_s"] = t_push
     n = min(len(ts), angle.size)
     sel = pushing[:n]
-    out["door_angle_estimate_max_error_deg"] = float(np.degrees(np.max(np.abs(np.abs(st["door_angle_rad"][:n]) - angle[:n])[sel])))
+    out["door_angle_estimate_max_error_deg"] = float(
+        np.degrees(np.max(np.abs(np.abs(st["door_angle_rad"][:n]) - angle[:n])[sel]))
+    )
     tw, ref = _log(built, context, "gripper_wrench_ref")
     _, est = _log(built, context, "estimated_contact_forces")
     m = min(len(tw), est.shape[1])
     ok = (tw[:m] >= t_push + settle_s) & (np.linalg.norm(ref[3:6, :m], axis=0) > 1.0)
     if ok.any():
         f_cmd, f_est = ref[3:6, :m][:, ok], est[15:18, :m][:, ok]
-        out["gripper_force_rel_error"] = float(np.mean(np.linalg.norm(f_est - f_cmd, axis=0)) /
-                                               np.mean(np.linalg.norm(f_cmd, axis=0)))
+        out["gripper_force_rel_error"] = float(
+            np.mean(np.linalg.norm(f_est - f_cmd, axis=0)) / np.mean(np.linalg.norm(f_cmd, axis=0))
+        )
         out["gripper_force_commanded_max_N"] = float(np.linalg.norm(f_cmd, axis=0).max())
-        out["door_torque_rel_error"] = _door_torque_error(model, X_WD, angle[:m], tw[:m], ref[3:6, :m], built, context, ok)
+        out["door_torque_rel_error"] = _door_torque_error(
+            model, X_WD, angle[:m], tw[:m], ref[3:6, :m], built, context, ok
+        )
     else:
         out["gripper_force_rel_error"] = None
     return out
 
 
-def _door_torque_error(model, X_WD, angle, t, f_cmd, built, context, sel, smooth_s: float = 0.05) -> float:
+def _door_torque_error(
+    model, X_WD, angle, t, f_cmd, built, context, sel, smooth_s: float = 0.05
+) -> float:
     """The door's truth against the command: the hinge torque the robot applied, from the leaf's
     motion and the door's own (simulator-side) parameters, τ = I θ̈ + b θ̇ + k (θ − θ_ref), vs the
     commanded push's torque about the hinge, ((p_G − p_hinge) × (−f_cmd))·axis. Mean |error| over
@@ -217,7 +232,11 @@ def _door_torque_error(model, X_WD, angle, t, f_cmd, built, context, sel, smooth
     thdd = np.gradient(thd, dt)
     m, w, d = model.leaf_mass, model.width, model.thickness
     inertia = m * (w * w + d * d) / 12 + m * (w / 2) ** 2
-    tau_true = inertia * thdd + model.hinge_damping * thd + model.hinge_stiffness * (th - model.spring_reference)
+    tau_true = (
+        inertia * thdd
+        + model.hinge_damping * thd
+        + model.hinge_stiffness * (th - model.spring_reference)
+    )
     side = 1.0 if model.hinge == "left" else -1.0
     hinge = X_WD.multiply([0.0, side * w / 2, 0.0])
     axis = X_WD.rotation().multiply([0.0, 0.0, side])

@@ -25,8 +25,11 @@ from alma.control.references import hold_references
 from alma.control.terms import DynamicsTerms
 from alma.robot.model import load_robot_model
 
-
-REFERENCES = ("com_ref", "torso_ref", "gripper_ref")  # the logs the tracking errors are judged against
+REFERENCES = (
+    "com_ref",
+    "torso_ref",
+    "gripper_ref",
+)  # the logs the tracking errors are judged against
 
 
 def _angle(q_des: np.ndarray, q_act) -> float:
@@ -47,7 +50,9 @@ def oscillation(t: np.ndarray, p: np.ndarray) -> float:
     return float(np.ptp(p - trend, axis=0).max())
 
 
-def wrench_tracking_error(measured_log, reference_log, settle_s: float = 0.25, min_norm: float = 1.0) -> float:
+def wrench_tracking_error(
+    measured_log, reference_log, settle_s: float = 0.25, min_norm: float = 1.0
+) -> float:
     """Worst, over the commanded phases, of the mean relative error ‖w_meas − w_ref‖/‖w_ref‖,
     skipping `settle_s` after each change of the reference and references below `min_norm`."""
     t, W = measured_log.sample_times(), measured_log.data()
@@ -73,7 +78,9 @@ def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
     if status.size:
         out["qp_failures"] = int(status[2, -1])
         out["fallback_ticks"] = int(status[3, -1])
-        out["wbc_solve_time_median_us"] = float(np.median(status[1, 1:]) * 1e6) if status.shape[1] > 1 else 0.0
+        out["wbc_solve_time_median_us"] = (
+            float(np.median(status[1, 1:]) * 1e6) if status.shape[1] > 1 else 0.0
+        )
     if "diagnostics" in logs:  # the fallback's engagements, the speed spikes (wbc_status)
         from alma.control.wbc_status import diagnostics_metrics
 
@@ -88,7 +95,8 @@ def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
     for name, log in logs.items():
         if name.startswith("grasp_wrench_") and "gripper_wrench_ref" in logs:
             out["wrench_tracking_rel_error"] = wrench_tracking_error(
-                log.FindLog(context), logs["gripper_wrench_ref"].FindLog(context))
+                log.FindLog(context), logs["gripper_wrench_ref"].FindLog(context)
+            )
     state_log = built.judged_state_log.FindLog(context)
     times, X = state_log.sample_times(), state_log.data()
     plant, _, model = load_robot_model()
@@ -97,9 +105,15 @@ def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
         com_ref, torso_ref, grip_ref = (logs[k].FindLog(context).data() for k in REFERENCES)
     else:  # no reference inputs: the WBC holds what it measured at its first tick
         x0 = built.state_log.FindLog(context).data()[:, 0]
-        hold = hold_references(terms.update(x0[: model.nq], x0[model.nq :]), model.legs).port_vectors()
+        hold = hold_references(
+            terms.update(x0[: model.nq], x0[model.nq :]), model.legs
+        ).port_vectors()
         com_ref, torso_ref, grip_ref = (np.tile(hold[k][:, None], X.shape[1]) for k in REFERENCES)
-    mode = logs["gripper_mode"].FindLog(context).data()[0] if "gripper_mode" in logs else np.zeros(grip_ref.shape[1])
+    mode = (
+        logs["gripper_mode"].FindLog(context).data()[0]
+        if "gripper_mode" in logs
+        else np.zeros(grip_ref.shape[1])
+    )
     n = min(X.shape[1], com_ref.shape[1], torso_ref.shape[1], grip_ref.shape[1])
     e_com, e_h, e_R, e_gp, e_gR, late_t, late_p = [], [], [], [], [], [], []
     per_second: dict[int, float] = {}

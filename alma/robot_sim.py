@@ -40,11 +40,23 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, TriggerType
-from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem, PySerializer
+from pydrake.systems.lcm import (
+    LcmInterfaceSystem,
+    LcmPublisherSystem,
+    LcmSubscriberSystem,
+    PySerializer,
+)
 
 from alma.scenario import Scenario
 from alma.station import ports
-from alma.station.lcm_applier import COMMANDED, DAMPING, MODE_NAMES, TIMEOUT_DAMPING, WAITING, CommandApplier
+from alma.station.lcm_applier import (
+    COMMANDED,
+    DAMPING,
+    MODE_NAMES,
+    TIMEOUT_DAMPING,
+    WAITING,
+    CommandApplier,
+)
 from alma.station.lcm_codec import JointCommand, damping_gains, decode_command
 from alma.station.lcm_config import Channels
 from alma.station.lcm_safety import GateBook
@@ -73,7 +85,9 @@ class RobotSimParts:
     send_times: SendTimes
 
 
-def make_robot_sim_diagram(scenario: Scenario, lcm, meshcat=None, wall=time.monotonic) -> RobotSimParts:
+def make_robot_sim_diagram(
+    scenario: Scenario, lcm, meshcat=None, wall=time.monotonic
+) -> RobotSimParts:
     """The robot-side diagram: the scenario's sim station behind the LCM channels (`wall`
     stamps the states' send times)."""
     config = scenario.lcm
@@ -84,37 +98,65 @@ def make_robot_sim_diagram(scenario: Scenario, lcm, meshcat=None, wall=time.mono
     model = station.model
     interface = builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
     subscriber = builder.AddNamedSystem(
-        "command_subscriber", LcmSubscriberSystem(channels.command, TaggedSerializer(joint_command_t), interface)
+        "command_subscriber",
+        LcmSubscriberSystem(channels.command, TaggedSerializer(joint_command_t), interface),
     )
     kd = damping_gains(model, config.damping_kd_leg, config.damping_kd_arm)
-    applier = builder.AddSystem(CommandApplier(model, scenario.plant.time_step, config.command_timeout_s, kd,
-                                               channels.command))
+    applier = builder.AddSystem(
+        CommandApplier(
+            model, scenario.plant.time_step, config.command_timeout_s, kd, channels.command
+        )
+    )
     builder.Connect(subscriber.get_output_port(), applier.GetInputPort("lcm_message"))
-    builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), applier.GetInputPort("estimated_state"))
-    builder.Connect(applier.GetOutputPort("actuation"), station.diagram.GetInputPort(ports.ACTUATION))
+    builder.Connect(
+        station.diagram.GetOutputPort(ports.ESTIMATED_STATE),
+        applier.GetInputPort("estimated_state"),
+    )
+    builder.Connect(
+        applier.GetOutputPort("actuation"), station.diagram.GetInputPort(ports.ACTUATION)
+    )
 
-    encoder = builder.AddSystem(StateEncoder(model, station.plant, station.robot, config.state_rate_hz))
-    builder.Connect(station.diagram.GetOutputPort(ports.ESTIMATED_STATE), encoder.GetInputPort("estimated_state"))
-    builder.Connect(station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
-                    encoder.GetInputPort("measured_joint_torques"))
-    builder.Connect(station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS), encoder.GetInputPort("contact_results"))
+    encoder = builder.AddSystem(
+        StateEncoder(model, station.plant, station.robot, config.state_rate_hz)
+    )
+    builder.Connect(
+        station.diagram.GetOutputPort(ports.ESTIMATED_STATE),
+        encoder.GetInputPort("estimated_state"),
+    )
+    builder.Connect(
+        station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
+        encoder.GetInputPort("measured_joint_torques"),
+    )
+    builder.Connect(
+        station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS),
+        encoder.GetInputPort("contact_results"),
+    )
     builder.Connect(applier.GetOutputPort("mode"), encoder.GetInputPort("mode"))
     send_times = SendTimes(wall)
     state_publisher = builder.AddNamedSystem(
         "state_publisher",
-        LcmPublisherSystem(channels.state, send_times, interface,
-                           publish_triggers={TriggerType.kForced, TriggerType.kPeriodic},
-                           publish_period=1.0 / config.state_rate_hz),
+        LcmPublisherSystem(
+            channels.state,
+            send_times,
+            interface,
+            publish_triggers={TriggerType.kForced, TriggerType.kPeriodic},
+            publish_period=1.0 / config.state_rate_hz,
+        ),
     )
     builder.Connect(encoder.GetOutputPort("state"), state_publisher.get_input_port())
     if scenario.pushes:
         from alma.station.disturbances import PushGenerator
 
         pusher = builder.AddSystem(PushGenerator(station.plant, scenario.pushes))
-        builder.Connect(pusher.GetOutputPort("spatial_forces"), station.diagram.GetInputPort(ports.SIM_APPLIED_SPATIAL_FORCE))
+        builder.Connect(
+            pusher.GetOutputPort("spatial_forces"),
+            station.diagram.GetInputPort(ports.SIM_APPLIED_SPATIAL_FORCE),
+        )
     diagram = builder.Build()
     diagram.set_name(f"robot_sim_{scenario.name}" if scenario.name else "robot_sim")
-    return RobotSimParts(diagram, station, subscriber, applier, encoder, state_publisher, channels, send_times)
+    return RobotSimParts(
+        diagram, station, subscriber, applier, encoder, state_publisher, channels, send_times
+    )
 
 
 class SendTimes(PySerializer):
@@ -132,7 +174,9 @@ class SendTimes(PySerializer):
     def Serialize(self, abstract_value):
         data = super().Serialize(abstract_value)
         times = self._times
-        times.setdefault(abstract_value.get_value().utime, self._wall())  # (a resend keeps the first)
+        times.setdefault(
+            abstract_value.get_value().utime, self._wall()
+        )  # (a resend keeps the first)
         if len(times) > SEND_TIMES_KEPT:
             del times[next(iter(times))]  # (dicts keep insertion order: the oldest)
         return data
@@ -157,7 +201,11 @@ class CommandWatch:
         self.count += 1
         self.new = True
         self.data = bytes(data)
-        if len(data) >= 32 and data[:8] == _COMMAND_FINGERPRINT and len(self.latencies_s) < MAX_LATENCY_SAMPLES:
+        if (
+            len(data) >= 32
+            and data[:8] == _COMMAND_FINGERPRINT
+            and len(self.latencies_s) < MAX_LATENCY_SAMPLES
+        ):
             sent = self._sent.get(struct.unpack(">q", data[16:24])[0])  # (bytes 16:24: state_utime)
             if sent is not None:
                 self.latencies_s.append(self._wall() - sent)
@@ -168,8 +216,15 @@ class CommandWatch:
 
 
 class RobotSim:
-    def __init__(self, scenario: Scenario, lcm=None, meshcat=None, wall=time.monotonic, realtime: bool = True,
-                 realtime_rate: float = 1.0):
+    def __init__(
+        self,
+        scenario: Scenario,
+        lcm=None,
+        meshcat=None,
+        wall=time.monotonic,
+        realtime: bool = True,
+        realtime_rate: float = 1.0,
+    ):
         if not realtime_rate > 0:
             raise ValueError(f"realtime_rate must be > 0, got {realtime_rate}")
         if lcm is None:
@@ -188,9 +243,15 @@ class RobotSim:
         self._slowdown = 1.0 / realtime_rate  # wall seconds per robot second
         self._h = scenario.plant.time_step
         self._rate = scenario.lcm.state_rate_hz
-        self._ctx = {name: s.GetMyMutableContextFromRoot(self._root) for name, s in (
-            ("subscriber", self.parts.subscriber), ("encoder", self.parts.encoder),
-            ("publisher", self.parts.state_publisher), ("applier", self.parts.applier))}
+        self._ctx = {
+            name: s.GetMyMutableContextFromRoot(self._root)
+            for name, s in (
+                ("subscriber", self.parts.subscriber),
+                ("encoder", self.parts.encoder),
+                ("publisher", self.parts.state_publisher),
+                ("applier", self.parts.applier),
+            )
+        }
         self.commands = CommandWatch(lcm, self.parts.channels.command, self.parts.send_times, wall)
         self.started = False
         self._wall_start = 0.0
@@ -215,12 +276,15 @@ class RobotSim:
         return int(self.parts.applier.GetOutputPort("mode").Eval(self._ctx["applier"])[0])
 
     def book(self) -> GateBook:
-        return GateBook.from_vector(self.parts.applier.GetOutputPort("book").Eval(self._ctx["applier"]))
+        return GateBook.from_vector(
+            self.parts.applier.GetOutputPort("book").Eval(self._ctx["applier"])
+        )
 
     def state(self) -> np.ndarray:
         station = self.parts.station
         return station.diagram.GetOutputPort(ports.ESTIMATED_STATE).Eval(
-            station.diagram.GetMyContextFromRoot(self._root))
+            station.diagram.GetMyContextFromRoot(self._root)
+        )
 
     # --- phases ------------------------------------------------------------------------------
 
@@ -250,7 +314,9 @@ class RobotSim:
 
     def _valid_command(self, data: bytes | None) -> bool:
         try:
-            return isinstance(decode_command(joint_command_t.decode(data), self.model), JointCommand)
+            return isinstance(
+                decode_command(joint_command_t.decode(data), self.model), JointCommand
+            )
         except Exception:  # noqa: BLE001 - undecodable: keep waiting
             return False
 
@@ -293,8 +359,11 @@ class RobotSim:
         wall0 = self._wall()
         try:
             if not self.started and not self.wait_for_command(wait_timeout_s):
-                log.warning("robot-sim: no valid command on %s within %g s", self.parts.channels.command,
-                            wait_timeout_s)
+                log.warning(
+                    "robot-sim: no valid command on %s within %g s",
+                    self.parts.channels.command,
+                    wait_timeout_s,
+                )
                 return self.summary(self._wall() - wall0)
             while self.time < duration - 1e-9:
                 self.step()
@@ -317,7 +386,8 @@ class RobotSim:
             "command_timeouts": self.timeouts,
             "overruns": self.overruns,
             "fraction_commanded": self.mode_steps[COMMANDED] / steps,
-            "fraction_damping": (self.mode_steps[DAMPING] + self.mode_steps[TIMEOUT_DAMPING]) / steps,
+            "fraction_damping": (self.mode_steps[DAMPING] + self.mode_steps[TIMEOUT_DAMPING])
+            / steps,
             "loop_latency_samples": len(self.commands.latencies_s),
             "loop_latency_median_ms": float(np.median(lat) * 1e3),
             "loop_latency_p99_ms": float(np.percentile(lat, 99) * 1e3),

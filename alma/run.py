@@ -9,10 +9,9 @@ from pathlib import Path
 
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-from alma.realtime import freeze_heap
-
 from alma.diagram import build, write_diagram
 from alma.metrics import compute_metrics, estimate_error_metrics
+from alma.realtime import freeze_heap
 from alma.scenario import Scenario
 from alma.viz.replay import frame_robot, write_replay
 

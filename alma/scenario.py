@@ -20,15 +20,19 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 
 from alma.control.reference_plan import ReferencePlan
-from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - part of the schema
-from alma.station.disturbances import Push
-from alma.station.sensing import Sensing
-from alma.station.lcm_config import LcmConfig
 from alma.control.wbc_config import TaskGains, Wbc  # noqa: F401 - part of the scenario schema
 from alma.manipulation.config import (  # noqa: F401 - part of the scenario schema
-    ContactEstimationConfig, DoorOpeningConfig, ForceWalkingConfig, GripperReferenceConfig)
+    ContactEstimationConfig,
+    DoorOpeningConfig,
+    ForceWalkingConfig,
+    GripperReferenceConfig,
+)
 from alma.manipulation.door_model import DoorModel
 from alma.manipulation.human import HumanPull
+from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - part of the schema
+from alma.station.disturbances import Push
+from alma.station.lcm_config import LcmConfig
+from alma.station.sensing import Sensing
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
@@ -91,7 +95,9 @@ class SceneObject:
     grasp_engage_angle: float = 0.1
     grip_force_limit: float = 0.0
     mass_kg: float = 0.0  # > 0: overrides the mass of the model's first link (inertia scaled)
-    door: typing.Optional[DoorModel] = None  # a parametric door (`file: door.sdf`): its geometry and hinge
+    door: typing.Optional[DoorModel] = (
+        None  # a parametric door (`file: door.sdf`): its geometry and hinge
+    )
 
 
 @dataclass
@@ -140,7 +146,9 @@ class Scenario:
     description: str = ""
     duration: float = 10.0
     plant: MultibodyPlantConfig = field(default_factory=_default_plant_config)
-    simulator: SimulatorConfig = field(default_factory=lambda: SimulatorConfig(integration_scheme="runge_kutta2"))
+    simulator: SimulatorConfig = field(
+        default_factory=lambda: SimulatorConfig(integration_scheme="runge_kutta2")
+    )
     ground_friction: float = 0.8
     initial_pose: InitialPose = field(default_factory=InitialPose)
     scene_objects: list[SceneObject] = field(default_factory=list)
@@ -148,7 +156,9 @@ class Scenario:
     references: ReferencePlan = field(default_factory=ReferencePlan)  # scripted WBC references
     locomotion: typing.Optional[Locomotion] = None  # the locomotion planner (Sec. III)
     pushes: list[Push] = field(default_factory=list)  # sim-only disturbances on robot bodies
-    sensing: Sensing = field(default_factory=Sensing)  # sim-only measurement noise and actuation latency
+    sensing: Sensing = field(
+        default_factory=Sensing
+    )  # sim-only measurement noise and actuation latency
     # Manipulation (Sec. III-A, IV-A, V): the gripper reference, contact-force estimation from the
     # joint torques, force-triggered walking, door opening; `human` is a sim-only puller.
     gripper: typing.Optional[GripperReferenceConfig] = None
@@ -204,7 +214,9 @@ def load_scenario_text(text: str, source: str = "<string>") -> Scenario:
     except Exception as e:  # noqa: BLE001 - the YAML parser's own errors
         raise ScenarioError(f"{source}: invalid YAML: {_one_line(e)}") from None
     if not isinstance(raw, dict):
-        raise ScenarioError(f"{source}: a scenario is a mapping of fields, got {type(raw).__name__}")
+        raise ScenarioError(
+            f"{source}: a scenario is a mapping of fields, got {type(raw).__name__}"
+        )
     try:
         scenario = yaml_load_typed(schema=Scenario, data=text) if text.strip() else Scenario()
     except Exception as e:  # noqa: BLE001 - pinpoint the field below
@@ -246,15 +258,26 @@ def _check_values(s: Scenario, source: str) -> None:
     if not 0 < s.ground_friction < 10:
         problems.append(("ground_friction", f"must be in (0, 10), got {s.ground_friction}"))
     if not s.plant.time_step > 0:
-        problems.append(("plant.time_step", f"must be > 0 (a discrete plant), got {s.plant.time_step}"))
+        problems.append(
+            ("plant.time_step", f"must be > 0 (a discrete plant), got {s.plant.time_step}")
+        )
     if not 0 < s.controller.rate_hz <= 10_000:
-        problems.append(("controller.rate_hz", f"must be in (0, 10000] Hz, got {s.controller.rate_hz}"))
+        problems.append(
+            ("controller.rate_hz", f"must be in (0, 10000] Hz, got {s.controller.rate_hz}")
+        )
     if isinstance(s.controller, Wbc):
         problems += s.controller.problems()
         if not 1 <= s.controller.abort_after_ticks <= 1000:
-            problems.append(("controller.abort_after_ticks", f"must be in [1, 1000], got {s.controller.abort_after_ticks}"))
+            problems.append(
+                (
+                    "controller.abort_after_ticks",
+                    f"must be in [1, 1000], got {s.controller.abort_after_ticks}",
+                )
+            )
     if len(s.initial_pose.base_xy) != 2:
-        problems.append(("initial_pose.base_xy", f"needs 2 values, got {len(s.initial_pose.base_xy)}"))
+        problems.append(
+            ("initial_pose.base_xy", f"needs 2 values, got {len(s.initial_pose.base_xy)}")
+        )
     for i, obj in enumerate(s.scene_objects):
         if not obj.file:
             problems.append((f"scene_objects[{i}].file", "is required"))
@@ -263,11 +286,26 @@ def _check_values(s: Scenario, source: str) -> None:
         if len(obj.xyz) != 3 or len(obj.rpy_deg) != 3:
             problems.append((f"scene_objects[{i}]", "xyz and rpy_deg need 3 values each"))
         if obj.relative_to not in ("world", "gripper"):
-            problems.append((f"scene_objects[{i}].relative_to", f"must be world or gripper, got {obj.relative_to!r}"))
+            problems.append(
+                (
+                    f"scene_objects[{i}].relative_to",
+                    f"must be world or gripper, got {obj.relative_to!r}",
+                )
+            )
         if obj.attach not in ("free", "world", "gripper"):
-            problems.append((f"scene_objects[{i}].attach", f"must be free, world or gripper, got {obj.attach!r}"))
+            problems.append(
+                (
+                    f"scene_objects[{i}].attach",
+                    f"must be free, world or gripper, got {obj.attach!r}",
+                )
+            )
         if obj.grasp and obj.attach == "gripper":
-            problems.append((f"scene_objects[{i}].grasp", "an object welded to the gripper cannot also be grasped"))
+            problems.append(
+                (
+                    f"scene_objects[{i}].grasp",
+                    "an object welded to the gripper cannot also be grasped",
+                )
+            )
     try:
         s.sensing.check()
     except ValueError as e:
@@ -276,14 +314,23 @@ def _check_values(s: Scenario, source: str) -> None:
         problems.append(("backend", f"must be sim or lcm, got {s.backend!r}"))
     problems += s.lcm.problems()
     if s.locomotion is not None and not s.references.is_empty:
-        problems.append(("locomotion", "cannot be combined with scripted `references` (both drive the WBC)"))
+        problems.append(
+            ("locomotion", "cannot be combined with scripted `references` (both drive the WBC)")
+        )
     if s.locomotion is not None and not isinstance(s.controller, Wbc):
         problems.append(("locomotion", "needs the whole-body controller (`controller: !Wbc`)"))
     from alma.manipulation.config import manipulation_problems
 
     problems += manipulation_problems(s)
-    if any(getattr(s, b) is not None for b in ("gripper", "force_walking", "door_opening")) and not isinstance(s.controller, Wbc):
-        problems.append(("gripper", "the manipulation blocks need the whole-body controller (`controller: !Wbc`)"))
+    if any(
+        getattr(s, b) is not None for b in ("gripper", "force_walking", "door_opening")
+    ) and not isinstance(s.controller, Wbc):
+        problems.append(
+            (
+                "gripper",
+                "the manipulation blocks need the whole-body controller (`controller: !Wbc`)",
+            )
+        )
     if problems:
         where, why = problems[0]
         raise ScenarioError(f"{source}: {where}: {why}")
@@ -327,7 +374,9 @@ def _locate(schema, raw, prefix: str) -> tuple[str, str]:
                 if why:
                     return where, why
         default = getattr(defaults, key)
-        wrapper = dataclasses.make_dataclass("_Field", [("x", sub, field(default_factory=lambda: default))])
+        wrapper = dataclasses.make_dataclass(
+            "_Field", [("x", sub, field(default_factory=lambda: default))]
+        )
         try:
             yaml_load_typed(schema=wrapper, data=_dump({"x": value}))
         except Exception as e:  # noqa: BLE001
@@ -344,7 +393,9 @@ def _dataclass_of(hint, value):
     if typing.get_origin(hint) is typing.Union:
         tag = value.get("_tag") if isinstance(value, dict) else None
         for a in args:
-            if dataclasses.is_dataclass(a) and (tag == f"!{a.__name__}" or (tag is None and len(args) == 1)):
+            if dataclasses.is_dataclass(a) and (
+                tag == f"!{a.__name__}" or (tag is None and len(args) == 1)
+            ):
                 return a
     return None
 

@@ -12,7 +12,9 @@ import numpy as np
 from alma.run import RunOptions, RunResult, run
 
 
-def run_scenario(scenario, out: Path | None, replay: str | None = "replay.html", duration: float | None = None) -> RunResult:
+def run_scenario(
+    scenario, out: Path | None, replay: str | None = "replay.html", duration: float | None = None
+) -> RunResult:
     """Simulates `scenario` (its replay written to out/replay when both are given)."""
     record = out / replay if out is not None and replay else None
     return run(scenario, RunOptions(duration=duration, record=record))
@@ -66,7 +68,9 @@ def save(fig, path: Path) -> Path:
 def parser(doc: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=doc.splitlines()[0])
     p.add_argument("--out", help="output folder (default: out/<experiment>)")
-    p.add_argument("--short", action="store_true", help="the short form the default test suite runs")
+    p.add_argument(
+        "--short", action="store_true", help="the short form the default test suite runs"
+    )
     p.add_argument("--scenario", help="a scenario YAML to use instead of the shipped one")
     return p
 
@@ -74,7 +78,10 @@ def parser(doc: str) -> argparse.ArgumentParser:
 def report(out: Path, metrics: dict, keys) -> None:
     for k in keys:
         if k in metrics:
-            print(f"  {k:34s} {metrics[k]}" + (f"   (paper: {metrics['paper_' + k]})" if "paper_" + k in metrics else ""))
+            print(
+                f"  {k:34s} {metrics[k]}"
+                + (f"   (paper: {metrics['paper_' + k]})" if "paper_" + k in metrics else "")
+            )
     print(f"wrote {out}/metrics.json, the plot and the replay")
 
 

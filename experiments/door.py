@@ -23,9 +23,22 @@ from experiments.common import experiment_main, figure, run_scenario, save, writ
 
 NAME = "door"
 PAPER = {"door_angle_max_deg": 70.0, "base_passed_door": True}
-KEYS = ("door_angle_max_deg", "door_angle_final_deg", "door_angle_estimate_max_error_deg", "base_passed_door",
-        "base_past_door_plane_m", "gripper_force_rel_error", "door_torque_rel_error", "gripper_force_commanded_max_N",
-        "grasp_engaged_s", "push_start_s", "fell", "qp_failures", "fallback_ticks", "clamp_ticks")
+KEYS = (
+    "door_angle_max_deg",
+    "door_angle_final_deg",
+    "door_angle_estimate_max_error_deg",
+    "base_passed_door",
+    "base_past_door_plane_m",
+    "gripper_force_rel_error",
+    "door_torque_rel_error",
+    "gripper_force_commanded_max_N",
+    "grasp_engaged_s",
+    "push_start_s",
+    "fell",
+    "qp_failures",
+    "fallback_ticks",
+    "clamp_ticks",
+)
 
 
 def run_experiment(out: Path, short: bool = False, scenario_path: str | None = None) -> dict:
@@ -47,18 +60,28 @@ def plot(scenario, result, path: Path) -> Path:
     get = lambda n: logs[n].FindLog(ctx)  # noqa: E731
     t = get("door_status").sample_times()
     status = dict(zip(STATUS, get("door_status").data()))
-    cmd, est, wbc = get("gripper_wrench_ref").data(), get("estimated_contact_forces").data(), get("contact_wrenches").data()
+    cmd, est, wbc = (
+        get("gripper_wrench_ref").data(),
+        get("estimated_contact_forces").data(),
+        get("contact_wrenches").data(),
+    )
     X = result.built.judged_state_log.FindLog(ctx).data()
     n = min(len(t), cmd.shape[1], est.shape[1], wbc.shape[1], X.shape[1])
     t = t[:n]
     obj = next(o for o in scenario.scene_objects if o.name == scenario.door_opening.door)
     X_DW = RigidTransform(RollPitchYaw(np.radians(obj.rpy_deg)), obj.xyz).inverse()
     past = np.array([X_DW.multiply(X[4:7, k])[0] for k in range(n)])
-    fig, axes = figure(4, "Opening a spring-loaded door while trotting: commanded (dashed) vs estimated (solid) forces",
-                       height=2.0)
+    fig, axes = figure(
+        4,
+        "Opening a spring-loaded door while trotting: commanded (dashed) vs estimated (solid) forces",
+        height=2.0,
+    )
     colours = ("tab:red", "tab:green", "tab:blue")
-    rows = (("gripper", cmd[3:6], est[15:18]), ("left front foot", wbc[0:3], est[0:3]),
-            ("right front foot", wbc[3:6], est[3:6]))
+    rows = (
+        ("gripper", cmd[3:6], est[15:18]),
+        ("left front foot", wbc[0:3], est[0:3]),
+        ("right front foot", wbc[3:6], est[3:6]),
+    )
     for ax, (name, c, e) in zip(axes, rows):
         for i, colour in enumerate(colours):
             ax.plot(t, e[i, :n], color=colour, lw=0.8, label=f"{'xyz'[i]} estimated")
@@ -69,8 +92,14 @@ def plot(scenario, result, path: Path) -> Path:
     ax = axes[3]
     leaf = get(f"object_poses_{scenario.door_opening.door}").data()[10:14]  # the leaf's quaternion
     R0 = RotationMatrix(Quaternion(leaf[:, 0] / np.linalg.norm(leaf[:, 0])))
-    true = [abs(RollPitchYaw(R0.inverse() @ RotationMatrix(Quaternion(leaf[:, k] / np.linalg.norm(leaf[:, k]))))
-                .yaw_angle()) for k in range(min(n, leaf.shape[1]))]
+    true = [
+        abs(
+            RollPitchYaw(
+                R0.inverse() @ RotationMatrix(Quaternion(leaf[:, k] / np.linalg.norm(leaf[:, k])))
+            ).yaw_angle()
+        )
+        for k in range(min(n, leaf.shape[1]))
+    ]
     ax.plot(t[: len(true)], np.degrees(true), color="0.6", lw=3, label="door angle [deg]")
     ax.plot(t, np.degrees(np.abs(status["door_angle_rad"][:n])), "k", lw=1, label="estimated")
     ax.plot(t, 100 * past, "tab:purple", label="base past the door plane [cm]")

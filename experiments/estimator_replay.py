@@ -45,7 +45,9 @@ from alma.robot.sensor_models import EncoderSpec, ImuSpec
 from alma.station import imu_sensors
 
 RATE_HZ = 400.0
-OBSERVER_GAIN = 50.0  # 1/s, the momentum observer's bandwidth (the planner's early-touchdown observer's order)
+OBSERVER_GAIN = (
+    50.0  # 1/s, the momentum observer's bandwidth (the planner's early-touchdown observer's order)
+)
 
 
 @dataclass
@@ -81,11 +83,17 @@ def station_sensors(imu: ImuSpec, encoders: EncoderSpec, seed: int, loggers: dic
     def with_sensors(builder, plant, robot, sensing, controller_rate_hz):
         actuation, state, torques = original(builder, plant, robot, sensing, controller_rate_hz)
         ports = imu_sensors.add_imu_sensors(builder, plant, robot, model, imu, encoders, seed)
-        named = {"imu": ports[imu_sensors.MEASURED_IMU], "q_j": ports[imu_sensors.MEASURED_JOINT_POSITIONS],
-                 "qd_j": ports[imu_sensors.MEASURED_JOINT_VELOCITIES], "tau": torques,
-                 "true_state": plant.get_state_output_port(robot)}
+        named = {
+            "imu": ports[imu_sensors.MEASURED_IMU],
+            "q_j": ports[imu_sensors.MEASURED_JOINT_POSITIONS],
+            "qd_j": ports[imu_sensors.MEASURED_JOINT_VELOCITIES],
+            "tau": torques,
+            "true_state": plant.get_state_output_port(robot),
+        }
         for name, port in named.items():  # what a discrete reader at t_k sees: sampled, then logged
-            zoh = builder.AddNamedSystem(f"record_{name}", ZeroOrderHold(1.0 / RATE_HZ, port.size()))
+            zoh = builder.AddNamedSystem(
+                f"record_{name}", ZeroOrderHold(1.0 / RATE_HZ, port.size())
+            )
             builder.Connect(port, zoh.get_input_port())
             loggers[name] = LogVectorOutput(zoh.get_output_port(), builder, 1.0 / RATE_HZ)
         return actuation, state, torques
@@ -97,8 +105,13 @@ def station_sensors(imu: ImuSpec, encoders: EncoderSpec, seed: int, loggers: dic
         sim.add_sensing = original
 
 
-def record(scenario: str = "trot", duration: float | None = None, imu: ImuSpec | None = None,
-           encoders: EncoderSpec | None = None, seed: int = 0) -> tuple[Recording, dict]:
+def record(
+    scenario: str = "trot",
+    duration: float | None = None,
+    imu: ImuSpec | None = None,
+    encoders: EncoderSpec | None = None,
+    seed: int = 0,
+) -> tuple[Recording, dict]:
     """Runs `scenario` closed loop (true state in the loop) with the sensors; (recording, metrics)."""
     from alma.run import RunOptions, run
     from alma.scenario import load_scenario
@@ -114,8 +127,11 @@ def record(scenario: str = "trot", duration: float | None = None, imu: ImuSpec |
     # What a discrete reader sees at t_k: a log publishes at the end of the step to t_k, before the
     # updates at t_k, so a hold's log at t_{k+1} shows what it sampled at t_k, and the planner's
     # log at t_k the output a reader at t_k gets.
-    rec = Recording(t=logs["imu"].sample_times()[: n - 1].copy(), schedule=sched.data()[:4, : n - 1].T.copy(),
-                    **{k: v[1:n] for k, v in data.items()})
+    rec = Recording(
+        t=logs["imu"].sample_times()[: n - 1].copy(),
+        schedule=sched.data()[:4, : n - 1].T.copy(),
+        **{k: v[1:n] for k, v in data.items()},
+    )
     return rec, result.metrics
 
 
@@ -130,21 +146,32 @@ class LegKinematics:
         self.q[0:7] = [1, 0, 0, 0, 0, 0, 0]  # base at the origin: world = base frame
         self.frames = [plant.GetFrameByName(model.foot_frames[leg]) for leg in model.legs]
         self.p_F = np.array(model.foot_sphere_center, float)
-        self.v_cols = [np.array([model.v_start[j] for j in model.leg_joints[leg]]) for leg in model.legs]
+        self.v_cols = [
+            np.array([model.v_start[j] for j in model.leg_joints[leg]]) for leg in model.legs
+        ]
         names = list(model.joint_names)
-        self.leg_joints = np.array([[names.index(j) for j in model.leg_joints[leg]] for leg in model.legs])
+        self.leg_joints = np.array(
+            [[names.index(j) for j in model.leg_joints[leg]] for leg in model.legs]
+        )
         self.q_idx = model.joint_q_indices
 
     def __call__(self, q_j: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(foot centres in B (4, 3), ∂/∂q_leg (4, 3, 3), foot angular-velocity Jacobians (4, 3, 3))."""
-        plant, ctx, W, kV = self.plant, self.context, self.plant.world_frame(), JacobianWrtVariable.kV
+        plant, ctx, W, kV = (
+            self.plant,
+            self.context,
+            self.plant.world_frame(),
+            JacobianWrtVariable.kV,
+        )
         q = self.q
         q[self.q_idx] = q_j
         plant.SetPositions(ctx, q)
         p, J, Jw = np.empty((4, 3)), np.empty((4, 3, 3)), np.empty((4, 3, 3))
         for i, frame in enumerate(self.frames):
             p[i] = plant.CalcPointsPositions(ctx, frame, self.p_F, W)[:, 0]
-            J[i] = plant.CalcJacobianTranslationalVelocity(ctx, kV, frame, self.p_F, W, W)[:, self.v_cols[i]]
+            J[i] = plant.CalcJacobianTranslationalVelocity(ctx, kV, frame, self.p_F, W, W)[
+                :, self.v_cols[i]
+            ]
             Jw[i] = plant.CalcJacobianAngularVelocity(ctx, kV, frame, W, W)[:, self.v_cols[i]]
         return p, J, Jw
 
@@ -156,24 +183,36 @@ def make_estimator(config: EstimatorConfig | None = None) -> tuple[StateEstimato
     config = config or EstimatorConfig()
     if config.robot_weight == 0.0:
         config = replace(config, robot_weight=model.total_mass * 9.81)
-    est = StateEstimator(config, X_BS.rotation().matrix(), X_BS.translation(), model.foot_radius, kin.leg_joints,
-                         model.n_joints)
+    est = StateEstimator(
+        config,
+        X_BS.rotation().matrix(),
+        X_BS.translation(),
+        model.foot_radius,
+        kin.leg_joints,
+        model.n_joints,
+    )
     return est, kin
 
 
-def replay(rec: Recording, config: EstimatorConfig | None = None, keep_inputs: bool = False) -> dict:
+def replay(
+    rec: Recording, config: EstimatorConfig | None = None, keep_inputs: bool = False
+) -> dict:
     """The recording through the estimator; returns arrays of estimates, status and timings (and,
     with `keep_inputs`, the `EstimatorInputs` of every tick)."""
     est, kin = make_estimator(config)
     model = kin.model
     terms = DynamicsTerms(kin.plant, model)
-    observer = LimbForceObserver({leg: [model.v_start[j] for j in model.leg_joints[leg]] for leg in model.legs},
-                                 OBSERVER_GAIN)
+    observer = LimbForceObserver(
+        {leg: [model.v_start[j] for j in model.leg_joints[leg]] for leg in model.legs},
+        OBSERVER_GAIN,
+    )
     tau_rows = np.array([model.v_start[j] for j in model.joint_names])
     act = np.array([model.actuator_index[j] for j in model.joint_names])
     q_idx, v_idx = model.joint_q_indices, model.joint_v_indices
     n = rec.t.size
-    memory = initial = est.initial_memory(rec.true_state[0, : model.nq], rec.true_state[0, model.nq :])
+    memory = initial = est.initial_memory(
+        rec.true_state[0, : model.nq], rec.true_state[0, model.nq :]
+    )
     out_x, out_P, out_status, cost = np.empty((n, model.nq + model.nv)), None, None, np.empty(n)
     forces = np.zeros((n, 4))
     inputs = []
@@ -187,8 +226,13 @@ def replay(rec: Recording, config: EstimatorConfig | None = None, keep_inputs: b
         tau_u = np.zeros(model.nv)
         tau_u[tau_rows] = rec.tau[k][act]
         observer.update(rec.t[k], tm.M, tm.h, tm.u, tau_u)
-        forces[k] = [observer.force(leg, tm.J_feet_all[3 * i : 3 * i + 3])[2] for i, leg in enumerate(model.legs)]
-        u = EstimatorInputs(rec.imu[k], rec.q_j[k], rec.qd_j[k], p, J, Jw, rec.schedule[k], forces[k])
+        forces[k] = [
+            observer.force(leg, tm.J_feet_all[3 * i : 3 * i + 3])[2]
+            for i, leg in enumerate(model.legs)
+        ]
+        u = EstimatorInputs(
+            rec.imu[k], rec.q_j[k], rec.qd_j[k], p, J, Jw, rec.schedule[k], forces[k]
+        )
         if keep_inputs:
             inputs.append(u)
         start = time.perf_counter()
@@ -199,8 +243,16 @@ def replay(rec: Recording, config: EstimatorConfig | None = None, keep_inputs: b
             out_P = np.empty((n, estimate.covariance_diagonal.size))
             out_status = np.empty((n, estimate.status.size))
         out_P[k], out_status[k] = estimate.covariance_diagonal, estimate.status
-    return {"state": out_x, "covariance_diagonal": out_P, "status": out_status, "cost_s": cost,
-            "foot_force_z": forces, "memory": memory, "inputs": inputs, "initial_memory": initial}
+    return {
+        "state": out_x,
+        "covariance_diagonal": out_P,
+        "status": out_status,
+        "cost_s": cost,
+        "foot_force_z": forces,
+        "memory": memory,
+        "inputs": inputs,
+        "initial_memory": initial,
+    }
 
 
 def _rpy(q_wxyz: np.ndarray) -> np.ndarray:
@@ -219,7 +271,9 @@ def accuracy(rec: Recording, est_state: np.ndarray, settle_s: float = 0.0) -> di
     drift_xy = float(np.linalg.norm((E[-1, 4:6] - E[0, 4:6]) - (X[-1, 4:6] - X[0, 4:6])))
     return {
         "estimator_velocity_rms_error_mps": float(np.sqrt(np.mean(np.sum(v_err**2, axis=1)))),
-        "estimator_attitude_rms_error_deg": float(np.degrees(np.sqrt(np.mean(np.sum(d_rpy[:, :2] ** 2, axis=1))))),
+        "estimator_attitude_rms_error_deg": float(
+            np.degrees(np.sqrt(np.mean(np.sum(d_rpy[:, :2] ** 2, axis=1))))
+        ),
         "estimator_height_rms_error_m": float(np.sqrt(np.mean((E[:, 6] - X[:, 6]) ** 2))),
         "estimator_drift_per_m": drift_xy / dist if dist > 1e-6 else float("nan"),
         "estimator_horizontal_drift_m": drift_xy,
@@ -232,10 +286,13 @@ def plot(rec: Recording, est_state: np.ndarray, path: Path, metrics: dict) -> Pa
     """Estimated against true base velocity (world) and horizontal position, and the height error."""
     from experiments.common import figure, save
 
-    fig, (a, b, c) = figure(3, f"State estimator on a recorded {rec.t[-1]:.0f} s trot (open loop): velocity RMS "
-                               f"{100 * metrics['estimator_velocity_rms_error_mps']:.1f} cm/s, drift "
-                               f"{100 * metrics['estimator_drift_per_m']:.2f} % of "
-                               f"{metrics['estimator_distance_m']:.1f} m")
+    fig, (a, b, c) = figure(
+        3,
+        f"State estimator on a recorded {rec.t[-1]:.0f} s trot (open loop): velocity RMS "
+        f"{100 * metrics['estimator_velocity_rms_error_mps']:.1f} cm/s, drift "
+        f"{100 * metrics['estimator_drift_per_m']:.2f} % of "
+        f"{metrics['estimator_distance_m']:.1f} m",
+    )
     X, E = rec.true_state, est_state
     for i, (axis, colour) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"))):
         a.plot(rec.t, X[:, 28 + i], color=colour, lw=1.0, label=f"$v_{axis}$ true")
@@ -259,9 +316,15 @@ def main(argv=None) -> dict:
     ap.add_argument("--duration", type=float, default=None)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=Path("out/estimator"))
-    ap.add_argument("--reuse", action="store_true", help="replay the saved recording instead of recording anew")
-    ap.add_argument("--ground-sink-rate", type=float, default=0.0,
-                    help="m/s: the estimator's soft-ground model (the sim's SAP contact creeps ~4 mm/s in stance)")
+    ap.add_argument(
+        "--reuse", action="store_true", help="replay the saved recording instead of recording anew"
+    )
+    ap.add_argument(
+        "--ground-sink-rate",
+        type=float,
+        default=0.0,
+        help="m/s: the estimator's soft-ground model (the sim's SAP contact creeps ~4 mm/s in stance)",
+    )
     args = ap.parse_args(argv)
     path = args.out / f"{args.scenario}_recording.npz"
     if args.reuse and path.exists():
@@ -270,15 +333,25 @@ def main(argv=None) -> dict:
         start = time.perf_counter()
         rec, _ = record(args.scenario, args.duration, seed=args.seed)
         rec.save(path)
-        print(f"recorded {rec.t[-1]:.1f} s of {args.scenario} in {time.perf_counter() - start:.0f} s -> {path}")
+        print(
+            f"recorded {rec.t[-1]:.1f} s of {args.scenario} in {time.perf_counter() - start:.0f} s -> {path}"
+        )
     res = replay(rec, EstimatorConfig(ground_sink_rate=args.ground_sink_rate))
     metrics = accuracy(rec, res["state"])
     c = res["cost_s"] * 1e6
-    metrics.update({"estimator_update_median_us": float(np.median(c)),
-                    "estimator_update_p99_us": float(np.percentile(c, 99))})
+    metrics.update(
+        {
+            "estimator_update_median_us": float(np.median(c)),
+            "estimator_update_p99_us": float(np.percentile(c, 99)),
+        }
+    )
     status = res["status"][-1]
-    metrics.update({"estimator_slips": float(status[STATUS.index("slips")]),
-                    "estimator_diverged": float(status[STATUS.index("diverged")])})
+    metrics.update(
+        {
+            "estimator_slips": float(status[STATUS.index("slips")]),
+            "estimator_diverged": float(status[STATUS.index("diverged")]),
+        }
+    )
     metrics["estimator_ground_sink_rate_mps"] = args.ground_sink_rate
     (args.out / f"{args.scenario}_metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     plot(rec, res["state"], args.out / f"{args.scenario}_estimate.png", metrics)

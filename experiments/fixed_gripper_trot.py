@@ -42,8 +42,11 @@ def plot(t, X, path: Path, metrics: dict) -> Path:
     p_G = gripper_positions(X)
     dB = X[4:7].T - X[4:7, k0]
     dG = p_G - p_G[k0]
-    fig, (a, b) = figure(2, f"Gripper fixed in I while trotting: torso travels {metrics['torso_travel_m']:.2f} m, "
-                            f"gripper deviates ≤ {1000 * metrics['gripper_max_deviation_m']:.1f} mm")
+    fig, (a, b) = figure(
+        2,
+        f"Gripper fixed in I while trotting: torso travels {metrics['torso_travel_m']:.2f} m, "
+        f"gripper deviates ≤ {1000 * metrics['gripper_max_deviation_m']:.1f} mm",
+    )
     for i, (axis, colour) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"))):
         a.plot(t, dB[:, i], color=colour, label=f"{axis}")
         b.plot(t, 1000 * dG[:, i], color=colour, label=f"{axis}")
@@ -59,8 +62,21 @@ def plot(t, X, path: Path, metrics: dict) -> Path:
 
 
 def main(argv=None) -> int:
-    return experiment_main(__doc__, NAME, run_experiment, ("torso_travel_m", "torso_path_length_m", "gripper_max_deviation_m",
-                                                                  "gripper_rms_deviation_m", "fell", "qp_failures", "fallback_ticks"), argv)
+    return experiment_main(
+        __doc__,
+        NAME,
+        run_experiment,
+        (
+            "torso_travel_m",
+            "torso_path_length_m",
+            "gripper_max_deviation_m",
+            "gripper_rms_deviation_m",
+            "fell",
+            "qp_failures",
+            "fallback_ticks",
+        ),
+        argv,
+    )
 
 
 if __name__ == "__main__":

@@ -25,12 +25,30 @@ NAME = "payload_human"
 MASSES = (3.3, 5.0)
 PAPER = {"box_mass_kg": 3.3, "box_dropped": False}
 SHORT_DURATION = 9.0
-KEYS = ("box_dropped", "box_separation_max_m", "grip_force_max_N", "human_path_tracking_error_m", "human_lead_max_m",
-        "human_cross_track_max_m", "human_path_final_error_m", "distance_travelled_m", "walking_time_s",
-        "human_force_max_N", "fell", "qp_failures", "fallback_ticks")
+KEYS = (
+    "box_dropped",
+    "box_separation_max_m",
+    "grip_force_max_N",
+    "human_path_tracking_error_m",
+    "human_lead_max_m",
+    "human_cross_track_max_m",
+    "human_path_final_error_m",
+    "distance_travelled_m",
+    "walking_time_s",
+    "human_force_max_N",
+    "fell",
+    "qp_failures",
+    "fallback_ticks",
+)
 
 
-def run_mass(mass: float, out: Path | None, scenario_path: str | None, duration: float | None, replay: str | None):
+def run_mass(
+    mass: float,
+    out: Path | None,
+    scenario_path: str | None,
+    duration: float | None,
+    replay: str | None,
+):
     scenario = load_scenario(scenario_path or NAME)
     box = next(o for o in scenario.scene_objects if o.name == scenario.human.object)
     box.mass_kg = mass
@@ -42,8 +60,13 @@ def run_experiment(out: Path, short: bool = False, scenario_path: str | None = N
     masses = MASSES[:1] if short else MASSES
     metrics, runs = {}, {}
     for i, mass in enumerate(masses):
-        scenario, result = run_mass(mass, out, scenario_path, SHORT_DURATION if short else None,
-                                    "replay.html" if i == 0 else None)
+        scenario, result = run_mass(
+            mass,
+            out,
+            scenario_path,
+            SHORT_DURATION if short else None,
+            "replay.html" if i == 0 else None,
+        )
         runs[mass] = (scenario, result)
         suffix = "" if i == 0 else f"_{mass:g}kg"
         metrics.update({f"{k}{suffix}": result.metrics[k] for k in KEYS if k in result.metrics})
@@ -58,10 +81,19 @@ def _series(result):
     logs = result.built.logs
     get = lambda n: logs[n].FindLog(ctx)  # noqa: E731
     t = get("human").sample_times()
-    hand, est, walk = get("human").data(), get("estimated_contact_forces").data(), get("force_walking_status").data()
-    cmd, box = get("base_velocity_command").data(), get(f"object_poses_{result.built.manipulation.human_object}").data()
+    hand, est, walk = (
+        get("human").data(),
+        get("estimated_contact_forces").data(),
+        get("force_walking_status").data(),
+    )
+    cmd, box = (
+        get("base_velocity_command").data(),
+        get(f"object_poses_{result.built.manipulation.human_object}").data(),
+    )
     X = result.built.judged_state_log.FindLog(ctx).data()
-    n = min(len(t), hand.shape[1], est.shape[1], walk.shape[1], cmd.shape[1], box.shape[1], X.shape[1])
+    n = min(
+        len(t), hand.shape[1], est.shape[1], walk.shape[1], cmd.shape[1], box.shape[1], X.shape[1]
+    )
     return t[:n], hand[:, :n], est[:, :n], walk[:, :n], cmd[:, :n], box[:, :n], X[:, :n]
 
 
@@ -73,7 +105,9 @@ def _held_point(box: np.ndarray, p_BQ) -> np.ndarray:
     out = np.zeros((3, box.shape[1]))
     for k in range(box.shape[1]):
         q = box[3:7, k] / np.linalg.norm(box[3:7, k])
-        out[:, k] = RigidTransform(RotationMatrix(Quaternion(q)), box[0:3, k]).multiply(np.asarray(p_BQ, float))
+        out[:, k] = RigidTransform(RotationMatrix(Quaternion(q)), box[0:3, k]).multiply(
+            np.asarray(p_BQ, float)
+        )
     return out
 
 
@@ -95,7 +129,14 @@ def plot(runs, path: Path) -> Path:
         t, hand, est, walk, cmd, box, X = _series(result)
         c = colours.get(mass, "tab:green")
         label = f"{mass:g} kg"
-        top.plot(hand[0], hand[1], color="k", lw=2.5, alpha=0.25, label="human's path" if mass == 3.3 else None)
+        top.plot(
+            hand[0],
+            hand[1],
+            color="k",
+            lw=2.5,
+            alpha=0.25,
+            label="human's path" if mass == 3.3 else None,
+        )
         held = _held_point(box, scenario.human.grip_point)
         top.plot(held[0], held[1], color=c, lw=1.5, label=f"box where the human holds it, {label}")
         top.plot(X[4], X[5], color=c, ls="--", lw=1, label=f"base, {label}")
@@ -124,7 +165,9 @@ def plot(runs, path: Path) -> Path:
 
 
 def main(argv=None) -> int:
-    return experiment_main(__doc__, NAME, run_experiment, [k + s for s in ("", "_5kg") for k in KEYS], argv)
+    return experiment_main(
+        __doc__, NAME, run_experiment, [k + s for s in ("", "_5kg") for k in KEYS], argv
+    )
 
 
 if __name__ == "__main__":

@@ -53,11 +53,20 @@ def trial(direction: str, phase: float, impulse: float, duration: float, settle:
     start = time.perf_counter()
     m = run(scenario, RunOptions()).metrics
     survived = (not m["fell"]) and m["fallback_ticks"] == 0 and m["nan_count"] == 0
-    return {"direction": direction, "phase": phase, "impulse_Ns": impulse, "force_N": float(np.linalg.norm(force)),
-            "t_push": t_push, "survived": bool(survived), "fell": bool(m["fell"]),
-            "fallback_ticks": m["fallback_ticks"], "max_roll_rad": m["max_roll_rad"],
-            "max_pitch_rad": m["max_pitch_rad"], "early_touchdowns": m["early_touchdowns"],
-            "wall_s": time.perf_counter() - start}
+    return {
+        "direction": direction,
+        "phase": phase,
+        "impulse_Ns": impulse,
+        "force_N": float(np.linalg.norm(force)),
+        "t_push": t_push,
+        "survived": bool(survived),
+        "fell": bool(m["fell"]),
+        "fallback_ticks": m["fallback_ticks"],
+        "max_roll_rad": m["max_roll_rad"],
+        "max_pitch_rad": m["max_pitch_rad"],
+        "early_touchdowns": m["early_touchdowns"],
+        "wall_s": time.perf_counter() - start,
+    }
 
 
 def margin(direction: str, phase: float, args, log) -> dict:
@@ -88,13 +97,20 @@ def margin(direction: str, phase: float, args, log) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--directions", nargs="+", default=list(DIRECTIONS), choices=list(DIRECTIONS))
-    p.add_argument("--phases", nargs="+", type=float, default=[0.0, 0.25, 0.5, 0.75],
-                   help="gait phases of the push start, in [0, 1) of the trot cycle")
+    p.add_argument(
+        "--phases",
+        nargs="+",
+        type=float,
+        default=[0.0, 0.25, 0.5, 0.75],
+        help="gait phases of the push start, in [0, 1) of the trot cycle",
+    )
     p.add_argument("--duration", type=float, default=0.1, help="push duration [s]")
     p.add_argument("--settle", type=float, default=2.5, help="simulated time after the push [s]")
     p.add_argument("--start-impulse", type=float, default=20.0, help="first impulse tried [N s]")
     p.add_argument("--max-impulse", type=float, default=160.0, help="largest impulse tried [N s]")
-    p.add_argument("--tol", type=float, default=2.0, help="bisection stops at this bracket width [N s]")
+    p.add_argument(
+        "--tol", type=float, default=2.0, help="bisection stops at this bracket width [N s]"
+    )
     p.add_argument("--json", default="out/push_margins.json", help="where to write the results")
     args = p.parse_args(argv)
     if not all(0.0 <= ph < 1.0 for ph in args.phases) or args.duration <= 0 or args.tol <= 0:
@@ -103,12 +119,16 @@ def main(argv=None) -> int:
 
     def log(r):
         trials.append(r)
-        print(f"  {r['direction']:8s} phase {r['phase']:.2f}  {r['impulse_Ns']:7.2f} N s "
-              f"({r['force_N']:6.1f} N)  {'survived' if r['survived'] else 'FELL'}  [{r['wall_s']:.0f} s]",
-              flush=True)
+        print(
+            f"  {r['direction']:8s} phase {r['phase']:.2f}  {r['impulse_Ns']:7.2f} N s "
+            f"({r['force_N']:6.1f} N)  {'survived' if r['survived'] else 'FELL'}  [{r['wall_s']:.0f} s]",
+            flush=True,
+        )
 
     results = [margin(d, ph, args, log) for d in args.directions for ph in args.phases]
-    print(f"\nlargest impulse survived (push of {args.duration} s on the base, trot in place), N s:")
+    print(
+        f"\nlargest impulse survived (push of {args.duration} s on the base, trot in place), N s:"
+    )
     print("direction  " + "".join(f"  phase {ph:<5.2f}" for ph in args.phases))
     for d in args.directions:
         row = [r for r in results if r["direction"] == d]
@@ -120,8 +140,19 @@ def main(argv=None) -> int:
     print("(survived-fell bracket; 'none': survived up to --max-impulse)")
     out = Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"push_duration_s": args.duration, "settle_s": args.settle, "tolerance_Ns": args.tol,
-                               "margins": results, "trials": trials}, indent=2) + "\n")
+    out.write_text(
+        json.dumps(
+            {
+                "push_duration_s": args.duration,
+                "settle_s": args.settle,
+                "tolerance_Ns": args.tol,
+                "margins": results,
+                "trials": trials,
+            },
+            indent=2,
+        )
+        + "\n"
+    )
     print(f"wrote {out}")
     return 0
 

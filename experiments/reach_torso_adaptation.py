@@ -45,8 +45,11 @@ def hold_windows(waypoints) -> list[tuple[float, float]]:
     """(t0, t1) of each hold: consecutive waypoints with the same pose, from `SETTLE_S` after the
     first (at most half the hold) to the second."""
     wps = sorted(waypoints, key=lambda w: w.t)
-    return [(a.t + min(SETTLE_S, (b.t - a.t) / 2), b.t) for a, b in zip(wps, wps[1:])
-            if a.xyz == b.xyz and a.rpy_deg == b.rpy_deg and b.t > a.t]
+    return [
+        (a.t + min(SETTLE_S, (b.t - a.t) / 2), b.t)
+        for a, b in zip(wps, wps[1:])
+        if a.xyz == b.xyz and a.rpy_deg == b.rpy_deg and b.t > a.t
+    ]
 
 
 RUNS = ("with_adaptation", "without_adaptation", "table_i")  # (module docstring)
@@ -61,7 +64,12 @@ def variant(scenario, run: str):
     return scenario
 
 
-def reach_run(run: str, scenario_path: str | None = None, out: Path | None = None, duration: float | None = None):
+def reach_run(
+    run: str,
+    scenario_path: str | None = None,
+    out: Path | None = None,
+    duration: float | None = None,
+):
     """(times, distance to the target (T,), torso roll-pitch (T, 2), hold windows, metrics) of `run`."""
     scenario = variant(load_scenario(scenario_path or NAME), run)
     replay = f"replay_{run}.html"
@@ -72,15 +80,26 @@ def reach_run(run: str, scenario_path: str | None = None, out: Path | None = Non
     ref = result.built.logs["gripper_ref"].FindLog(ctx).data()
     n = min(X.shape[1], ref.shape[1])
     d = np.linalg.norm(gripper_positions(X[:, :n]) - ref[:3, :n].T, axis=1)
-    rp = np.array([[RollPitchYaw(Quaternion(X[0:4, k] / np.linalg.norm(X[0:4, k]))).roll_angle(),
-                    RollPitchYaw(Quaternion(X[0:4, k] / np.linalg.norm(X[0:4, k]))).pitch_angle()] for k in range(n)])
-    windows = [w for w in hold_windows(scenario.references.gripper_waypoints) if w[1] <= t[n - 1] + 1e-9]
+    rp = np.array(
+        [
+            [
+                RollPitchYaw(Quaternion(X[0:4, k] / np.linalg.norm(X[0:4, k]))).roll_angle(),
+                RollPitchYaw(Quaternion(X[0:4, k] / np.linalg.norm(X[0:4, k]))).pitch_angle(),
+            ]
+            for k in range(n)
+        ]
+    )
+    windows = [
+        w for w in hold_windows(scenario.references.gripper_waypoints) if w[1] <= t[n - 1] + 1e-9
+    ]
     return t[:n], d, rp, windows, result.metrics
 
 
 def _gain(per: dict, worse: str, better: str) -> tuple[list, float]:
     """Per target and mean: how much closer `better` gets than `worse`."""
-    return [w - b for w, b in zip(per[worse], per[better])], float(np.mean(per[worse]) - np.mean(per[better]))
+    return [w - b for w, b in zip(per[worse], per[better])], float(
+        np.mean(per[worse]) - np.mean(per[better])
+    )
 
 
 def run_experiment(out: Path, short: bool = False, scenario_path: str | None = None) -> dict:
@@ -88,28 +107,42 @@ def run_experiment(out: Path, short: bool = False, scenario_path: str | None = N
     windows = hold_windows(scenario.references.gripper_waypoints)
     duration = windows[0][1] if short else None
     runs = {r: reach_run(r, scenario_path, out, duration) for r in (RUNS[:2] if short else RUNS)}
-    per = {k: [float(np.mean(r[1][(r[0] >= lo) & (r[0] <= hi)])) for lo, hi in r[3]] for k, r in runs.items()}
+    per = {
+        k: [float(np.mean(r[1][(r[0] >= lo) & (r[0] <= hi)])) for lo, hi in r[3]]
+        for k, r in runs.items()
+    }
     metrics = {f"distance_{k}_m": v for k, v in per.items()}
-    metrics["reach_gain_per_target_m"], metrics["reach_gain_m"] = _gain(per, "without_adaptation", "with_adaptation")
+    metrics["reach_gain_per_target_m"], metrics["reach_gain_m"] = _gain(
+        per, "without_adaptation", "with_adaptation"
+    )
     if "table_i" in per:
-        metrics["torso_weight_gain_per_target_m"], metrics["torso_weight_gain_m"] = _gain(per, "table_i",
-                                                                                          "without_adaptation")
+        metrics["torso_weight_gain_per_target_m"], metrics["torso_weight_gain_m"] = _gain(
+            per, "table_i", "without_adaptation"
+        )
         metrics["reach_gain_total_m"] = metrics["reach_gain_m"] + metrics["torso_weight_gain_m"]
     results = [r[4] for r in runs.values()]
-    metrics.update(fell=any(m["fell"] for m in results),
-                   qp_failures=sum(int(m.get("qp_failures", 0)) for m in results),
-                   fallback_ticks=sum(int(m.get("fallback_ticks", 0)) for m in results),
-                   clamp_ticks=sum(int(m.get("clamp_ticks", 0)) for m in results))
+    metrics.update(
+        fell=any(m["fell"] for m in results),
+        qp_failures=sum(int(m.get("qp_failures", 0)) for m in results),
+        fallback_ticks=sum(int(m.get("fallback_ticks", 0)) for m in results),
+        clamp_ticks=sum(int(m.get("clamp_ticks", 0)) for m in results),
+    )
     plot(runs, out / f"{NAME}.png", metrics)
     write_metrics(out, metrics, PAPER)
     return {**metrics, **{f"paper_{k}": v for k, v in PAPER.items()}}
 
 
 def plot(runs, path: Path, metrics: dict) -> Path:
-    fig, (a, b) = figure(2, f"Reaching ground targets: the torso orientation adaptation task gains "
-                            f"{100 * metrics['reach_gain_m']:.0f} cm of reach (paper: 15 cm)")
-    labels = {"with_adaptation": "with adaptation", "without_adaptation": "without (soft torso orientation)",
-              "table_i": "without, Table I torso orientation"}
+    fig, (a, b) = figure(
+        2,
+        f"Reaching ground targets: the torso orientation adaptation task gains "
+        f"{100 * metrics['reach_gain_m']:.0f} cm of reach (paper: 15 cm)",
+    )
+    labels = {
+        "with_adaptation": "with adaptation",
+        "without_adaptation": "without (soft torso orientation)",
+        "table_i": "without, Table I torso orientation",
+    }
     for run, style in zip(RUNS, ("-", "--", ":")):
         if run not in runs:
             continue
@@ -129,9 +162,22 @@ def plot(runs, path: Path, metrics: dict) -> Path:
 
 
 def main(argv=None) -> int:
-    return experiment_main(__doc__, NAME, run_experiment, (
-        "reach_gain_m", "reach_gain_per_target_m", "torso_weight_gain_m", "reach_gain_total_m",
-        "distance_with_adaptation_m", "distance_without_adaptation_m", "distance_table_i_m", "fell"), argv)
+    return experiment_main(
+        __doc__,
+        NAME,
+        run_experiment,
+        (
+            "reach_gain_m",
+            "reach_gain_per_target_m",
+            "torso_weight_gain_m",
+            "reach_gain_total_m",
+            "distance_with_adaptation_m",
+            "distance_without_adaptation_m",
+            "distance_table_i_m",
+            "fell",
+        ),
+        argv,
+    )
 
 
 if __name__ == "__main__":

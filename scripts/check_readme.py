@@ -43,10 +43,27 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = Path("out/readme")
-ANNOTATION = re.compile(r"<!-- check (?P<source>[\w:./-]+): (?P<expr>.+?) = (?P<value>\[[^\]]*\]|-?[\d.]+)"
-                        r" ?(?P<unit>[^\s±]*) ± (?P<tol>[\d.]+)(?P<slow> slow)? -->")
-UNITS = {"": 1.0, "m": 1.0, "mm": 1e-3, "cm": 1e-2, "%": 1e-2, "kg": 1.0, "rad": 1.0, "°": 1.0, "m/s": 1.0,
-         "rad/s": 1.0, "N": 1.0, "N·s": 1.0, "ms": 1e-3, "s": 1.0, "min": 60.0}
+ANNOTATION = re.compile(
+    r"<!-- check (?P<source>[\w:./-]+): (?P<expr>.+?) = (?P<value>\[[^\]]*\]|-?[\d.]+)"
+    r" ?(?P<unit>[^\s±]*) ± (?P<tol>[\d.]+)(?P<slow> slow)? -->"
+)
+UNITS = {
+    "": 1.0,
+    "m": 1.0,
+    "mm": 1e-3,
+    "cm": 1e-2,
+    "%": 1e-2,
+    "kg": 1.0,
+    "rad": 1.0,
+    "°": 1.0,
+    "m/s": 1.0,
+    "rad/s": 1.0,
+    "N": 1.0,
+    "N·s": 1.0,
+    "ms": 1e-3,
+    "s": 1.0,
+    "min": 60.0,
+}
 PYTHON = sys.executable
 
 
@@ -68,7 +85,9 @@ class Check:
 
     @property
     def decimals(self) -> list[int]:
-        return [len(x.split(".")[1]) if "." in x else 0 for x in re.findall(r"-?[\d.]+", self.value)]
+        return [
+            len(x.split(".")[1]) if "." in x else 0 for x in re.findall(r"-?[\d.]+", self.value)
+        ]
 
 
 def parse(text: str) -> list[Check]:
@@ -81,12 +100,25 @@ def parse(text: str) -> list[Check]:
         if a is None:
             raise ValueError(f"README line {line}: cannot parse {m.group(0)!r}")
         if a["unit"] not in UNITS:
-            raise ValueError(f"README line {line}: unknown unit {a['unit']!r} (known: {', '.join(UNITS)})")
-        c = Check(line, a["source"], a["expr"], a["value"], a["unit"], float(a["tol"]), a["tol"], bool(a["slow"]),
-                  (m.start(), m.end()))
+            raise ValueError(
+                f"README line {line}: unknown unit {a['unit']!r} (known: {', '.join(UNITS)})"
+            )
+        c = Check(
+            line,
+            a["source"],
+            a["expr"],
+            a["value"],
+            a["unit"],
+            float(a["tol"]),
+            a["tol"],
+            bool(a["slow"]),
+            (m.start(), m.end()),
+        )
         before = text[text.rfind("\n", 0, m.start()) + 1 : m.start()]
         if not all(_shown(x, before) for x in re.findall(r"-?[\d.]+", c.value)):
-            raise ValueError(f"README line {line}: the figure {c.value} does not stand before its annotation")
+            raise ValueError(
+                f"README line {line}: the figure {c.value} does not stand before its annotation"
+            )
         out.append(c)
     return out
 
@@ -95,7 +127,9 @@ def _shown(number: str, before: str) -> bool:
     """`number` among the last figures printed before an annotation (a minus may be a − sign)."""
     tail = before[-120:].replace("−", "-")
     return re.search(r"(?<![\d.])" + re.escape(number) + r"(?![\d])", tail) is not None or (
-        number.startswith("-") and re.search(r"(?<![\d.])" + re.escape(number[1:]) + r"(?![\d])", tail) is not None)
+        number.startswith("-")
+        and re.search(r"(?<![\d.])" + re.escape(number[1:]) + r"(?![\d])", tail) is not None
+    )
 
 
 def command(source: str) -> tuple[list[str] | None, Path]:
@@ -107,16 +141,28 @@ def command(source: str) -> tuple[list[str] | None, Path]:
     if kind in ("exp", "exp-short"):
         short = kind == "exp-short"
         out = OUT / kind / rest
-        return [PYTHON, "-m", f"experiments.{rest}", "--out", str(out)] + (["--short"] if short else []), \
-            out / "metrics.json"
+        return [PYTHON, "-m", f"experiments.{rest}", "--out", str(out)] + (
+            ["--short"] if short else []
+        ), out / "metrics.json"
     if kind == "push":
         direction, phase = rest.split(":")
         path = OUT / "push" / f"{direction}-{phase}.json"
-        return [PYTHON, "-m", "experiments.push_margins", "--directions", direction, "--phases", phase,
-                "--json", str(path)], path
+        return [
+            PYTHON,
+            "-m",
+            "experiments.push_margins",
+            "--directions",
+            direction,
+            "--phases",
+            phase,
+            "--json",
+            str(path),
+        ], path
     if kind == "file":
         return None, ROOT / rest
-    raise ValueError(f"unknown source kind {kind!r} in {source!r} (run, exp, exp-short, push, file)")
+    raise ValueError(
+        f"unknown source kind {kind!r} in {source!r} (run, exp, exp-short, push, file)"
+    )
 
 
 def helpers(metrics: dict) -> dict:
@@ -128,7 +174,11 @@ def helpers(metrics: dict) -> dict:
 
     def margin(direction: str, phase: float) -> list:
         """[largest survived, smallest fallen] impulse of a push-margin cell."""
-        r = next(r for r in metrics["margins"] if r["direction"] == direction and abs(r["phase"] - phase) < 1e-9)
+        r = next(
+            r
+            for r in metrics["margins"]
+            if r["direction"] == direction and abs(r["phase"] - phase) < 1e-9
+        )
         return [r["survived_Ns"], r["fell_Ns"]]
 
     def events(key: str) -> list:
@@ -144,21 +194,42 @@ def helpers(metrics: dict) -> dict:
 
         return [t for t in metrics["trials"] if not Trial(**t["trial"]).nominal(Envelope())]
 
-    return {"seg": seg, "margin": margin, "events": events, "trial": trial, "outside": outside, "math": math}
+    return {
+        "seg": seg,
+        "margin": margin,
+        "events": events,
+        "trial": trial,
+        "outside": outside,
+        "math": math,
+    }
 
 
 def evaluate(check: Check, metrics: dict) -> list[float]:
     """The measured value(s) of a check, in the README's unit."""
-    names = {**metrics, **helpers(metrics), "__builtins__": {
-        "max": max, "min": min, "abs": abs, "len": len, "sum": sum, "round": round}}
-    v = eval(check.expr, names)  # (the README is the repository's own text; globals: comprehensions see them)
+    names = {
+        **metrics,
+        **helpers(metrics),
+        "__builtins__": {
+            "max": max,
+            "min": min,
+            "abs": abs,
+            "len": len,
+            "sum": sum,
+            "round": round,
+        },
+    }
+    v = eval(
+        check.expr, names
+    )  # (the README is the repository's own text; globals: comprehensions see them)
     values = v if isinstance(v, (list, tuple)) else [v]
     return [float(x) / UNITS[check.unit] for x in values]
 
 
 def matches(check: Check, measured: list[float]) -> bool:
     return len(measured) == len(check.numbers) and all(
-        math.isfinite(m) and abs(m - v) <= check.tol + 1e-12 for m, v in zip(measured, check.numbers))
+        math.isfinite(m) and abs(m - v) <= check.tol + 1e-12
+        for m, v in zip(measured, check.numbers)
+    )
 
 
 def formatted(check: Check, measured: list[float]) -> str:
@@ -173,33 +244,53 @@ def run_sources(checks: list[Check], reuse: bool) -> dict[str, dict | str]:
         argv, path = command(source)
         if argv is not None and not (reuse and path.is_file()):
             print(f"$ {shlex.join(argv)}", flush=True)
-            done = subprocess.run(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            done = subprocess.run(
+                argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+            )
             if done.returncode:
                 results[source] = f"exit {done.returncode}: {done.stderr.strip().splitlines()[-1:]}"
                 continue
         full = path if path.is_absolute() else ROOT / path
-        results[source] = json.loads(full.read_text()) if full.is_file() else f"no metrics file {path}"
+        results[source] = (
+            json.loads(full.read_text()) if full.is_file() else f"no metrics file {path}"
+        )
     return results
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--readme", default=str(ROOT / "README.md"))
-    p.add_argument("--slow", action="store_true", help="also the slow figures (the full push-margin grid)")
-    p.add_argument("--only", nargs="+", metavar="SOURCE", help="only these sources (e.g. run:trot exp:door)")
+    p.add_argument(
+        "--slow", action="store_true", help="also the slow figures (the full push-margin grid)"
+    )
+    p.add_argument(
+        "--only", nargs="+", metavar="SOURCE", help="only these sources (e.g. run:trot exp:door)"
+    )
     p.add_argument("--reuse", action="store_true", help="take metrics files already in out/readme/")
-    p.add_argument("--list", action="store_true", help="list the annotations and their commands; run nothing")
+    p.add_argument(
+        "--list", action="store_true", help="list the annotations and their commands; run nothing"
+    )
     group = p.add_mutually_exclusive_group()
-    group.add_argument("--print", action="store_true", help="print the measured values in the README's units")
-    group.add_argument("--update", action="store_true", help="write the measured values into the README")
+    group.add_argument(
+        "--print", action="store_true", help="print the measured values in the README's units"
+    )
+    group.add_argument(
+        "--update", action="store_true", help="write the measured values into the README"
+    )
     args = p.parse_args(argv)
     readme = Path(args.readme)
     text = readme.read_text()
-    checks = [c for c in parse(text) if (args.slow or not c.slow) and (not args.only or c.source in args.only)]
+    checks = [
+        c
+        for c in parse(text)
+        if (args.slow or not c.slow) and (not args.only or c.source in args.only)
+    ]
     if args.list:
         for c in checks:
             argv_, path = command(c.source)
-            print(f"line {c.line:4d}  {c.expr} = {c.value} {c.unit}  <- {shlex.join(argv_) if argv_ else path}")
+            print(
+                f"line {c.line:4d}  {c.expr} = {c.value} {c.unit}  <- {shlex.join(argv_) if argv_ else path}"
+            )
         return 0
     results = run_sources(checks, args.reuse)
     rows, bad, updates = [], 0, []
@@ -212,17 +303,33 @@ def main(argv=None) -> int:
         ok = measured is not None and matches(c, measured)
         bad += not ok
         shown = formatted(c, measured) if measured is not None else str(r)
-        rows.append((c.line, c.source, c.expr, f"{c.value} {c.unit}".strip(), f"{shown} {c.unit}".strip(),
-                     f"± {c.tol_text}", "ok" if ok else "MISMATCH"))
+        rows.append(
+            (
+                c.line,
+                c.source,
+                c.expr,
+                f"{c.value} {c.unit}".strip(),
+                f"{shown} {c.unit}".strip(),
+                f"± {c.tol_text}",
+                "ok" if ok else "MISMATCH",
+            )
+        )
         if measured is not None and shown != c.value:
             updates.append((c, shown))
-    widths = [max(len(str(row[i])) for row in rows + [("line", "source", "figure", "README", "measured", "tol", "")])
-              for i in range(7)]
+    widths = [
+        max(
+            len(str(row[i]))
+            for row in rows + [("line", "source", "figure", "README", "measured", "tol", "")]
+        )
+        for i in range(7)
+    ]
     for row in [("line", "source", "figure", "README", "measured", "tol", "")] + rows:
         print("  ".join(str(x).ljust(w) for x, w in zip(row, widths)))
     skipped = len(parse(text)) - len(checks)
-    print(f"{len(checks) - bad} of {len(checks)} figures reproduced" + (f" ({skipped} not checked: slow or --only)"
-                                                                        if skipped else ""))
+    print(
+        f"{len(checks) - bad} of {len(checks)} figures reproduced"
+        + (f" ({skipped} not checked: slow or --only)" if skipped else "")
+    )
     if args.print:
         for c, shown in updates:
             print(f"line {c.line}: {c.expr}: {c.value} -> {shown} {c.unit}")
@@ -242,11 +349,13 @@ def update(text: str, updates: list) -> str:
         line_start = text.rfind("\n", 0, start) + 1
         before = text[line_start:start]
         limit = len(before)
-        for old, fresh in reversed(list(zip(re.findall(r"-?[\d.]+", c.value), re.findall(r"-?[\d.]+", new)))):
+        for old, fresh in reversed(
+            list(zip(re.findall(r"-?[\d.]+", c.value), re.findall(r"-?[\d.]+", new)))
+        ):
             old, fresh = old.lstrip("-"), fresh.lstrip("-")
             k = before.rfind(old, 0, limit)
             if k >= 0:
-                before, limit = before[:k] + fresh + before[k + len(old):], k
+                before, limit = before[:k] + fresh + before[k + len(old) :], k
         text = text[:line_start] + before + note + text[end:]
     return text
 

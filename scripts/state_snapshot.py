@@ -40,8 +40,12 @@ def _record_one(name: str, out: str, duration: float | None) -> str:
         arrays[key] = log.data()
     path = Path(out)
     np.savez_compressed(path / f"{name}.npz", **arrays)
-    metrics = {k: v for k, v in result.metrics.items() if k not in ("wall_time_s", "real_time_factor")}
-    (path / f"{name}.json").write_text(json.dumps(metrics, indent=1, sort_keys=True, default=str) + "\n")
+    metrics = {
+        k: v for k, v in result.metrics.items() if k not in ("wall_time_s", "real_time_factor")
+    }
+    (path / f"{name}.json").write_text(
+        json.dumps(metrics, indent=1, sort_keys=True, default=str) + "\n"
+    )
     return name
 
 
@@ -52,7 +56,9 @@ def record(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        for name in pool.map(_record_one, names, [str(out)] * len(names), [args.duration] * len(names)):
+        for name in pool.map(
+            _record_one, names, [str(out)] * len(names), [args.duration] * len(names)
+        ):
             print(f"recorded {name}", flush=True)
     return 0
 
@@ -89,12 +95,22 @@ def compare(args) -> int:
             d = float(np.nanmax(np.abs(za[key] - zb[key])))
             worst = max(worst, d)
             parts.append(f"{key}: max |Δ| {d:.3g}")
-        ma = json.loads((a / f"{fa.stem}.json").read_text()) if (a / f"{fa.stem}.json").exists() else {}
-        mb = json.loads((b / f"{fa.stem}.json").read_text()) if (b / f"{fa.stem}.json").exists() else {}
+        ma = (
+            json.loads((a / f"{fa.stem}.json").read_text())
+            if (a / f"{fa.stem}.json").exists()
+            else {}
+        )
+        mb = (
+            json.loads((b / f"{fa.stem}.json").read_text())
+            if (b / f"{fa.stem}.json").exists()
+            else {}
+        )
         changed = {k: _metric_diff(ma.get(k), mb.get(k), args.tol) for k in set(ma) & set(mb)}
         changed = {k: v for k, v in changed.items() if v}
         only = sorted(set(ma) ^ set(mb))
-        verdict = "bit-identical" if not parts else ("within tol" if worst <= args.tol else "DIFFERS")
+        verdict = (
+            "bit-identical" if not parts else ("within tol" if worst <= args.tol else "DIFFERS")
+        )
         bad += verdict == "DIFFERS"
         print(f"{fa.stem:24s} {verdict:13s} {'; '.join(parts)}")
         for k, v in sorted(changed.items()):

@@ -13,7 +13,9 @@ settings.load_profile("alma")
 
 
 def pytest_addoption(parser):
-    parser.addoption("--run-slow", action="store_true", help="also run the full-form experiment runs")
+    parser.addoption(
+        "--run-slow", action="store_true", help="also run the full-form experiment runs"
+    )
 
 
 def pytest_collection_modifyitems(config, items):

@@ -60,7 +60,9 @@ def check_run(result, v_tol=0.05, max_tilt=0.1, early_touchdowns=0, cop_outside=
 
 def contacts(result):
     """(4, T) planned stance flags LF, RF, LH, RH (the planner's `contact_state` log)."""
-    return result.built.logs["contact_state"].FindLog(result.simulator.get_context()).data()[:4] > 0.5
+    return (
+        result.built.logs["contact_state"].FindLog(result.simulator.get_context()).data()[:4] > 0.5
+    )
 
 
 def segment(m, t0):

@@ -51,8 +51,10 @@ def test_bad_scenario_values_give_one_line_errors_naming_the_field(spec, value):
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.just(1e300)), max_size=6),
-       st.floats(0.0, 0.9))
+@given(
+    st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.just(1e300)), max_size=6),
+    st.floats(0.0, 0.9),
+)
 def test_gamepad_axes_of_any_value_give_bounded_finite_commands(axes, deadband):
     limits = GamepadLimits(deadband=deadband)
     cmd = gamepad_to_command(axes, limits)
@@ -71,9 +73,13 @@ def wbc_system(robot):
     return system, x
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(st.sampled_from(sorted(PORT_SIZES)), st.sampled_from([np.nan, np.inf, -np.inf]), st.data())
-def test_non_finite_references_on_any_port_fall_back_safely_and_recover(wbc_system, port, bad, data):
+def test_non_finite_references_on_any_port_fall_back_safely_and_recover(
+    wbc_system, port, bad, data
+):
     from pydrake.systems.analysis import Simulator
 
     system, x = wbc_system
@@ -86,7 +92,10 @@ def test_non_finite_references_on_any_port_fall_back_safely_and_recover(wbc_syst
     v[data.draw(st.integers(0, v.size - 1))] = bad
     system.GetInputPort(port).FixValue(context, v)
     sim.AdvanceTo(context.get_time() + 0.01)
-    tau, status = system.GetOutputPort("actuation").Eval(context), system.GetOutputPort("status").Eval(context)
+    tau, status = (
+        system.GetOutputPort("actuation").Eval(context),
+        system.GetOutputPort("status").Eval(context),
+    )
     assert np.all(np.isfinite(tau)) and status[0] == STATUS_FALLBACK and status[3] >= 1
     from alma.control.wbc_status import DIAGNOSTICS, reason_text
 
@@ -95,7 +104,10 @@ def test_non_finite_references_on_any_port_fall_back_safely_and_recover(wbc_syst
     assert why == f"non-finite input on port {port!r}"
     system.GetInputPort(port).FixValue(context, good)  # the input heals: so does the controller
     sim.AdvanceTo(context.get_time() + 0.01)
-    tau, status = system.GetOutputPort("actuation").Eval(context), system.GetOutputPort("status").Eval(context)
+    tau, status = (
+        system.GetOutputPort("actuation").Eval(context),
+        system.GetOutputPort("status").Eval(context),
+    )
     assert np.all(np.isfinite(tau)) and status[0] == STATUS_OK
 
 
@@ -109,7 +121,9 @@ def test_non_finite_and_out_of_range_base_commands_are_rejected_and_counted():
     _, _, model = load_robot_model()
     planner = LocomotionPlanner(Locomotion(gait="trot"))
     context = planner.CreateDefaultContext()
-    planner.GetInputPort("estimated_state").FixValue(context, np.concatenate([model.q_nominal, np.zeros(model.nv)]))
+    planner.GetInputPort("estimated_state").FixValue(
+        context, np.concatenate([model.q_nominal, np.zeros(model.nv)])
+    )
     planner.GetInputPort("base_velocity_command").FixValue(context, [np.nan, 0.1, 0.0])
     planner.GetInputPort("gait_command").FixValue(context, [np.inf])
     sim = Simulator(planner, context)

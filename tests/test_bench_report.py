@@ -13,8 +13,19 @@ from alma.cli import main
 def test_bench_all_writes_json_markdown_and_the_readme_block(tmp_path, capsys):
     readme = tmp_path / "README.md"
     readme.write_text(f"# x\n\n## Performance\n\n{BEGIN}\nold\n{END}\n\n## Next\n")
-    rc = main(["bench", "all", "--quick", "--json", str(tmp_path / "b.json"), "--markdown", str(tmp_path / "b.md"),
-               "--readme", str(readme)])
+    rc = main(
+        [
+            "bench",
+            "all",
+            "--quick",
+            "--json",
+            str(tmp_path / "b.json"),
+            "--markdown",
+            str(tmp_path / "b.md"),
+            "--readme",
+            str(readme),
+        ]
+    )
     assert rc == 0
     data = json.loads((tmp_path / "b.json").read_text())
     assert data["wbc"]["tick_median_us"] > 0 and data["planner"]["replan_median_ms"] > 0

@@ -8,7 +8,9 @@ import sys
 
 
 def alma(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "alma", *args], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "alma", *args], capture_output=True, text=True, timeout=timeout
+    )
 
 
 def test_help_lists_the_commands():

@@ -17,7 +17,11 @@ import pytest
 def outputs_written(out, name, replays=("replay.html",)):
     metrics = json.loads((out / "metrics.json").read_text())
     png = out / f"{name}.png"
-    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    assert (
+        png.is_file()
+        and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        and png.stat().st_size > 20_000
+    )
     for replay in replays:
         html = (out / replay).read_text()
         assert "<html" in html.lower() and len(html) > 100_000
@@ -38,7 +42,9 @@ def test_fixed_gripper_trot_short(tmp_path):
     assert m["torso_travel_m"] >= 0.55
     assert m["gripper_max_deviation_m"] <= 0.0045  # paper: 0.02; measured 1.6 mm
     written = outputs_written(tmp_path, "fixed_gripper_trot")
-    assert written["paper_torso_travel_m"] == 0.55 and written["torso_travel_m"] == m["torso_travel_m"]
+    assert (
+        written["paper_torso_travel_m"] == 0.55 and written["torso_travel_m"] == m["torso_travel_m"]
+    )
 
 
 @pytest.mark.slow
@@ -61,8 +67,11 @@ def test_reach_torso_adaptation_short(tmp_path):
     healthy(m)
     assert len(m["distance_with_adaptation_m"]) == 1 and "distance_table_i_m" not in m
     assert -0.1 < m["reach_gain_m"] < -0.015
-    outputs_written(tmp_path, "reach_torso_adaptation",
-                    ("replay_with_adaptation.html", "replay_without_adaptation.html"))
+    outputs_written(
+        tmp_path,
+        "reach_torso_adaptation",
+        ("replay_with_adaptation.html", "replay_without_adaptation.html"),
+    )
 
 
 @pytest.mark.slow

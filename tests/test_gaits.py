@@ -80,8 +80,14 @@ def test_lead_in_between_dynamic_gaits_starts_at_the_safe_instant():
 def _pace_phases(lead_in=0.4):
     sch = GaitSchedule(GAITS["stand"], 0.0)
     sch.request_gait(GAITS["pace"], lead_in=lead_in)
-    return [(ph.t_start, ph.t_end, np.array([FEET[l] for l in ph.stance_legs]) if ph.stance_legs else None)
-            for ph in sch.support_phases(1.2)]
+    return [
+        (
+            ph.t_start,
+            ph.t_end,
+            np.array([FEET[l] for l in ph.stance_legs]) if ph.stance_legs else None,
+        )
+        for ph in sch.support_phases(1.2)
+    ]
 
 
 def _solve(phases):
@@ -90,8 +96,16 @@ def _solve(phases):
     from alma.planning.zmp import planned_zmp_violations
 
     planner = ComPlanner(com_planner_params(Locomotion(), "fixed"))
-    plan = planner.solve(0.0, COM0, np.zeros(3), np.zeros(3), phases, [0.0, 0.0],
-                         0.497 + GROUND, ground_height=GROUND)
+    plan = planner.solve(
+        0.0,
+        COM0,
+        np.zeros(3),
+        np.zeros(3),
+        phases,
+        [0.0, 0.0],
+        0.497 + GROUND,
+        ground_height=GROUND,
+    )
     return plan, planned_zmp_violations(plan, 0.0, GROUND)
 
 
@@ -99,8 +113,8 @@ def test_pace_plans_are_feasible_only_with_line_compatible_margins():
     """Root cause of the falling pace: a pace's line supports are *edges* of the 4-foot polygon;
     eroded by the 2 cm margin, that polygon no longer touches them, so the ZMP (continuous) cannot
     pass from one to the other and every plan was infeasible."""
-    from alma.planning.zmp import with_margins
     from alma.planning.support_polygon import SupportPolygon
+    from alma.planning.zmp import with_margins
 
     phases = _pace_phases()
     raw_plan, raw_v = _solve(phases)
@@ -112,7 +126,10 @@ def test_pace_plans_are_feasible_only_with_line_compatible_margins():
     assert plan.ok and plan.feasible and v.size > 20 and v.max() <= 1e-3
     # a trot's diagonals cross the middle of the 4-foot polygon: its margin stays
     sch = GaitSchedule(GAITS["trot"], 0.0)
-    trot = [(ph.t_start, ph.t_end, np.array([FEET[l] for l in ph.stance_legs])) for ph in sch.support_phases(1.2)]
+    trot = [
+        (ph.t_start, ph.t_end, np.array([FEET[l] for l in ph.stance_legs]))
+        for ph in sch.support_phases(1.2)
+    ]
     assert all(not isinstance(p, SupportPolygon) for _, _, p in with_margins(trot, 0.02))
 
 
@@ -121,7 +138,9 @@ def test_swing_leaves_and_reaches_the_ground_at_the_requested_speeds():
     from alma.planning.swing import SwingTrajectory
 
     p0, p1 = np.array([0.3, 0.2, 0.03]), np.array([0.45, 0.2, 0.03])
-    tr = SwingTrajectory(p0, p1, 1.0, 0.37, 0.08, ground_height=0.03, liftoff_speed=0.5, touchdown_speed=0.5)
+    tr = SwingTrajectory(
+        p0, p1, 1.0, 0.37, 0.08, ground_height=0.03, liftoff_speed=0.5, touchdown_speed=0.5
+    )
     assert tr.evaluate(1.0)[1][2] == pytest.approx(0.5)
     assert tr.evaluate(1.37 - 1e-9)[1][2] == pytest.approx(-0.5, abs=1e-6)
     ts = np.linspace(1.0, 1.37, 741)
@@ -133,7 +152,9 @@ def test_swing_leaves_and_reaches_the_ground_at_the_requested_speeds():
     zc = np.array([capped.position(t)[2] for t in np.linspace(0.0, 0.1, 201)])
     assert np.all(np.diff(zc) >= -1e-12) and zc.max() == pytest.approx(0.04, abs=1e-9)
     retarget = tr.retarget(1.1, [0.5, 0.25])
-    assert retarget.touchdown_speed == 0.5 and retarget.evaluate(1.37 - 1e-9)[1][2] == pytest.approx(-0.5, abs=1e-6)
+    assert retarget.touchdown_speed == 0.5 and retarget.evaluate(1.37 - 1e-9)[1][
+        2
+    ] == pytest.approx(-0.5, abs=1e-6)
     with pytest.raises(ValueError):
         SwingTrajectory(p0, p1, 0.0, 0.3, 0.08, liftoff_speed=-1.0)
 
@@ -142,26 +163,45 @@ def test_swing_leaves_and_reaches_the_ground_at_the_requested_speeds():
 def test_gait_parameters_resolution_and_validation():
     from alma.planning.locomotion import LocomotionCore, com_planner_params
 
-    cfg = Locomotion(gait="pace", gaits={"pace": GaitParameters(cycle_time=0.7, lead_in=0.2)},
-                     com_planner={"w_height": 100.0, "samples_per_phase": 8})
+    cfg = Locomotion(
+        gait="pace",
+        gaits={"pace": GaitParameters(cycle_time=0.7, lead_in=0.2)},
+        com_planner={"w_height": 100.0, "samples_per_phase": 8},
+    )
     gp = resolve_gait_parameters(cfg, "pace")
-    assert gp.cycle_time == 0.7 and gp.lead_in == 0.2 and gp.feedback_on_cycle_mean is True  # default kept
-    assert resolve_gait_parameters(cfg, "running_trot").swing_liftoff_speed == GAIT_DEFAULTS["running_trot"].swing_liftoff_speed
+    assert (
+        gp.cycle_time == 0.7 and gp.lead_in == 0.2 and gp.feedback_on_cycle_mean is True
+    )  # default kept
+    assert (
+        resolve_gait_parameters(cfg, "running_trot").swing_liftoff_speed
+        == GAIT_DEFAULTS["running_trot"].swing_liftoff_speed
+    )
     assert resolve_gait_parameters(cfg, "trot").lead_in == GAIT_DEFAULTS["trot"].lead_in == 0.3
     assert resolve_gait_parameters(cfg, "trot").foothold_feedback_gain == 1.0
     core = LocomotionCore(cfg, LEGS)
-    assert core.gaits["pace"].cycle_time == 0.7 and core.gaits["trot"].cycle_time == GAITS["trot"].cycle_time
+    assert (
+        core.gaits["pace"].cycle_time == 0.7
+        and core.gaits["trot"].cycle_time == GAITS["trot"].cycle_time
+    )
     params = com_planner_params(cfg, "fixed")
-    assert params.w_height == 100.0 and params.samples_per_phase == 8 and isinstance(params.samples_per_phase, int)
-    for bad, match in ((Locomotion(gaits={"gallop": GaitParameters()}), "gallop"),
-                       (Locomotion(gaits={"pace": GaitParameters(duty_factor=1.5)}), "duty_factor"),
-                       (Locomotion(gaits={"pace": GaitParameters(lead_in=-1.0)}), "lead_in"),
-                       (Locomotion(com_planner={"no_such": 1.0}), "no_such"),
-                       (Locomotion(com_planner={"height_mode": 1.0}), "height_mode")):
+    assert (
+        params.w_height == 100.0
+        and params.samples_per_phase == 8
+        and isinstance(params.samples_per_phase, int)
+    )
+    for bad, match in (
+        (Locomotion(gaits={"gallop": GaitParameters()}), "gallop"),
+        (Locomotion(gaits={"pace": GaitParameters(duty_factor=1.5)}), "duty_factor"),
+        (Locomotion(gaits={"pace": GaitParameters(lead_in=-1.0)}), "lead_in"),
+        (Locomotion(com_planner={"no_such": 1.0}), "no_such"),
+        (Locomotion(com_planner={"height_mode": 1.0}), "height_mode"),
+    ):
         with pytest.raises(ValueError, match=match):
             LocomotionCore(bad, LEGS)
     s = load_scenario("running_trot")  # typed YAML: per-gait and COM planner overrides load
-    assert s.locomotion.gaits["running_trot"].duty_factor == 0.38 and s.locomotion.com_planner == {"w_height": 100.0}
+    assert s.locomotion.gaits["running_trot"].duty_factor == 0.38 and s.locomotion.com_planner == {
+        "w_height": 100.0
+    }
 
 
 # ------------------------------------------------------------------ metrics
@@ -172,7 +212,10 @@ def test_flight_metrics_from_foot_clearance(robot):
     q = model.q_nominal.copy()
     x = np.zeros((plant.num_positions() + plant.num_velocities(), 200))
     x[: plant.num_positions()] = q[:, None]
-    lowest = min(plant.CalcPointsPositions(*_foot(plant, model, q, leg))[2, 0] for leg in model.legs) - model.foot_radius
+    lowest = (
+        min(plant.CalcPointsPositions(*_foot(plant, model, q, leg))[2, 0] for leg in model.legs)
+        - model.foot_radius
+    )
     x[6] -= lowest  # feet exactly on the ground ...
     x[6, 50:100] += 0.02  # ... except a 2 cm hop for 50 of 200 samples
     times = np.arange(200) * 0.0025
@@ -184,7 +227,12 @@ def test_flight_metrics_from_foot_clearance(robot):
 def _foot(plant, model, q, leg):
     ctx = plant.CreateDefaultContext()
     plant.SetPositions(ctx, q)
-    return ctx, plant.GetFrameByName(model.foot_frames[leg]), np.asarray(model.foot_sphere_center).reshape(3, 1), plant.world_frame()
+    return (
+        ctx,
+        plant.GetFrameByName(model.foot_frames[leg]),
+        np.asarray(model.foot_sphere_center).reshape(3, 1),
+        plant.world_frame(),
+    )
 
 
 def test_velocity_metric_uses_whole_gait_cycles():
@@ -236,7 +284,11 @@ def test_running_trot_short():
     r = run_scenario("running_trot", 5.0)
     m = check_run(r)
     assert segment(m, 3.0)[0] == pytest.approx(0.6, abs=0.05)
-    assert m["flight_fraction"] > 0.08 and m["flight_phases"] >= 10 and m["flight_mean_duration_s"] > 0.03
+    assert (
+        m["flight_fraction"] > 0.08
+        and m["flight_phases"] >= 10
+        and m["flight_mean_duration_s"] > 0.03
+    )
     c = contacts(r)
     assert np.array_equal(c[0], c[3]) and np.array_equal(c[1], c[2])  # diagonal pairs
     assert (~c.any(axis=0)).any()  # planned flight
@@ -255,7 +307,11 @@ def test_pronk_in_place_and_forward():
     vx, vy, _ = segment(m, 1.0)
     assert abs(vx) < 0.01 and abs(vy) < 0.01  # in place (measured −0.003 m/s, 0.000)
     assert segment(m, 4.0)[0] == pytest.approx(0.3, abs=0.03)
-    assert m["flight_fraction"] > 0.15 and m["flight_phases"] >= 9 and m["flight_mean_duration_s"] > 0.08
+    assert (
+        m["flight_fraction"] > 0.15
+        and m["flight_phases"] >= 9
+        and m["flight_mean_duration_s"] > 0.08
+    )
     c = contacts(r)
     assert all(np.array_equal(c[0], c[i]) for i in (1, 2, 3))  # all legs together
 
@@ -294,5 +350,14 @@ def test_gait_transitions_short():
 def test_gait_transitions_full():
     r = run_scenario("gait_transitions")
     m = check_run(r, v_rms=0.027)  # measured 0.0094 m/s (README)
-    _check_switches(r, [("stand", "trot"), ("trot", "pace"), ("pace", "trot"), ("trot", "stand"),
-                        ("stand", "pace"), ("pace", "stand")])
+    _check_switches(
+        r,
+        [
+            ("stand", "trot"),
+            ("trot", "pace"),
+            ("pace", "trot"),
+            ("trot", "stand"),
+            ("stand", "pace"),
+            ("pace", "stand"),
+        ],
+    )

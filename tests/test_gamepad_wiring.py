@@ -28,7 +28,10 @@ def test_gamepad_drives_the_base_and_the_gripper_reference(meshcat):
     built = build(load_scenario("fixed_gripper_trot"), meshcat=meshcat, gamepad=True)
     planner = built.references
     gripper = built.manipulation.gripper
-    assert _sources(built.diagram, planner, "base_velocity_command") == ("gamepad_command", "base_velocity_command")
+    assert _sources(built.diagram, planner, "base_velocity_command") == (
+        "gamepad_command",
+        "base_velocity_command",
+    )
     assert _sources(built.diagram, gripper, "twist_command") == ("gamepad_command", "gripper_twist")
     assert _sources(built.diagram, gripper, "frame_command") == ("gamepad_command", "gripper_frame")
 

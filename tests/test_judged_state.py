@@ -14,12 +14,25 @@ def largest_noise_trial(scenario: str) -> Trial:
     """A campaign trial at the envelope's largest sensing noise, latency and model error; no
     payload, no push, μ = 1."""
     env = Envelope()
-    return Trial(campaign_seed=0, index=0, scenario=scenario, friction=1.0, payload_kg=0.0, push_direction_deg=0.0,
-                 push_impulse_ns=0.0, push_duration_s=0.1, push_time_s=0.0,
-                 base_angle_noise=env.base_angle_noise.hi, velocity_noise=env.velocity_noise.hi,
-                 joint_noise=env.joint_noise.hi, torque_noise=env.torque_noise.hi,
-                 base_position_noise=env.base_position_noise.hi, latency_ticks=max(env.latency_ticks),
-                 mass_error=env.mass_error, mass_seed=1)
+    return Trial(
+        campaign_seed=0,
+        index=0,
+        scenario=scenario,
+        friction=1.0,
+        payload_kg=0.0,
+        push_direction_deg=0.0,
+        push_impulse_ns=0.0,
+        push_duration_s=0.1,
+        push_time_s=0.0,
+        base_angle_noise=env.base_angle_noise.hi,
+        velocity_noise=env.velocity_noise.hi,
+        joint_noise=env.joint_noise.hi,
+        torque_noise=env.torque_noise.hi,
+        base_position_noise=env.base_position_noise.hi,
+        latency_ticks=max(env.latency_ticks),
+        mass_error=env.mass_error,
+        mass_seed=1,
+    )
 
 
 def test_a_held_gripper_under_the_largest_noise_is_judged_on_the_truth():
@@ -27,11 +40,18 @@ def test_a_held_gripper_under_the_largest_noise_is_judged_on_the_truth():
     the estimate is 2.4 cm off the true gripper at worst (`estimate_gripper_position_error_max_m`)
     and reads as a 2.5 cm deviation; the true gripper moves 5.6 mm (the WBC answers the noise: the
     velocity noise alone moves it 4 mm), against 1.2 mm without any perturbation."""
-    result = run(trial_scenario(largest_noise_trial("fixed_gripper_trot"), duration=1.5), RunOptions())
+    result = run(
+        trial_scenario(largest_noise_trial("fixed_gripper_trot"), duration=1.5), RunOptions()
+    )
     m = result.metrics
     assert m["metrics_state"] == "true" and judge("fixed_gripper_trot", m) == []
     assert m["gripper_max_deviation_m"] < 0.015
-    assert m["estimate_gripper_position_error_max_m"] > 0.01 and m["estimate_base_position_error_max_m"] > 0.003
+    assert (
+        m["estimate_gripper_position_error_max_m"] > 0.01
+        and m["estimate_base_position_error_max_m"] > 0.003
+    )
     log = result.built.state_log.FindLog(result.simulator.get_context())  # the noisy estimate
-    on_estimate = gripper_hold_metrics(log.sample_times(), log.data(), 0.5)["gripper_max_deviation_m"]
+    on_estimate = gripper_hold_metrics(log.sample_times(), log.data(), 0.5)[
+        "gripper_max_deviation_m"
+    ]
     assert on_estimate > 2 * m["gripper_max_deviation_m"]

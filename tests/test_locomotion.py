@@ -30,7 +30,9 @@ def test_trot_forward_short():
 @pytest.mark.slow
 def test_trot_full():
     m = check_run(run_scenario("trot"))  # velocity_rms_error 0.018 m/s
-    assert m["cop_zmp_rms_error_m"] < 0.039 and m["cop_support_max_violation_m"] < 0.0096  # 1.3 cm, 3.2 mm
+    assert (
+        m["cop_zmp_rms_error_m"] < 0.039 and m["cop_support_max_violation_m"] < 0.0096
+    )  # 1.3 cm, 3.2 mm
     assert m["velocity_tracking_rms_error"] < 0.05 and m["yaw_rate_tracking_rms_error"] < 0.05
     vx, vy, wz = segment(m, 8.0)
     assert vy == pytest.approx(0.3, abs=0.05)
@@ -70,7 +72,9 @@ def test_trot_step_up_detects_early_touchdowns():
     The detector sees it in the estimated foot force (from the measured joint torques) and the
     stalled foot, and the schedule puts the leg in stance at once -- only over the step."""
     result = run_scenario("trot_step_up", 5.5)  # all four feet are up by t = 4.7 s
-    m = check_run(result, early_touchdowns=None, cop_outside=None, v_rms=0.027)  # (a foot lands on the step early)
+    m = check_run(
+        result, early_touchdowns=None, cop_outside=None, v_rms=0.027
+    )  # (a foot lands on the step early)
     events = m["early_touchdown_events"]
     edge = 1.57 - 1.0  # the step's near edge (scenario: 2 m long, centred at x = 1.57)
     assert len(events) >= 6, events  # measured: 9 (front feet climbing, then a hind foot)
@@ -81,18 +85,22 @@ def test_trot_step_up_detects_early_touchdowns():
         assert e["remaining"] > 0.05  # well before the planned touchdown
     # The schedule switched: the leg's planned contact is on from the detection on.
     c = contacts(result)
-    times = result.built.logs["contact_state"].FindLog(result.simulator.get_context()).sample_times()
+    times = (
+        result.built.logs["contact_state"].FindLog(result.simulator.get_context()).sample_times()
+    )
     legs = result.built.references.model.legs
     for e in events:
         k = np.searchsorted(times, e["time"] - 1e-9)
-        assert not c[legs.index(e["leg"]), k - 2] and c[legs.index(e["leg"]), k + 1 : k + 8].all(), e
+        assert (
+            not c[legs.index(e["leg"]), k - 2] and c[legs.index(e["leg"]), k + 1 : k + 8].all()
+        ), e
     core = result.built.references.core  # it ends with all four feet up on the step
     assert all(p[2] > core.ground0 + 0.03 for p in core.stance_points.values()), core.stance_points
 
 
 def test_pushes_are_applied_only_in_their_window():
-    from alma.station.disturbances import Push, PushGenerator
     from alma.robot.model import load_robot_model
+    from alma.station.disturbances import Push, PushGenerator
 
     plant, _, _ = load_robot_model()
     gen = PushGenerator(plant, [Push(t=1.0, duration=0.2, force=[0.0, 10.0, 0.0])])

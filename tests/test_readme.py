@@ -51,8 +51,11 @@ def test_every_annotation_names_a_real_command_and_real_metric_keys(checks):
             assert kind == "file" and (ROOT / rest).is_file(), c
         argv, _ = check_readme.command(c.source)
         assert (argv is None) == (kind == "file"), c
-        names = {re.sub(r"_[\d.]+kg$", "", n.id)  # (payload_human's 5 kg run: KEY_5kg)
-                 for n in ast.walk(ast.parse(c.expr, mode="eval")) if isinstance(n, ast.Name)}
+        names = {
+            re.sub(r"_[\d.]+kg$", "", n.id)  # (payload_human's 5 kg run: KEY_5kg)
+            for n in ast.walk(ast.parse(c.expr, mode="eval"))
+            if isinstance(n, ast.Name)
+        }
         if kind != "file":  # a metric key the code writes (the file sources are evaluated below)
             assert names - helpers <= words, (c, names - helpers - words)
         assert c.tol >= 0 and c.numbers, c
@@ -78,8 +81,10 @@ def test_a_figure_that_does_not_stand_before_its_annotation_is_refused():
 
 
 def test_update_rewrites_the_figure_and_its_annotation():
-    text = "walks 1.82 m<!-- check run:x: d = 1.82 m ± 0.005 --> and 42.5–43.8<!-- check push:front:0.0: " \
-           "margin(\"front\", 0.0) = [42.5, 43.8] N·s ± 0.05 -->"
+    text = (
+        "walks 1.82 m<!-- check run:x: d = 1.82 m ± 0.005 --> and 42.5–43.8<!-- check push:front:0.0: "
+        'margin("front", 0.0) = [42.5, 43.8] N·s ± 0.05 -->'
+    )
     a, b = check_readme.parse(text)
     new = check_readme.update(text, [(a, "2.34"), (b, "[42.5, 44.0]")])
     assert new == text.replace("1.82", "2.34").replace("43.8", "44.0")

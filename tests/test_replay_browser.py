@@ -16,11 +16,24 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 def screenshot(html, png, tmp_path):
     subprocess.run(
-        [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync", "--no-first-run",
-         f"--user-data-dir={tmp_path / ('chrome-' + png.stem)}", "--window-size=640,480",
-         "--virtual-time-budget=4000", f"--screenshot={png}", f"file://{html}"],
-        check=True, capture_output=True, timeout=240,
+        [
+            CHROMIUM,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--no-first-run",
+            f"--user-data-dir={tmp_path / ('chrome-' + png.stem)}",
+            "--window-size=640,480",
+            "--virtual-time-budget=4000",
+            f"--screenshot={png}",
+            f"file://{html}",
+        ],
+        check=True,
+        capture_output=True,
+        timeout=240,
     )
     import matplotlib.image
 
@@ -34,7 +47,9 @@ def test_replay_is_small_and_self_contained(stand_run):
     assert "http://" not in text.replace("http://www.w3.org", "")  # no external resources
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="Debian chromium not installed (make .venv installs it)")
+@pytest.mark.skipif(
+    CHROMIUM is None, reason="Debian chromium not installed (make .venv installs it)"
+)
 def test_replay_screenshot_shows_the_robot(stand_run, tmp_path):
     with_robot = screenshot(stand_run.out_dir / "replay.html", tmp_path / "with.png", tmp_path)
     # The same scene without the robot: the recorded page with the robot's subtree deleted.

@@ -7,7 +7,13 @@ import sys
 
 import pytest
 
-from alma.scenario import JointPd, ScenarioError, load_scenario, load_scenario_text, shipped_scenarios
+from alma.scenario import (
+    JointPd,
+    ScenarioError,
+    load_scenario,
+    load_scenario_text,
+    shipped_scenarios,
+)
 
 
 def test_shipped_scenarios_load():
@@ -31,7 +37,11 @@ def test_shipped_scenarios_load():
         ("controller: !Nope {}", "controller", "Nope"),
         ("controller: !JointPd {kp_leg: [1]}", "controller.kp_leg", "kp_leg"),
         ("duration: -1", "duration", "> 0"),
-        ("scene_objects: [{name: b, file: no_such.sdf}]", "scene_objects[0].file", "no such model file"),
+        (
+            "scene_objects: [{name: b, file: no_such.sdf}]",
+            "scene_objects[0].file",
+            "no such model file",
+        ),
         ("plant: {time_step: 0}", "plant.time_step", "> 0"),
     ],
 )
@@ -54,7 +64,9 @@ def test_bad_path():
 def test_cli_malformed_scenario_one_line_exit_2(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: bad\ncontroller: !JointPd {kp_leg: fast}\n")
-    proc = subprocess.run([sys.executable, "-m", "alma", "run", str(bad)], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "alma", "run", str(bad)], capture_output=True, text=True
+    )
     assert proc.returncode == 2
     lines = [l for l in proc.stderr.splitlines() if l.strip()]
     assert len(lines) == 1, proc.stderr

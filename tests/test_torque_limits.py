@@ -37,9 +37,12 @@ def weak_drives(monkeypatch):
     load_robot_model.cache_clear()
 
 
-@pytest.mark.parametrize("scenario, fraction, clamped", [("stand", 0.2, 190), ("wbc_stand", 0.1, 10)])
-def test_a_controller_demanding_more_than_its_drives_give_fails_the_torque_checks(weak_drives, scenario, fraction,
-                                                                                  clamped):
+@pytest.mark.parametrize(
+    "scenario, fraction, clamped", [("stand", 0.2, 190), ("wbc_stand", 0.1, 10)]
+)
+def test_a_controller_demanding_more_than_its_drives_give_fails_the_torque_checks(
+    weak_drives, scenario, fraction, clamped
+):
     """The joint PD and the WBC on drives too weak to stand (0.5 s): both clamp, the applied
     torques stay within the limits (as always), the demand does not, and the campaign judges it.
     (Measured: stand at 20 % clamps 195 of 200 ticks, demand 2.4× the limit; the WBC at 20 %
@@ -72,9 +75,14 @@ def test_the_wbc_reports_its_demand_before_the_clamp(robot):
         assert over.any() and out.clamped == over.sum()
         m = torque_metrics(low, out.tau[:, None], out.tau_demand[:, None])
         assert m["clamp_ticks"] == 1 and m["clamped_joint_ticks"] == over.sum()
-        assert m["max_torque_demand_ratio"] == pytest.approx(np.max(np.abs(out.tau_demand) / low.effort_limit))
+        assert m["max_torque_demand_ratio"] == pytest.approx(
+            np.max(np.abs(out.tau_demand) / low.effort_limit)
+        )
         assert (m["applied_torque_limit_violations"] > 0) == (not clamp)
-        assert np.array_equal(out.tau, np.clip(out.tau_demand, -low.effort_limit, low.effort_limit)) == clamp
+        assert (
+            np.array_equal(out.tau, np.clip(out.tau_demand, -low.effort_limit, low.effort_limit))
+            == clamp
+        )
 
 
 def test_the_fallback_reports_its_demand_too(robot):
@@ -97,11 +105,18 @@ def test_torque_metrics_count_ticks_joints_and_the_longest_clamp(robot):
     demand = np.zeros((model.n_joints, 10))
     demand[0, [1, 2, 3, 7]] = 1.5 * limit[0, 0]
     demand[5, [2, 7]] = -1.1 * limit[5, 0]
-    demand[3, 5] = limit[3, 0] * (1 + 1e-7)  # on the limit within the solver's tolerance: not clamped
+    demand[3, 5] = limit[3, 0] * (
+        1 + 1e-7
+    )  # on the limit within the solver's tolerance: not clamped
     applied = np.clip(demand, -limit, limit)
     m = torque_metrics(model, applied, demand)
-    assert m == {"max_torque_demand_ratio": pytest.approx(1.5), "clamp_ticks": 4, "clamped_joint_ticks": 6,
-                 "clamp_longest_ticks": 3, "max_applied_torque_ratio": pytest.approx(1.0),
-                 "applied_torque_limit_violations": 0}
+    assert m == {
+        "max_torque_demand_ratio": pytest.approx(1.5),
+        "clamp_ticks": 4,
+        "clamped_joint_ticks": 6,
+        "clamp_longest_ticks": 3,
+        "max_applied_torque_ratio": pytest.approx(1.0),
+        "applied_torque_limit_violations": 0,
+    }
     # a controller that does not clamp: what it applies is over (the one within 1e-6 too: the drive gets it)
     assert torque_metrics(model, demand)["applied_torque_limit_violations"] == 7

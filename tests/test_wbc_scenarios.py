@@ -27,7 +27,9 @@ def gripper_positions(result, t_from=0.0):
     terms = DynamicsTerms(plant, model)
     X, t = log.data(), log.sample_times()
     keep = t >= t_from
-    return t[keep], np.array([terms.update(x[: model.nq], x[model.nq :]).X_WG.translation() for x in X[:, keep].T])
+    return t[keep], np.array(
+        [terms.update(x[: model.nq], x[model.nq :]).X_WG.translation() for x in X[:, keep].T]
+    )
 
 
 def assert_healthy(m):
@@ -50,7 +52,9 @@ def test_gripper_circle_tracks_the_circle():
     result = simulate("gripper_circle")
     m = result.metrics
     assert_healthy(m)
-    assert m["gripper_rms_error_m"] <= 0.00025 and m["gripper_rms_error_rad"] <= 0.0012  # 0.09 mm, 0.0004 rad
+    assert (
+        m["gripper_rms_error_m"] <= 0.00025 and m["gripper_rms_error_rad"] <= 0.0012
+    )  # 0.09 mm, 0.0004 rad
     # The reference really is a 10 cm-radius circle: the gripper spans 20 cm in y and z.
     _, p = gripper_positions(result)
     span = p.max(axis=0) - p.min(axis=0)
@@ -83,7 +87,11 @@ def test_payload_stand_identifies_and_carries_the_payload():
     result = simulate("payload_stand")
     m = result.metrics
     assert_healthy(m)
-    assert m["max_base_height_drift_m"] < 0.0005 and m["max_roll_rad"] < 0.002 and m["max_pitch_rad"] < 0.002
+    assert (
+        m["max_base_height_drift_m"] < 0.0005
+        and m["max_roll_rad"] < 0.002
+        and m["max_pitch_rad"] < 0.002
+    )
     assert m["payload_mass_estimate_kg"] == pytest.approx(3.0, abs=0.06)
     assert np.linalg.norm(np.subtract(m["payload_com_estimate_m"], [0.07, 0.0, 0.0])) < 0.0045
     sag, *rest = m["gripper_max_error_per_second_m"]

@@ -25,21 +25,40 @@ def trial_scenario(trial: Trial, duration: float | None = None):
         s.duration = float(duration)
     s.ground_friction = float(trial.friction)
     carried = [o for o in s.scene_objects if o.grasp and o.attach == "free"]
-    if carried and trial.payload_kg > 0:  # the scenario carries an object: the trial's payload is its mass
+    if (
+        carried and trial.payload_kg > 0
+    ):  # the scenario carries an object: the trial's payload is its mass
         carried[0].mass_kg = float(trial.payload_kg)
     elif trial.payload_kg > 0:  # else a payload welded to the gripper
-        s.scene_objects.append(SceneObject(
-            name=PAYLOAD_NAME, file="payload_mass.sdf", relative_to="gripper", xyz=[0.07, 0.0, 0.0],
-            attach="gripper", mass_kg=float(trial.payload_kg)))
+        s.scene_objects.append(
+            SceneObject(
+                name=PAYLOAD_NAME,
+                file="payload_mass.sdf",
+                relative_to="gripper",
+                xyz=[0.07, 0.0, 0.0],
+                attach="gripper",
+                mass_kg=float(trial.payload_kg),
+            )
+        )
     if trial.push_impulse_ns > 0 and trial.push_time_s < s.duration:
         a = math.radians(trial.push_direction_deg)
         f = trial.push_force_n
-        s.pushes.append(Push(t=float(trial.push_time_s), duration=float(trial.push_duration_s),
-                             force=[f * math.cos(a), f * math.sin(a), 0.0]))
-    s.sensing = Sensing(base_angle_noise=trial.base_angle_noise, base_position_noise=trial.base_position_noise,
-                        velocity_noise=trial.velocity_noise, joint_position_noise=trial.joint_noise,
-                        torque_noise=trial.torque_noise,
-                        latency_ticks=int(trial.latency_ticks), seed=int(trial.mass_seed))
+        s.pushes.append(
+            Push(
+                t=float(trial.push_time_s),
+                duration=float(trial.push_duration_s),
+                force=[f * math.cos(a), f * math.sin(a), 0.0],
+            )
+        )
+    s.sensing = Sensing(
+        base_angle_noise=trial.base_angle_noise,
+        base_position_noise=trial.base_position_noise,
+        velocity_noise=trial.velocity_noise,
+        joint_position_noise=trial.joint_noise,
+        torque_noise=trial.torque_noise,
+        latency_ticks=int(trial.latency_ticks),
+        seed=int(trial.mass_seed),
+    )
     if isinstance(s.controller, Wbc):
         s.controller.model_mass_error = float(trial.mass_error)
         s.controller.model_mass_seed = int(trial.mass_seed)

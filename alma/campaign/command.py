@@ -10,20 +10,49 @@ DEFAULT_SCENARIOS = ("trot", "fixed_gripper_trot", "payload_human", "door")
 
 
 def add_command(sub) -> None:
-    s = sub.add_parser("campaign", help="randomized robustness trials (friction, payload, pushes, noise, "
-                                        "latency, model errors) with a report")
-    s.add_argument("--scenarios", nargs="+", default=None,
-                   help=f"shipped scenarios (default: those of {', '.join(DEFAULT_SCENARIOS)} that exist)")
+    s = sub.add_parser(
+        "campaign",
+        help="randomized robustness trials (friction, payload, pushes, noise, "
+        "latency, model errors) with a report",
+    )
+    s.add_argument(
+        "--scenarios",
+        nargs="+",
+        default=None,
+        help=f"shipped scenarios (default: those of {', '.join(DEFAULT_SCENARIOS)} that exist)",
+    )
     s.add_argument("--trials", type=int, default=200)
-    s.add_argument("--seed", type=int, default=0, help="campaign seed: trial i is drawn from (seed, i)")
-    s.add_argument("--duration", type=float, default=None, help="simulated seconds per trial (default: the scenario's)")
-    s.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
-    s.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
-                   help="run the trials on Ray: a cluster address, or no value for a local instance")
+    s.add_argument(
+        "--seed", type=int, default=0, help="campaign seed: trial i is drawn from (seed, i)"
+    )
+    s.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated seconds per trial (default: the scenario's)",
+    )
+    s.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: all cores)"
+    )
+    s.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        default=None,
+        metavar="ADDRESS",
+        help="run the trials on Ray: a cluster address, or no value for a local instance",
+    )
     s.add_argument("--envelope", metavar="YAML", help="ranges of the randomization (an Envelope)")
-    s.add_argument("--trial", type=int, default=None, help="re-run only this trial of the seed (with a replay)")
-    s.add_argument("--only", nargs="+", default=None, metavar="SCENARIO",
-                   help="of the campaign's trials, run only those of these scenarios (the same draws)")
+    s.add_argument(
+        "--trial", type=int, default=None, help="re-run only this trial of the seed (with a replay)"
+    )
+    s.add_argument(
+        "--only",
+        nargs="+",
+        default=None,
+        metavar="SCENARIO",
+        help="of the campaign's trials, run only those of these scenarios (the same draws)",
+    )
     s.add_argument("--out", default="out/campaign", help="report folder")
     s.set_defaults(func=cmd_campaign)
 
@@ -55,22 +84,34 @@ def cmd_campaign(args) -> int:
         return 2
     env = _envelope(args.envelope)
     out = Path(args.out)
-    if args.trial is not None:  # one trial again, with its replay: the worst trials are replayable by seed
+    if (
+        args.trial is not None
+    ):  # one trial again, with its replay: the worst trials are replayable by seed
         from alma.campaign.apply import trial_scenario
         from alma.run import RunOptions, run
 
         trial = draw_trial(args.seed, args.trial, names, env)
         scenario = trial_scenario(trial, args.duration)
         out.mkdir(parents=True, exist_ok=True)
-        result = run(scenario, RunOptions(record=out / f"trial{args.trial}.html", metrics=out / f"trial{args.trial}.json"))
-        print(f"trial {args.trial} ({trial.scenario}): fell={result.metrics.get('fell')}; "
-              f"replay {out / f'trial{args.trial}.html'}")
+        result = run(
+            scenario,
+            RunOptions(
+                record=out / f"trial{args.trial}.html", metrics=out / f"trial{args.trial}.json"
+            ),
+        )
+        print(
+            f"trial {args.trial} ({trial.scenario}): fell={result.metrics.get('fell')}; "
+            f"replay {out / f'trial{args.trial}.html'}"
+        )
         return 0
     trials = draw_trials(args.seed, args.trials, names, env)
     if args.only:
         stray = sorted(set(args.only) - set(names))
         if stray:
-            print(f"alma campaign: --only {stray} not among the campaign's scenarios {names}", file=sys.stderr)
+            print(
+                f"alma campaign: --only {stray} not among the campaign's scenarios {names}",
+                file=sys.stderr,
+            )
             return 2
         trials = [t for t in trials if t.scenario in args.only]
     from tqdm import tqdm
@@ -95,10 +136,19 @@ def cmd_campaign(args) -> int:
         results = run_local(trials, args.duration, args.workers, progress)
         backend = f"local pool ({args.workers or 'all'} workers)"
     bar.close()
-    meta = {"seed": args.seed, "scenarios": names, "only": args.only, "duration": args.duration, "backend": backend,
-            "machine": machine(), "wall_s": time.perf_counter() - t0}
+    meta = {
+        "seed": args.seed,
+        "scenarios": names,
+        "only": args.only,
+        "duration": args.duration,
+        "backend": backend,
+        "machine": machine(),
+        "wall_s": time.perf_counter() - t0,
+    }
     summary = write_report(out, results, env, meta)
     s = summary["all"]
-    print(f"{s['successes']}/{s['trials']} trials succeeded; nominal envelope: "
-          f"{summary['nominal']['successes']}/{summary['nominal']['trials']}; report {out / 'campaign.md'}")
+    print(
+        f"{s['successes']}/{s['trials']} trials succeeded; nominal envelope: "
+        f"{summary['nominal']['successes']}/{summary['nominal']['trials']}; report {out / 'campaign.md'}"
+    )
     return 0

@@ -41,8 +41,9 @@ def judge(scenario: str, metrics: dict, full_length: bool = True) -> list[str]:
         reasons.append("fell")
     if metrics.get("nan_count", 0):
         reasons.append("nan")
-    if (metrics.get("clamp_longest_ticks", 0) >= CLAMP_LASTING_TICKS
-            or metrics.get("applied_torque_limit_violations", 0)):
+    if metrics.get("clamp_longest_ticks", 0) >= CLAMP_LASTING_TICKS or metrics.get(
+        "applied_torque_limit_violations", 0
+    ):
         reasons.append("torque limits")
     if metrics.get("joint_limit_violations", 0):
         reasons.append("joint limits")
@@ -73,10 +74,18 @@ def run_trial(trial_dict: dict, duration: float | None = None) -> TrialResult:
             scenario.duration = float(duration)
         metrics = run(scenario, RunOptions()).metrics
         reasons = judge(trial.scenario, metrics, full_length)
-        return TrialResult(trial_dict, not reasons, reasons, _plain(metrics), time.perf_counter() - t0)
+        return TrialResult(
+            trial_dict, not reasons, reasons, _plain(metrics), time.perf_counter() - t0
+        )
     except Exception as e:  # a broken trial is a failed trial, reported with its traceback
-        return TrialResult(trial_dict, False, ["error"], {}, time.perf_counter() - t0,
-                           f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=8)}")
+        return TrialResult(
+            trial_dict,
+            False,
+            ["error"],
+            {},
+            time.perf_counter() - t0,
+            f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=8)}",
+        )
 
 
 def _plain(metrics: dict) -> dict:

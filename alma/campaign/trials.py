@@ -30,7 +30,9 @@ class Envelope:
 
     friction: Range = field(default_factory=lambda: Range(0.4, 1.0))
     payload_kg: Range = field(default_factory=lambda: Range(0.0, 5.0))
-    push_impulse_ns: Range = field(default_factory=lambda: Range(0.0, 60.0))  # N·s (force × duration)
+    push_impulse_ns: Range = field(
+        default_factory=lambda: Range(0.0, 60.0)
+    )  # N·s (force × duration)
     push_duration_s: Range = field(default_factory=lambda: Range(0.1, 0.2))
     push_time_s: Range = field(default_factory=lambda: Range(1.5, 2.5))  # when (→ gait phase)
     base_angle_noise: Range = field(default_factory=lambda: Range(0.0, 0.005))  # rad
@@ -43,7 +45,9 @@ class Envelope:
     # nominal: μ ≥ 0.6, payload ≤ 3.3 kg, push impulse below the locomotion margin
     nominal_friction_min: float = 0.6
     nominal_payload_max_kg: float = 3.3
-    nominal_push_impulse_max_ns: float = 22.5  # 150 N × 0.15 s: survived from any side (push_recovery)
+    nominal_push_impulse_max_ns: float = (
+        22.5  # 150 N × 0.15 s: survived from any side (push_recovery)
+    )
 
 
 @dataclass
@@ -71,8 +75,11 @@ class Trial:
         return self.push_impulse_ns / self.push_duration_s if self.push_duration_s > 0 else 0.0
 
     def nominal(self, env: Envelope) -> bool:
-        return (self.friction >= env.nominal_friction_min and self.payload_kg <= env.nominal_payload_max_kg
-                and self.push_impulse_ns <= env.nominal_push_impulse_max_ns)
+        return (
+            self.friction >= env.nominal_friction_min
+            and self.payload_kg <= env.nominal_payload_max_kg
+            and self.push_impulse_ns <= env.nominal_push_impulse_max_ns
+        )
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -62,7 +62,9 @@ class LevelAssembly:
         eq_tasks = [(nm, se) for nm, (se, _) in self.spans.items() if se.stop > se.start]
         self._eq_starts = np.array([se.start for _, se in eq_tasks], dtype=np.intp)
         self._eq_index = np.array([TASK_NAMES.index(nm) for nm, _ in eq_tasks], dtype=np.intp)
-        self._in_tasks = [(TASK_NAMES.index(nm), si) for nm, (_, si) in self.spans.items() if si.stop > si.start]
+        self._in_tasks = [
+            (TASK_NAMES.index(nm), si) for nm, (_, si) in self.spans.items() if si.stop > si.start
+        ]
 
     @property
     def empty(self) -> bool:
@@ -83,12 +85,18 @@ class LevelAssembly:
             fro2 = float(self._w_eq @ np.einsum("ij,ij->i", A, A))
         d_scale = np.abs(d)
         d_scale += 1.0
-        return Task.prebuilt(self.name, A, b, C, d, self._weight, self._sw_eq, self._sw_in, fro2,
-                             None, d_scale)
+        return Task.prebuilt(
+            self.name, A, b, C, d, self._weight, self._sw_eq, self._sw_in, fro2, None, d_scale
+        )
 
     def _raise_non_finite(self):
         for name, (se, si) in self.spans.items():
-            for label, X in (("A", self.A[se]), ("b", self.b[se]), ("C", self.C[si]), ("d", self.d[si])):
+            for label, X in (
+                ("A", self.A[se]),
+                ("b", self.b[se]),
+                ("C", self.C[si]),
+                ("d", self.d[si]),
+            ):
                 if not np.all(np.isfinite(X)):
                     raise ValueError(f"task {name!r}: {label} contains non-finite values")
         raise ValueError(f"level {self.name!r}: values too large for float64 arithmetic")
@@ -105,7 +113,9 @@ class LevelAssembly:
                 out[i] = max(out[i], float(r[si].max()))
 
 
-def assemble(levels: list[list[str]], S: Structure, cfg: Wbc, limb_cols: dict) -> list[LevelAssembly]:
+def assemble(
+    levels: list[list[str]], S: Structure, cfg: Wbc, limb_cols: dict
+) -> list[LevelAssembly]:
     """The non-empty levels of the hierarchy for one structure, highest priority first."""
     out = [LevelAssembly(names, S, cfg, limb_cols) for names in levels]
     return [lv for lv in out if not lv.empty]

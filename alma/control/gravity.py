@@ -10,7 +10,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def contact_gravity_compensation(g: np.ndarray, J_c: np.ndarray, n_base: int = 6) -> tuple[np.ndarray, np.ndarray]:
+def contact_gravity_compensation(
+    g: np.ndarray, J_c: np.ndarray, n_base: int = 6
+) -> tuple[np.ndarray, np.ndarray]:
     """Returns (τ, λ) holding the robot static against gravity.
 
     g:   (n_u,) generalized gravity forces as they appear in h (i.e. −τ_gravity);

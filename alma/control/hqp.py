@@ -94,17 +94,27 @@ class HierarchicalQP:
     The object only caches small constant arrays; it is cheap and not thread-safe.
     """
 
-    def __init__(self, n: int, *, solver: Union[str, QPBackend] = "daqp",
-                 reg: float = 1e-9, rank_tol: float = 1e-9, feas_tol: float = 1e-8,
-                 fast_paths: bool = True, validate: bool = True, prox_steps: int = 3):
+    def __init__(
+        self,
+        n: int,
+        *,
+        solver: Union[str, QPBackend] = "daqp",
+        reg: float = 1e-9,
+        rank_tol: float = 1e-9,
+        feas_tol: float = 1e-8,
+        fast_paths: bool = True,
+        validate: bool = True,
+        prox_steps: int = 3,
+    ):
         if isinstance(n, bool) or int(n) != n or n < 1:
             raise ValueError(f"n must be a positive integer, got {n!r}")
         for nm, v in (("reg", reg), ("rank_tol", rank_tol), ("feas_tol", feas_tol)):
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{nm} must be finite and > 0, got {v!r}")
         self.n = int(n)
-        self.solver_name = solver if isinstance(solver, str) else getattr(
-            solver, "__name__", "custom")
+        self.solver_name = (
+            solver if isinstance(solver, str) else getattr(solver, "__name__", "custom")
+        )
         self._backend = get_backend(solver)
         self._needs_pd = getattr(self._backend, "needs_pd", True)
         # merge repeated rows before calling back-ends that may cycle forever on them
@@ -133,7 +143,7 @@ class HierarchicalQP:
 
     def _I(self, k: int) -> np.ndarray:
         E = self._eye.get(k)
-        if E is None:   # shared between calls: back-ends must not modify inputs (both don't)
+        if E is None:  # shared between calls: back-ends must not modify inputs (both don't)
             E = self._eye[k] = np.eye(k)
         return E
 
@@ -144,14 +154,14 @@ class HierarchicalQP:
             if not isinstance(t, Task):
                 raise TypeError(f"level {k}: expected Task, got {type(t).__name__}")
             if t.A.shape[1] != n:
-                raise ValueError(f"task {t.name!r} (level {k}): has {t.A.shape[1]} columns, "
-                                 f"but ξ has n = {n}")
+                raise ValueError(
+                    f"task {t.name!r} (level {k}): has {t.A.shape[1]} columns, but ξ has n = {n}"
+                )
         if not tasks:
             return tasks, None
         if len(tasks) == 1:
             t = tasks[0]
-            return tasks, (t.A, t.b, t.C, t.d, t.sw_eq, t.sw_ineq, t.fro2, t.c_norm2,
-                           t.d_scale)
+            return tasks, (t.A, t.b, t.C, t.d, t.sw_eq, t.sw_ineq, t.fro2, t.c_norm2, t.d_scale)
         cat = np.concatenate
         eq = [t for t in tasks if t.A.shape[0]] or [tasks[0]]
         iq = [t for t in tasks if t.C.shape[0]] or [tasks[0]]
@@ -182,36 +192,53 @@ class HierarchicalQP:
             result = self._equality_cascade(stacked, t_start)
             if result is not None:
                 return result
-        rtol2 = self.rank_tol ** 2
+        rtol2 = self.rank_tol**2
         xi = np.zeros(n)
-        Z = None                  # None ≡ identity, else n × r with orthonormal columns
+        Z = None  # None ≡ identity, else n × r with orthonormal columns
         r = n
-        Gacc = np.zeros((0, n))   # higher-level rows in z: Gacc z ≤ hacc (hacc includes τ)
-        hacc = tacc = cacc = _EMPTY   # ... their τ, and rank_tol²·‖C_j‖² (dead-row pruning)
+        Gacc = np.zeros((0, n))  # higher-level rows in z: Gacc z ≤ hacc (hacc includes τ)
+        hacc = tacc = cacc = _EMPTY  # ... their τ, and rank_tol²·‖C_j‖² (dead-row pruning)
         reports = []
         for k, (tasks, data) in enumerate(stacked):
             t0 = time.perf_counter()
             names = tuple(t.name for t in tasks)
             if data is None or (data[0].shape[0] == 0 and data[2].shape[0] == 0):
-                reports.append(LevelReport(k, names, "empty", None, 0, r, _EMPTY, _EMPTY,
-                                           time.perf_counter() - t0))
+                reports.append(
+                    LevelReport(
+                        k, names, "empty", None, 0, r, _EMPTY, _EMPTY, time.perf_counter() - t0
+                    )
+                )
                 continue
             A, b, C, d, sa, sc, fro2, cn2, dscale = data
-            if cn2 is None:   # (a prebuilt Task leaves it to the general path)
+            if cn2 is None:  # (a prebuilt Task leaves it to the general path)
                 cn2 = np.einsum("ij,ij->i", C, C)
             me, mi, macc = A.shape[0], C.shape[0], hacc.shape[0]
-            e = b - A @ xi                                  # residual of z = 0
-            h = d - C @ xi if mi else _EMPTY                # margin of z = 0
+            e = b - A @ xi  # residual of z = 0
+            h = d - C @ xi if mi else _EMPTY  # margin of z = 0
             if self.validate and not math.isfinite(float(e.sum() + h.sum())):
                 for t in tasks:
                     t.check_finite()
-                raise ValueError(f"level {k} (tasks {list(names)}): non-finite intermediate "
-                                 "values (inputs too large?)")
+                raise ValueError(
+                    f"level {k} (tasks {list(names)}): non-finite intermediate "
+                    "values (inputs too large?)"
+                )
             if r == 0:
-                reports.append(LevelReport(
-                    k, names, "skipped", None, 0, 0, -e, np.maximum(-h, 0.0),
-                    time.perf_counter() - t0, "nullspace of the higher levels is empty",
-                    sa, sc))
+                reports.append(
+                    LevelReport(
+                        k,
+                        names,
+                        "skipped",
+                        None,
+                        0,
+                        0,
+                        -e,
+                        np.maximum(-h, 0.0),
+                        time.perf_counter() - t0,
+                        "nullspace of the higher levels is empty",
+                        sa,
+                        sc,
+                    )
+                )
                 continue
             M = A if Z is None else A @ Z
             if me:
@@ -228,7 +255,7 @@ class HierarchicalQP:
             else:
                 G, Gall, hall = None, Gacc, hacc
             mall = mi + macc
-            s = hall - Gall @ z if mall else _EMPTY         # must end up ≥ 0 (own: ≥ −w)
+            s = hall - Gall @ z if mall else _EMPTY  # must end up ≥ 0 (own: ≥ −w)
             path = GN = None
             if mall == 0 or (fast and self._accept(s, mi, ftol * dscale if mi else None)):
                 path = "closed-form"
@@ -247,15 +274,39 @@ class HierarchicalQP:
                 s = hall - Gall @ z
             # ---- verify: never hand out an unchecked point
             if not math.isfinite(float(z.sum())):
-                return self._fail(k, names, f"{path} step is not finite", xi, reports, t0,
-                                  t_start, rank, e, h, sa, sc)
+                return self._fail(
+                    k,
+                    names,
+                    f"{path} step is not finite",
+                    xi,
+                    reports,
+                    t0,
+                    t_start,
+                    rank,
+                    e,
+                    h,
+                    sa,
+                    sc,
+                )
             if macc and path != "closed-form" and float((s[mi:] + tacc).min()) < 0.0:
-                return self._fail(k, names, f"{path} step violates a higher-priority inequality"
-                                  f" by {-float(s[mi:].min()):.3g}", xi, reports, t0,
-                                  t_start, rank, e, h, sa, sc)
-            w = np.maximum(-s[:mi], 0.0) if mi else _EMPTY   # = max(0, C ξ*_k − d)
+                return self._fail(
+                    k,
+                    names,
+                    f"{path} step violates a higher-priority inequality"
+                    f" by {-float(s[mi:].min()):.3g}",
+                    xi,
+                    reports,
+                    t0,
+                    t_start,
+                    rank,
+                    e,
+                    h,
+                    sa,
+                    sc,
+                )
+            w = np.maximum(-s[:mi], 0.0) if mi else _EMPTY  # = max(0, C ξ*_k − d)
             xi = xi + (z if Z is None else Z @ z)
-            ea = M @ z - e                                   # = A ξ*_k − b
+            ea = M @ z - e  # = A ξ*_k − b
             if k + 1 < len(stacked):
                 # hand the rows down: C_j ξ ≤ d_j + w*_j + τ_j, margin s = that bound − C_j ξ*_k
                 if mi:
@@ -270,8 +321,11 @@ class HierarchicalQP:
                         # direction from the nullspace instead of keeping a degenerate row
                         Gv = G[~keep] if N is None else G[~keep] @ N
                         if Gv.shape[1]:
-                            Nv = LevelFactor(Gv, np.zeros(Gv.shape[0]), self.rank_tol
-                                         * math.sqrt(float(cn2[~keep].sum()))).N
+                            Nv = LevelFactor(
+                                Gv,
+                                np.zeros(Gv.shape[0]),
+                                self.rank_tol * math.sqrt(float(cn2[~keep].sum())),
+                            ).N
                             if Nv is not None:
                                 N = Nv if N is None else N @ Nv
                         G, s_own, tol_own, cn2 = G[keep], s_own[keep], tol_own[keep], cn2[keep]
@@ -292,14 +346,31 @@ class HierarchicalQP:
                         # (the LDP already formed Gall·N unless rows were converted since)
                         Gacc = GN if GN is not None else Gacc @ N
                         live = np.einsum("ij,ij->i", Gacc, Gacc) > cacc
-                        if not live.all():   # rows no lower level can move any more
-                            Gacc, hacc, tacc, cacc = (Gacc[live], hacc[live], tacc[live],
-                                                      cacc[live])
+                        if not live.all():  # rows no lower level can move any more
+                            Gacc, hacc, tacc, cacc = (
+                                Gacc[live],
+                                hacc[live],
+                                tacc[live],
+                                cacc[live],
+                            )
                     else:
                         Gacc = np.zeros((0, r))
-            reports.append(LevelReport(k, names, "optimal", path, rank,
-                                       r if N is None else N.shape[1], ea, w,
-                                       time.perf_counter() - t0, "", sa, sc))
+            reports.append(
+                LevelReport(
+                    k,
+                    names,
+                    "optimal",
+                    path,
+                    rank,
+                    r if N is None else N.shape[1],
+                    ea,
+                    w,
+                    time.perf_counter() - t0,
+                    "",
+                    sa,
+                    sc,
+                )
+            )
         return HQPResult(xi, True, tuple(reports), None, "ok", time.perf_counter() - t_start)
 
     def _equality_cascade(self, stacked, t_start) -> Optional[HQPResult]:
@@ -315,10 +386,12 @@ class HierarchicalQP:
         """
         n = self.n
         xi = np.zeros(n)
-        Z, r = None, n            # None ≡ identity
+        Z, r = None, n  # None ≡ identity
         ranks, dims, times = [], [], [t_start]
-        last = max((k for k, (_, data) in enumerate(stacked)
-                    if data is not None and data[0].shape[0]), default=-1)
+        last = max(
+            (k for k, (_, data) in enumerate(stacked) if data is not None and data[0].shape[0]),
+            default=-1,
+        )
         for k, (tasks, data) in enumerate(stacked):
             rank = 0
             if data is not None and data[0].shape[0] and r:
@@ -332,7 +405,7 @@ class HierarchicalQP:
                 if rank:
                     xi = xi + (fac.z if Z is None else Z @ fac.z)
                     N = fac.N
-                    if N is None:     # (the last level: no basis needed)
+                    if N is None:  # (the last level: no basis needed)
                         r -= rank
                     else:
                         Z = N if Z is None else Z @ N
@@ -355,7 +428,7 @@ class HierarchicalQP:
         reports = []
         r = n
         for k, (tasks, data) in enumerate(stacked):
-            dt = times[k + 1] - times[k]   # this level's factorisation (the final check is shared)
+            dt = times[k + 1] - times[k]  # this level's factorisation (the final check is shared)
             names = tuple(t.name for t in tasks)
             if data is None or (data[0].shape[0] == 0 and data[2].shape[0] == 0):
                 reports.append(LevelReport(k, names, "empty", None, 0, r, _EMPTY, _EMPTY, dt))
@@ -364,12 +437,27 @@ class HierarchicalQP:
             ea = A @ xi - b
             w = np.maximum(slacks[k], 0.0) if slacks[k].shape[0] else _EMPTY
             if r == 0:
-                reports.append(LevelReport(k, names, "skipped", None, 0, 0, ea, w, dt,
-                                           "nullspace of the higher levels is empty", sa, sc))
+                reports.append(
+                    LevelReport(
+                        k,
+                        names,
+                        "skipped",
+                        None,
+                        0,
+                        0,
+                        ea,
+                        w,
+                        dt,
+                        "nullspace of the higher levels is empty",
+                        sa,
+                        sc,
+                    )
+                )
                 continue
             r = dims[k]
-            reports.append(LevelReport(k, names, "optimal", "closed-form", ranks[k], r, ea, w,
-                                       dt, "", sa, sc))
+            reports.append(
+                LevelReport(k, names, "optimal", "closed-form", ranks[k], r, ea, w, dt, "", sa, sc)
+            )
         return HQPResult(xi, True, tuple(reports), None, "ok", time.perf_counter() - t_start)
 
     def _full_qp(self, fac, G, h, sc, Gacc, hacc, r):
@@ -395,47 +483,48 @@ class HierarchicalQP:
         q = r if N is None else N.shape[1]
         backend = self._backend
         if q == 0:
-            eps = 0.0                               # H = I: well conditioned
+            eps = 0.0  # H = I: well conditioned
             backend = getattr(backend, "pd", backend)
-        else:   # back-ends accepting a singular H (DAQP's proximal mode) get ε = 0
+        else:  # back-ends accepting a singular H (DAQP's proximal mode) get ε = 0
             eps = self.reg if self._needs_pd else 0.0
         nv = rank + q + mi
         diag = np.ones(nv)
-        diag[rank:rank + q] = eps
+        diag[rank : rank + q] = eps
         H = np.diag(diag)
         f = np.zeros(nv)
         if rank:
             f[:rank] = -fac.c
 
-        def cols(X):   # X (rows × r) in z  →  rows × (rank + q) in (v, t)
+        def cols(X):  # X (rows × r) in z  →  rows × (rank + q) in (v, t)
             XN = X if N is None else X @ N
             return np.hstack((X @ Tm, XN)) if rank else XN
+
         Gq = np.zeros((mi + macc, nv))
         if mi:
             Gs, hs = (G, h) if sc is None else (G * sc[:, None], h * sc)
-            Gq[:mi, :rank + q] = cols(Gs)
-            Gq[:mi, rank + q:] = -self._I(mi)
+            Gq[:mi, : rank + q] = cols(Gs)
+            Gq[:mi, rank + q :] = -self._I(mi)
         if macc:
-            Gq[mi:, :rank + q] = cols(Gacc)
+            Gq[mi:, : rank + q] = cols(Gacc)
         hq = (np.concatenate((hs, hacc)) if macc else hs) if mi else hacc
-        if Gq.shape[0] == 0:   # (not reached: no constraints ⇒ closed form)
+        if Gq.shape[0] == 0:  # (not reached: no constraints ⇒ closed form)
             x = -f / np.where(diag > 0, diag, 1.0)
         else:
             x, msg = backend(H, f, Gq, hq)
             if x is None:
                 return None, msg or "QP back-end failed"
             f0 = f
-            for _ in range(self.prox_steps if eps else 0):   # ε‖t − t_prev‖², same H
+            for _ in range(self.prox_steps if eps else 0):  # ε‖t − t_prev‖², same H
                 f = f0.copy()
-                f[rank:rank + q] -= eps * x[rank:rank + q]
+                f[rank : rank + q] -= eps * x[rank : rank + q]
                 x2, _ = backend(H, f, Gq, hq)
-                if x2 is None:   # keep the (valid, slightly biased) previous solution
+                if x2 is None:  # keep the (valid, slightly biased) previous solution
                     break
-                step = float(np.abs(x2[rank:rank + q] - x[rank:rank + q]).max())
+                step = float(np.abs(x2[rank : rank + q] - x[rank : rank + q]).max())
                 x = x2
-                if step <= 1e-8 * (1.0 + float(np.abs(x[rank:rank + q]).max())):
+                if step <= 1e-8 * (1.0 + float(np.abs(x[rank : rank + q]).max())):
                     break
-        t = x[rank:rank + q]
+        t = x[rank : rank + q]
         z = t if N is None else N @ t
         if rank:
             z = z + Tm @ x[:rank]
@@ -453,7 +542,7 @@ class HierarchicalQP:
         if sc is not False:
             key = key + rv[r] * h
         ks = np.sort(key)
-        if not (ks[1:] == ks[:-1]).any():   # (cheap common case: no repeated rows)
+        if not (ks[1:] == ks[:-1]).any():  # (cheap common case: no repeated rows)
             return (G, h) if sc is False else (G, h, sc)
         uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
         if sc is False:
@@ -465,19 +554,50 @@ class HierarchicalQP:
 
     def _fail(self, k, names, msg, xi, reports, t0, t_start, rank, e, h, sa, sc):
         # the failed level's residual / slacks are those of the returned ξ (levels above)
-        reports.append(LevelReport(k, names, "failed", None, rank, 0, -e, np.maximum(-h, 0.0),
-                                   time.perf_counter() - t0, msg, sa, sc))
+        reports.append(
+            LevelReport(
+                k,
+                names,
+                "failed",
+                None,
+                rank,
+                0,
+                -e,
+                np.maximum(-h, 0.0),
+                time.perf_counter() - t0,
+                msg,
+                sa,
+                sc,
+            )
+        )
         above = f"levels 0..{k - 1}" if k else "no level (ξ = 0)"
-        message = (f"level {k} (tasks: {', '.join(repr(s) for s in names)}) failed with "
-                   f"solver {self.solver_name!r}: {msg}; returning the solution of {above}")
+        message = (
+            f"level {k} (tasks: {', '.join(repr(s) for s in names)}) failed with "
+            f"solver {self.solver_name!r}: {msg}; returning the solution of {above}"
+        )
         return HQPResult(xi, False, tuple(reports), k, message, time.perf_counter() - t_start)
 
 
-def solve(levels: Sequence[Sequence[Task]], n: int, *,
-          solver: Union[str, QPBackend] = "daqp", reg: float = 1e-9,
-          rank_tol: float = 1e-9, feas_tol: float = 1e-8, fast_paths: bool = True,
-          validate: bool = True, prox_steps: int = 3) -> HQPResult:
+def solve(
+    levels: Sequence[Sequence[Task]],
+    n: int,
+    *,
+    solver: Union[str, QPBackend] = "daqp",
+    reg: float = 1e-9,
+    rank_tol: float = 1e-9,
+    feas_tol: float = 1e-8,
+    fast_paths: bool = True,
+    validate: bool = True,
+    prox_steps: int = 3,
+) -> HQPResult:
     """One-shot wrapper around :class:`HierarchicalQP` (same parameters)."""
-    return HierarchicalQP(n, solver=solver, reg=reg, rank_tol=rank_tol, feas_tol=feas_tol,
-                          fast_paths=fast_paths, validate=validate,
-                          prox_steps=prox_steps).solve(levels)
+    return HierarchicalQP(
+        n,
+        solver=solver,
+        reg=reg,
+        rank_tol=rank_tol,
+        feas_tol=feas_tol,
+        fast_paths=fast_paths,
+        validate=validate,
+        prox_steps=prox_steps,
+    ).solve(levels)

@@ -42,8 +42,13 @@ def _jac(rng, rows, cols):
     return J
 
 
-def build_problem(rng: np.random.Generator, n_feet: int = 4, gripper_contact: bool = False,
-                  mu: float = 0.6, f_min: float = 10.0):
+def build_problem(
+    rng: np.random.Generator,
+    n_feet: int = 4,
+    gripper_contact: bool = False,
+    mu: float = 0.6,
+    f_min: float = 10.0,
+):
     """Return (levels, n) for one random, feasible ALMA-shaped problem."""
     feet = list(range(n_feet))
     n_lam = 3 * n_feet + (6 if gripper_contact else 0)
@@ -52,8 +57,10 @@ def build_problem(rng: np.random.Generator, n_feet: int = 4, gripper_contact: bo
     Mass = L @ L.T + np.diag(np.r_[np.full(3, 40.0), np.full(3, 2.0), np.full(18, 0.5)])
     hvec = rng.standard_normal(N_U) * 5.0
     hvec[2] += 40.0 * 9.81
-    Js = np.concatenate([_jac(rng, 3, LEG_COLS[i]) for i in feet]
-                        + ([_jac(rng, 6, ARM_COLS)] if gripper_contact else []))
+    Js = np.concatenate(
+        [_jac(rng, 3, LEG_COLS[i]) for i in feet]
+        + ([_jac(rng, 6, ARM_COLS)] if gripper_contact else [])
+    )
     # a feasible ξ0 = [u̇0; λ0]
     u0 = rng.standard_normal(N_U) * 0.5
     lam0 = []
@@ -67,7 +74,7 @@ def build_problem(rng: np.random.Generator, n_feet: int = 4, gripper_contact: bo
     # level 0
     A_eom = np.hstack([Mass[:6], -Js[:, :6].T])
     A_ncm = np.hstack([Js, np.zeros((Js.shape[0], n_lam))])
-    T = np.hstack([Mass[6:], -Js[:, 6:].T])                 # τ = T ξ + h_j
+    T = np.hstack([Mass[6:], -Js[:, 6:].T])  # τ = T ξ + h_j
     tau0 = T @ xi0 + hvec[6:]
     tau_max = np.abs(tau0) + rng.uniform(20.0, 60.0, N_JOINTS)
     C_tau = np.vstack([T, -T])
@@ -75,17 +82,28 @@ def build_problem(rng: np.random.Generator, n_feet: int = 4, gripper_contact: bo
     C_fc = np.zeros((5 * n_feet, n))
     for j, _ in enumerate(feet):
         c = N_U + 3 * j
-        C_fc[5 * j:5 * j + 5, c:c + 3] = [[1, 0, -mu], [-1, 0, -mu], [0, 1, -mu],
-                                           [0, -1, -mu], [0, 0, -1]]
+        C_fc[5 * j : 5 * j + 5, c : c + 3] = [
+            [1, 0, -mu],
+            [-1, 0, -mu],
+            [0, 1, -mu],
+            [0, -1, -mu],
+            [0, 0, -1],
+        ]
     d_fc = np.tile([0.0, 0.0, 0.0, 0.0, -f_min], n_feet)
-    level0 = [Task("equations_of_motion", A=A_eom, b=A_eom @ xi0),
-              Task("no_contact_motion", A=A_ncm, b=A_ncm @ xi0),
-              Task("torque_limits", C=C_tau, d=d_tau),
-              Task("friction_cone", C=C_fc, d=d_fc)]
+    level0 = [
+        Task("equations_of_motion", A=A_eom, b=A_eom @ xi0),
+        Task("no_contact_motion", A=A_ncm, b=A_ncm @ xi0),
+        Task("torque_limits", C=C_tau, d=d_tau),
+        Task("friction_cone", C=C_fc, d=d_fc),
+    ]
     # level 1: motion tasks on u̇ (plus gripper wrench on λ when in contact)
     all_cols = list(range(6, N_U))
-    rows = [("com_xy", _jac(rng, 2, all_cols)), ("torso_height", _jac(rng, 1, [])),
-            ("torso_angular", _jac(rng, 3, [])), ("torso_adaptation", _jac(rng, 3, []))]
+    rows = [
+        ("com_xy", _jac(rng, 2, all_cols)),
+        ("torso_height", _jac(rng, 1, [])),
+        ("torso_angular", _jac(rng, 3, [])),
+        ("torso_adaptation", _jac(rng, 3, [])),
+    ]
     rows += [(f"swing_foot_{i}", _jac(rng, 3, LEG_COLS[i])) for i in range(n_feet, 4)]
     if not gripper_contact:
         rows.append(("gripper_motion", _jac(rng, 6, ARM_COLS)))
@@ -95,7 +113,7 @@ def build_problem(rng: np.random.Generator, n_feet: int = 4, gripper_contact: bo
         level1.append(Task(name, A=A, b=A @ xi0 + 0.2 * rng.standard_normal(J.shape[0])))
     if gripper_contact:
         S = np.zeros((6, n))
-        S[:, n - 6:] = np.eye(6)
+        S[:, n - 6 :] = np.eye(6)
         level1.append(Task("gripper_wrench", A=S, b=S @ xi0 + rng.standard_normal(6)))
     S = np.zeros((n_lam, n))
     S[:, N_U:] = np.eye(n_lam)
@@ -112,8 +130,17 @@ def stack_levels(levels):
         b = np.concatenate([t.b for t in level])
         C = np.vstack([t.C for t in level])
         d = np.concatenate([t.d for t in level])
-        out.append([Task(f"level{k}", A=A if A.shape[0] else None, b=b if A.shape[0] else None,
-                         C=C if C.shape[0] else None, d=d if C.shape[0] else None)])
+        out.append(
+            [
+                Task(
+                    f"level{k}",
+                    A=A if A.shape[0] else None,
+                    b=b if A.shape[0] else None,
+                    C=C if C.shape[0] else None,
+                    d=d if C.shape[0] else None,
+                )
+            ]
+        )
         assert out[-1][0].n == n
     return out
 
@@ -126,6 +153,7 @@ def _stats(x):
 def _environment() -> str:
     import platform
     from importlib.metadata import version
+
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as fh:
@@ -136,12 +164,16 @@ def _environment() -> str:
     return f"python {platform.python_version()}, {pkgs}; CPU: {cpu}"
 
 
-def run(problems=200, repeat=5, seed=0, scenarios=None, solvers=("quadprog", "daqp"),
-        stacked=False):
+def run(
+    problems=200, repeat=5, seed=0, scenarios=None, solvers=("quadprog", "daqp"), stacked=False
+):
     print(_environment())
     print("times per level and total per solve(), wall clock incl. Python overhead [µs]")
-    scenarios = scenarios or [("4 feet (n=36)", 4, False), ("2 feet, trot (n=30)", 2, False),
-                              ("4 feet + gripper contact (n=42)", 4, True)]
+    scenarios = scenarios or [
+        ("4 feet (n=36)", 4, False),
+        ("2 feet, trot (n=30)", 2, False),
+        ("4 feet + gripper contact (n=42)", 4, True),
+    ]
     for title, n_feet, grip in scenarios:
         rng = np.random.default_rng(seed)
         probs = [build_problem(rng, n_feet, grip) for _ in range(problems)]
@@ -157,7 +189,7 @@ def run(problems=200, repeat=5, seed=0, scenarios=None, solvers=("quadprog", "da
             for levels, _ in probs:
                 xs = {}
                 for _ in range(repeat):
-                    for s in solvers:                   # interleaved, same problem
+                    for s in solvers:  # interleaved, same problem
                         t0 = time.perf_counter()
                         res = hqps[s].solve(levels)
                         tot[s].append(time.perf_counter() - t0)
@@ -168,22 +200,31 @@ def run(problems=200, repeat=5, seed=0, scenarios=None, solvers=("quadprog", "da
                             paths[s][key] = paths[s].get(key, 0) + 1
                         xs[s] = res.xi
                 if len(solvers) > 1:
-                    worst_diff = max(worst_diff, float(np.max(np.abs(xs[solvers[0]]
-                                                                   - xs[solvers[1]]))))
-            print(f"\n== {title}, fast_paths={fast}: {problems} problems x {repeat} solves,"
-                  f" failures={fails}, max|Δξ| between solvers={worst_diff:.2e}")
-            print(f"   {'solver':9s} {'level0 med/p99':>16s} {'level1 med/p99':>16s} "
-                  f"{'level2 med/p99':>16s} {'total med/p99 [µs]':>20s}")
+                    worst_diff = max(
+                        worst_diff, float(np.max(np.abs(xs[solvers[0]] - xs[solvers[1]])))
+                    )
+            print(
+                f"\n== {title}, fast_paths={fast}: {problems} problems x {repeat} solves,"
+                f" failures={fails}, max|Δξ| between solvers={worst_diff:.2e}"
+            )
+            print(
+                f"   {'solver':9s} {'level0 med/p99':>16s} {'level1 med/p99':>16s} "
+                f"{'level2 med/p99':>16s} {'total med/p99 [µs]':>20s}"
+            )
             for s in solvers:
                 cells = ["%7.1f/%7.1f" % _stats(lev[s][i]) for i in range(3)]
-                print(f"   {s:9s} " + " ".join(f"{c:>16s}" for c in cells)
-                      + f" {'%8.1f/%8.1f' % _stats(tot[s]):>20s}")
+                print(
+                    f"   {s:9s} "
+                    + " ".join(f"{c:>16s}" for c in cells)
+                    + f" {'%8.1f/%8.1f' % _stats(tot[s]):>20s}"
+                )
             if len(solvers) == 2:
                 a, b = (np.median(tot[s]) for s in solvers)
                 print(f"   median total {solvers[0]}/{solvers[1]} = {a / b:.2f}")
             for s in solvers:
-                print(f"   paths ({s}): " + ", ".join(f"{k}={v}" for k, v in
-                                                      sorted(paths[s].items())))
+                print(
+                    f"   paths ({s}): " + ", ".join(f"{k}={v}" for k, v in sorted(paths[s].items()))
+                )
 
 
 def main(argv=None):
@@ -191,8 +232,11 @@ def main(argv=None):
     ap.add_argument("--problems", type=int, default=200)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--stacked", action="store_true",
-                    help="pass one pre-stacked Task per level instead of one per task")
+    ap.add_argument(
+        "--stacked",
+        action="store_true",
+        help="pass one pre-stacked Task per level instead of one per task",
+    )
     args = ap.parse_args(argv)
     run(args.problems, args.repeat, args.seed, stacked=args.stacked)
 

@@ -10,8 +10,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack as _lapack
 
-_dgeqp3, _dorgqr, _dtrtrs, _dgels = (_lapack.dgeqp3, _lapack.dorgqr, _lapack.dtrtrs,
-                                     _lapack.dgels)
+_dgeqp3, _dorgqr, _dtrtrs, _dgels = (_lapack.dgeqp3, _lapack.dorgqr, _lapack.dtrtrs, _lapack.dgels)
 _TRIU = {}
 
 
@@ -36,13 +35,13 @@ class LevelFactor:
         qr, jpvt, tau, _, info = _dgeqp3(Mw.T)
         if info != 0:
             raise np.linalg.LinAlgError(f"dgeqp3 failed (info={info})")
-        dg = np.abs(qr.diagonal())          # non-increasing (column pivoting)
+        dg = np.abs(qr.diagonal())  # non-increasing (column pivoting)
         rank = dg.shape[0] if dg[-1] > tol else int(np.count_nonzero(dg > tol))
         self.rank = rank
         if rank == 0:
             self.z, self.N = np.zeros(r), None
             return
-        if not nullspace:   # only Q1 (the range): the last level needs no nullspace basis
+        if not nullspace:  # only Q1 (the range): the last level needs no nullspace basis
             a = qr[:, :rank]
             tau = tau[:rank]
         elif me < r:
@@ -52,10 +51,10 @@ class LevelFactor:
             a = qr[:, :r]
         Q, _, info = _dorgqr(a, tau)
         ep = ew[jpvt - 1]
-        if rank == me:   # independent rows: R11ᵀ y = ep (triangular); v = R11ᵀ y, c = ep
+        if rank == me:  # independent rows: R11ᵀ y = ep (triangular); v = R11ᵀ y, c = ep
             y, info = _dtrtrs(qr[:me, :me], ep, trans=1)
             self.U, self.trans, self.c = qr[:me, :me], 0, ep
-        else:            # conflicting rows: least squares with R1ᵀ (me × rank) = Q̃ R̃
+        else:  # conflicting rows: least squares with R1ᵀ (me × rank) = Q̃ R̃
             lqr, y, info = _dgels((qr[:rank] * _triu_mask(rank, me)).T, ep)
             y = y[:rank]
             U = lqr[:rank, :rank] * _triu_mask(rank, rank)

@@ -25,8 +25,9 @@ def _as_vector(name: str, label: str, x, rows: int) -> np.ndarray:
     if x.ndim == 0 and rows == 1:
         x = x.reshape(1)
     if x.shape != (rows,):
-        raise ValueError(f"task {name!r}: {label} must have shape ({rows},) to match its "
-                         f"matrix, got {x.shape}")
+        raise ValueError(
+            f"task {name!r}: {label} must have shape ({rows},) to match its matrix, got {x.shape}"
+        )
     return x
 
 
@@ -37,10 +38,14 @@ def check_finite(name: str, label: str, X: np.ndarray) -> None:
     bad = ~np.isfinite(X)
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise ValueError(f"task {name!r}: {label} contains non-finite values "
-                         f"({int(bad.sum())} entries, first at index {idx}: {X[idx]!r})")
-    raise ValueError(f"task {name!r}: {label} has values too large for float64 arithmetic "
-                     f"(max |entry| = {float(np.abs(X).max()):.3g})")
+        raise ValueError(
+            f"task {name!r}: {label} contains non-finite values "
+            f"({int(bad.sum())} entries, first at index {idx}: {X[idx]!r})"
+        )
+    raise ValueError(
+        f"task {name!r}: {label} has values too large for float64 arithmetic "
+        f"(max |entry| = {float(np.abs(X).max()):.3g})"
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,9 +66,9 @@ class Task:
     d: Optional[np.ndarray] = None
     weight: Union[float, np.ndarray] = 1.0
     # derived in __post_init__ (cached so that the solver's inner loop stays cheap)
-    sw_eq: Optional[np.ndarray] = field(default=None, init=False, repr=False)    # √ω (A rows)
+    sw_eq: Optional[np.ndarray] = field(default=None, init=False, repr=False)  # √ω (A rows)
     sw_ineq: Optional[np.ndarray] = field(default=None, init=False, repr=False)  # √ω (C rows)
-    fro2: float = field(default=0.0, init=False, repr=False)   # ‖√ω A‖²_F
+    fro2: float = field(default=0.0, init=False, repr=False)  # ‖√ω A‖²_F
     c_norm2: Optional[np.ndarray] = field(default=None, init=False, repr=False)  # ‖C_i‖², per row
     d_scale: Optional[np.ndarray] = field(default=None, init=False, repr=False)  # 1 + |d_i|
 
@@ -103,8 +108,10 @@ class Task:
         if w.ndim == 0:
             w = np.full(me + mi, float(w))
         elif w.shape != (me + mi,):
-            raise ValueError(f"task {name!r}: weight must be a scalar or have shape "
-                             f"({me + mi},) = rows of A + rows of C, got {w.shape}")
+            raise ValueError(
+                f"task {name!r}: weight must be a scalar or have shape "
+                f"({me + mi},) = rows of A + rows of C, got {w.shape}"
+            )
         if not (np.isfinite(w).all() and (w > 0).all()):
             raise ValueError(f"task {name!r}: weights must be finite and > 0, got {w}")
         if np.all(w == 1.0):
@@ -118,9 +125,20 @@ class Task:
         set_(self, "d_scale", 1.0 + np.abs(self.d))
 
     @classmethod
-    def prebuilt(cls, name: str, A: np.ndarray, b: np.ndarray, C: np.ndarray, d: np.ndarray,
-                 weight, sw_eq, sw_ineq, fro2: float, c_norm2: np.ndarray,
-                 d_scale: np.ndarray) -> "Task":
+    def prebuilt(
+        cls,
+        name: str,
+        A: np.ndarray,
+        b: np.ndarray,
+        C: np.ndarray,
+        d: np.ndarray,
+        weight,
+        sw_eq,
+        sw_ineq,
+        fro2: float,
+        c_norm2: np.ndarray,
+        d_scale: np.ndarray,
+    ) -> "Task":
         """A Task from arrays whose invariants the caller guarantees — float64, C-contiguous,
         matching shapes, finite, ω > 0 with √ω given (None where ω = 1) and the derived
         values computed as in ``__post_init__`` (``c_norm2`` may be None: the solver then
@@ -129,9 +147,19 @@ class Task:
         solver itself re-checks finiteness of what it computes)."""
         t = object.__new__(cls)
         set_ = object.__setattr__
-        for key, value in (("name", name), ("A", A), ("b", b), ("C", C), ("d", d),
-                           ("weight", weight), ("sw_eq", sw_eq), ("sw_ineq", sw_ineq),
-                           ("fro2", fro2), ("c_norm2", c_norm2), ("d_scale", d_scale)):
+        for key, value in (
+            ("name", name),
+            ("A", A),
+            ("b", b),
+            ("C", C),
+            ("d", d),
+            ("weight", weight),
+            ("sw_eq", sw_eq),
+            ("sw_ineq", sw_ineq),
+            ("fro2", fro2),
+            ("c_norm2", c_norm2),
+            ("d_scale", d_scale),
+        ):
             set_(t, key, value)
         return t
 
@@ -158,14 +186,43 @@ class LevelReport:
     residual / slacks are those of the returned ξ (the solution of the levels above).
     """
 
-    __slots__ = ("index", "task_names", "status", "path", "rank", "nullspace_dim",
-                 "eq_error", "slacks", "time_s", "message", "_sa", "_sc")
+    __slots__ = (
+        "index",
+        "task_names",
+        "status",
+        "path",
+        "rank",
+        "nullspace_dim",
+        "eq_error",
+        "slacks",
+        "time_s",
+        "message",
+        "_sa",
+        "_sc",
+    )
 
-    def __init__(self, index, task_names, status, path, rank, nullspace_dim, eq_error,
-                 slacks, time_s, message="", sa=None, sc=None):
+    def __init__(
+        self,
+        index,
+        task_names,
+        status,
+        path,
+        rank,
+        nullspace_dim,
+        eq_error,
+        slacks,
+        time_s,
+        message="",
+        sa=None,
+        sc=None,
+    ):
         self.index, self.task_names, self.status, self.path = index, task_names, status, path
-        self.rank, self.nullspace_dim, self.eq_error, self.slacks = (rank, nullspace_dim,
-                                                                     eq_error, slacks)
+        self.rank, self.nullspace_dim, self.eq_error, self.slacks = (
+            rank,
+            nullspace_dim,
+            eq_error,
+            slacks,
+        )
         self.time_s, self.message, self._sa, self._sc = time_s, message, sa, sc
 
     @property
@@ -183,12 +240,15 @@ class LevelReport:
         return float(e @ e + w @ w)
 
     def __repr__(self):
-        return (f"LevelReport(index={self.index}, tasks={list(self.task_names)}, "
-                f"status={self.status!r}, path={self.path!r}, rank={self.rank}, "
-                f"nullspace_dim={self.nullspace_dim}, residual={self.residual:.3g}, "
-                f"max_slack={float(self.slacks.max()) if self.slacks.size else 0.0:.3g}, "
-                f"time={self.time_s * 1e6:.1f}us" + (f", message={self.message!r}" if
-                                                    self.message else "") + ")")
+        return (
+            f"LevelReport(index={self.index}, tasks={list(self.task_names)}, "
+            f"status={self.status!r}, path={self.path!r}, rank={self.rank}, "
+            f"nullspace_dim={self.nullspace_dim}, residual={self.residual:.3g}, "
+            f"max_slack={float(self.slacks.max()) if self.slacks.size else 0.0:.3g}, "
+            f"time={self.time_s * 1e6:.1f}us"
+            + (f", message={self.message!r}" if self.message else "")
+            + ")"
+        )
 
 
 @dataclass(eq=False)

@@ -21,7 +21,12 @@ from alma.scenario import JointPd
 
 
 class JointPdController(LeafSystem):
-    def __init__(self, config: JointPd, q_des: np.ndarray | None = None, effort_limit: np.ndarray | None = None):
+    def __init__(
+        self,
+        config: JointPd,
+        q_des: np.ndarray | None = None,
+        effort_limit: np.ndarray | None = None,
+    ):
         """`effort_limit`: the drives' limits τ_max (default: the model's)."""
         super().__init__()
         self.set_name("joint_pd_controller")
@@ -29,7 +34,9 @@ class JointPdController(LeafSystem):
         m: RobotModel = self._model
         self._context = self._plant.CreateDefaultContext()
         self._config = config
-        self._q_des = m.nominal_joint_positions.copy() if q_des is None else np.asarray(q_des, float)
+        self._q_des = (
+            m.nominal_joint_positions.copy() if q_des is None else np.asarray(q_des, float)
+        )
         is_leg = np.array([any(j in js for js in m.leg_joints.values()) for j in m.joint_names])
         self._qj = m.joint_q_indices
         self._vj = m.joint_v_indices
@@ -66,7 +73,9 @@ class JointPdController(LeafSystem):
             return
         demand = self.torque_demand(x)
         discrete_state.get_mutable_vector(self._demand_index).SetFromVector(demand)
-        discrete_state.get_mutable_vector(self._tau_index).SetFromVector(np.clip(demand, -self._limit, self._limit))
+        discrete_state.get_mutable_vector(self._tau_index).SetFromVector(
+            np.clip(demand, -self._limit, self._limit)
+        )
 
     def torque_demand(self, x: np.ndarray) -> np.ndarray:
         """τ = Kp (q_j* − q_j) − Kd q̇_j + τ_g at the state x, before the clamp."""
@@ -79,10 +88,14 @@ class JointPdController(LeafSystem):
             plant.SetVelocities(ctx, np.zeros(m.nv))
             g = -plant.CalcGravityGeneralizedForces(ctx)
             world = plant.world_frame()
-            J_c = np.vstack([
-                plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, f, self._p_foot, world, world)
-                for f in self._feet
-            ])
+            J_c = np.vstack(
+                [
+                    plant.CalcJacobianTranslationalVelocity(
+                        ctx, JacobianWrtVariable.kV, f, self._p_foot, world, world
+                    )
+                    for f in self._feet
+                ]
+            )
             tau_g, _ = contact_gravity_compensation(g, J_c)
             tau = tau + tau_g[self._vj - 6]
         return tau

@@ -31,7 +31,9 @@ from alma.control.wbc import PayloadView, WbcOutput, model_mass_scales
 from alma.control.wbc_config import TASK_NAMES, TaskGains, Wbc
 from alma.robot.model import RobotModel
 
-REFS_SIZE = 89  # contact 5, com 9, torso 13, feet 36, gripper 19, wrench 6, mode 1 (PORT_SIZES order)
+REFS_SIZE = (
+    89  # contact 5, com 9, torso 13, feet 36, gripper 19, wrench 6, mode 1 (PORT_SIZES order)
+)
 
 
 def config_dict(config: Wbc) -> dict:
@@ -39,20 +41,35 @@ def config_dict(config: Wbc) -> dict:
     gains = {}
     for name in TASK_NAMES:
         g = config.gains.get(name, TaskGains())
-        gains[name] = {"weight": float(g.weight), "kp": [float(x) for x in g.kp], "kd": [float(x) for x in g.kd]}
+        gains[name] = {
+            "weight": float(g.weight),
+            "kp": [float(x) for x in g.kp],
+            "kd": [float(x) for x in g.kd],
+        }
     p = config.payload
     return {
-        "rate_hz": float(config.rate_hz), "levels": [list(level) for level in config.levels], "gains": gains,
-        "friction_coefficient": float(config.friction_coefficient), "inner_pyramid": bool(config.inner_pyramid),
-        "min_normal_force": float(config.min_normal_force), "sigma_min": float(config.sigma_min),
-        "torque_clamp": bool(config.torque_clamp), "regularization": float(config.regularization),
+        "rate_hz": float(config.rate_hz),
+        "levels": [list(level) for level in config.levels],
+        "gains": gains,
+        "friction_coefficient": float(config.friction_coefficient),
+        "inner_pyramid": bool(config.inner_pyramid),
+        "min_normal_force": float(config.min_normal_force),
+        "sigma_min": float(config.sigma_min),
+        "torque_clamp": bool(config.torque_clamp),
+        "regularization": float(config.regularization),
         "torso_adaptation": bool(config.torso_adaptation),
         "adaptation_yaw_ratio": float(config.adaptation_yaw_ratio),
-        "abort_joint_speed": float(config.abort_joint_speed), "abort_after_ticks": int(config.abort_after_ticks),
+        "abort_joint_speed": float(config.abort_joint_speed),
+        "abort_after_ticks": int(config.abort_after_ticks),
         "abort_tilt": float(config.abort_tilt),
-        "payload": {"enabled": bool(p.enabled), "until_s": float(p.until_s), "observer_gain": float(p.observer_gain),
-                    "time_constant_s": float(p.time_constant_s), "max_mass_kg": float(p.max_mass_kg),
-                    "max_offset_m": float(p.max_offset_m)},
+        "payload": {
+            "enabled": bool(p.enabled),
+            "until_s": float(p.until_s),
+            "observer_gain": float(p.observer_gain),
+            "time_constant_s": float(p.time_constant_s),
+            "max_mass_kg": float(p.max_mass_kg),
+            "max_offset_m": float(p.max_offset_m),
+        },
     }
 
 
@@ -60,10 +77,39 @@ def pack_references(r: WbcReferences) -> np.ndarray:
     """The references as the core's flat vector (the reference ports in PORT_SIZES order)."""
     f, g = r.feet, r.gripper_p
     R = r.gripper_R
-    return np.concatenate((
-        r.contact, r.com.p, r.com.v, r.com.a, r.height, r.torso.quat, r.torso.w, r.torso.dw,
-        f[0].p, f[0].v, f[0].a, f[1].p, f[1].v, f[1].a, f[2].p, f[2].v, f[2].a, f[3].p, f[3].v, f[3].a,
-        g.p, R.quat, R.w, g.v, R.dw, g.a, r.gripper_wrench, (float(r.gripper_mode),)), dtype=float)
+    return np.concatenate(
+        (
+            r.contact,
+            r.com.p,
+            r.com.v,
+            r.com.a,
+            r.height,
+            r.torso.quat,
+            r.torso.w,
+            r.torso.dw,
+            f[0].p,
+            f[0].v,
+            f[0].a,
+            f[1].p,
+            f[1].v,
+            f[1].a,
+            f[2].p,
+            f[2].v,
+            f[2].a,
+            f[3].p,
+            f[3].v,
+            f[3].a,
+            g.p,
+            R.quat,
+            R.w,
+            g.v,
+            R.dw,
+            g.a,
+            r.gripper_wrench,
+            (float(r.gripper_mode),),
+        ),
+        dtype=float,
+    )
 
 
 def _output(res, t_wrap: float, nj: int, nv: int) -> tuple[WbcOutput, np.ndarray]:
@@ -72,13 +118,29 @@ def _output(res, t_wrap: float, nj: int, nv: int) -> tuple[WbcOutput, np.ndarray
     if paths is None:
         timing = {"total": t_total + t_wrap, "core": t_total}
     else:
-        timing = {"total": t_total + t_wrap, "core": t_total, "terms": t_terms, "tasks": t_tasks, "levels": levels,
-                  "paths": paths, "solve": t_solve}
+        timing = {
+            "total": t_total + t_wrap,
+            "core": t_total,
+            "terms": t_terms,
+            "tasks": t_tasks,
+            "levels": levels,
+            "paths": paths,
+            "solve": t_solve,
+        }
     w = nj + 18
     e = w + nv + len(TASK_NAMES)
-    return WbcOutput(tau=flat[:nj], tau_demand=flat[e : e + nj], wrenches=flat[nj:w], udot=flat[w : w + nv],
-                     status=status, message=message, solve_time_s=solve_s, task_errors=flat[w + nv : e],
-                     clamped=clamped, timing=timing), memory
+    return WbcOutput(
+        tau=flat[:nj],
+        tau_demand=flat[e : e + nj],
+        wrenches=flat[nj:w],
+        udot=flat[w : w + nv],
+        status=status,
+        message=message,
+        solve_time_s=solve_s,
+        task_errors=flat[w + nv : e],
+        clamped=clamped,
+        timing=timing,
+    ), memory
 
 
 class NativeWholeBodyControl:
@@ -90,9 +152,12 @@ class NativeWholeBodyControl:
         self.mass_scales = model_mass_scales(plant, config)
         native = load_native()
         if tuple(native.task_names()) != TASK_NAMES:  # (the registry follows wbc_config.TASK_NAMES)
-            raise RuntimeError(f"alma._native's tasks {native.task_names()} differ from {TASK_NAMES}")
-        self.core = native.WholeBodyCore(scaled_urdf(model.urdf, self.mass_scales), robot_index(model),
-                                         config_dict(config))
+            raise RuntimeError(
+                f"alma._native's tasks {native.task_names()} differ from {TASK_NAMES}"
+            )
+        self.core = native.WholeBodyCore(
+            scaled_urdf(model.urdf, self.mass_scales), robot_index(model), config_dict(config)
+        )
         self.memory_layout = {name: slice(o, o + n) for name, (o, n) in self.core.memory_layout}
         self.memory_size = int(self.core.memory_size)
         self._nj, self._nv = model.n_joints, model.nv
@@ -105,12 +170,16 @@ class NativeWholeBodyControl:
         """Named views (no copies) of a memory vector."""
         return {name: memory[s] for name, s in self.memory_layout.items()}
 
-    def step(self, q, u, refs: WbcReferences, tau_measured, now, memory) -> tuple[WbcOutput, np.ndarray]:
+    def step(
+        self, q, u, refs: WbcReferences, tau_measured, now, memory
+    ) -> tuple[WbcOutput, np.ndarray]:
         """One tick; `tau_measured` None: the last command; `now` None: ticks / rate."""
         t0 = time.perf_counter()
         r = pack_references(refs)
         t1 = time.perf_counter()
-        return _output(self.core.step(q, u, r, tau_measured, now, memory), t1 - t0, self._nj, self._nv)
+        return _output(
+            self.core.step(q, u, r, tau_measured, now, memory), t1 - t0, self._nj, self._nv
+        )
 
     def step_raw(self, q, u, refs: np.ndarray, tau_measured, now, memory) -> tuple:
         """One tick on the references vector (`pack_references`' layout: the reference ports'

@@ -32,24 +32,48 @@ def _stack(k: int, level, n: int):
     sa = sc = None
     if any(t.sw_eq is not None for t in tasks):
         sa = np.concatenate([np.ones(t.A.shape[0]) if t.sw_eq is None else t.sw_eq for t in tasks])
-        sc = np.concatenate([np.ones(t.C.shape[0]) if t.sw_ineq is None else t.sw_ineq for t in tasks])
+        sc = np.concatenate(
+            [np.ones(t.C.shape[0]) if t.sw_ineq is None else t.sw_ineq for t in tasks]
+        )
     arrays = [np.ascontiguousarray(x, dtype=float) for x in (A, b, C, d)]
     return tasks, (name, *arrays, sa, sc)
 
 
-def solve_native(levels: Sequence[Union[Task, Sequence[Task]]], n: int, *, reg: float = 1e-9,
-                 rank_tol: float = 1e-9, feas_tol: float = 1e-8, fast_paths: bool = True,
-                 prox_steps: int = 3) -> HQPResult:
+def solve_native(
+    levels: Sequence[Union[Task, Sequence[Task]]],
+    n: int,
+    *,
+    reg: float = 1e-9,
+    rank_tol: float = 1e-9,
+    feas_tol: float = 1e-8,
+    fast_paths: bool = True,
+    prox_steps: int = 3,
+) -> HQPResult:
     """The cascade in C++ (same conventions and result type as `alma.control.hqp.solve`)."""
     from alma.control.native_model import load_native
 
     _native = load_native()
     stacked = [_stack(k, lv, n) for k, lv in enumerate(levels)]
     xi, ok, failed, message, time_s, reports = _native.hqp_solve(
-        [data for _, data in stacked], n, reg, rank_tol, feas_tol, fast_paths, prox_steps)
+        [data for _, data in stacked], n, reg, rank_tol, feas_tol, fast_paths, prox_steps
+    )
     out = []
     for k, (status, path, rank, ndim, eq_error, slacks, t, msg) in enumerate(reports):
         tasks, data = stacked[k]
-        out.append(LevelReport(k, tuple(t.name for t in tasks), status, path, rank, ndim, eq_error, slacks, t,
-                               msg, data[5], data[6]))
+        out.append(
+            LevelReport(
+                k,
+                tuple(t.name for t in tasks),
+                status,
+                path,
+                rank,
+                ndim,
+                eq_error,
+                slacks,
+                t,
+                msg,
+                data[5],
+                data[6],
+            )
+        )
     return HQPResult(xi, bool(ok), tuple(out), failed, message, time_s)

@@ -63,7 +63,9 @@ def scaled_urdf(urdf: Path, scales: dict | None) -> str:
         if s is None or inertial is None:
             continue
         if not (np.isfinite(s) and s > 0):
-            raise ValueError(f"mass scale of body {link.get('name')!r} must be finite and > 0, got {s!r}")
+            raise ValueError(
+                f"mass scale of body {link.get('name')!r} must be finite and > 0, got {s!r}"
+            )
         mass = inertial.find("mass")
         mass.set("value", repr(float(mass.get("value")) * float(s)))
         inertia = inertial.find("inertia")

@@ -45,12 +45,19 @@ try:
 except ImportError:  # pragma: no cover - environment problem
     _daqp = None
 
-__all__ = ["QPBackend", "solve_quadprog", "solve_daqp", "BACKENDS", "get_backend",
-           "DAQP_PRIMAL_TOL"]
+__all__ = [
+    "QPBackend",
+    "solve_quadprog",
+    "solve_daqp",
+    "BACKENDS",
+    "get_backend",
+    "DAQP_PRIMAL_TOL",
+]
 
 #: ``backend(H, f, G, h) -> (x or None, None or failure message)``
-QPBackend = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-                     Tuple[Optional[np.ndarray], Optional[str]]]
+QPBackend = Callable[
+    [np.ndarray, np.ndarray, np.ndarray, np.ndarray], Tuple[Optional[np.ndarray], Optional[str]]
+]
 
 #: Primal feasibility tolerance handed to DAQP (its default is 1e-6).
 DAQP_PRIMAL_TOL = 1e-9
@@ -60,13 +67,24 @@ DAQP_EPS_PROX = 1e-4
 DAQP_ETA_PROX = 1e-12
 _EYE = {}
 #: (relative eps_prox, settings) of the successive DAQP attempts in :func:`solve_daqp`
-_DAQP_ATTEMPTS = ((DAQP_EPS_PROX, {"primal_tol": DAQP_PRIMAL_TOL, "eta_prox": DAQP_ETA_PROX}),
-                  (DAQP_EPS_PROX, {}), (100 * DAQP_EPS_PROX, {}))
+_DAQP_ATTEMPTS = (
+    (DAQP_EPS_PROX, {"primal_tol": DAQP_PRIMAL_TOL, "eta_prox": DAQP_ETA_PROX}),
+    (DAQP_EPS_PROX, {}),
+    (100 * DAQP_EPS_PROX, {}),
+)
 _DAQP_INF = 1e30
 _DAQP_BUFS = {}
-_DAQP_EXIT = {2: "soft optimal", 1: "optimal", -1: "infeasible", -2: "cycling",
-              -3: "unbounded", -4: "iteration limit", -5: "non-convex",
-              -6: "over-determined initial active set", -7: "time limit"}
+_DAQP_EXIT = {
+    2: "soft optimal",
+    1: "optimal",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration limit",
+    -5: "non-convex",
+    -6: "over-determined initial active set",
+    -7: "time limit",
+}
 
 
 def solve_quadprog(H: np.ndarray, f: np.ndarray, G: np.ndarray, h: np.ndarray):
@@ -82,14 +100,13 @@ def solve_quadprog(H: np.ndarray, f: np.ndarray, G: np.ndarray, h: np.ndarray):
 
 def _daqp_buffers(m: int):
     bufs = _DAQP_BUFS.get(m)
-    if bufs is None:   # DAQP does not modify blower / sense: share them between calls
+    if bufs is None:  # DAQP does not modify blower / sense: share them between calls
         bufs = _DAQP_BUFS[m] = (np.full(m, -_DAQP_INF), np.zeros(m, dtype=np.intc))
     return bufs
 
 
 def _daqp_message(flags) -> str:
-    return "daqp: exit flag " + ", ".join(f"{fl} ({_DAQP_EXIT.get(fl, 'unknown')})"
-                                          for fl in flags)
+    return "daqp: exit flag " + ", ".join(f"{fl} ({_DAQP_EXIT.get(fl, 'unknown')})" for fl in flags)
 
 
 def solve_daqp(H: np.ndarray, f: np.ndarray, G: np.ndarray, h: np.ndarray):
@@ -178,9 +195,9 @@ def _unique_rows(G: np.ndarray, h: np.ndarray):
 
 solve_daqp.ldp = solve_daqp_ldp
 solve_daqp.pd = solve_daqp_pd
-solve_daqp.needs_pd = False      # proximal mode: H may be singular (PSD), no ε needed
-solve_daqp.merge_duplicates = False   # DAQP has iteration limits / cycling detection
-solve_quadprog.merge_duplicates = True   # quadprog can loop forever on repeated rows
+solve_daqp.needs_pd = False  # proximal mode: H may be singular (PSD), no ε needed
+solve_daqp.merge_duplicates = False  # DAQP has iteration limits / cycling detection
+solve_quadprog.merge_duplicates = True  # quadprog can loop forever on repeated rows
 solve_quadprog.ldp = solve_quadprog_ldp
 
 BACKENDS = {"quadprog": solve_quadprog, "daqp": solve_daqp}
@@ -193,5 +210,7 @@ def get_backend(solver: Union[str, QPBackend]) -> QPBackend:
     try:
         return BACKENDS[solver]
     except KeyError:
-        raise ValueError(f"unknown QP solver {solver!r}; choose one of {sorted(BACKENDS)} "
-                         "or pass a callable backend(H, f, G, h) -> (x, status)") from None
+        raise ValueError(
+            f"unknown QP solver {solver!r}; choose one of {sorted(BACKENDS)} "
+            "or pass a callable backend(H, f, G, h) -> (x, status)"
+        ) from None

@@ -8,7 +8,6 @@ start with zero velocity and acceleration. Waypoints are interpolated by
 `PiecewisePolynomial` (positions, C² cubic) and `PiecewiseQuaternionSlerp` (rotations).
 """
 
-
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,7 +74,11 @@ def _smoothstep(x: float) -> tuple[float, float, float]:
         return 0.0, 0.0, 0.0
     if x >= 1:
         return 1.0, 0.0, 0.0
-    return (x**3 * (10 - 15 * x + 6 * x * x), 30 * x * x * (1 - x) ** 2, 60 * x * (1 - x) * (1 - 2 * x))
+    return (
+        x**3 * (10 - 15 * x + 6 * x * x),
+        30 * x * x * (1 - x) ** 2,
+        60 * x * (1 - x) * (1 - 2 * x),
+    )
 
 
 def _ramp(x: float, duration: float) -> tuple[float, float, float]:
@@ -138,9 +141,14 @@ class ReferencePlanner:
         times = [w.t for w in wps]
         p0 = hold.gripper_p.p
         xyz = np.array([p0 + np.asarray(w.xyz, float) for w in wps]).T
-        pos = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(times, xyz, np.zeros(3), np.zeros(3))
+        pos = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+            times, xyz, np.zeros(3), np.zeros(3)
+        )
         R0 = RotationMatrix(_quat(hold.gripper_R.quat))
-        rots = [(RollPitchYaw(np.radians(w.rpy_deg)).ToRotationMatrix() @ R0).ToQuaternion() for w in wps]
+        rots = [
+            (RollPitchYaw(np.radians(w.rpy_deg)).ToRotationMatrix() @ R0).ToQuaternion()
+            for w in wps
+        ]
         return pos, PiecewiseQuaternionSlerp(times, rots), times
 
     def evaluate(self, t: float, hold: WbcReferences) -> "WbcReferences":
@@ -165,7 +173,11 @@ class ReferencePlanner:
             q = rot.orientation(tc)
             w = rot.angular_velocity(tc) if moving else np.zeros(3)
             dw = rot.angular_acceleration(tc) if moving else np.zeros(3)
-            gR = Orientation(np.array([q.w(), q.x(), q.y(), q.z()]), np.asarray(w).reshape(3), np.asarray(dw).reshape(3))
+            gR = Orientation(
+                np.array([q.w(), q.x(), q.y(), q.z()]),
+                np.asarray(w).reshape(3),
+                np.asarray(dw).reshape(3),
+            )
         contact = hold.contact.copy()
         wrench, mode = hold.gripper_wrench.copy(), hold.gripper_mode
         for phase in sorted(p.gripper_phases, key=lambda ph: ph.t):

@@ -31,9 +31,14 @@ class ScriptedReferences(LeafSystem):
         self.DeclareInitializationDiscreteUpdateEvent(self._capture)
         for name, size in PORT_SIZES.items():
             self.DeclareVectorOutputPort(
-                name, size, lambda context, out, name=name: out.SetFromVector(self._refs(context)[name]),
-                prerequisites_of_calc={self.time_ticket(), self.discrete_state_ticket(self._hold),
-                                       self.input_port_ticket(self._state_port.get_index())},
+                name,
+                size,
+                lambda context, out, name=name: out.SetFromVector(self._refs(context)[name]),
+                prerequisites_of_calc={
+                    self.time_ticket(),
+                    self.discrete_state_ticket(self._hold),
+                    self.input_port_ticket(self._state_port.get_index()),
+                },
             )
         self._cache_key = None
         self._cache = None

@@ -79,8 +79,14 @@ class WbcReferences:
             com=Trajectory3(com[0:3], com[3:6], com[6:9]),
             height=torso[0:3],
             torso=Orientation(torso[3:7], torso[7:10], torso[10:13]),
-            feet=[Trajectory3(feet[9 * i : 9 * i + 3], feet[9 * i + 3 : 9 * i + 6], feet[9 * i + 6 : 9 * i + 9])
-                  for i in range(4)],
+            feet=[
+                Trajectory3(
+                    feet[9 * i : 9 * i + 3],
+                    feet[9 * i + 3 : 9 * i + 6],
+                    feet[9 * i + 6 : 9 * i + 9],
+                )
+                for i in range(4)
+            ],
             gripper_p=Trajectory3(gripper[0:3], gripper[10:13], gripper[16:19]),
             gripper_R=Orientation(gripper[3:7], gripper[7:10], gripper[13:16]),
             gripper_wrench=np.asarray(wrench, float),
@@ -91,11 +97,19 @@ class WbcReferences:
         return {
             "contact_state": self.contact.astype(float),
             "com_ref": self.com.vector(),
-            "torso_ref": np.concatenate([self.height, self.torso.quat, self.torso.w, self.torso.dw]),
+            "torso_ref": np.concatenate(
+                [self.height, self.torso.quat, self.torso.w, self.torso.dw]
+            ),
             "swing_feet_ref": np.concatenate([f.vector() for f in self.feet]),
             "gripper_ref": np.concatenate(
-                [self.gripper_p.p, self.gripper_R.quat, self.gripper_R.w, self.gripper_p.v,
-                 self.gripper_R.dw, self.gripper_p.a]
+                [
+                    self.gripper_p.p,
+                    self.gripper_R.quat,
+                    self.gripper_R.w,
+                    self.gripper_p.v,
+                    self.gripper_R.dw,
+                    self.gripper_p.a,
+                ]
             ),
             "gripper_wrench_ref": self.gripper_wrench,
             "gripper_mode": np.array([float(self.gripper_mode)]),
@@ -106,8 +120,15 @@ PACKED_SIZE = 1 + sum(PORT_SIZES.values())
 
 
 def from_port_vectors(v: dict) -> WbcReferences:
-    return WbcReferences.from_ports(v["contact_state"], v["com_ref"], v["torso_ref"], v["swing_feet_ref"],
-                                    v["gripper_ref"], v["gripper_wrench_ref"], v["gripper_mode"])
+    return WbcReferences.from_ports(
+        v["contact_state"],
+        v["com_ref"],
+        v["torso_ref"],
+        v["swing_feet_ref"],
+        v["gripper_ref"],
+        v["gripper_wrench_ref"],
+        v["gripper_mode"],
+    )
 
 
 def pack(refs: WbcReferences) -> np.ndarray:

@@ -167,7 +167,9 @@ def floor_limb_jacobians(Js: list, cols: list, sigma_min: float) -> list:
                 floored = np.maximum(s[k], sigma_min)
                 J = Js[i].copy()
                 J[:, cols[i]] = (U[k] * floored) @ Vt[k]
-                out[i] = Limb(J, (U[k] * (s[k] / floored)) @ U[k].T, (Vt[k][low], 1.0 - s[k][low] / sigma_min))
+                out[i] = Limb(
+                    J, (U[k] * (s[k] / floored)) @ U[k].T, (Vt[k][low], 1.0 - s[k][low] / sigma_min)
+                )
     return out
 
 
@@ -262,7 +264,12 @@ def _no_contact_motion(v: View, k: Tick, c: TaskContext) -> None:
 def _com_xy(v: View, k: Tick, c: TaskContext) -> None:
     t, ref = k.t, k.r.com
     v.A[:, : c.n_u] = t.J_com[:2]
-    v.b[:] = ref.a[:2] + c.kd * (ref.v[:2] - t.v_com[:2]) + c.kp * (ref.p[:2] - t.p_com[:2]) - t.Jdu_com[:2]
+    v.b[:] = (
+        ref.a[:2]
+        + c.kd * (ref.v[:2] - t.v_com[:2])
+        + c.kp * (ref.p[:2] - t.p_com[:2])
+        - t.Jdu_com[:2]
+    )
 
 
 def _torso_height(v: View, k: Tick, c: TaskContext) -> None:
@@ -311,7 +318,9 @@ def _gripper_motion(v: View, k: Tick, c: TaskContext) -> None:
     """Eq. (2): [J_G 0] ξ = ẍ_ref − J̇_G u, rows [angular; linear]."""
     t, r = k.t, k.r
     J, P, _ = k.limbs[-1]
-    e = np.concatenate([rotation_error(r.gripper_R.quat, t.quat_WG), r.gripper_p.p - t.X_WG.translation()])
+    e = np.concatenate(
+        [rotation_error(r.gripper_R.quat, t.quat_WG), r.gripper_p.p - t.X_WG.translation()]
+    )
     # The velocity through the floored Jacobian: damping also acts along singular directions.
     de = np.concatenate([r.gripper_R.w, r.gripper_p.v]) - J @ t.u
     a = np.concatenate([r.gripper_R.dw, r.gripper_p.a]) + c.kd * de + c.kp * e
@@ -331,7 +340,9 @@ def _gripper_wrench(v: View, k: Tick, c: TaskContext) -> None:
 def _damped_limbs(S: Structure) -> list[int]:
     """Limbs (index into legs..., arm) whose floored directions get singularity damping."""
     n_legs = len(S.legs)
-    return [i for i, nf in enumerate(S.floored) if nf and (i == n_legs or S.legs[i] not in S.L.stance)]
+    return [
+        i for i, nf in enumerate(S.floored) if nf and (i == n_legs or S.legs[i] not in S.L.stance)
+    ]
 
 
 def _singularity_damping(v: View, k: Tick, c: TaskContext) -> None:
@@ -389,22 +400,53 @@ SPECS: dict[str, TaskSpec] = {
     for s in (
         TaskSpec("eom", lambda S, lc: (6, 0), _eom),
         TaskSpec("torque_limits", lambda S, lc: (0, 2 * _n_joints(lc)), _torque_limits),
-        TaskSpec("friction_cone", lambda S, lc: _rows_if(bool(S.L.stance), 0, 5 * len(S.L.stance)), _nothing,
-                 _friction_init),
-        TaskSpec("no_contact_motion", lambda S, lc: (3 * len(S.L.stance) + 6 * S.L.gripper_contact, 0),
-                 _no_contact_motion),
+        TaskSpec(
+            "friction_cone",
+            lambda S, lc: _rows_if(bool(S.L.stance), 0, 5 * len(S.L.stance)),
+            _nothing,
+            _friction_init,
+        ),
+        TaskSpec(
+            "no_contact_motion",
+            lambda S, lc: (3 * len(S.L.stance) + 6 * S.L.gripper_contact, 0),
+            _no_contact_motion,
+        ),
         TaskSpec("com_xy", lambda S, lc: (2, 0), _com_xy),
-        TaskSpec("torso_height", lambda S, lc: (1, 0), _torso_height, lambda v, S, c: _select(v, c, (5,))),
-        TaskSpec("torso_orientation", lambda S, lc: (3, 0), _torso_orientation,
-                 lambda v, S, c: _select(v, c, (0, 1, 2))),
+        TaskSpec(
+            "torso_height", lambda S, lc: (1, 0), _torso_height, lambda v, S, c: _select(v, c, (5,))
+        ),
+        TaskSpec(
+            "torso_orientation",
+            lambda S, lc: (3, 0),
+            _torso_orientation,
+            lambda v, S, c: _select(v, c, (0, 1, 2)),
+        ),
         TaskSpec("swing_foot", lambda S, lc: (3 * len(S.swing), 0), _swing_foot),
         TaskSpec("torso_adaptation", lambda S, lc: _rows_if(S.adaptation, 3), _torso_adaptation),
         TaskSpec("gripper_motion", lambda S, lc: _rows_if(not S.wrench_mode, 6), _gripper_motion),
-        TaskSpec("gripper_wrench", lambda S, lc: _rows_if(S.wrench_mode, 6), _gripper_wrench, _gripper_wrench_init),
-        TaskSpec("singularity_damping", lambda S, lc: (sum(S.floored[i] for i in _damped_limbs(S)), 0),
-                 _singularity_damping),
-        TaskSpec("joint_damping", lambda S, lc: (len(_free_cols(S, lc)), 0), _joint_damping, _joint_damping_init),
-        TaskSpec("contact_wrench_min", lambda S, lc: (S.L.n_lambda, 0), _nothing, _contact_wrench_min_init),
+        TaskSpec(
+            "gripper_wrench",
+            lambda S, lc: _rows_if(S.wrench_mode, 6),
+            _gripper_wrench,
+            _gripper_wrench_init,
+        ),
+        TaskSpec(
+            "singularity_damping",
+            lambda S, lc: (sum(S.floored[i] for i in _damped_limbs(S)), 0),
+            _singularity_damping,
+        ),
+        TaskSpec(
+            "joint_damping",
+            lambda S, lc: (len(_free_cols(S, lc)), 0),
+            _joint_damping,
+            _joint_damping_init,
+        ),
+        TaskSpec(
+            "contact_wrench_min",
+            lambda S, lc: (S.L.n_lambda, 0),
+            _nothing,
+            _contact_wrench_min_init,
+        ),
     )
 }
 
@@ -417,8 +459,17 @@ def task_context(name: str, S: Structure, cfg: Wbc, limb_cols: dict, rows: int) 
     n = {"swing_foot": 3, "torso_adaptation": 3, "singularity_damping": 1}.get(name, max(rows, 1))
     kp = float(g.kp[0]) if name == "torso_adaptation" else gain(g.kp, n)
     kd = gain(g.kd, n)
-    return TaskContext(S, g, kp, kd, limb_cols, S.L.n_u, float(mu), _free_cols(S, limb_cols),
-                       float(cfg.min_normal_force))
+    return TaskContext(
+        S,
+        g,
+        kp,
+        kd,
+        limb_cols,
+        S.L.n_u,
+        float(mu),
+        _free_cols(S, limb_cols),
+        float(cfg.min_normal_force),
+    )
 
 
 def wrench_mode(r: WbcReferences, L: Layout) -> bool:

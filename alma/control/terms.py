@@ -83,7 +83,9 @@ class DynamicsTerms:
         self.context = plant.CreateDefaultContext()
         for name, scale in (mass_scales or {}).items():
             if not (np.isfinite(scale) and scale > 0):
-                raise ValueError(f"mass scale of body {name!r} must be finite and > 0, got {scale!r}")
+                raise ValueError(
+                    f"mass scale of body {name!r} must be finite and > 0, got {scale!r}"
+                )
             body = plant.GetBodyByName(name)
             body.SetMass(self.context, body.get_mass(self.context) * float(scale))
         self._world = plant.world_frame()
@@ -93,7 +95,9 @@ class DynamicsTerms:
         self._shoulder = plant.GetFrameByName(model.shoulder_frame)
         self._base = plant.GetBodyByName(model.base_body)
         self._zero3 = np.zeros(3)
-        self.mass = float(plant.CalcTotalMass(self.context)) if mass_scales else float(model.total_mass)
+        self.mass = (
+            float(plant.CalcTotalMass(self.context)) if mass_scales else float(model.total_mass)
+        )
         self._gravity = plant.gravity_field().gravity_vector()
         self._kV = JacobianWrtVariable.kV
         self._legs = tuple(model.legs)
@@ -121,8 +125,12 @@ class DynamicsTerms:
         Jdu_all = np.empty(3 * n_f)
         P_all = np.empty((n_f, 3))
         for i, frame in enumerate(self._feet.values()):
-            J_all[3 * i : 3 * i + 3] = plant.CalcJacobianTranslationalVelocity(ctx, kV, frame, p_F, W, W)
-            Jdu_all[3 * i : 3 * i + 3] = plant.CalcBiasTranslationalAcceleration(ctx, kV, frame, p_F, W, W)[:, 0]
+            J_all[3 * i : 3 * i + 3] = plant.CalcJacobianTranslationalVelocity(
+                ctx, kV, frame, p_F, W, W
+            )
+            Jdu_all[3 * i : 3 * i + 3] = plant.CalcBiasTranslationalAcceleration(
+                ctx, kV, frame, p_F, W, W
+            )[:, 0]
             P_all[i] = plant.CalcPointsPositions(ctx, frame, p_F, W)[:, 0]
         J_G = plant.CalcJacobianSpatialVelocity(ctx, kV, self._gripper, self._zero3, W, W)
         A_bias = plant.CalcBiasSpatialAcceleration(ctx, kV, self._gripper, self._zero3, W, W)

@@ -25,17 +25,29 @@ import numpy as np
 from pydrake.multibody.tree import BodyIndex
 from scipy.linalg.lapack import dpotrf as _dpotrf
 
+from alma.control.assembly import assemble
 from alma.control.gravity import contact_gravity_compensation
 from alma.control.hqp import HierarchicalQP
 from alma.control.references import GRIPPER_MOTION, WbcReferences
-from alma.control.assembly import assemble
-from alma.control.tasks import Layout, Limb, Structure, Tick, floor_limb_jacobians, support_jacobian, wrench_mode
+from alma.control.tasks import (
+    Layout,
+    Limb,
+    Structure,
+    Tick,
+    floor_limb_jacobians,
+    support_jacobian,
+    wrench_mode,
+)
 from alma.control.terms import DynamicsTerms, Terms
 from alma.control.wbc_config import TASK_NAMES, Wbc
 from alma.control.wbc_status import memory_layout
 from alma.estimation.limb_observer import observer_force, observer_update
-from alma.estimation.payload import (add_point_mass, identifier_update, identifier_wants_update,
-                                     point_mass_terms)
+from alma.estimation.payload import (
+    add_point_mass,
+    identifier_update,
+    identifier_wants_update,
+    point_mass_terms,
+)
 from alma.robot.model import RobotModel
 
 STATUS_OK, STATUS_LOWER_LEVEL_FAILED, STATUS_FALLBACK = 0, 1, 2
@@ -48,12 +60,16 @@ FALLBACK_KD = 3.0  # N·m·s/rad
 class WbcOutput:
     tau: np.ndarray  # (18,) τ_d as applied: clamped to the effort limits
     tau_demand: np.ndarray  # (18,) τ_d as computed, before the clamp (the fallback's too)
-    wrenches: np.ndarray  # (18,) λ* as [LF f, RF f, LH f, RH f (3 each), gripper (6)], 0 if not in contact
+    wrenches: (
+        np.ndarray
+    )  # (18,) λ* as [LF f, RF f, LH f, RH f (3 each), gripper (6)], 0 if not in contact
     udot: np.ndarray  # (24,)
     status: int  # STATUS_*
     message: str
     solve_time_s: float
-    task_errors: np.ndarray  # (len(TASK_NAMES),) ‖Aξ* − b‖ or max inequality violation; 0 if inactive
+    task_errors: (
+        np.ndarray
+    )  # (len(TASK_NAMES),) ‖Aξ* − b‖ or max inequality violation; 0 if inactive
     clamped: int  # number of joints clamped to their limits this tick
     timing: dict = field(default_factory=dict)  # seconds: terms, tasks, levels (list), total
 
@@ -83,7 +99,9 @@ def model_mass_scales(plant, config: Wbc) -> dict | None:
     if not (0.0 < e < 1.0):
         raise ValueError(f"controller.model_mass_error must be in [0, 1), got {e!r}")
     rng = np.random.default_rng(int(config.model_mass_seed))
-    bodies = [plant.get_body(BodyIndex(i)) for i in range(1, plant.num_bodies())]  # (0 is the world)
+    bodies = [
+        plant.get_body(BodyIndex(i)) for i in range(1, plant.num_bodies())
+    ]  # (0 is the world)
     return {b.name(): 1.0 + rng.uniform(-e, e) for b in bodies if b.default_mass() > 0}
 
 
@@ -91,13 +109,17 @@ class WholeBodyControl:
     def __init__(self, plant, model: RobotModel, config: Wbc):
         unknown = [n for level in config.levels for n in level if n not in TASK_NAMES]
         if unknown:
-            raise ValueError(f"controller.levels: unknown task(s) {unknown} (known: {', '.join(TASK_NAMES)})")
+            raise ValueError(
+                f"controller.levels: unknown task(s) {unknown} (known: {', '.join(TASK_NAMES)})"
+            )
         self.model, self.config = model, config
         self.terms = DynamicsTerms(plant, model, model_mass_scales(plant, config))
         self._solvers: dict[int, HierarchicalQP] = {}
         self._tau_max = np.asarray(model.effort_limit, float)
         v = model.v_start
-        self._limb_cols = {leg: np.array([v[j] for j in js]) for leg, js in model.leg_joints.items()}
+        self._limb_cols = {
+            leg: np.array([v[j] for j in js]) for leg, js in model.leg_joints.items()
+        }
         self._limb_cols["arm"] = np.array([v[j] for j in model.arm_joints])
         self.last_terms: Terms | None = None
         self._q_nominal = model.nominal_joint_positions
@@ -150,13 +172,21 @@ class WholeBodyControl:
 
     @staticmethod
     def _payload_views(m: dict) -> dict:
-        return {"started": m["payload_started"], "t": m["payload_t"], "mass": m["payload_mass"],
-                "c_G": m["payload_c_G"], "N": m["payload_N"].reshape(3, 3), "b": m["payload_b"]}
+        return {
+            "started": m["payload_started"],
+            "t": m["payload_t"],
+            "mass": m["payload_mass"],
+            "c_G": m["payload_c_G"],
+            "N": m["payload_N"].reshape(3, 3),
+            "b": m["payload_b"],
+        }
 
     def _solver(self, n: int) -> HierarchicalQP:
         s = self._solvers.get(n)
         if s is None:
-            s = self._solvers[n] = HierarchicalQP(n, solver=self.config.solver, reg=self.config.regularization)
+            s = self._solvers[n] = HierarchicalQP(
+                n, solver=self.config.solver, reg=self.config.regularization
+            )
         return s
 
     def _limbs(self, t: Terms) -> list:
@@ -194,8 +224,9 @@ class WholeBodyControl:
             a = self._assemblies[S] = assemble(self.config.levels, S, self.config, self._limb_cols)
         return a
 
-    def _carry_payload(self, t: Terms, refs: WbcReferences, tau_measured, now: float,
-                       m: dict) -> None:
+    def _carry_payload(
+        self, t: Terms, refs: WbcReferences, tau_measured, now: float, m: dict
+    ) -> None:
         """Identify the gripper payload (arm momentum observer → `identifier_update`) and put its
         point mass into M, h and g (alma.estimation.payload); state in the memory views `m`."""
         R_WG = t.X_WG.rotation().matrix()
@@ -207,23 +238,44 @@ class WholeBodyControl:
                 tau = m["tau_last"]
             arm = self._limb_cols["arm"]
             self._tau_u[arm] = tau[self._arm_act]
-            obs = {"running": m["observer_running"], "t": m["observer_t"],
-                   "M": m["observer_M"].reshape(len(arm), -1), "h": m["observer_h"],
-                   "u": m["observer_u"], "r": m["observer_r"]}
-            observer_update(obs, arm, self._arm_group, pc.observer_gain, now, t.M, t.h, t.u,
-                            self._tau_u)
+            obs = {
+                "running": m["observer_running"],
+                "t": m["observer_t"],
+                "M": m["observer_M"].reshape(len(arm), -1),
+                "h": m["observer_h"],
+                "u": m["observer_u"],
+                "r": m["observer_r"],
+            }
+            observer_update(
+                obs, arm, self._arm_group, pc.observer_gain, now, t.M, t.h, t.u, self._tau_u
+            )
             free = refs.gripper_mode == GRIPPER_MOTION and not refs.contact[len(self.model.legs)]
             w = observer_force(obs["r"], t.J_G, arm, 0.02)
-            identifier_update(ps, now, w, R_WG, free, pc.time_constant_s, pc.max_mass_kg,
-                              pc.max_offset_m, pc.until_s)
+            identifier_update(
+                ps,
+                now,
+                w,
+                R_WG,
+                free,
+                pc.time_constant_s,
+                pc.max_mass_kg,
+                pc.max_offset_m,
+                pc.until_s,
+            )
         mass = float(ps["mass"][0])
         if mass > 0.0:
             J_p, Jdu_p = point_mass_terms(t.J_G, t.Jdu_G, t.V_WG, R_WG, ps["c_G"].copy())
             t.M, t.h, t.g = add_point_mass(t.M, t.h, t.g, mass, J_p, Jdu_p)
 
-    def step(self, q: np.ndarray, u: np.ndarray, refs: WbcReferences,
-             tau_measured: np.ndarray | None, now: float | None,
-             memory: np.ndarray) -> tuple[WbcOutput, np.ndarray]:
+    def step(
+        self,
+        q: np.ndarray,
+        u: np.ndarray,
+        refs: WbcReferences,
+        tau_measured: np.ndarray | None,
+        now: float | None,
+        memory: np.ndarray,
+    ) -> tuple[WbcOutput, np.ndarray]:
         """One tick at (q, u) with the references; `tau_measured`: the joint torques measured
         over the last period (None: the last command), `now`: the time (None: ticks / rate).
         `memory` is not changed: the new memory is returned beside the output."""
@@ -248,8 +300,13 @@ class WholeBodyControl:
         if np.abs(u[6:]).max() > cfg.abort_joint_speed:
             m["over_speed"][0] += 1.0
             if m["over_speed"][0] >= cfg.abort_after_ticks:
-                return self._fallback(t, f"falling: joint speed beyond {cfg.abort_joint_speed:g} rad/s for "
-                                         f"{int(m['over_speed'][0])} ticks", t0, m)
+                return self._fallback(
+                    t,
+                    f"falling: joint speed beyond {cfg.abort_joint_speed:g} rad/s for "
+                    f"{int(m['over_speed'][0])} ticks",
+                    t0,
+                    m,
+                )
         elif m["over_speed"][0]:  # a spike that did not last
             over = m["over_speed"][0]
             m["abort_speed_spikes"][0] += over if over < cfg.abort_after_ticks else 0.0
@@ -316,8 +373,14 @@ class WholeBodyControl:
             solve_time_s=t3 - t2,
             task_errors=errors,
             clamped=clamped,
-            timing={"terms": t1 - t0, "tasks": t2 - t1, "levels": [r.time_s for r in result.levels],
-                    "paths": [r.path or r.status for r in result.levels], "solve": t3 - t2, "total": t4 - t0},
+            timing={
+                "terms": t1 - t0,
+                "tasks": t2 - t1,
+                "levels": [r.time_s for r in result.levels],
+                "paths": [r.path or r.status for r in result.levels],
+                "solve": t3 - t2,
+                "total": t4 - t0,
+            },
         )
 
     def _wrenches(self, L: Layout, lam: np.ndarray) -> np.ndarray:
@@ -328,7 +391,9 @@ class WholeBodyControl:
             rows = [np.arange(3 * legs.index(leg), 3 * legs.index(leg) + 3) for leg in L.stance]
             if L.gripper_contact:
                 rows.append(np.arange(3 * len(legs), 3 * len(legs) + 6))
-            idx = self._wrench_index[L] = np.concatenate(rows) if rows else np.zeros(0, dtype=np.intp)
+            idx = self._wrench_index[L] = (
+                np.concatenate(rows) if rows else np.zeros(0, dtype=np.intp)
+            )
         out = np.zeros(3 * len(self.model.legs) + 6)
         out[idx] = lam
         return out

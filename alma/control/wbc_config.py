@@ -46,7 +46,9 @@ def _default_gains() -> dict[str, TaskGains]:
         "torso_orientation": TaskGains(1.0, [150.0], [25.0]),
         "swing_foot": TaskGains(1.0, [400.0], [40.0]),
         "torso_adaptation": TaskGains(0.3, [0.25], [5.0]),  # kp: shoulder speed (m/s), kd: eq. (3)
-        "gripper_motion": TaskGains(1.0, [300.0, 300.0, 300.0, 400.0, 400.0, 400.0], [35.0, 35.0, 35.0, 40.0, 40.0, 40.0]),
+        "gripper_motion": TaskGains(
+            1.0, [300.0, 300.0, 300.0, 400.0, 400.0, 400.0], [35.0, 35.0, 35.0, 40.0, 40.0, 40.0]
+        ),
         "gripper_wrench": TaskGains(1.0, [0.0], [0.0]),
         # Not in Table I: a joint-space damper of the free limbs at the lowest level, for the
         # motion the tasks above leave free (a redundant arm's self-motion).
@@ -59,8 +61,16 @@ def _default_gains() -> dict[str, TaskGains]:
 def _default_levels() -> list[list[str]]:
     return [
         ["eom", "torque_limits", "friction_cone", "no_contact_motion"],
-        ["com_xy", "torso_height", "torso_orientation", "swing_foot", "torso_adaptation",
-         "gripper_motion", "gripper_wrench", "singularity_damping"],
+        [
+            "com_xy",
+            "torso_height",
+            "torso_orientation",
+            "swing_foot",
+            "torso_adaptation",
+            "gripper_motion",
+            "gripper_wrench",
+            "singularity_damping",
+        ],
         ["joint_damping", "contact_wrench_min"],
     ]
 
@@ -97,7 +107,9 @@ class Wbc:
     # The tick's implementation: "native" (the compiled core, alma._native) or "python" (the
     # reference, alma.control.wbc); both keep the same named memory in the Context
     backend: str = "native"
-    solver: str = "daqp"  # or "quadprog" (Goldfarb–Idnani; can loop forever on degenerate rows, quadprog#32)
+    solver: str = (
+        "daqp"  # or "quadprog" (Goldfarb–Idnani; can loop forever on degenerate rows, quadprog#32)
+    )
     levels: list[list[str]] = field(default_factory=_default_levels)
     gains: dict[str, TaskGains] = field(default_factory=_default_gains)
     friction_coefficient: float = 0.6  # the controller's μ (not told the ground's)

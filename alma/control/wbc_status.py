@@ -32,11 +32,25 @@ def _slices(fields) -> dict[str, slice]:
 
 
 def memory_fields(n_joints: int, nv: int, n_arm: int) -> tuple[tuple[str, int], ...]:
-    return (("q_hold", n_joints), ("tau_last", n_joints), ("over_speed", 1),
-            ("abort_speed_spikes", 1), ("ticks", 1), ("observer_running", 1), ("observer_t", 1),
-            ("observer_M", n_arm * nv), ("observer_h", nv), ("observer_u", nv),
-            ("observer_r", n_arm), ("payload_started", 1), ("payload_t", 1), ("payload_mass", 1),
-            ("payload_c_G", 3), ("payload_N", 9), ("payload_b", 3))
+    return (
+        ("q_hold", n_joints),
+        ("tau_last", n_joints),
+        ("over_speed", 1),
+        ("abort_speed_spikes", 1),
+        ("ticks", 1),
+        ("observer_running", 1),
+        ("observer_t", 1),
+        ("observer_M", n_arm * nv),
+        ("observer_h", nv),
+        ("observer_u", nv),
+        ("observer_r", n_arm),
+        ("payload_started", 1),
+        ("payload_t", 1),
+        ("payload_mass", 1),
+        ("payload_c_G", 3),
+        ("payload_N", 9),
+        ("payload_b", 3),
+    )
 
 
 def memory_layout(n_joints: int, nv: int, n_arm: int) -> dict[str, slice]:
@@ -48,9 +62,19 @@ STATUS_FIELDS = ("code", "solve_time_s", "qp_failures", "fallback_ticks", "clamp
 STATUS = {name: i for i, name in enumerate(STATUS_FIELDS)}
 STATUS_SIZE = len(STATUS_FIELDS)
 
-DIAGNOSTICS_FIELDS = ("in_fallback", "fallback_engagements", "fallback_first_s",
-                      "fallback_first_reason", "fallback_first_detail", "last_reason",
-                      "last_detail", "abort_speed_spikes", "tick_s", "inputs_s", "update_s")
+DIAGNOSTICS_FIELDS = (
+    "in_fallback",
+    "fallback_engagements",
+    "fallback_first_s",
+    "fallback_first_reason",
+    "fallback_first_detail",
+    "last_reason",
+    "last_detail",
+    "abort_speed_spikes",
+    "tick_s",
+    "inputs_s",
+    "update_s",
+)
 DIAGNOSTICS = {name: i for i, name in enumerate(DIAGNOSTICS_FIELDS)}
 DIAGNOSTICS_SIZE = len(DIAGNOSTICS_FIELDS)
 # (the fields that are timings: the only ones that differ between two runs of one scenario)

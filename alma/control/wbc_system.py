@@ -34,8 +34,13 @@ from pydrake.systems.framework import LeafSystem
 from alma.control.references import PACKED_SIZE, PORT_SIZES, hold_references, pack, unpack
 from alma.control.wbc import STATUS_FALLBACK, WholeBodyControl
 from alma.control.wbc_config import TASK_NAMES, Wbc
-from alma.control.wbc_status import (DIAGNOSTICS, DIAGNOSTICS_SIZE, STATUS_SIZE, count_qp_failure,
-                                     fallback_reason)
+from alma.control.wbc_status import (
+    DIAGNOSTICS,
+    DIAGNOSTICS_SIZE,
+    STATUS_SIZE,
+    count_qp_failure,
+    fallback_reason,
+)
 from alma.estimation.payload import PayloadEstimate
 from alma.robot.model import load_robot_model
 
@@ -81,8 +86,9 @@ class WholeBodyController(LeafSystem):
         self._nq, self._nj, self._nv = model.nq, model.n_joints, model.nv
         self._payload = config.payload.enabled
         self._state_port = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
-        self._ref_ports = [self.DeclareVectorInputPort(name, size)
-                           for name, size in PORT_SIZES.items()]
+        self._ref_ports = [
+            self.DeclareVectorInputPort(name, size) for name, size in PORT_SIZES.items()
+        ]
         # optional: the joint torques measured over the last period (the payload observer's
         # input; unconnected, the controller's own last command stands in)
         self._tau_port = self.DeclareVectorInputPort("measured_joint_torques", model.n_joints)

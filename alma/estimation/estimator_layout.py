@@ -54,28 +54,51 @@ NOMINAL = Layout([("p", 3), ("v", 3), ("R", 9), ("c", 3 * N_FEET), ("b_a", 3), (
 ERROR = Layout([("p", 3), ("v", 3), ("theta", 3), ("c", 3 * N_FEET), ("b_a", 3), ("b_g", 3)])
 NX, NE = NOMINAL.size, ERROR.size  # 33, 27
 
-BOOK = Layout([
-    ("stance_time", N_FEET),  # s since the foot's stance was confirmed (−1: not in stance)
-    ("last_imu", 6),  # the last finite IMU sample (held over a rejected one)
-    ("last_q_j", 18), ("last_qd_j", 18),  # the last finite encoder sample
-    ("ticks", 1), ("imu_rejected", 1), ("encoder_rejected", 1), ("slips", 1), ("gate_streak", 1),
-    ("diverged", 1), ("nis", 1), ("rows", 1), ("imu_rejected_now", 1), ("encoder_rejected_now", 1),
-    ("slipped_now", N_FEET),
-])
+BOOK = Layout(
+    [
+        ("stance_time", N_FEET),  # s since the foot's stance was confirmed (−1: not in stance)
+        ("last_imu", 6),  # the last finite IMU sample (held over a rejected one)
+        ("last_q_j", 18),
+        ("last_qd_j", 18),  # the last finite encoder sample
+        ("ticks", 1),
+        ("imu_rejected", 1),
+        ("encoder_rejected", 1),
+        ("slips", 1),
+        ("gate_streak", 1),
+        ("diverged", 1),
+        ("nis", 1),
+        ("rows", 1),
+        ("imu_rejected_now", 1),
+        ("encoder_rejected_now", 1),
+        ("slipped_now", N_FEET),
+    ]
+)
 
 MEMORY = Layout([("x", NX), ("P", NE * NE), ("book", BOOK.size)])
 
 # Divergence reasons (status `diverged`; latched once set).
 DIVERGED_NONE, DIVERGED_COVARIANCE, DIVERGED_INNOVATION, DIVERGED_NON_FINITE = 0, 1, 2, 3
-DIVERGED_REASONS = {DIVERGED_NONE: "none", DIVERGED_COVARIANCE: "covariance blow-up",
-                    DIVERGED_INNOVATION: "innovations beyond the chi-square gate",
-                    DIVERGED_NON_FINITE: "non-finite filter state"}
+DIVERGED_REASONS = {
+    DIVERGED_NONE: "none",
+    DIVERGED_COVARIANCE: "covariance blow-up",
+    DIVERGED_INNOVATION: "innovations beyond the chi-square gate",
+    DIVERGED_NON_FINITE: "non-finite filter state",
+}
 
-STATUS = Layout([
-    ("ticks", 1), ("imu_rejected", 1), ("encoder_rejected", 1), ("imu_rejected_now", 1),
-    ("encoder_rejected_now", 1), ("slips", 1), ("feet_in_stance", 1), ("gate_streak", 1), ("nis", 1),
-    ("diverged", 1),
-])
+STATUS = Layout(
+    [
+        ("ticks", 1),
+        ("imu_rejected", 1),
+        ("encoder_rejected", 1),
+        ("imu_rejected_now", 1),
+        ("encoder_rejected_now", 1),
+        ("slips", 1),
+        ("feet_in_stance", 1),
+        ("gate_streak", 1),
+        ("nis", 1),
+        ("diverged", 1),
+    ]
+)
 COVARIANCE_DIAGONAL = ERROR  # the covariance output is diag(P) in δ's order
 
 
@@ -100,7 +123,11 @@ class EstimatorConfig:
     foothold_walk: float = 0.02  # m/√s, a stance foot's contact point (creep of the feet in turns)
     # leg kinematics
     kinematic_position_sigma: float = 0.005  # m, foot position model error
-    kinematic_velocity_sigma: tuple[float, float, float] = (0.05, 0.05, 0.15)  # m/s, world (Pronto's ANYmal B)
+    kinematic_velocity_sigma: tuple[float, float, float] = (
+        0.05,
+        0.05,
+        0.15,
+    )  # m/s, world (Pronto's ANYmal B)
     # the foot's compliance: the contact point sinks by f_z / k under load (a rubber foot; in the
     # sim the point contact's penetration, 9.3e4 N/m fitted on a trot recording); 0: rigid
     foot_stiffness: float = 9.3e4  # N/m
@@ -133,13 +160,23 @@ class EstimatorConfig:
     initial_bias_scale: float = 1.5  # P0 of the biases: this × the IMU's turn-on σ
 
     def check(self) -> None:
-        for name in ("rate_hz", "accel_noise_density", "gyro_noise_density", "kinematic_position_sigma",
-                     "stance_force_threshold", "slip_gate", "max_xy_sigma", "max_yaw_sigma"):
+        for name in (
+            "rate_hz",
+            "accel_noise_density",
+            "gyro_noise_density",
+            "kinematic_position_sigma",
+            "stance_force_threshold",
+            "slip_gate",
+            "max_xy_sigma",
+            "max_yaw_sigma",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"estimation.{name} must be finite and > 0, got {v!r}")
         if not 0 < self.uncertain_trust <= 1:
-            raise ValueError(f"estimation.uncertain_trust must be in (0, 1], got {self.uncertain_trust!r}")
+            raise ValueError(
+                f"estimation.uncertain_trust must be in (0, 1], got {self.uncertain_trust!r}"
+            )
         if not 0 < self.divergence_probability < 1:
             raise ValueError("estimation.divergence_probability must be in (0, 1)")
         if self.divergence_ticks < 1:

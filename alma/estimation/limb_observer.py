@@ -21,8 +21,9 @@ import math
 import numpy as np
 
 
-def momentum_observer_step(r, M_prev, h_prev, u_prev, u, tau_gen, alpha: float,
-                           dt: float) -> np.ndarray:
+def momentum_observer_step(
+    r, M_prev, h_prev, u_prev, u, tau_gen, alpha: float, dt: float
+) -> np.ndarray:
     """One tick of the discrete momentum observer on some rows of the dynamics (M_prev, h_prev,
     tau_gen = Sᵀτ_m: those rows; the module docstring): every estimator's one implementation."""
     raw = M_prev @ ((u - u_prev) / dt) + h_prev - tau_gen
@@ -35,8 +36,9 @@ def observer_state_fields(n_rows: int, nv: int) -> tuple[tuple[str, int], ...]:
     return (("running", 1), ("t", 1), ("M", n_rows * nv), ("h", nv), ("u", nv), ("r", n_rows))
 
 
-def observer_update(s: dict, rows: np.ndarray, groups, gain: float, t: float, M, h, u,
-                    tau_u) -> None:
+def observer_update(
+    s: dict, rows: np.ndarray, groups, gain: float, t: float, M, h, u, tau_u
+) -> None:
     """One tick of the observer over its state views `s` (`observer_state_fields`; "M" shaped
     (len(rows), nv)), in place. `groups`: the slices of `rows` filtered together (one per limb).
     A repeated (non-advancing) t only refreshes the stored state; a t that went back (a new
@@ -49,8 +51,9 @@ def observer_update(s: dict, rows: np.ndarray, groups, gain: float, t: float, M,
         M_prev, h_prev, u_prev, r = s["M"], s["h"], s["u"], s["r"]
         for g in groups:
             idx = rows[g]
-            r[g] = momentum_observer_step(r[g], M_prev[g], h_prev[idx], u_prev, u, tau_u[idx],
-                                          alpha, dt)
+            r[g] = momentum_observer_step(
+                r[g], M_prev[g], h_prev[idx], u_prev, u, tau_u[idx], alpha, dt
+            )
     elif running and t < t_prev - 1e-9:
         s["r"][:] = 0.0
     s["running"][0] = 1.0
@@ -124,7 +127,9 @@ class LimbForceObserver:
         r = self.state[-len(self.rows) :] if self._nv is not None else np.zeros(len(self.rows))
         return {limb: r[g] for limb, g in self.groups.items()}
 
-    def update(self, t: float, M: np.ndarray, h: np.ndarray, u: np.ndarray, tau_u: np.ndarray) -> None:
+    def update(
+        self, t: float, M: np.ndarray, h: np.ndarray, u: np.ndarray, tau_u: np.ndarray
+    ) -> None:
         """One tick; a repeated (non-advancing) t only refreshes the stored state."""
         if self._nv is None:
             self._nv = len(u)

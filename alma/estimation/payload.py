@@ -53,8 +53,9 @@ def moment_regressor(f_W: np.ndarray, R_WG: np.ndarray) -> np.ndarray:
     return -skew @ R_WG
 
 
-def point_mass_terms(J_G: np.ndarray, Jdu_G: np.ndarray, V_WG: np.ndarray, R_WG: np.ndarray,
-                     c_G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def point_mass_terms(
+    J_G: np.ndarray, Jdu_G: np.ndarray, V_WG: np.ndarray, R_WG: np.ndarray, c_G: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(J_p (3 × nv), J̇_p u (3,)) of the point at c_G in the gripper frame, from the gripper's
     spatial Jacobian J_G = [J_ω; J_v], bias [α; a] = J̇_G u and velocity [ω; v] (all in W)."""
     r = R_WG @ c_G
@@ -64,8 +65,9 @@ def point_mass_terms(J_G: np.ndarray, Jdu_G: np.ndarray, V_WG: np.ndarray, R_WG:
     return J_p, Jdu_G[3:] + np.cross(Jdu_G[:3], r) + np.cross(w, np.cross(w, r))
 
 
-def add_point_mass(M: np.ndarray, h: np.ndarray, g: np.ndarray, mass: float, J_p: np.ndarray,
-                   Jdu_p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def add_point_mass(
+    M: np.ndarray, h: np.ndarray, g: np.ndarray, mass: float, J_p: np.ndarray, Jdu_p: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(M, h, g) with a point mass on J_p: M + m J_pᵀJ_p, h + m J_pᵀ(J̇_p u − g_W), g − m J_pᵀ g_W
     (g: the gravity part of h, −τ_g). New arrays; the inputs are not changed."""
     g_W = np.array([0.0, 0.0, -GRAVITY])
@@ -109,9 +111,17 @@ def identifier_wants_update(s: dict, until_s: float, now: float) -> bool:
     return (not started or t <= until_s) or (started and now < t)
 
 
-def identifier_update(s: dict, t: float, w: np.ndarray, R_WG: np.ndarray, active: bool,
-                      time_constant_s: float, max_mass_kg: float, max_offset_m: float,
-                      until_s: float) -> None:
+def identifier_update(
+    s: dict,
+    t: float,
+    w: np.ndarray,
+    R_WG: np.ndarray,
+    active: bool,
+    time_constant_s: float,
+    max_mass_kg: float,
+    max_offset_m: float,
+    until_s: float,
+) -> None:
     """One identification tick on the state views `s` (in place; module docstring)."""
     dt = 0.0 if s["started"][0] == 0.0 else t - s["t"][0]
     if dt < 0:  # time went back (a new simulation): start over
@@ -140,13 +150,20 @@ class PayloadIdentifier:
     """m̂ and ĉ from the estimated gripper wrench (module docstring); its whole state is the flat
     vector `state` (`PAYLOAD_STATE_FIELDS`), updated by `identifier_update`."""
 
-    def __init__(self, time_constant_s: float, max_mass_kg: float, max_offset_m: float, until_s: float):
-        for name, v in (("time_constant_s", time_constant_s), ("max_mass_kg", max_mass_kg),
-                        ("max_offset_m", max_offset_m)):
+    def __init__(
+        self, time_constant_s: float, max_mass_kg: float, max_offset_m: float, until_s: float
+    ):
+        for name, v in (
+            ("time_constant_s", time_constant_s),
+            ("max_mass_kg", max_mass_kg),
+            ("max_offset_m", max_offset_m),
+        ):
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"payload identification: {name} must be finite and > 0, got {v}")
         if math.isnan(until_s) or until_s < 0:
-            raise ValueError(f"payload identification: until_s must be >= 0 (inf: always), got {until_s}")
+            raise ValueError(
+                f"payload identification: until_s must be >= 0 (inf: always), got {until_s}"
+            )
         self.time_constant_s = float(time_constant_s)
         self.max_mass_kg = float(max_mass_kg)
         self.max_offset_m = float(max_offset_m)
@@ -177,8 +194,17 @@ class PayloadIdentifier:
     def update(self, t: float, w: np.ndarray, R_WG: np.ndarray, active: bool = True) -> None:
         """One tick with the estimated wrench w = [n; f] (environment on the robot, at G, W);
         `active` False (the gripper in wrench mode) holds the estimate."""
-        identifier_update(self._s, t, w, R_WG, active, self.time_constant_s, self.max_mass_kg,
-                          self.max_offset_m, self.until_s)
+        identifier_update(
+            self._s,
+            t,
+            w,
+            R_WG,
+            active,
+            self.time_constant_s,
+            self.max_mass_kg,
+            self.max_offset_m,
+            self.until_s,
+        )
 
     @property
     def estimate(self) -> PayloadEstimate:

@@ -74,9 +74,21 @@ from pydrake.math import RotationMatrix
 from scipy.linalg.lapack import dpotrf, dpotrs
 from scipy.stats import chi2
 
-from alma.estimation.estimator_layout import (BOOK, DIVERGED_COVARIANCE, DIVERGED_INNOVATION, DIVERGED_NON_FINITE,
-                                              ERROR, MEMORY, N_FEET, NE, NOMINAL, STATUS, EstimatorConfig,
-                                              EstimatorInputs, EstimatorOutput)
+from alma.estimation.estimator_layout import (
+    BOOK,
+    DIVERGED_COVARIANCE,
+    DIVERGED_INNOVATION,
+    DIVERGED_NON_FINITE,
+    ERROR,
+    MEMORY,
+    N_FEET,
+    NE,
+    NOMINAL,
+    STATUS,
+    EstimatorConfig,
+    EstimatorInputs,
+    EstimatorOutput,
+)
 
 _P, _V, _TH = ERROR.slice("p"), ERROR.slice("v"), ERROR.slice("theta")
 _BA, _BG = ERROR.slice("b_a"), ERROR.slice("b_g")
@@ -86,10 +98,20 @@ _XC, _XBA, _XBG = NOMINAL.slice("c"), NOMINAL.slice("b_a"), NOMINAL.slice("b_g")
 _MX, _MP, _MB = MEMORY.slice("x"), MEMORY.slice("P"), MEMORY.slice("book")
 _EZ = np.array([0.0, 0.0, 1.0])
 _I3 = np.eye(3)
-_B = {name: BOOK.index(name) for name in BOOK.names if BOOK.slice(name).stop - BOOK.slice(name).start == 1}
+_B = {
+    name: BOOK.index(name)
+    for name in BOOK.names
+    if BOOK.slice(name).stop - BOOK.slice(name).start == 1
+}
 _ST, _LAST_IMU = BOOK.slice("stance_time"), BOOK.slice("last_imu")
-_LAST_Q, _LAST_QD, _SLIPPED = BOOK.slice("last_q_j"), BOOK.slice("last_qd_j"), BOOK.slice("slipped_now")
-_STATUS_FROM_BOOK = np.array([_B.get(name, 0) for name in STATUS.names])  # (feet_in_stance: computed)
+_LAST_Q, _LAST_QD, _SLIPPED = (
+    BOOK.slice("last_q_j"),
+    BOOK.slice("last_qd_j"),
+    BOOK.slice("slipped_now"),
+)
+_STATUS_FROM_BOOK = np.array(
+    [_B.get(name, 0) for name in STATUS.names]
+)  # (feet_in_stance: computed)
 _FEET_IN_STANCE = STATUS.index("feet_in_stance")
 
 
@@ -140,8 +162,15 @@ class StateEstimator:
     leg_joints: (4, 3) indices of each leg's joints in the 18-joint vectors (legs LF, RF, LH, RH).
     """
 
-    def __init__(self, config: EstimatorConfig, R_BS: np.ndarray, p_BS: np.ndarray, foot_radius: float,
-                 leg_joints: np.ndarray, n_joints: int = 18):
+    def __init__(
+        self,
+        config: EstimatorConfig,
+        R_BS: np.ndarray,
+        p_BS: np.ndarray,
+        foot_radius: float,
+        leg_joints: np.ndarray,
+        n_joints: int = 18,
+    ):
         config.check()
         self.config = c = config
         self.R_BS, self.p_BS = np.asarray(R_BS, float), np.asarray(p_BS, float)
@@ -161,7 +190,9 @@ class StateEstimator:
         self._Rp = c.kinematic_position_sigma**2 * _I3
         self._sq2 = c.encoders.resolution**2 / 12.0 + c.encoders.position_noise**2
         self._sqd2 = c.encoders.velocity_noise**2
-        self._gate = chi2.ppf(c.divergence_probability, np.arange(1, 6 * N_FEET + 1))  # by row count
+        self._gate = chi2.ppf(
+            c.divergence_probability, np.arange(1, 6 * N_FEET + 1)
+        )  # by row count
 
     # ---- memory ---------------------------------------------------------------------------
     def initial_memory(self, q0: np.ndarray, v0: np.ndarray | None = None) -> np.ndarray:
@@ -179,7 +210,11 @@ class StateEstimator:
         x[_XR] = R_WS.ravel()
         P = np.zeros(NE)
         P[_P], P[_V] = c.initial_position_sigma**2, c.initial_velocity_sigma**2
-        P[_TH] = [c.initial_roll_pitch_sigma**2, c.initial_roll_pitch_sigma**2, c.initial_yaw_sigma**2]
+        P[_TH] = [
+            c.initial_roll_pitch_sigma**2,
+            c.initial_roll_pitch_sigma**2,
+            c.initial_yaw_sigma**2,
+        ]
         P[_C0 : _C0 + 3 * N_FEET] = c.max_xy_sigma**2  # unanchored: replaced at touchdown
         P[_BA] = (c.initial_bias_scale * c.imu.accel_turn_on_bias) ** 2
         P[_BG] = (c.initial_bias_scale * c.imu.gyro_turn_on_bias) ** 2
@@ -214,9 +249,13 @@ class StateEstimator:
         else:
             book[_B["imu_rejected"]] += 1
             imu = book[_LAST_IMU].copy()
-        enc_ok = bool(np.isfinite(u.joint_positions).all() and np.isfinite(u.joint_velocities).all()
-                      and np.isfinite(u.foot_positions).all() and np.isfinite(u.foot_jacobians).all()
-                      and np.isfinite(u.foot_rotational_jacobians).all())
+        enc_ok = bool(
+            np.isfinite(u.joint_positions).all()
+            and np.isfinite(u.joint_velocities).all()
+            and np.isfinite(u.foot_positions).all()
+            and np.isfinite(u.foot_jacobians).all()
+            and np.isfinite(u.foot_rotational_jacobians).all()
+        )
         book[_B["encoder_rejected_now"]] = 0.0 if enc_ok else 1.0
         if enc_ok:
             book[_LAST_Q] = u.joint_positions
@@ -225,7 +264,9 @@ class StateEstimator:
             book[_B["encoder_rejected"]] += 1
         # the memory holds the estimate at the previous tick's time (the initial one at tick 0's):
         # predict over the interval this IMU sample ends, then update with this tick's kinematics
-        x, P = (x0.copy(), P0.copy()) if book[_B["ticks"]] == 1 else self._predict(x0, P0, imu, book)
+        x, P = (
+            (x0.copy(), P0.copy()) if book[_B["ticks"]] == 1 else self._predict(x0, P0, imu, book)
+        )
         book[_SLIPPED] = 0.0
         book[_B["nis"]] = book[_B["rows"]] = 0.0
         if enc_ok:
@@ -278,8 +319,12 @@ class StateEstimator:
         """Trust per foot: 0 swing, `uncertain_trust` uncertain, ramp to 1 in stance (stance time updated)."""
         c = self.config
         sched = np.asarray(u.contact_schedule, float) > 0.5
-        share = c.stance_force_fraction * c.robot_weight / max(1, int(sched.sum()))  # 0 without a weight
-        limit = min(c.stance_force_threshold, share) if c.robot_weight > 0 else c.stance_force_threshold
+        share = (
+            c.stance_force_fraction * c.robot_weight / max(1, int(sched.sum()))
+        )  # 0 without a weight
+        limit = (
+            min(c.stance_force_threshold, share) if c.robot_weight > 0 else c.stance_force_threshold
+        )
         force = np.asarray(u.foot_force_z, float) >= limit
         st = book[_ST]
         stance = sched & force
@@ -305,19 +350,32 @@ class StateEstimator:
         st = book[_ST]
         # the stance legs in S (rows: vᵀ R_BS = (R_BSᵀ v)ᵀ)
         J = np.matmul(self.R_BS.T, np.asarray(u.foot_jacobians, float)[feet])  # (n, 3, 3)
-        s = (np.asarray(u.foot_positions, float)[feet] - self.p_BS) @ self.R_BS  # (n, 3) sphere centres
-        sink = np.maximum(np.asarray(u.foot_force_z, float)[feet], 0.0) / c.foot_stiffness if c.foot_stiffness > 0 \
+        s = (
+            np.asarray(u.foot_positions, float)[feet] - self.p_BS
+        ) @ self.R_BS  # (n, 3) sphere centres
+        sink = (
+            np.maximum(np.asarray(u.foot_force_z, float)[feet], 0.0) / c.foot_stiffness
+            if c.foot_stiffness > 0
             else np.zeros(feet.size)
+        )
         s_c = s - np.outer(self.radius + sink, up_S)  # contact points
         qd = np.asarray(u.joint_velocities, float)[self.leg_joints[feet]]  # (n, 3)
-        w_f = w + np.einsum("nij,nj->ni", np.asarray(u.foot_rotational_jacobians, float)[feet], qd) @ self.R_BS
+        w_f = (
+            w
+            + np.einsum("nij,nj->ni", np.asarray(u.foot_rotational_jacobians, float)[feet], qd)
+            @ self.R_BS
+        )
         # u_i = ω × s + J q̇ − r ω_f × up, row by row (a × b = [a]× b, so rows: b @ [a]×ᵀ)
         ui = s @ skew(w).T + np.einsum("nij,nj->ni", J, qd) + self.radius * (w_f @ skew(up_S).T)
         RJ = np.matmul(R, J)
-        settling = (st[feet] >= 0) & (st[feet] < c.trust_ramp_s)  # touchdown, until the foot has settled
+        settling = (st[feet] >= 0) & (
+            st[feet] < c.trust_ramp_s
+        )  # touchdown, until the foot has settled
         for k in np.flatnonzero(settling):
             self._anchor(x, P, feet[k], R, s_c[k], RJ[k])
-        conf = np.flatnonzero((st[feet] >= 0) & ~settling)  # confirmed stance: the contact point too
+        conf = np.flatnonzero(
+            (st[feet] >= 0) & ~settling
+        )  # confirmed stance: the contact point too
         nf, nc = feet.size, conf.size
         nb = nf + nc
         m = 3 * nb
@@ -332,7 +390,9 @@ class StateEstimator:
         yv[st[feet] >= 0, 2] -= c.ground_sink_rate
         y[: 3 * nf] = yv.ravel()
         blocks = np.empty((nb, 3, 3))
-        blocks[:nf] = (self._Rv + np.matmul(RJ, RJ.transpose(0, 2, 1)) * self._sqd2) / trust[feet][:, None, None]
+        blocks[:nf] = (self._Rv + np.matmul(RJ, RJ.transpose(0, 2, 1)) * self._sqd2) / trust[feet][
+            :, None, None
+        ]
         owner = np.concatenate([feet, feet[conf]])
         if nc:
             fc = feet[conf]
@@ -344,7 +404,9 @@ class StateEstimator:
             Hp[np.arange(nc)[:, None, None], np.arange(3)[None, :, None], cols[:, None, :]] = RT
             y[3 * nf :] = (s_c[conf] - d @ R).ravel()
             Jc = J[conf]
-            blocks[nf:] = (self._Rp + np.matmul(Jc, Jc.transpose(0, 2, 1)) * self._sq2) / trust[fc][:, None, None]
+            blocks[nf:] = (self._Rp + np.matmul(Jc, Jc.transpose(0, 2, 1)) * self._sq2) / trust[fc][
+                :, None, None
+            ]
         PHt = P @ H.T
         S = H @ PHt
         diag = (np.arange(nb), slice(None), np.arange(nb), slice(None))
@@ -373,7 +435,9 @@ class StateEstimator:
             P = 0.5 * (P + P.T)
             book[_B["nis"]] = nis
             book[_B["rows"]] = float(y.size)
-            book[_B["gate_streak"]] = book[_B["gate_streak"]] + 1 if nis > self._gate[y.size - 1] else 0.0
+            book[_B["gate_streak"]] = (
+                book[_B["gate_streak"]] + 1 if nis > self._gate[y.size - 1] else 0.0
+            )
         if slipped.size:
             R = x[_XR].reshape(3, 3)
             for i in slipped:
@@ -429,7 +493,10 @@ class StateEstimator:
         if book[_B["diverged"]]:
             return
         d = np.diag(P)
-        if d[_V].max() > c.divergence_velocity_sigma**2 or d[_TH][:2].max() > c.divergence_attitude_sigma**2:
+        if (
+            d[_V].max() > c.divergence_velocity_sigma**2
+            or d[_TH][:2].max() > c.divergence_attitude_sigma**2
+        ):
             book[_B["diverged"]] = DIVERGED_COVARIANCE
         elif book[_B["gate_streak"]] >= c.divergence_ticks:
             book[_B["diverged"]] = DIVERGED_INNOVATION

@@ -32,7 +32,9 @@ class GripperReferenceConfig:
     def trajectory(self) -> "GripperTrajectory | None":
         if not self.waypoints:
             return None
-        return GripperTrajectory.from_waypoints(self.waypoints, self.waypoints_frame, self.waypoints_relative)
+        return GripperTrajectory.from_waypoints(
+            self.waypoints, self.waypoints_frame, self.waypoints_relative
+        )
 
     def make(self, rate_hz: float):
         from alma.manipulation.gripper_reference import GripperReference
@@ -47,7 +49,9 @@ class ContactEstimationConfig:
 
     rate_hz: float = 0.0
     gain: float = 50.0  # K_O, 1/s: the observer's bandwidth (time constant 1/K_O)
-    contacts: list[bool] = field(default_factory=lambda: [True] * 5)  # without a contact_state input
+    contacts: list[bool] = field(
+        default_factory=lambda: [True] * 5
+    )  # without a contact_state input
     always_gripper: bool = True  # estimate the gripper wrench whatever its contact flag
     # Take the contact set from the WBC's contact state (the gait's schedule). Off (default): all
     # five limbs are always unknowns — the least squares is over-determined (18 unknowns, 24
@@ -59,7 +63,9 @@ class ContactEstimationConfig:
         from alma.manipulation.contact_estimation import ContactForceEstimator
 
         rate = self.rate_hz if self.rate_hz > 0 else 1.0 / plant_time_step
-        return ContactForceEstimator(rate, self.gain, tuple(self.contacts), self.always_gripper, mass_scales)
+        return ContactForceEstimator(
+            rate, self.gain, tuple(self.contacts), self.always_gripper, mass_scales
+        )
 
 
 @dataclass
@@ -80,7 +86,9 @@ class ForceWalkingConfig:
     walk_gait: str = "trot"
     stand_gait: str = "stand"
     force_offset: list[float] = field(default_factory=lambda: [0.0, 0.0])  # N, W: subtracted (bias)
-    enable_after: float = 1.0  # s: the force is ignored before (landing, the payload settling in the grip)
+    enable_after: float = (
+        1.0  # s: the force is ignored before (landing, the payload settling in the grip)
+    )
 
     def make(self, gait_names):
         from alma.manipulation.force_walking import ForceTriggeredWalking
@@ -106,13 +114,17 @@ class DoorOpeningConfig:
     grasp_tolerance: float = 0.01  # m: the measured gripper at the handle ...
     grasp_angle_tolerance: float = 0.05  # rad: ... and aligned with it ...
     grasp_dwell: float = 0.3  # s ... for this long: the gripper has closed, force control starts
-    measurement_time_constant: float = 0.05  # s: low-pass of the measured gripper pose for that check
+    measurement_time_constant: float = (
+        0.05  # s: low-pass of the measured gripper pose for that check
+    )
     # Servo the measured gripper onto the handle (the reference's target absorbs the WBC's steady
     # tracking offset); 0: the reference goes to the handle itself.
     servo_time_constant: float = 0.3  # s
     servo_max_offset_m: float = 0.05
     servo_max_offset_rad: float = 0.3
-    approach_timeout: float = 8.0  # s from the approach's start to the push, else give up (0: never)
+    approach_timeout: float = (
+        8.0  # s from the approach's start to the push, else give up (0: never)
+    )
     open_speed: float = 0.2  # m/s: desired handle speed along the push direction
     speed_ramp: float = 1.0  # s to ramp the desired speed up
     target_angle_deg: float = 85.0  # desired speed 0 beyond (hold the door there)
@@ -129,7 +141,9 @@ class DoorOpeningConfig:
     # Keep to the walking line (the base's heading and position at the walk's start): the door
     # pushes the robot sideways, so lateral velocity and yaw rate feed back the drift from it.
     walk_line_gain: float = 1.0  # (m/s)/m
-    walk_line_ki: float = 1.0  # (m/s)/(m·s): the integral removes the steady drift of a constant push
+    walk_line_ki: float = (
+        1.0  # (m/s)/(m·s): the integral removes the steady drift of a constant push
+    )
     walk_heading_gain: float = 1.0  # (rad/s)/rad
     walk_max_correction: float = 0.25  # m/s and rad/s
     walk_gait: str = "trot"
@@ -155,14 +169,21 @@ def manipulation_problems(s) -> list[tuple[str, str]]:
         if s.locomotion is None:
             out.append(("force_walking", "needs the locomotion planner (`locomotion:`)"))
         if s.contact_estimation is None:
-            out.append(("force_walking", "walks on the estimated gripper force: needs `contact_estimation:`"))
+            out.append(
+                (
+                    "force_walking",
+                    "walks on the estimated gripper force: needs `contact_estimation:`",
+                )
+            )
         if not 0 <= s.force_walking.deadband <= s.force_walking.threshold:
             out.append(("force_walking.deadband", "must be in [0, threshold]"))
     if s.door_opening is not None:
         if s.gripper is None or s.locomotion is None:
             out.append(("door_opening", "needs `gripper:` and `locomotion:`"))
         elif s.force_walking is not None:
-            out.append(("door_opening", "cannot be combined with force_walking (both drive the base)"))
+            out.append(
+                ("door_opening", "cannot be combined with force_walking (both drive the base)")
+            )
         if not s.door_opening.handle_pose and s.door_opening.door not in names:
             out.append(("door_opening.door", f"no scene object named {s.door_opening.door!r}"))
     if s.human is not None:
@@ -170,17 +191,44 @@ def manipulation_problems(s) -> list[tuple[str, str]]:
             out.append(("human.object", f"no scene object named {s.human.object!r}"))
         out += [(f"human.{k}", why) for k, why in s.human.problems()]
     r = s.references
-    if s.gripper is not None and (r.gripper_waypoints or r.gripper_position or r.gripper_rpy or r.gripper_phases):
-        out.append(("gripper", "cannot be combined with scripted gripper references (both drive the gripper)"))
+    if s.gripper is not None and (
+        r.gripper_waypoints or r.gripper_position or r.gripper_rpy or r.gripper_phases
+    ):
+        out.append(
+            (
+                "gripper",
+                "cannot be combined with scripted gripper references (both drive the gripper)",
+            )
+        )
     for i, o in enumerate(s.scene_objects):
         if o.grasp_engage_distance < 0 or o.grip_force_limit < 0 or o.mass_kg < 0:
-            out.append((f"scene_objects[{i}]", "grasp_engage_distance, grip_force_limit and mass_kg must be >= 0"))
+            out.append(
+                (
+                    f"scene_objects[{i}]",
+                    "grasp_engage_distance, grip_force_limit and mass_kg must be >= 0",
+                )
+            )
         if not 0 < o.grasp_engage_angle <= math.pi:
-            out.append((f"scene_objects[{i}].grasp_engage_angle", f"must be in (0, pi], got {o.grasp_engage_angle}"))
+            out.append(
+                (
+                    f"scene_objects[{i}].grasp_engage_angle",
+                    f"must be in (0, pi], got {o.grasp_engage_angle}",
+                )
+            )
         if (o.grasp_frame or o.grasp_engage_distance > 0 or o.grip_force_limit > 0) and not o.grasp:
-            out.append((f"scene_objects[{i}].grasp", "grasp_frame / grasp_engage_distance / grip_force_limit need grasp: true"))
+            out.append(
+                (
+                    f"scene_objects[{i}].grasp",
+                    "grasp_frame / grasp_engage_distance / grip_force_limit need grasp: true",
+                )
+            )
         if o.grip_force_limit > 0 and o.attach != "free":
-            out.append((f"scene_objects[{i}].grip_force_limit", "only a free object can slip out of the grip"))
+            out.append(
+                (
+                    f"scene_objects[{i}].grip_force_limit",
+                    "only a free object can slip out of the grip",
+                )
+            )
         if o.door is not None:
             out += [(f"scene_objects[{i}].door.{k}", why) for k, why in o.door.problems()]
     return out

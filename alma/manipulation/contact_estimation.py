@@ -46,7 +46,9 @@ def observer_gain_fraction(gain: float, dt: float) -> float:
     """α = K_O Δt, checked to lie in (0, 1] (a stable, non-overshooting discrete filter)."""
     alpha = gain * dt
     if not 0.0 < alpha <= 1.0:
-        raise ValueError(f"observer gain K_O = {gain} 1/s at Δt = {dt} s gives K_O Δt = {alpha}: need 0 < K_O Δt ≤ 1")
+        raise ValueError(
+            f"observer gain K_O = {gain} 1/s at Δt = {dt} s gives K_O Δt = {alpha}: need 0 < K_O Δt ≤ 1"
+        )
     return alpha
 
 
@@ -120,10 +122,16 @@ class ContactJacobians:
         for frame in self._feet:
             R_WF = frame.CalcPoseInWorld(ctx).rotation()
             p_sole = self._centre + R_WF.inverse() @ np.array([0.0, 0.0, -self._radius])
-            jacobians.append(self._plant.CalcJacobianTranslationalVelocity(
-                ctx, JacobianWrtVariable.kV, frame, p_sole, W, W))
-        jacobians.append(plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, tr._gripper,
-                                                           tr._zero3, W, W))
+            jacobians.append(
+                self._plant.CalcJacobianTranslationalVelocity(
+                    ctx, JacobianWrtVariable.kV, frame, p_sole, W, W
+                )
+            )
+        jacobians.append(
+            plant.CalcJacobianSpatialVelocity(
+                ctx, JacobianWrtVariable.kV, tr._gripper, tr._zero3, W, W
+            )
+        )
         return M, h, jacobians
 
 
@@ -141,8 +149,14 @@ class ContactForceEstimator(LeafSystem):
     `mass_scales`: per-body mass factors of the controller side's model (`DynamicsTerms`).
     """
 
-    def __init__(self, rate_hz: float = 400.0, gain: float = 50.0, contacts=(True, True, True, True, True),
-                 always_gripper: bool = True, mass_scales: dict | None = None):
+    def __init__(
+        self,
+        rate_hz: float = 400.0,
+        gain: float = 50.0,
+        contacts=(True, True, True, True, True),
+        always_gripper: bool = True,
+        mass_scales: dict | None = None,
+    ):
         super().__init__()
         self.set_name("contact_force_estimator")
         plant, _, model = load_robot_model()
@@ -151,7 +165,9 @@ class ContactForceEstimator(LeafSystem):
         self._alpha = observer_gain_fraction(gain, self.dt)
         n_limbs = len(model.legs) + 1
         if len(contacts) != n_limbs:
-            raise ValueError(f"contacts needs {n_limbs} flags (feet {model.legs} and the gripper), got {contacts}")
+            raise ValueError(
+                f"contacts needs {n_limbs} flags (feet {model.legs} and the gripper), got {contacts}"
+            )
         self._contacts = tuple(bool(c) for c in contacts)
         self._always_gripper = bool(always_gripper)
         self._jac = ContactJacobians(plant, model, mass_scales)
@@ -185,7 +201,9 @@ class ContactForceEstimator(LeafSystem):
         if status[0] > 0.5:
             r_prev, u_prev, h_prev = memory[:nv], memory[nv : 2 * nv], memory[2 * nv : 3 * nv]
             M_prev = memory[3 * nv :].reshape(nv, nv)
-            r = observer_step(r_prev, M_prev, h_prev, u_prev, u, self._S_T @ tau, self._alpha, self.dt)
+            r = observer_step(
+                r_prev, M_prev, h_prev, u_prev, u, self._S_T @ tau, self._alpha, self.dt
+            )
             estimate = solve_contact_forces(r, jacobians, self._in_contact(context))
             state.get_mutable_vector(self._forces).SetFromVector(estimate.forces)
             state.get_mutable_vector(self._r).SetFromVector(r)

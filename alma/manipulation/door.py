@@ -88,8 +88,12 @@ class DoorState:
     R_WG0: np.ndarray | None = None  # measured at the grasp
     t_push: float = 0.0
     line_integral: float = 0.0  # ∫ lateral drift dt (m·s)
-    offset: np.ndarray = field(default_factory=lambda: np.zeros(6))  # δ̄ (pose_log): the reference in the measured gripper frame
-    error: np.ndarray | None = None  # (6, pose_log of X_WHᵀ X_WG) low-passed: the measured gripper at the handle
+    offset: np.ndarray = field(
+        default_factory=lambda: np.zeros(6)
+    )  # δ̄ (pose_log): the reference in the measured gripper frame
+    error: np.ndarray | None = (
+        None  # (6, pose_log of X_WHᵀ X_WG) low-passed: the measured gripper at the handle
+    )
     t_approach: float = 0.0  # when the approach started
 
 
@@ -105,22 +109,37 @@ class DoorCommand:
 class DoorOpeningCore:
     def __init__(self, config, X_WH: RigidTransform):
         c = config
-        for name in ("rate_hz", "approach_speed", "approach_gain", "grasp_tolerance", "grasp_angle_tolerance",
-                     "force_max"):
+        for name in (
+            "rate_hz",
+            "approach_speed",
+            "approach_gain",
+            "grasp_tolerance",
+            "grasp_angle_tolerance",
+            "force_max",
+        ):
             if not getattr(c, name) > 0:
                 raise ValueError(f"door_opening.{name}: must be > 0, got {getattr(c, name)}")
-        for name in ("servo_time_constant", "servo_max_offset_m", "servo_max_offset_rad", "measurement_time_constant",
-                     "approach_timeout"):
+        for name in (
+            "servo_time_constant",
+            "servo_max_offset_m",
+            "servo_max_offset_rad",
+            "measurement_time_constant",
+            "approach_timeout",
+        ):
             if not getattr(c, name) >= 0:
                 raise ValueError(f"door_opening.{name}: must be >= 0, got {getattr(c, name)}")
         if not 0 <= c.force_min <= c.force_max:
-            raise ValueError(f"door_opening: need 0 <= force_min <= force_max, got {c.force_min}, {c.force_max}")
+            raise ValueError(
+                f"door_opening: need 0 <= force_min <= force_max, got {c.force_min}, {c.force_max}"
+            )
         self.config = c
         self.dt = 1.0 / c.rate_hz
         self.X_WH = X_WH
         x = X_WH.rotation().matrix()[:, 0]
         if np.hypot(x[0], x[1]) < 1e-6:
-            raise ValueError("door_opening: the handle frame's x axis (the push direction) is vertical")
+            raise ValueError(
+                "door_opening: the handle frame's x axis (the push direction) is vertical"
+            )
         self.d0 = np.array([x[0], x[1]]) / np.hypot(x[0], x[1])
         self.target = math.radians(c.target_angle_deg)
 
@@ -130,7 +149,9 @@ class DoorOpeningCore:
         taper = min(1.0, max(0.0, (self.target - abs(s.theta)) / TAPER_RAD))
         return c.open_speed * ramp * taper
 
-    def walk_command(self, along: float, lateral: float, heading_error: float, integral: float = 0.0) -> np.ndarray:
+    def walk_command(
+        self, along: float, lateral: float, heading_error: float, integral: float = 0.0
+    ) -> np.ndarray:
         """[vx, vy, yaw rate] (base-yaw frame) on the walking line: forward at `walk_speed`, the
         lateral drift from the line (which itself runs at `walk_lateral_speed` sideways; PI, the
         drift's `integral` given) and the heading error fed back."""
@@ -138,8 +159,9 @@ class DoorOpeningCore:
         e_h = math.atan2(math.sin(heading_error), math.cos(heading_error))
         lim = c.walk_max_correction
         line = c.walk_lateral_speed * along / c.walk_speed if c.walk_speed > 0 else 0.0
-        vy = c.walk_lateral_speed + float(np.clip(-c.walk_line_gain * (lateral - line) - c.walk_line_ki * integral,
-                                                  -lim, lim))
+        vy = c.walk_lateral_speed + float(
+            np.clip(-c.walk_line_gain * (lateral - line) - c.walk_line_ki * integral, -lim, lim)
+        )
         wz = float(np.clip(-c.walk_heading_gain * e_h, -lim, lim))
         return np.array([c.walk_speed, vy, wz])
 
@@ -153,16 +175,29 @@ class DoorOpeningCore:
         X_T = self.approach_target(s)
         e_R = rotation_log(X_T.rotation().matrix() @ X_ref.rotation().matrix().T)
         e_p = X_T.translation() - X_ref.translation()
-        twist = np.concatenate([saturate(c.approach_gain * e_R, 0.5), saturate(c.approach_gain * e_p, c.approach_speed)])
+        twist = np.concatenate(
+            [
+                saturate(c.approach_gain * e_R, 0.5),
+                saturate(c.approach_gain * e_p, c.approach_speed),
+            ]
+        )
         if c.servo_time_constant > 0 and np.linalg.norm(e_p) <= SERVO_NEAR_M:
             delta = pose_log(X_WG.inverse() @ X_ref)
             offset = low_pass(s.offset, delta, self.dt, c.servo_time_constant)
-            s.offset = np.concatenate([saturate(offset[:3], c.servo_max_offset_rad),
-                                       saturate(offset[3:], c.servo_max_offset_m)])
+            s.offset = np.concatenate(
+                [
+                    saturate(offset[:3], c.servo_max_offset_rad),
+                    saturate(offset[3:], c.servo_max_offset_m),
+                ]
+            )
         e = pose_log(self.X_WH.inverse() @ X_WG)
-        s.error = e if s.error is None else low_pass(s.error, e, self.dt, c.measurement_time_constant)
-        close = (np.linalg.norm(s.error[3:]) <= c.grasp_tolerance
-                 and np.linalg.norm(s.error[:3]) <= c.grasp_angle_tolerance)
+        s.error = (
+            e if s.error is None else low_pass(s.error, e, self.dt, c.measurement_time_constant)
+        )
+        close = (
+            np.linalg.norm(s.error[3:]) <= c.grasp_tolerance
+            and np.linalg.norm(s.error[:3]) <= c.grasp_angle_tolerance
+        )
         if s.phase == APPROACH and close:
             s.phase, s.t_phase = CLOSING, t
         elif s.phase == CLOSING and not close:
@@ -174,8 +209,15 @@ class DoorOpeningCore:
             twist = np.zeros(6)
         return twist, s
 
-    def step(self, s: DoorState, t: float, X_ref: RigidTransform, X_WG: RigidTransform, v_WG: np.ndarray,
-             base_xy_yaw: tuple[float, float, float]) -> tuple[DoorState, DoorCommand]:
+    def step(
+        self,
+        s: DoorState,
+        t: float,
+        X_ref: RigidTransform,
+        X_WG: RigidTransform,
+        v_WG: np.ndarray,
+        base_xy_yaw: tuple[float, float, float],
+    ) -> tuple[DoorState, DoorCommand]:
         """One tick: the gripper reference pose X_ref (world), the measured gripper pose X_WG and
         its velocity v_WG (3, world), the base's measured (x, y, yaw)."""
         c = self.config
@@ -183,7 +225,11 @@ class DoorOpeningCore:
         twist, wrench = np.zeros(6), np.zeros(6)
         if s.phase == WAIT and t >= c.approach_start:
             s.phase, s.t_phase, s.t_approach = APPROACH, t, t
-        if s.phase in (APPROACH, CLOSING) and c.approach_timeout > 0 and t - s.t_approach >= c.approach_timeout:
+        if (
+            s.phase in (APPROACH, CLOSING)
+            and c.approach_timeout > 0
+            and t - s.t_approach >= c.approach_timeout
+        ):
             s.phase, s.t_phase = GAVE_UP, t  # the handle is out of reach: hold the reference, stand
         if s.phase in (APPROACH, CLOSING):
             twist, s = self._approach(s, t, X_ref, X_WG)
@@ -202,7 +248,11 @@ class DoorOpeningCore:
             s.force = float(s.force + np.clip(target - s.force, -step, step))
             wrench[3:] = -s.force * d
         velocity, walk_gait = np.zeros(3), False
-        if s.walk == WALK_NOT_YET and s.phase == PUSH and abs(s.theta) >= math.radians(c.walk_start_angle_deg):
+        if (
+            s.walk == WALK_NOT_YET
+            and s.phase == PUSH
+            and abs(s.theta) >= math.radians(c.walk_start_angle_deg)
+        ):
             s.walk, s.walk_origin = WALKING, tuple(float(v) for v in base_xy_yaw)
         if s.walk == WALKING:
             x0, y0, h0 = s.walk_origin
@@ -214,36 +264,75 @@ class DoorOpeningCore:
                 lateral = -math.sin(h0) * dx + math.cos(h0) * dy
                 line = c.walk_lateral_speed * s.walked / c.walk_speed if c.walk_speed > 0 else 0.0
                 s.line_integral += (lateral - line) * self.dt
-                velocity = self.walk_command(s.walked, lateral, base_xy_yaw[2] - h0, s.line_integral)
+                velocity = self.walk_command(
+                    s.walked, lateral, base_xy_yaw[2] - h0, s.line_integral
+                )
                 walk_gait = True
         mode = GRIPPER_WRENCH if s.phase == PUSH else GRIPPER_MOTION
         return s, DoorCommand(twist, mode, wrench, velocity, walk_gait)
 
 
-STATUS = ("phase", "door_angle_rad", "force_N", "desired_speed", "measured_speed", "walk", "walked_m", "push_start_s")
-_SCALARS = ("phase", "t_phase", "theta", "force", "integral", "v_des", "v_along", "walk", "walked", "t_push",
-            "line_integral", "t_approach")
+STATUS = (
+    "phase",
+    "door_angle_rad",
+    "force_N",
+    "desired_speed",
+    "measured_speed",
+    "walk",
+    "walked_m",
+    "push_start_s",
+)
+_SCALARS = (
+    "phase",
+    "t_phase",
+    "theta",
+    "force",
+    "integral",
+    "v_des",
+    "v_along",
+    "walk",
+    "walked",
+    "t_push",
+    "line_integral",
+    "t_approach",
+)
 _R0 = slice(len(_SCALARS) + 3, len(_SCALARS) + 12)  # R_WG0, after the walk origin
 _OFFSET = slice(_R0.stop, _R0.stop + 6)
 _ERROR = slice(_OFFSET.stop, _OFFSET.stop + 7)  # [has error, error (6)]
 _OUT = _ERROR.stop  # where the commands start in the state vector
-_STATUS_ROWS = [_SCALARS.index(n) for n in ("phase", "theta", "force", "v_des", "v_along", "walk", "walked", "t_push")]
+_STATUS_ROWS = [
+    _SCALARS.index(n)
+    for n in ("phase", "theta", "force", "v_des", "v_along", "walk", "walked", "t_push")
+]
 
 
 def pack_state(s: DoorState) -> np.ndarray:
     """The DoorState as the LeafSystem's discrete state (before the commands)."""
     R0 = s.R_WG0 if s.R_WG0 is not None else np.eye(3)
     has_error = s.error is not None
-    return np.concatenate([[float(getattr(s, n)) for n in _SCALARS], s.walk_origin, np.ravel(R0), s.offset,
-                           [float(has_error)], s.error if has_error else np.zeros(6)])
+    return np.concatenate(
+        [
+            [float(getattr(s, n)) for n in _SCALARS],
+            s.walk_origin,
+            np.ravel(R0),
+            s.offset,
+            [float(has_error)],
+            s.error if has_error else np.zeros(6),
+        ]
+    )
 
 
 def unpack_state(x: np.ndarray) -> DoorState:
     v = dict(zip(_SCALARS, (float(a) for a in x[: len(_SCALARS)])))
     v["phase"], v["walk"] = int(v["phase"]), int(v["walk"])
     n = len(_SCALARS)
-    return DoorState(**v, walk_origin=tuple(float(a) for a in x[n:n + 3]), R_WG0=x[_R0].reshape(3, 3).copy(),
-                     offset=x[_OFFSET].copy(), error=x[_ERROR][1:].copy() if x[_ERROR][0] > 0.5 else None)
+    return DoorState(
+        **v,
+        walk_origin=tuple(float(a) for a in x[n : n + 3]),
+        R_WG0=x[_R0].reshape(3, 3).copy(),
+        offset=x[_OFFSET].copy(),
+        error=x[_ERROR][1:].copy() if x[_ERROR][0] > 0.5 else None,
+    )
 
 
 class DoorOpening(LeafSystem):
@@ -270,13 +359,25 @@ class DoorOpening(LeafSystem):
         self.DeclareInitializationDiscreteUpdateEvent(self._init)
         self.DeclarePeriodicDiscreteUpdateEvent(self.core.dt, 0.0, self._update)
         ticket = {self.discrete_state_ticket(self._state)}
-        for name, sl in (("twist_command", slice(_OUT, _OUT + 6)), ("mode_command", slice(_OUT + 6, _OUT + 7)),
-                         ("wrench_command", slice(_OUT + 7, _OUT + 13)),
-                         ("base_velocity_command", slice(_OUT + 13, _OUT + 16)), ("gait_command", slice(_OUT + 16, _OUT + 17))):
-            self.DeclareVectorOutputPort(name, sl.stop - sl.start,
-                                         lambda c, o, sl=sl: o.SetFromVector(self._s(c)[sl]), prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("status", len(STATUS), lambda c, o: o.SetFromVector(self._s(c)[_STATUS_ROWS]),
-                                     prerequisites_of_calc=ticket)
+        for name, sl in (
+            ("twist_command", slice(_OUT, _OUT + 6)),
+            ("mode_command", slice(_OUT + 6, _OUT + 7)),
+            ("wrench_command", slice(_OUT + 7, _OUT + 13)),
+            ("base_velocity_command", slice(_OUT + 13, _OUT + 16)),
+            ("gait_command", slice(_OUT + 16, _OUT + 17)),
+        ):
+            self.DeclareVectorOutputPort(
+                name,
+                sl.stop - sl.start,
+                lambda c, o, sl=sl: o.SetFromVector(self._s(c)[sl]),
+                prerequisites_of_calc=ticket,
+            )
+        self.DeclareVectorOutputPort(
+            "status",
+            len(STATUS),
+            lambda c, o: o.SetFromVector(self._s(c)[_STATUS_ROWS]),
+            prerequisites_of_calc=ticket,
+        )
 
     def _s(self, context) -> np.ndarray:
         return context.get_discrete_state(self._state).get_value()
@@ -304,7 +405,17 @@ class DoorOpening(LeafSystem):
         q = X[: m.nq]
         from alma.manipulation.force_walking import base_yaw
 
-        s, cmd = self.core.step(s, context.get_time(), X_ref, X_WG, v_WG, (q[4], q[5], base_yaw(q[0:4])))
-        out = np.concatenate([pack_state(s), cmd.twist, [cmd.mode], cmd.wrench, cmd.base_velocity,
-                              [self._gaits[int(cmd.walk_gait)]]])
+        s, cmd = self.core.step(
+            s, context.get_time(), X_ref, X_WG, v_WG, (q[4], q[5], base_yaw(q[0:4]))
+        )
+        out = np.concatenate(
+            [
+                pack_state(s),
+                cmd.twist,
+                [cmd.mode],
+                cmd.wrench,
+                cmd.base_velocity,
+                [self._gaits[int(cmd.walk_gait)]],
+            ]
+        )
         state.get_mutable_vector(self._state).SetFromVector(out)

@@ -43,7 +43,14 @@ class DoorModel:
 
     def problems(self) -> list[tuple[str, str]]:
         out = []
-        for name in ("width", "height", "thickness", "leaf_mass", "handle_height", "handle_standoff"):
+        for name in (
+            "width",
+            "height",
+            "thickness",
+            "leaf_mass",
+            "handle_height",
+            "handle_standoff",
+        ):
             if not getattr(self, name) > 0:
                 out.append((name, f"must be > 0, got {getattr(self, name)}"))
         if self.hinge not in ("left", "right"):

@@ -47,8 +47,12 @@ class GripperWrenchSource(LeafSystem):
         self._body = frame.body().index()
         self._p_BG = frame.GetFixedPoseInBodyFrame().translation()
         self._wrench, self._t_on = np.asarray(wrench, float), t_on
-        self.DeclareAbstractOutputPort("spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-                                       self._calc, prerequisites_of_calc={self.time_ticket()})
+        self.DeclareAbstractOutputPort(
+            "spatial_forces",
+            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+            self._calc,
+            prerequisites_of_calc={self.time_ticket()},
+        )
 
     def _calc(self, context, out):
         if context.get_time() < self._t_on:
@@ -93,8 +97,12 @@ class CheckResult:
             out[f"{name}_gripper_moment_max_Nm"] = float(np.linalg.norm(e[12:15], axis=0).max())
             out[f"{name}_foot_force_max_N"] = float(feet.max())
             out[f"{name}_foot_force_rms_N"] = float(np.sqrt(np.mean(feet**2)))
-        out["truth_gripper_force_max_N"] = float(np.linalg.norm(self.truth[15:18, sel], axis=0).max())
-        out["truth_foot_force_mean_N"] = float(np.linalg.norm(self.truth[:12, sel].reshape(4, 3, -1), axis=1).mean())
+        out["truth_gripper_force_max_N"] = float(
+            np.linalg.norm(self.truth[15:18, sel], axis=0).max()
+        )
+        out["truth_foot_force_mean_N"] = float(
+            np.linalg.norm(self.truth[:12, sel].reshape(4, 3, -1), axis=1).mean()
+        )
         return out
 
 
@@ -104,11 +112,17 @@ def _handle_meter(plant, name: str):
 
     from alma.station.measure import GraspWrenchMeter
 
-    names = [plant.GetModelInstanceName(ModelInstanceIndex(i)) for i in range(plant.num_model_instances())]
+    names = [
+        plant.GetModelInstanceName(ModelInstanceIndex(i))
+        for i in range(plant.num_model_instances())
+    ]
     instance = plant.GetModelInstanceByName(next(n for n in names if n.startswith(f"{name}::")))
     body = plant.get_body(plant.GetBodyIndices(instance)[0])
-    joint = next(plant.get_joint(j) for j in plant.GetJointIndices(instance)
-                 if plant.get_joint(j).child_body().index() == body.index())
+    joint = next(
+        plant.get_joint(j)
+        for j in plant.GetJointIndices(instance)
+        if plant.get_joint(j).child_body().index() == body.index()
+    )
     return GraspWrenchMeter(plant, joint, body.default_mass())
 
 
@@ -116,8 +130,9 @@ def _log(builder, port, period):
     return LogVectorOutput(port, builder, period)
 
 
-def run_check(case: str, duration: float, rate_hz: float = 400.0, gain: float = 50.0,
-              settle_s: float = 0.3) -> CheckResult:
+def run_check(
+    case: str, duration: float, rate_hz: float = 400.0, gain: float = 50.0, settle_s: float = 0.3
+) -> CheckResult:
     """Simulates `case` ("applied" | "handle") for `duration` s; errors evaluated from `settle_s` on
     (after the robot has landed and the observer has converged from r = 0)."""
     from alma.diagram import make_controller
@@ -132,19 +147,31 @@ def run_check(case: str, duration: float, rate_hz: float = 400.0, gain: float = 
     controller = builder.AddSystem(make_controller(scenario, model))
     state = station.diagram.GetOutputPort(ports.ESTIMATED_STATE)
     builder.Connect(state, controller.GetInputPort("estimated_state"))
-    builder.Connect(controller.GetOutputPort("actuation"), station.diagram.GetInputPort(ports.ACTUATION))
+    builder.Connect(
+        controller.GetOutputPort("actuation"), station.diagram.GetInputPort(ports.ACTUATION)
+    )
     estimator = builder.AddSystem(ContactForceEstimator(rate_hz, gain))
     builder.Connect(state, estimator.GetInputPort("estimated_state"))
-    builder.Connect(station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
-                    estimator.GetInputPort("measured_joint_torques"))
+    builder.Connect(
+        station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
+        estimator.GetInputPort("measured_joint_torques"),
+    )
     feet = builder.AddSystem(FootContactForceMeter(plant, model, station.robot))
-    builder.Connect(station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS), feet.GetInputPort("contact_results"))
+    builder.Connect(
+        station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS),
+        feet.GetInputPort("contact_results"),
+    )
     period = 1.0 / rate_hz
     gripper_truth = None
     if case == "applied":
         t_on = settle_s / 2
-        source = builder.AddSystem(GripperWrenchSource(plant, model, station.robot, APPLIED_WRENCH, t_on))
-        builder.Connect(source.GetOutputPort("spatial_forces"), station.diagram.GetInputPort(ports.SIM_APPLIED_SPATIAL_FORCE))
+        source = builder.AddSystem(
+            GripperWrenchSource(plant, model, station.robot, APPLIED_WRENCH, t_on)
+        )
+        builder.Connect(
+            source.GetOutputPort("spatial_forces"),
+            station.diagram.GetInputPort(ports.SIM_APPLIED_SPATIAL_FORCE),
+        )
     else:
         from alma.control.reference_source import ScriptedReferences
         from alma.control.references import PORT_SIZES
@@ -154,8 +181,13 @@ def run_check(case: str, duration: float, rate_hz: float = 400.0, gain: float = 
         for name in PORT_SIZES:
             builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
         meter = builder.AddSystem(_handle_meter(plant, scenario.scene_objects[0].name))
-        builder.Connect(station.diagram.GetOutputPort(ports.SIM_REACTION_FORCES), meter.GetInputPort("reaction_forces"))
-        builder.Connect(station.diagram.GetOutputPort(ports.SIM_BODY_POSES), meter.GetInputPort("body_poses"))
+        builder.Connect(
+            station.diagram.GetOutputPort(ports.SIM_REACTION_FORCES),
+            meter.GetInputPort("reaction_forces"),
+        )
+        builder.Connect(
+            station.diagram.GetOutputPort(ports.SIM_BODY_POSES), meter.GetInputPort("body_poses")
+        )
         gripper_truth = _log(builder, meter.GetOutputPort("wrench"), period)
     est_log = _log(builder, estimator.GetOutputPort("contact_forces"), period)
     feet_log = _log(builder, feet.GetOutputPort("foot_forces"), period)
@@ -172,7 +204,9 @@ def run_check(case: str, duration: float, rate_hz: float = 400.0, gain: float = 
         truth[12:, t >= t_on] = APPLIED_WRENCH[:, None]
     else:
         truth[12:] = gripper_truth.FindLog(context).data()[:, :n]
-    steps = (t_on,) if case == "applied" else tuple(ph.t for ph in scenario.references.gripper_phases)
+    steps = (
+        (t_on,) if case == "applied" else tuple(ph.t for ph in scenario.references.gripper_phases)
+    )
     return CheckResult(t, est.data(), truth, gain / rate_hz, (settle_s, duration), steps)
 
 
@@ -180,7 +214,9 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rate", type=float, default=400.0, help="estimator rate, Hz")
     parser.add_argument("--gain", type=float, default=50.0, help="observer bandwidth K_O, 1/s")
-    parser.add_argument("--duration", type=float, default=None, help="s (default: 1.5 applied, 8 handle)")
+    parser.add_argument(
+        "--duration", type=float, default=None, help="s (default: 1.5 applied, 8 handle)"
+    )
     args = parser.parse_args(argv)
     print(f"estimator at {args.rate:g} Hz, K_O = {args.gain:g} 1/s")
     for case, duration in (("applied", 1.5), ("handle", 8.0)):

@@ -24,10 +24,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from alma.manipulation.config import stand_walk_indices
 from pydrake.systems.framework import LeafSystem
 
-GRIPPER_FORCE = slice(15, 18)  # λ layout of `contact_estimation`: 12 foot forces, gripper [moment; force]
+from alma.manipulation.config import stand_walk_indices
+
+GRIPPER_FORCE = slice(
+    15, 18
+)  # λ layout of `contact_estimation`: 12 foot forces, gripper [moment; force]
 
 
 @dataclass
@@ -42,14 +45,18 @@ class ForceWalkingCore:
     def __init__(self, config):
         c = config
         if not 0 <= c.deadband <= c.threshold:
-            raise ValueError(f"force_walking: need 0 <= deadband <= threshold, got {c.deadband}, {c.threshold}")
+            raise ValueError(
+                f"force_walking: need 0 <= deadband <= threshold, got {c.deadband}, {c.threshold}"
+            )
         for name in ("gain", "max_speed", "max_acceleration", "rate_hz"):
             if not getattr(c, name) > 0:
                 raise ValueError(f"force_walking.{name}: must be > 0, got {getattr(c, name)}")
         if c.timeout < 0 or c.force_time_constant < 0:
             raise ValueError("force_walking: timeout and force_time_constant must be >= 0")
         if len(c.force_offset) != 2:
-            raise ValueError(f"force_walking.force_offset: needs 2 values, got {len(c.force_offset)}")
+            raise ValueError(
+                f"force_walking.force_offset: needs 2 values, got {len(c.force_offset)}"
+            )
         self.config = c
         self.dt = 1.0 / c.rate_hz
 
@@ -68,7 +75,9 @@ class ForceWalkingCore:
         wz = float(np.clip(c.yaw_gain * math.atan2(d[1], d[0]), -c.max_yaw_rate, c.max_yaw_rate))
         return np.array([speed * d[0], speed * d[1], wz])
 
-    def step(self, s: ForceWalkingState, t: float, gripper_force_w, yaw: float) -> ForceWalkingState:
+    def step(
+        self, s: ForceWalkingState, t: float, gripper_force_w, yaw: float
+    ) -> ForceWalkingState:
         """One tick at time t; `gripper_force_w` is the estimated force on the gripper (3, W)."""
         c = self.config
         f = np.asarray(gripper_force_w, float)[:2] - np.asarray(c.force_offset, float)
@@ -110,11 +119,18 @@ class ForceTriggeredWalking(LeafSystem):
         self._state = self.DeclareDiscreteState(7)
         self.DeclarePeriodicDiscreteUpdateEvent(self.core.dt, 0.0, self._update)
         ticket = {self.discrete_state_ticket(self._state)}
-        self.DeclareVectorOutputPort("base_velocity_command", 3, lambda c, o: o.SetFromVector(self._s(c)[2:5]),
-                                     prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("gait_command", 1,
-                                     lambda c, o: o.SetFromVector([self._gaits[int(self._s(c)[5] > 0.5)]]),
-                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "base_velocity_command",
+            3,
+            lambda c, o: o.SetFromVector(self._s(c)[2:5]),
+            prerequisites_of_calc=ticket,
+        )
+        self.DeclareVectorOutputPort(
+            "gait_command",
+            1,
+            lambda c, o: o.SetFromVector([self._gaits[int(self._s(c)[5] > 0.5)]]),
+            prerequisites_of_calc=ticket,
+        )
         self.DeclareVectorOutputPort("status", 4, self._status, prerequisites_of_calc=ticket)
 
     def _s(self, context) -> np.ndarray:
@@ -131,7 +147,8 @@ class ForceTriggeredWalking(LeafSystem):
         yaw = base_yaw(q[0:4]) if np.all(np.isfinite(q[0:4])) else float("nan")
         s = self.core.step(s, context.get_time(), self._forces.Eval(context)[GRIPPER_FORCE], yaw)
         state.get_mutable_vector(self._state).SetFromVector(
-            np.concatenate([s.force, s.command, [float(s.walking), s.quiet_since]]))
+            np.concatenate([s.force, s.command, [float(s.walking), s.quiet_since]])
+        )
 
 
 def base_yaw(q_wxyz) -> float:

@@ -145,9 +145,13 @@ class GraspMonitor:
         c = CAPTURE
         ramp = 1.0 if c.ramp_s <= 0 else min(1.0, (t - t0) / c.ramp_s)
         inside = d <= s.engage_distance and a <= s.engage_angle
-        if (ramp >= 1.0 and d <= c.weld_distance and a <= c.weld_angle) or (t - t0 >= c.timeout_s and inside):
+        if (ramp >= 1.0 and d <= c.weld_distance and a <= c.weld_angle) or (
+            t - t0 >= c.timeout_s and inside
+        ):
             self._pull(s, 0.0)
-            self._weld(s, ev, t, f"after {t - t0:.3f} s of capture, at {d * 1e3:.2f} mm, {a:.4f} rad")
+            self._weld(
+                s, ev, t, f"after {t - t0:.3f} s of capture, at {d * 1e3:.2f} mm, {a:.4f} rad"
+            )
         elif t - t0 >= c.timeout_s or d > 2 * s.engage_distance or a > 2 * s.engage_angle:
             self._pull(s, 0.0)  # the handle got away from the closing gripper: open again
             self._capturing[s.name] = None
@@ -163,7 +167,9 @@ class GraspMonitor:
     def _pull(self, s: GraspSpec, scale: float) -> None:
         """The capture's spring-damper at `scale` of `CAPTURE`'s constants (0: slack)."""
         system, k = s.capture
-        system.set_scale(system.GetMyMutableContextFromRoot(self._simulator.get_mutable_context()), k, scale)
+        system.set_scale(
+            system.GetMyMutableContextFromRoot(self._simulator.get_mutable_context()), k, scale
+        )
 
     def _grip_force(self, ctx, s: GraspSpec, t: float) -> np.ndarray:
         """The force the gripper exerts on the object (W), low-passed."""

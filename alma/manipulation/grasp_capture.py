@@ -31,16 +31,29 @@ class GraspCapture(LeafSystem):
         super().__init__()
         self.set_name("grasp_capture")
         self._gains = gains  # grasp.Capture
-        self._pairs = [(G.body().index(), G.GetFixedPoseInBodyFrame(), H.body().index(), H.GetFixedPoseInBodyFrame())
-                       for G, H in pairs]
+        self._pairs = [
+            (
+                G.body().index(),
+                G.GetFixedPoseInBodyFrame(),
+                H.body().index(),
+                H.GetFixedPoseInBodyFrame(),
+            )
+            for G, H in pairs
+        ]
         self._scale = self.DeclareNumericParameter(BasicVector(np.zeros(len(pairs))))
         empty = AbstractValue.Make([ExternallyAppliedSpatialForce()])
         self._external = self.DeclareAbstractInputPort("applied_spatial_force", empty)
-        self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
-        self._velocities = self.DeclareAbstractInputPort("body_spatial_velocities",
-                                                         AbstractValue.Make([SpatialVelocity()]))
-        self.DeclareAbstractOutputPort("spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-                                       self._calc)
+        self._poses = self.DeclareAbstractInputPort(
+            "body_poses", AbstractValue.Make([RigidTransform()])
+        )
+        self._velocities = self.DeclareAbstractInputPort(
+            "body_spatial_velocities", AbstractValue.Make([SpatialVelocity()])
+        )
+        self.DeclareAbstractOutputPort(
+            "spatial_forces",
+            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+            self._calc,
+        )
 
     def set_scale(self, context, k: int, scale: float) -> None:
         """Capture k's scale in this system's (mutable) context."""
@@ -60,9 +73,14 @@ class GraspCapture(LeafSystem):
                 V_B = vels[int(bg)].Shift(X_WB.rotation().multiply(X_BG.translation()))
                 V_O = vels[int(bh)].Shift(X_WO.rotation().multiply(X_OH.translation()))
                 e_R = rotation_log(X_WH.rotation().matrix() @ X_WG.rotation().matrix().T)
-                f = s * (c.force_stiffness * (X_WH.translation() - X_WG.translation())
-                         + c.force_damping * (V_O.translational() - V_B.translational()))
-                tau = s * (c.torque_stiffness * e_R + c.torque_damping * (V_O.rotational() - V_B.rotational()))
+                f = s * (
+                    c.force_stiffness * (X_WH.translation() - X_WG.translation())
+                    + c.force_damping * (V_O.translational() - V_B.translational())
+                )
+                tau = s * (
+                    c.torque_stiffness * e_R
+                    + c.torque_damping * (V_O.rotational() - V_B.rotational())
+                )
                 forces.append(_applied(bg, X_BG.translation(), tau, f))
                 forces.append(_applied(bh, X_OH.translation(), -tau, -f))
         out.set_value(forces)

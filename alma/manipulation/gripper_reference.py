@@ -39,8 +39,8 @@ from alma.manipulation.gripper_trajectory import GripperTrajectory
 from alma.manipulation.pose_integration import (
     FRAME_B,
     FRAME_I,
-    MotionReference,
     REFERENCE_SIZE,
+    MotionReference,
     base_pose_and_twist,
     box_plus,
     change_frame,
@@ -59,8 +59,13 @@ _VALID, _FRAME, _PHASE, _REJECTED = range(4)
 
 
 class GripperReference(LeafSystem):
-    def __init__(self, rate_hz: float = 400.0, frame: str | int = "I",
-                 trajectory: GripperTrajectory | None = None, initial_pose: RigidTransform | None = None):
+    def __init__(
+        self,
+        rate_hz: float = 400.0,
+        frame: str | int = "I",
+        trajectory: GripperTrajectory | None = None,
+        initial_pose: RigidTransform | None = None,
+    ):
         """`initial_pose` is X_WG at t = 0 (world); without it, the gripper pose measured from
         `estimated_state` at initialization."""
         super().__init__()
@@ -79,25 +84,43 @@ class GripperReference(LeafSystem):
         self._twist = self.DeclareVectorInputPort("twist_command", 6)
         self._frame_in = self.DeclareVectorInputPort("frame_command", 1)
         self._mode_in = self.DeclareVectorInputPort("mode_command", 1)
-        self._wrench_in = self.DeclareVectorInputPort("wrench_command", PORT_SIZES["gripper_wrench_ref"])
+        self._wrench_in = self.DeclareVectorInputPort(
+            "wrench_command", PORT_SIZES["gripper_wrench_ref"]
+        )
         self._ref = self.DeclareDiscreteState(REFERENCE_SIZE)  # in frame F
-        self._cmd = self.DeclareDiscreteState(1 + PORT_SIZES["gripper_wrench_ref"])  # [mode; wrench]
+        self._cmd = self.DeclareDiscreteState(
+            1 + PORT_SIZES["gripper_wrench_ref"]
+        )  # [mode; wrench]
         self._base = self.DeclareDiscreteState(13)  # last finite [p_WB; q_WB; V_WB]
         self._anchor = self.DeclareDiscreteState(7)  # [p; q] of a relative trajectory's start, in F
         self._status = self.DeclareDiscreteState(4)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self.dt, 0.0, self._update)
         states = {self.discrete_state_ticket(i) for i in (self._ref, self._base, self._status)}
-        self.DeclareVectorOutputPort("gripper_ref", PORT_SIZES["gripper_ref"], self._calc_ref,
-                                     prerequisites_of_calc=states | {self._x.ticket()})
-        self.DeclareVectorOutputPort("gripper_wrench_ref", PORT_SIZES["gripper_wrench_ref"],
-                                     lambda c, out: out.SetFromVector(self._command(c)[1:]),
-                                     prerequisites_of_calc={self.discrete_state_ticket(self._cmd)})
-        self.DeclareVectorOutputPort("gripper_mode", PORT_SIZES["gripper_mode"],
-                                     lambda c, out: out.SetFromVector(self._command(c)[:1]),
-                                     prerequisites_of_calc={self.discrete_state_ticket(self._cmd)})
-        self.DeclareVectorOutputPort("status", 3, self._calc_status,
-                                     prerequisites_of_calc={self.discrete_state_ticket(self._status)})
+        self.DeclareVectorOutputPort(
+            "gripper_ref",
+            PORT_SIZES["gripper_ref"],
+            self._calc_ref,
+            prerequisites_of_calc=states | {self._x.ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "gripper_wrench_ref",
+            PORT_SIZES["gripper_wrench_ref"],
+            lambda c, out: out.SetFromVector(self._command(c)[1:]),
+            prerequisites_of_calc={self.discrete_state_ticket(self._cmd)},
+        )
+        self.DeclareVectorOutputPort(
+            "gripper_mode",
+            PORT_SIZES["gripper_mode"],
+            lambda c, out: out.SetFromVector(self._command(c)[:1]),
+            prerequisites_of_calc={self.discrete_state_ticket(self._cmd)},
+        )
+        self.DeclareVectorOutputPort(
+            "status",
+            3,
+            self._calc_status,
+            prerequisites_of_calc={self.discrete_state_ticket(self._status)},
+        )
 
     # ---- state -------------------------------------------------------------------------------
 
@@ -106,9 +129,15 @@ class GripperReference(LeafSystem):
         x = self._x.Eval(context)
         finite = bool(np.all(np.isfinite(x)))
         if self._X_WG0 is None and not finite:
-            raise RuntimeError("GripperReference: estimated_state is not finite at initialization and no "
-                               "initial_pose was given: there is no gripper pose to start from")
-        X_WB, V_WB = base_pose_and_twist(x[: self._nq], x[self._nq :]) if finite else (RigidTransform(), np.zeros(6))
+            raise RuntimeError(
+                "GripperReference: estimated_state is not finite at initialization and no "
+                "initial_pose was given: there is no gripper pose to start from"
+            )
+        X_WB, V_WB = (
+            base_pose_and_twist(x[: self._nq], x[self._nq :])
+            if finite
+            else (RigidTransform(), np.zeros(6))
+        )
         X_WG = self._X_WG0 if self._X_WG0 is not None else self._measured_X_WG(x)
         ref = change_frame(MotionReference.still(X_WG), FRAME_I, self._frame0, X_WB, V_WB)
         phase = PENDING if self._trajectory is not None else DONE
@@ -161,7 +190,9 @@ class GripperReference(LeafSystem):
 
     # ---- the periodic update -----------------------------------------------------------------
 
-    def _inputs(self, context, frame: int, cmd: np.ndarray) -> tuple[np.ndarray, int, np.ndarray, bool]:
+    def _inputs(
+        self, context, frame: int, cmd: np.ndarray
+    ) -> tuple[np.ndarray, int, np.ndarray, bool]:
         """(twist, frame, [mode; wrench], rejected): the commands, each held when not finite."""
         rejected = False
         w = np.zeros(6)
@@ -231,4 +262,6 @@ class GripperReference(LeafSystem):
         state.get_mutable_vector(self._cmd).SetFromVector(cmd)
         state.get_mutable_vector(self._status).SetFromVector(status)
         if x is not None:
-            state.get_mutable_vector(self._base).SetFromVector(np.concatenate([pose_vector(X_WB), V_WB]))
+            state.get_mutable_vector(self._base).SetFromVector(
+                np.concatenate([pose_vector(X_WB), V_WB])
+            )

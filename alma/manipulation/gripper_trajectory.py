@@ -37,11 +37,15 @@ class GripperWaypoint:
 class GripperTrajectory:
     """X_FG(t), its twist [ω; v] and acceleration [ω̇; v̇] through waypoints (t_i, X_i)."""
 
-    def __init__(self, times, poses: list[RigidTransform], frame: str | int = "I", relative: bool = False):
+    def __init__(
+        self, times, poses: list[RigidTransform], frame: str | int = "I", relative: bool = False
+    ):
         times = np.asarray(times, float)
         if len(times) < 2 or len(times) != len(poses):
-            raise ValueError(f"a gripper trajectory needs ≥ 2 waypoints with one time each, got "
-                             f"{len(times)} times and {len(poses)} poses")
+            raise ValueError(
+                f"a gripper trajectory needs ≥ 2 waypoints with one time each, got "
+                f"{len(times)} times and {len(poses)} poses"
+            )
         if not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
             raise ValueError(f"waypoint times must be finite and strictly increasing, got {times}")
         P = np.array([X.translation() for X in poses]).T
@@ -51,12 +55,16 @@ class GripperTrajectory:
         self.relative = bool(relative)
         self.start_time, self.end_time = float(times[0]), float(times[-1])
         self._position = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
-            times, P, np.zeros(3), np.zeros(3))
-        self._rotation = PiecewiseQuaternionSlerp(list(times), [X.rotation().ToQuaternion() for X in poses])
+            times, P, np.zeros(3), np.zeros(3)
+        )
+        self._rotation = PiecewiseQuaternionSlerp(
+            list(times), [X.rotation().ToQuaternion() for X in poses]
+        )
 
     @classmethod
-    def from_waypoints(cls, waypoints: list[GripperWaypoint], frame: str | int = "I",
-                       relative: bool = False) -> "GripperTrajectory":
+    def from_waypoints(
+        cls, waypoints: list[GripperWaypoint], frame: str | int = "I", relative: bool = False
+    ) -> "GripperTrajectory":
         wps = sorted(waypoints, key=lambda w: w.t)
         return cls([w.t for w in wps], [w.pose() for w in wps], frame, relative)
 
@@ -73,11 +81,21 @@ class GripperTrajectory:
         R = self._rotation.orientation(tc)
         V, A = np.zeros(6), np.zeros(6)
         if self.start_time <= t < self.end_time:
-            V = np.concatenate([np.ravel(self._rotation.angular_velocity(tc)),
-                                self._position.EvalDerivative(tc, 1)[:, 0]])
-            A = np.concatenate([np.ravel(self._rotation.angular_acceleration(tc)),
-                                self._position.EvalDerivative(tc, 2)[:, 0]])
+            V = np.concatenate(
+                [
+                    np.ravel(self._rotation.angular_velocity(tc)),
+                    self._position.EvalDerivative(tc, 1)[:, 0],
+                ]
+            )
+            A = np.concatenate(
+                [
+                    np.ravel(self._rotation.angular_acceleration(tc)),
+                    self._position.EvalDerivative(tc, 2)[:, 0],
+                ]
+            )
         R = RotationMatrix(R)
         if self.relative:
-            return MotionReference(RigidTransform(R @ anchor.rotation(), anchor.translation() + p), V, A)
+            return MotionReference(
+                RigidTransform(R @ anchor.rotation(), anchor.translation() + p), V, A
+            )
         return MotionReference(RigidTransform(R, p), V, A)

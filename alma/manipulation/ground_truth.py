@@ -18,16 +18,21 @@ class FootContactForceMeter(LeafSystem):
         super().__init__()
         self.set_name("foot_contact_force_meter")
         self._legs = model.legs
-        self._foot_body = {leg: int(plant.GetBodyByName(model.foot_frames[leg], robot_instance).index())
-                           for leg in model.legs}
+        self._foot_body = {
+            leg: int(plant.GetBodyByName(model.foot_frames[leg], robot_instance).index())
+            for leg in model.legs
+        }
         self._results = self.DeclareAbstractInputPort(
-            "contact_results", plant.get_contact_results_output_port().Allocate())
+            "contact_results", plant.get_contact_results_output_port().Allocate()
+        )
         self.DeclareVectorOutputPort("foot_forces", 3 * len(model.legs), self._calc)
 
     def _calc(self, context, out):
         results = self._results.Eval(context)
         if results.num_hydroelastic_contacts() > 0:
-            raise ValueError("FootContactForceMeter reads point contacts only; the plant reports hydroelastic ones")
+            raise ValueError(
+                "FootContactForceMeter reads point contacts only; the plant reports hydroelastic ones"
+            )
         f = {leg: np.zeros(3) for leg in self._legs}
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
@@ -48,7 +53,9 @@ class BodyPoseMeter(LeafSystem):
         super().__init__()
         self.set_name("body_pose_meter")
         self._bodies = [int(b.index()) for b in bodies]
-        self._poses = self.DeclareAbstractInputPort("body_poses", plant.get_body_poses_output_port().Allocate())
+        self._poses = self.DeclareAbstractInputPort(
+            "body_poses", plant.get_body_poses_output_port().Allocate()
+        )
         self.DeclareVectorOutputPort("poses", 7 * len(self._bodies), self._calc)
 
     def _calc(self, context, out):

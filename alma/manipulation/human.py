@@ -35,7 +35,9 @@ from pydrake.systems.framework import LeafSystem
 @dataclass
 class PathPoint:
     t: float = 0.0  # s
-    xy: list[float] = field(default_factory=lambda: [0.0, 0.0])  # m, offset from the grip point at t = 0
+    xy: list[float] = field(
+        default_factory=lambda: [0.0, 0.0]
+    )  # m, offset from the grip point at t = 0
 
 
 @dataclass
@@ -64,7 +66,9 @@ class HumanPull:
         if any(b <= a for a, b in zip(ts, ts[1:])):
             out.append(("path", f"times must increase, got {ts}"))
         if self.support_stiffness < 0 or self.support_damping < 0 or self.max_support < 0:
-            out.append(("support_stiffness", "support stiffness, damping and max_support must be >= 0"))
+            out.append(
+                ("support_stiffness", "support stiffness, damping and max_support must be >= 0")
+            )
         for name in ("stiffness", "max_force", "rate_hz"):
             if not getattr(self, name) > 0:
                 out.append((name, f"must be > 0, got {getattr(self, name)}"))
@@ -89,11 +93,14 @@ def hand_offset(path: list[PathPoint], t: float) -> tuple[np.ndarray, np.ndarray
     return xy[k] + s * (xy[k + 1] - xy[k]), v
 
 
-def pull_force(p_hand, v_hand, p_grip, v_grip, stiffness: float, damping: float, max_force: float) -> np.ndarray:
+def pull_force(
+    p_hand, v_hand, p_grip, v_grip, stiffness: float, damping: float, max_force: float
+) -> np.ndarray:
     """The arm's horizontal spring-damper force (3, z = 0), its magnitude limited."""
     f = np.zeros(3)
     f[:2] = stiffness * (np.asarray(p_hand)[:2] - np.asarray(p_grip)[:2]) + damping * (
-        np.asarray(v_hand)[:2] - np.asarray(v_grip)[:2])
+        np.asarray(v_hand)[:2] - np.asarray(v_grip)[:2]
+    )
     n = float(np.linalg.norm(f))
     if n > max_force:
         f *= max_force / n
@@ -114,16 +121,26 @@ class HumanPuller(LeafSystem):
         self._body = body.index()
         self._p_BoQ = np.asarray(config.grip_point, float)
         self._dt = 1.0 / config.rate_hz
-        self._poses = self.DeclareAbstractInputPort("body_poses", plant.get_body_poses_output_port().Allocate())
+        self._poses = self.DeclareAbstractInputPort(
+            "body_poses", plant.get_body_poses_output_port().Allocate()
+        )
         # [hand anchor (x, y; z = the grip's height at t = 0); previous p_grip (3); filtered force (3);
         #  hand target (3); spare]
         self._state = self.DeclareDiscreteState(13)
         self.DeclareInitializationDiscreteUpdateEvent(self._init)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
-        self.DeclareAbstractOutputPort("spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-                                       self._calc, prerequisites_of_calc={self.discrete_state_ticket(self._state)})
-        self.DeclareVectorOutputPort("hand", 6, lambda c, o: o.SetFromVector(self._x(c)[[9, 10, 11, 6, 7, 8]]),
-                                     prerequisites_of_calc={self.discrete_state_ticket(self._state)})
+        self.DeclareAbstractOutputPort(
+            "spatial_forces",
+            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+            self._calc,
+            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
+        )
+        self.DeclareVectorOutputPort(
+            "hand",
+            6,
+            lambda c, o: o.SetFromVector(self._x(c)[[9, 10, 11, 6, 7, 8]]),
+            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
+        )
 
     def _x(self, context) -> np.ndarray:
         return context.get_discrete_state(self._state).get_value()

@@ -121,7 +121,9 @@ def pose_vector(X: RigidTransform, previous_quat=None) -> np.ndarray:
 def base_pose_and_twist(q: np.ndarray, v: np.ndarray) -> tuple[RigidTransform, np.ndarray]:
     """(X_WB, V_WB = [ω_WB; v_WB]) from the robot's q = [q_WB wxyz; p_WB; q_j] and
     v = [ω_WB; v_WB; q̇_j] (Drake's floating-base layout, see `alma/robot/model.py`)."""
-    return RigidTransform(rotation_from_wxyz(q[0:4]), np.asarray(q[4:7], float)), np.asarray(v[0:6], float).copy()
+    return RigidTransform(rotation_from_wxyz(q[0:4]), np.asarray(q[4:7], float)), np.asarray(
+        v[0:6], float
+    ).copy()
 
 
 def to_world(ref_B: MotionReference, X_WB: RigidTransform, V_WB) -> MotionReference:
@@ -138,10 +140,12 @@ def to_world(ref_B: MotionReference, X_WB: RigidTransform, V_WB) -> MotionRefere
     r = X.translation() - X_WB.translation()
     w_rel, v_rel = R @ ref_B.V[:3], R @ ref_B.V[3:]
     V = np.concatenate([w_B + w_rel, v_B + np.cross(w_B, r) + v_rel])
-    A = np.concatenate([
-        R @ ref_B.A[:3] + np.cross(w_B, w_rel),
-        R @ ref_B.A[3:] + 2 * np.cross(w_B, v_rel) + np.cross(w_B, np.cross(w_B, r)),
-    ])
+    A = np.concatenate(
+        [
+            R @ ref_B.A[:3] + np.cross(w_B, w_rel),
+            R @ ref_B.A[3:] + 2 * np.cross(w_B, v_rel) + np.cross(w_B, np.cross(w_B, r)),
+        ]
+    )
     return MotionReference(X, V, A)
 
 
@@ -155,11 +159,14 @@ def from_world(ref_W: MotionReference, X_WB: RigidTransform, V_WB) -> MotionRefe
     v_rel = ref_W.V[3:] - v_B - np.cross(w_B, r)
     dw_rel = ref_W.A[:3] - np.cross(w_B, w_rel)
     dv_rel = ref_W.A[3:] - 2 * np.cross(w_B, v_rel) - np.cross(w_B, np.cross(w_B, r))
-    return MotionReference(X, np.concatenate([R.T @ w_rel, R.T @ v_rel]),
-                           np.concatenate([R.T @ dw_rel, R.T @ dv_rel]))
+    return MotionReference(
+        X, np.concatenate([R.T @ w_rel, R.T @ v_rel]), np.concatenate([R.T @ dw_rel, R.T @ dv_rel])
+    )
 
 
-def change_frame(ref: MotionReference, src: int, dst: int, X_WB: RigidTransform, V_WB) -> MotionReference:
+def change_frame(
+    ref: MotionReference, src: int, dst: int, X_WB: RigidTransform, V_WB
+) -> MotionReference:
     """`ref` expressed in frame `src` re-expressed in `dst` (FRAME_I / FRAME_B): the same motion
     of G in the world at this instant, so switching frames causes no jump in the commanded pose."""
     if src == dst:
@@ -179,5 +186,7 @@ def reference_from_vector(x) -> MotionReference:
     """The inverse of `reference_vector`."""
     x = np.asarray(x, float)
     if x.shape != (REFERENCE_SIZE,):
-        raise ValueError(f"a gripper reference vector has {REFERENCE_SIZE} entries, got shape {x.shape}")
+        raise ValueError(
+            f"a gripper reference vector has {REFERENCE_SIZE} entries, got shape {x.shape}"
+        )
     return MotionReference(pose_from_vector(x[0:7]), x[7:13].copy(), x[13:19].copy())

@@ -44,8 +44,15 @@ class ContactStateMerge(LeafSystem):
         self.DeclareVectorOutputPort("contact_state", 5, self._calc)
 
     def _calc(self, context, out):
-        c = np.array(self._contact.Eval(context)) if self._contact.HasValue(context) else np.array([1.0, 1, 1, 1, 0])
-        if self._mode.HasValue(context) and round(float(self._mode.Eval(context)[0])) == GRIPPER_WRENCH:
+        c = (
+            np.array(self._contact.Eval(context))
+            if self._contact.HasValue(context)
+            else np.array([1.0, 1, 1, 1, 0])
+        )
+        if (
+            self._mode.HasValue(context)
+            and round(float(self._mode.Eval(context)[0])) == GRIPPER_WRENCH
+        ):
             c[4] = 1.0
         out.SetFromVector(c)
 
@@ -70,18 +77,28 @@ class Manipulation:
         """The reference source's contact state into the merge; the walking behaviours' commands
         into a `LocomotionPlanner`."""
         b = self.builder
-        if self.merge is not None and references is not None and references.HasOutputPort("contact_state"):
-            b.Connect(references.GetOutputPort("contact_state"), self.merge.GetInputPort("contact_state"))
+        if (
+            self.merge is not None
+            and references is not None
+            and references.HasOutputPort("contact_state")
+        ):
+            b.Connect(
+                references.GetOutputPort("contact_state"), self.merge.GetInputPort("contact_state")
+            )
         drivers = [s for s in (self.walker, self.door) if s is not None]
         if len(drivers) > 1:
             raise ValueError("force_walking and door_opening both drive the base: use one")
         if drivers:
             if references is None or not references.HasInputPort("base_velocity_command"):
-                raise ValueError("force_walking / door_opening need the locomotion planner (`locomotion:`)")
+                raise ValueError(
+                    "force_walking / door_opening need the locomotion planner (`locomotion:`)"
+                )
             for name in ("base_velocity_command", "gait_command"):
                 b.Connect(drivers[0].GetOutputPort(name), references.GetInputPort(name))
         if self.merge is not None:
-            logs["contact_state"] = _log(b, self.merge.GetOutputPort("contact_state"), self.period, "contact_state")
+            logs["contact_state"] = _log(
+                b, self.merge.GetOutputPort("contact_state"), self.period, "contact_state"
+            )
 
 
 def _log(builder, port, period, name):
@@ -90,8 +107,15 @@ def _log(builder, port, period, name):
     return log
 
 
-def add_manipulation(builder, scenario, station, controller, period: float, gait_names=None,
-                     mass_scales: dict | None = None) -> Manipulation:
+def add_manipulation(
+    builder,
+    scenario,
+    station,
+    controller,
+    period: float,
+    gait_names=None,
+    mass_scales: dict | None = None,
+) -> Manipulation:
     """Adds the scenario's manipulation systems (see the module docstring); their logs are in
     `Manipulation.logs`. `gait_names`: the planner's (for the walking behaviours' gait commands);
     `mass_scales`: the controller side's model errors (`diagram.controller_mass_scales`)."""
@@ -105,45 +129,77 @@ def add_manipulation(builder, scenario, station, controller, period: float, gait
             builder.Connect(m.gripper.GetOutputPort(name), controller.GetInputPort(name))
             m.logs[name] = _log(builder, m.gripper.GetOutputPort(name), period, name)
         m.merge = builder.AddSystem(ContactStateMerge())
-        builder.Connect(m.gripper.GetOutputPort("gripper_mode"), m.merge.GetInputPort("gripper_mode"))
-        builder.Connect(m.merge.GetOutputPort("contact_state"), controller.GetInputPort("contact_state"))
+        builder.Connect(
+            m.gripper.GetOutputPort("gripper_mode"), m.merge.GetInputPort("gripper_mode")
+        )
+        builder.Connect(
+            m.merge.GetOutputPort("contact_state"), controller.GetInputPort("contact_state")
+        )
         m.owned = set(GRIPPER_PORTS) | {"contact_state"}
     if scenario.contact_estimation is not None:
-        m.estimator = builder.AddSystem(scenario.contact_estimation.make(scenario.plant.time_step, mass_scales))
+        m.estimator = builder.AddSystem(
+            scenario.contact_estimation.make(scenario.plant.time_step, mass_scales)
+        )
         builder.Connect(state, m.estimator.GetInputPort("estimated_state"))
-        builder.Connect(station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
-                        m.estimator.GetInputPort("measured_joint_torques"))
+        builder.Connect(
+            station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
+            m.estimator.GetInputPort("measured_joint_torques"),
+        )
         if m.merge is not None and scenario.contact_estimation.use_contact_state:
-            builder.Connect(m.merge.GetOutputPort("contact_state"), m.estimator.GetInputPort("contact_state"))
-        m.logs["estimated_contact_forces"] = _log(builder, m.estimator.GetOutputPort("contact_forces"), period,
-                                                  "estimated_contact_forces")
+            builder.Connect(
+                m.merge.GetOutputPort("contact_state"), m.estimator.GetInputPort("contact_state")
+            )
+        m.logs["estimated_contact_forces"] = _log(
+            builder, m.estimator.GetOutputPort("contact_forces"), period, "estimated_contact_forces"
+        )
         if plant is not None:
             from alma.manipulation.ground_truth import FootContactForceMeter
 
             feet = builder.AddSystem(FootContactForceMeter(plant, station.model, station.robot))
-            builder.Connect(station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS), feet.GetInputPort("contact_results"))
-            m.logs["true_foot_forces"] = _log(builder, feet.GetOutputPort("foot_forces"), period, "true_foot_forces")
+            builder.Connect(
+                station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS),
+                feet.GetInputPort("contact_results"),
+            )
+            m.logs["true_foot_forces"] = _log(
+                builder, feet.GetOutputPort("foot_forces"), period, "true_foot_forces"
+            )
     if scenario.force_walking is not None:
         if m.estimator is None:
-            raise ValueError("force_walking needs contact_estimation (it walks on the estimated gripper force)")
+            raise ValueError(
+                "force_walking needs contact_estimation (it walks on the estimated gripper force)"
+            )
         m.walker = builder.AddSystem(scenario.force_walking.make(gait_names))
-        builder.Connect(m.estimator.GetOutputPort("contact_forces"), m.walker.GetInputPort("contact_forces"))
+        builder.Connect(
+            m.estimator.GetOutputPort("contact_forces"), m.walker.GetInputPort("contact_forces")
+        )
         builder.Connect(state, m.walker.GetInputPort("estimated_state"))
-        m.logs["force_walking_status"] = _log(builder, m.walker.GetOutputPort("status"), period, "force_walking_status")
-        m.logs["base_velocity_command"] = _log(builder, m.walker.GetOutputPort("base_velocity_command"), period,
-                                               "base_velocity_command")
+        m.logs["force_walking_status"] = _log(
+            builder, m.walker.GetOutputPort("status"), period, "force_walking_status"
+        )
+        m.logs["base_velocity_command"] = _log(
+            builder,
+            m.walker.GetOutputPort("base_velocity_command"),
+            period,
+            "base_velocity_command",
+        )
     if scenario.door_opening is not None:
         if m.gripper is None:
             raise ValueError("door_opening needs the gripper reference (`gripper:`)")
-        m.door = builder.AddSystem(scenario.door_opening.make(handle_pose(scenario, station), gait_names))
+        m.door = builder.AddSystem(
+            scenario.door_opening.make(handle_pose(scenario, station), gait_names)
+        )
         builder.Connect(state, m.door.GetInputPort("estimated_state"))
         builder.Connect(m.gripper.GetOutputPort("gripper_ref"), m.door.GetInputPort("gripper_ref"))
-        for src, dst in (("twist_command", "twist_command"), ("mode_command", "mode_command"),
-                         ("wrench_command", "wrench_command")):
+        for src, dst in (
+            ("twist_command", "twist_command"),
+            ("mode_command", "mode_command"),
+            ("wrench_command", "wrench_command"),
+        ):
             builder.Connect(m.door.GetOutputPort(src), m.gripper.GetInputPort(dst))
         m.logs["door_status"] = _log(builder, m.door.GetOutputPort("status"), period, "door_status")
-        m.logs["base_velocity_command"] = _log(builder, m.door.GetOutputPort("base_velocity_command"), period,
-                                               "base_velocity_command")
+        m.logs["base_velocity_command"] = _log(
+            builder, m.door.GetOutputPort("base_velocity_command"), period, "base_velocity_command"
+        )
     if plant is not None:
         _add_sim_parts(m, builder, scenario, station, period)
     return m
@@ -183,7 +239,9 @@ def _add_sim_parts(m: Manipulation, builder, scenario, station, period: float) -
         body = plant.get_body(plant.GetBodyIndices(instance)[0])
         m.human = builder.AddSystem(HumanPuller(plant, body, scenario.human))
         m.human_object = scenario.human.object
-        builder.Connect(station.diagram.GetOutputPort(ports.SIM_BODY_POSES), m.human.GetInputPort("body_poses"))
+        builder.Connect(
+            station.diagram.GetOutputPort(ports.SIM_BODY_POSES), m.human.GetInputPort("body_poses")
+        )
         m.force_sources.append(m.human.GetOutputPort("spatial_forces"))
         m.logs["human"] = _log(builder, m.human.GetOutputPort("hand"), period, "human")
     from alma.manipulation.ground_truth import BodyPoseMeter
@@ -193,5 +251,9 @@ def _add_sim_parts(m: Manipulation, builder, scenario, station, period: float) -
         bodies = [plant.get_body(b) for b in plant.GetBodyIndices(instance)]
         meter = builder.AddSystem(BodyPoseMeter(plant, bodies))
         meter.set_name(f"pose_meter_{obj.name}")
-        builder.Connect(station.diagram.GetOutputPort(ports.SIM_BODY_POSES), meter.GetInputPort("body_poses"))
-        m.logs[f"object_poses_{obj.name}"] = _log(builder, meter.GetOutputPort("poses"), period, f"object_poses_{obj.name}")
+        builder.Connect(
+            station.diagram.GetOutputPort(ports.SIM_BODY_POSES), meter.GetInputPort("body_poses")
+        )
+        m.logs[f"object_poses_{obj.name}"] = _log(
+            builder, meter.GetOutputPort("poses"), period, f"object_poses_{obj.name}"
+        )

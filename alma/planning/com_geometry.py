@@ -41,7 +41,8 @@ def convex_hull(points, tol: float = 0.0) -> list:
         chain: list = []
         for p in seq:
             while len(chain) >= 2 and _cross(chain[-2], chain[-1], p) <= tol * math.dist(
-                    chain[-2], p):
+                chain[-2], p
+            ):
                 chain.pop()
             chain.append(p)
         out.extend(chain[:-1])
@@ -73,8 +74,11 @@ def chebyshev_small(G: list, h: list) -> tuple[tuple, float] | None:
         cx = (hi * (b2 - c2) - a2 * (hj - hk) + (hj * c2 - b2 * hk)) / det
         cy = (a1 * (hj - hk) - hi * (b1 - c1) + (b1 * hk - hj * c1)) / det
         r = (a1 * (b2 * hk - hj * c2) - a2 * (b1 * hk - hj * c1) + hi * (b1 * c2 - b2 * c1)) / det
-        if r >= 0.0 and (best is None or r > best[2]) and all(
-                gx * cx + gy * cy + r <= hr + 1e-9 for (gx, gy), hr in zip(G, h)):
+        if (
+            r >= 0.0
+            and (best is None or r > best[2])
+            and all(gx * cx + gy * cy + r <= hr + 1e-9 for (gx, gy), hr in zip(G, h))
+        ):
             best = (cx, cy, r)
     return None if best is None else ((best[0], best[1]), best[2])
 
@@ -84,7 +88,7 @@ def _generic_hull(xy: list) -> list | None:
     vertices from their neighbours' line, other points from every edge line all further
     apart than GENERIC_SEPARATION."""
     sep = GENERIC_SEPARATION
-    if any(math.dist(a, b) <= sep for i, a in enumerate(xy) for b in xy[i + 1:]):
+    if any(math.dist(a, b) <= sep for i, a in enumerate(xy) for b in xy[i + 1 :]):
         return None
     hull = convex_hull(xy)
     k = len(hull)
@@ -103,8 +107,13 @@ def _generic_hull(xy: list) -> list | None:
 def fast_support_polygon(points, margin: float) -> SupportPolygon:
     """``support_polygon(points, margin)`` for 2..4 contact points (see the module docstring)."""
     p = np.asarray(points, dtype=float)
-    if p.ndim != 2 or not 2 <= len(p) <= 4 or p.shape[1] < 2 or margin < 0.0 \
-            or not np.all(np.isfinite(p[:, :2])):
+    if (
+        p.ndim != 2
+        or not 2 <= len(p) <= 4
+        or p.shape[1] < 2
+        or margin < 0.0
+        or not np.all(np.isfinite(p[:, :2]))
+    ):
         return support_polygon(points, margin)
     xy = [(float(x), float(y)) for x, y in p[:, :2]]
     if len(xy) == 2:  # a line: hull_vertices keeps the input order
@@ -116,8 +125,16 @@ def fast_support_polygon(points, margin: float) -> SupportPolygon:
         na, lt = -uy * ax + ux * ay, 1e-3  # n = (-uy, ux); support_polygon's line_tolerance
         G = np.array([(-uy, ux), (uy, -ux), (ux, uy), (-ux, -uy)])
         h = np.array([na + lt, -na + lt, ux * bx + uy * by - margin, -(ux * ax + uy * ay) - margin])
-        return SupportPolygon("line", np.array(xy), G, h, margin, False,
-                              np.array([0.5 * (ax + bx), 0.5 * (ay + by)]), 0.0)
+        return SupportPolygon(
+            "line",
+            np.array(xy),
+            G,
+            h,
+            margin,
+            False,
+            np.array([0.5 * (ax + bx), 0.5 * (ay + by)]),
+            0.0,
+        )
     hull = _generic_hull(xy)
     if hull is None:
         return support_polygon(points, margin)
@@ -130,8 +147,9 @@ def fast_support_polygon(points, margin: float) -> SupportPolygon:
     if margin > 0.0 and margin > r - GEOM_TOL:
         Gb, hb = _box(c, min(1e-3, r / np.sqrt(2.0)))
         return SupportPolygon(kind, np.array(hull), Gb, hb, margin, True, c, r)
-    return SupportPolygon(kind, np.array(hull), np.array(G), np.array(h) - margin, margin, False,
-                          c, r)
+    return SupportPolygon(
+        kind, np.array(hull), np.array(G), np.array(h) - margin, margin, False, c, r
+    )
 
 
 def hull_halfplanes(points) -> tuple[np.ndarray, np.ndarray]:

@@ -85,8 +85,8 @@ import numpy as np
 
 from alma.planning.com_geometry import fast_support_polygon
 from alma.planning.com_problem import ComProblem
-from alma.planning.com_structure import ComStructure, structure_key
 from alma.planning.com_spline import QuinticSpline
+from alma.planning.com_structure import ComStructure, structure_key
 from alma.planning.support_polygon import SupportPolygon
 
 
@@ -212,8 +212,9 @@ def constant_plan(t0: float, t1: float, p, gravity: float, message: str) -> ComP
     c = np.zeros((1, 3, 6))
     c[0, :, 0] = np.asarray(p, dtype=float)
     seg = (PlanSegment(t0, t1, None),)
-    return ComPlan(QuinticSpline([t0, max(t1, t0 + 1e-3)], c), seg, gravity, False, False, True,
-                   message)
+    return ComPlan(
+        QuinticSpline([t0, max(t1, t0 + 1e-3)], c), seg, gravity, False, False, True, message
+    )
 
 
 def _as_polygon(poly, margin: float) -> SupportPolygon | None:
@@ -244,8 +245,9 @@ def build_segments(t_now: float, phases, params: ComPlannerParams) -> list[PlanS
         else:
             ts, te, poly = ph
         if float(te) > t_now + params.min_phase_duration * 1e-3 and float(ts) < t_end:
-            items.append([max(float(ts), t_now), min(float(te), t_end),
-                          _as_polygon(poly, params.zmp_margin)])
+            items.append(
+                [max(float(ts), t_now), min(float(te), t_end), _as_polygon(poly, params.zmp_margin)]
+            )
     if not items:
         raise ValueError("no support phase covers the planning horizon")
     items[0][0] = t_now
@@ -279,12 +281,22 @@ class ComPlanner:
             raise ValueError("height_mode must be 'free' or 'fixed'")
         if p.solver not in ("quadprog", "daqp"):
             raise ValueError(f"unknown solver {p.solver!r} (quadprog | daqp)")
-        if p.samples_per_phase < 2 or p.quadrature_points < 3 or p.horizon <= 0.0 \
-                or p.max_sample_spacing <= 0.0:
-            raise ValueError("need samples_per_phase >= 2, quadrature_points >= 3, horizon > 0, "
-                             "max_sample_spacing > 0")
-        if min(p.w_acc, p.w_acc_z, p.w_vel, p.w_height, p.w_centroid) < 0.0 or p.w_reg <= 0.0 \
-                or p.slack_weight <= 0.0 or p.merit_weight < 0.0:
+        if (
+            p.samples_per_phase < 2
+            or p.quadrature_points < 3
+            or p.horizon <= 0.0
+            or p.max_sample_spacing <= 0.0
+        ):
+            raise ValueError(
+                "need samples_per_phase >= 2, quadrature_points >= 3, horizon > 0, "
+                "max_sample_spacing > 0"
+            )
+        if (
+            min(p.w_acc, p.w_acc_z, p.w_vel, p.w_height, p.w_centroid) < 0.0
+            or p.w_reg <= 0.0
+            or p.slack_weight <= 0.0
+            or p.merit_weight < 0.0
+        ):
             raise ValueError("weights must be >= 0 (w_reg, slack_weight > 0)")
         self.last_plan: ComPlan | None = None  # last successful (non-fallback) plan
         self._structures: OrderedDict[tuple, ComStructure] = OrderedDict()
@@ -312,10 +324,19 @@ class ComPlanner:
             self._structures.move_to_end(key)
         return st
 
-    def solve(self, t_now: float, com_p, com_v, com_a, phases: Sequence,
-              v_des_xy: Sequence[float] | Callable[[float], Sequence[float]],
-              height_nominal: float, *, ground_height: float = 0.0,
-              warm_start: bool = True) -> ComPlan:
+    def solve(
+        self,
+        t_now: float,
+        com_p,
+        com_v,
+        com_a,
+        phases: Sequence,
+        v_des_xy: Sequence[float] | Callable[[float], Sequence[float]],
+        height_nominal: float,
+        *,
+        ground_height: float = 0.0,
+        warm_start: bool = True,
+    ) -> ComPlan:
         """Plan from the measured COM state at ``t_now`` (see the module docstring).
 
         ``com_p``/``com_v``/``com_a``: world-frame (3,) COM state (pass the previous plan's
@@ -326,15 +347,25 @@ class ComPlanner:
         t0 = time.perf_counter()
         p = self.params
         state = [np.asarray(x, dtype=float).reshape(3) for x in (com_p, com_v, com_a)]
-        if not all(np.all(np.isfinite(x)) for x in state) or not math.isfinite(t_now) \
-                or not math.isfinite(height_nominal):
+        if (
+            not all(np.all(np.isfinite(x)) for x in state)
+            or not math.isfinite(t_now)
+            or not math.isfinite(height_nominal)
+        ):
             raise ValueError("non-finite COM state, time or height")
         segments = build_segments(float(t_now), phases, p)
         if p.height_mode == "fixed" and any(s.is_flight for s in segments):
             raise ValueError("height_mode='fixed' cannot plan flight phases")
-        prob = ComProblem(p, float(t_now), state, segments, v_des_xy,
-                          float(height_nominal) - ground_height, ground_height,
-                          self._structure(segments))
+        prob = ComProblem(
+            p,
+            float(t_now),
+            state,
+            segments,
+            v_des_xy,
+            float(height_nominal) - ground_height,
+            ground_height,
+            self._structure(segments),
+        )
         self.last_problem_size = (prob.ny, prob.n_rows)
         prev = self.last_plan if warm_start else None
         if not prob.nonlinear:  # one exact QP: the linearisation point does not matter
@@ -342,8 +373,11 @@ class ComPlanner:
         else:
             y = prob.warm_start(prev) if prev is not None else prob.cold_start()
         n_iter = p.sqp_iterations if prev is not None else p.sqp_iterations_max
-        y, iters, hist, msgs = prob.sqp(y, 1 if not prob.nonlinear else n_iter,
-                                        1 if not prob.nonlinear else p.sqp_iterations_max)
+        y, iters, hist, msgs = prob.sqp(
+            y,
+            1 if not prob.nonlinear else n_iter,
+            1 if not prob.nonlinear else p.sqp_iterations_max,
+        )
         softened = iters > 0 and "softened" in msgs[iters - 1]  # the returned iterate
         if y is None:
             plan = self._fallback(float(t_now), state[0], "; ".join(msgs))
@@ -351,16 +385,33 @@ class ComPlanner:
             return plan
         zmp_v, bound_v, init_v = prob.violations(y)
         feas = max(zmp_v, bound_v) <= p.feasibility_tol
-        ok_msg = ("optimal" if feas and not softened else
-                  "constraints softened: minimum-violation plan" if softened else
-                  f"SQP not converged (violation {max(zmp_v, bound_v):.2e} m)")
+        ok_msg = (
+            "optimal"
+            if feas and not softened
+            else "constraints softened: minimum-violation plan"
+            if softened
+            else f"SQP not converged (violation {max(zmp_v, bound_v):.2e} m)"
+        )
         if prob.nonlinear and len(msgs) > iters:
             ok_msg += f"; QP failed at iteration {iters + 1}: {msgs[-1]}"
-        plan = ComPlan(prob.spline(y), tuple(segments), p.gravity, True, feas, False, ok_msg,
-                       softened=softened, iterations=iters, max_zmp_violation=zmp_v,
-                       max_bound_violation=bound_v, initial_violation=init_v,
-                       violation_history=hist, sample_times=prob.sample_times,
-                       qp_messages=msgs, qp_time=prob.qp_time)
+        plan = ComPlan(
+            prob.spline(y),
+            tuple(segments),
+            p.gravity,
+            True,
+            feas,
+            False,
+            ok_msg,
+            softened=softened,
+            iterations=iters,
+            max_zmp_violation=zmp_v,
+            max_bound_violation=bound_v,
+            initial_violation=init_v,
+            violation_history=hist,
+            sample_times=prob.sample_times,
+            qp_messages=msgs,
+            qp_time=prob.qp_time,
+        )
         plan.solve_time = time.perf_counter() - t0
         self.last_plan = plan
         return plan
@@ -369,7 +420,19 @@ class ComPlanner:
         prev = self.last_plan
         g = self.params.gravity
         if prev is not None and prev.end_time > t_now + 1e-6:
-            return ComPlan(prev.spline, prev.segments, g, False, False, True,
-                           f"solver failed ({why}); previous plan (tail) returned")
-        return constant_plan(t_now, t_now + self.params.horizon, com_p, g,
-                             f"solver failed ({why}); constant-state plan returned")
+            return ComPlan(
+                prev.spline,
+                prev.segments,
+                g,
+                False,
+                False,
+                True,
+                f"solver failed ({why}); previous plan (tail) returned",
+            )
+        return constant_plan(
+            t_now,
+            t_now + self.params.horizon,
+            com_p,
+            g,
+            f"solver failed ({why}); constant-state plan returned",
+        )

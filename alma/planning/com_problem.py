@@ -25,8 +25,8 @@ import numpy as np
 
 from alma.control.qp_backends import BACKENDS, solve_daqp_pd, solve_quadprog
 from alma.planning.com_geometry import hull_halfplanes
-from alma.planning.com_structure import ComStructure, _cat
 from alma.planning.com_spline import QuinticSpline, hermite_coefficients
+from alma.planning.com_structure import ComStructure, _cat
 from alma.planning.support_polygon import centroid
 
 QP_FEAS_TOL = 1e-6  # accepted primal infeasibility of a QP answer (constraints in metres)
@@ -60,8 +60,17 @@ def solve_qp(H, f, A, b, solver: str):
 class ComProblem:
     """One planning instance: offsets, ZMP rows, linear cost and the SQP (see module doc)."""
 
-    def __init__(self, params, t_now, state, segments, v_des, h_rel, ground_height,
-                 structure: ComStructure | None = None):
+    def __init__(
+        self,
+        params,
+        t_now,
+        state,
+        segments,
+        v_des,
+        h_rel,
+        ground_height,
+        structure: ComStructure | None = None,
+    ):
         self.params, self.t_now, self.segments = params, t_now, segments
         self.g = float(params.gravity)
         self.ab = np.array([0.0, 0.0, -self.g])
@@ -100,8 +109,12 @@ class ComProblem:
     def var_info(self) -> np.ndarray:
         """(ny, 3): (knot, axis, derivative) of every variable."""
         kd = self.st.kd
-        return np.vstack([np.column_stack([kd[:, 0], np.full(len(kd), ax), kd[:, 1]])
-                          for ax in range(self.st.n_axes)])
+        return np.vstack(
+            [
+                np.column_stack([kd[:, 0], np.full(len(kd), ax), kd[:, 1]])
+                for ax in range(self.st.n_axes)
+            ]
+        )
 
     # -- what the measured state fixes ---------------------------------------------------------
     def _offsets(self, p0, v0, a0):
@@ -112,7 +125,7 @@ class ComProblem:
         K0[0, 0], K0[0, 1] = p0, v0
         K0[0, 2] = ab if self.flight[0] else a0
         K0[1:, 2][np.append(self.flight[1:], False) & ~self.flight] = ab  # lift-off knots
-        K0[st.free, :st.n_axes] = 0.0
+        K0[st.free, : st.n_axes] = 0.0
         for k in np.flatnonzero(self.flight):  # ballistic propagation
             K0[k + 1, 0] = K0[k, 0] + T[k] * K0[k, 1] + 0.5 * T[k] ** 2 * ab
             K0[k + 1, 1] = K0[k, 1] + T[k] * ab
@@ -148,8 +161,14 @@ class ComProblem:
         P, st, g = self.params, self.st, self.g
         Fo = (self.Ao[:, 2] + g) / g
         Pz = self.Po[:, 2]
-        b = np.concatenate([Fo - st.f_min, P.max_normal_acceleration - Fo,
-                            self.h_rel + P.height_band - Pz, Pz - (self.h_rel - P.height_band)])
+        b = np.concatenate(
+            [
+                Fo - st.f_min,
+                P.max_normal_acceleration - Fo,
+                self.h_rel + P.height_band - Pz,
+                Pz - (self.h_rel - P.height_band),
+            ]
+        )
         # rows of the QPs: B y <= b_B, sample bs; the fixed-height force / height rows do not
         # depend on y (z, F prescribed): constants b_const (row residual -b_const), only checked
         if st.fixed_z:
@@ -157,21 +176,26 @@ class ComProblem:
             self.bs = np.zeros(0, dtype=int)
         else:  # the z block: -M_a / g, M_a / g, M_p, -M_p
             self.b_const, self.B, self.b_B = np.zeros(0), np.zeros((4 * st.S, st.ny)), b
-            self.B[:, 2 * st.n:] = np.vstack([-st.Ma / g, st.Ma / g, st.Mp, -st.Mp])
+            self.B[:, 2 * st.n :] = np.vstack([-st.Ma / g, st.Ma / g, st.Mp, -st.Mp])
             self.bs = np.tile(np.arange(st.S), 4)
         if not (P.terminal_dcm and st.S):
             return
         k = int(st.seg[-1])
         t_k = self.segments[k].t_end
-        pts = np.vstack([s.polygon.vertices for s in self.segments
-                         if not s.is_flight and s.t_end > t_k - P.terminal_window])
+        pts = np.vstack(
+            [
+                s.polygon.vertices
+                for s in self.segments
+                if not s.is_flight and s.t_end > t_k - P.terminal_window
+            ]
+        )
         G, h = hull_halfplanes(pts)
         om = np.sqrt(g / max(self.h_rel, 1e-3))
         lin = st.L[k + 1, 0] + st.L[k + 1, 1] / om  # (n,), same for x and y
         off = self.K0[k + 1, 0, :2] + self.K0[k + 1, 1, :2] / om
         rows = np.zeros((len(h), st.ny))
-        rows[:, :st.n] = G[:, :1] * lin
-        rows[:, st.n:2 * st.n] = G[:, 1:] * lin
+        rows[:, : st.n] = G[:, :1] * lin
+        rows[:, st.n : 2 * st.n] = G[:, 1:] * lin
         self.B = np.vstack([self.B, rows])
         self.b_B = np.concatenate([self.b_B, h - G @ (off + self.origin[:2])])
         self.bs = np.concatenate([self.bs, np.full(len(h), st.S - 1)])
@@ -203,8 +227,8 @@ class ComProblem:
         st, rs, rn = self.st, self.rs, self.rn
         Y = self._Y(y)
         p, a = self.Po.copy(), self.Ao.copy()
-        p[:, :st.n_axes] += st.Mp @ Y
-        a[:, :st.n_axes] += st.Ma @ Y
+        p[:, : st.n_axes] += st.Mp @ Y
+        a[:, : st.n_axes] += st.Ma @ Y
         F = a[:, 2] + self.g
         npx = np.einsum("rc,rc->r", rn, p[rs, :2]) - self.rh
         nax = np.einsum("rc,rc->r", rn, a[rs, :2])
@@ -225,21 +249,25 @@ class ComProblem:
         if not st.fixed_z:
             blocks.append(npx[:, None] * st.Ma[rs] - nax[:, None] * st.Mp[rs])
         grad = np.hstack(blocks)
-        return (np.vstack([grad / self.g, self.B]),
-                np.concatenate([(grad @ y - f) / self.g, self.b_B]))
+        return (
+            np.vstack([grad / self.g, self.B]),
+            np.concatenate([(grad @ y - f) / self.g, self.b_B]),
+        )
 
     def _row_residuals(self, y):
         """ZMP rows f / g; bound rows in sample order: 4 S force / height rows, terminal rows."""
-        return (self._zmp_terms(y)[-1] / self.g,
-                np.concatenate([-self.b_const, self.B @ y - self.b_B]))
+        return (
+            self._zmp_terms(y)[-1] / self.g,
+            np.concatenate([-self.b_const, self.B @ y - self.b_B]),
+        )
 
     def _per_sample(self, fz, fb):
         """Max over each sample's ZMP rows (S,) and bound rows (S,)."""
         S = self.S
         vz = np.maximum.reduceat(fz, self.row_start) if S else np.zeros(0)
-        vb = fb[:4 * S].reshape(4, S).max(axis=0) if S else np.zeros(0)
+        vb = fb[: 4 * S].reshape(4, S).max(axis=0) if S else np.zeros(0)
         if len(fb) > 4 * S:
-            vb[-1] = max(vb[-1], fb[4 * S:].max())
+            vb[-1] = max(vb[-1], fb[4 * S :].max())
         return vz, vb
 
     def sample_violations(self, y):
@@ -257,8 +285,11 @@ class ComProblem:
             return self._viol[1]
         vz, vb = self._per_sample(*self._row_residuals(y))
         live, fixed = ~self.st.fixed0, self.st.fixed0
-        out = (float(np.max(vz[live], initial=0.0)), float(np.max(vb[live], initial=0.0)),
-               float(max(np.max(vz[fixed], initial=0.0), np.max(vb[fixed], initial=0.0))))
+        out = (
+            float(np.max(vz[live], initial=0.0)),
+            float(np.max(vb[live], initial=0.0)),
+            float(max(np.max(vz[fixed], initial=0.0), np.max(vb[fixed], initial=0.0))),
+        )
         self._viol = (y, out)  # the SQP's last iterate is asked again by the planner
         return out
 
@@ -301,8 +332,12 @@ class ComProblem:
         P = self.params
         v = self.sample_violations(y)
         x = y / self.D
-        return float(0.5 * x @ self.st.Hs @ x + self.f @ y + P.merit_weight * v.sum()
-                     + P.slack_weight * v @ v)
+        return float(
+            0.5 * x @ self.st.Hs @ x
+            + self.f @ y
+            + P.merit_weight * v.sum()
+            + P.slack_weight * v @ v
+        )
 
     def sqp(self, y, n_iter, n_max=None):
         """Up to ``n_iter`` iterations, continued up to ``n_max`` while the violation exceeds
@@ -332,10 +367,15 @@ class ComProblem:
             y = y_ok = y_new
             iters += 1
             hist.append(max(self.violations(y)[:2]))
-            stalled = len(hist) >= 2 and hist[-1] > max(P.sqp_stall_ratio * hist[-2],
-                                                         P.feasibility_tol)
-            if stop or stalled or step < P.step_tol or (it + 1 >= n_iter
-                                                        and hist[-1] <= P.feasibility_tol):
+            stalled = len(hist) >= 2 and hist[-1] > max(
+                P.sqp_stall_ratio * hist[-2], P.feasibility_tol
+            )
+            if (
+                stop
+                or stalled
+                or step < P.step_tol
+                or (it + 1 >= n_iter and hist[-1] <= P.feasibility_tol)
+            ):
                 break
         return y_ok, iters, hist, msgs
 
@@ -370,7 +410,7 @@ class ComProblem:
     def knot_states(self, y) -> np.ndarray:
         """(nk, axis, derivative) absolute knot states of the plan y."""
         knots = self.K0.copy()
-        knots[:, :, :self.st.n_axes] += self.st.L @ self._Y(y)
+        knots[:, :, : self.st.n_axes] += self.st.L @ self._Y(y)
         knots[:, 0, :] += self.origin
         return knots.transpose(0, 2, 1)
 

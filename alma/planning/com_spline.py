@@ -19,15 +19,17 @@ import numpy as np
 
 # Columns: monomial coefficients (s^0..s^5) of the quintic Hermite basis functions multiplying
 # (p0, v0 T, a0 T^2, p1, v1 T, a1 T^2). Exact binary fractions: c = HERMITE5 @ knot_vector.
-HERMITE5 = np.array([
-    # p0     v0T    a0T2   p1     v1T    a1T2
-    [1.0,   0.0,   0.0,   0.0,   0.0,   0.0],    # s^0
-    [0.0,   1.0,   0.0,   0.0,   0.0,   0.0],    # s^1
-    [0.0,   0.0,   0.5,   0.0,   0.0,   0.0],    # s^2
-    [-10.0, -6.0, -1.5,  10.0,  -4.0,   0.5],    # s^3
-    [15.0,   8.0,  1.5, -15.0,   7.0,  -1.0],    # s^4
-    [-6.0,  -3.0, -0.5,   6.0,  -3.0,   0.5],    # s^5
-])
+HERMITE5 = np.array(
+    [
+        # p0     v0T    a0T2   p1     v1T    a1T2
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],  # s^0
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],  # s^1
+        [0.0, 0.0, 0.5, 0.0, 0.0, 0.0],  # s^2
+        [-10.0, -6.0, -1.5, 10.0, -4.0, 0.5],  # s^3
+        [15.0, 8.0, 1.5, -15.0, 7.0, -1.0],  # s^4
+        [-6.0, -3.0, -0.5, 6.0, -3.0, 0.5],  # s^5
+    ]
+)
 _POW = np.arange(6)
 _D1 = np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0])
 _D2 = np.array([0.0, 0.0, 2.0, 6.0, 12.0, 20.0])
@@ -37,7 +39,7 @@ def monomials(s, order: int = 0) -> np.ndarray:
     """Rows d^order/ds^order [1, s, ..., s^5] at the (N,) normalised times ``s`` -> (N, 6)."""
     s = np.atleast_1d(np.asarray(s, dtype=float))[:, None]
     if order == 0:
-        return s ** _POW
+        return s**_POW
     if order == 1:
         return _D1 * s ** np.maximum(_POW - 1, 0)
     if order == 2:
@@ -64,8 +66,17 @@ def hermite_coefficients(knots: np.ndarray, durations: np.ndarray) -> np.ndarray
     knots = np.asarray(knots, dtype=float)
     T = np.asarray(durations, dtype=float)[:, None, None]
     k0, k1 = knots[:-1], knots[1:]
-    vec = np.concatenate([k0[..., :1], k0[..., 1:2] * T, k0[..., 2:3] * T * T,
-                          k1[..., :1], k1[..., 1:2] * T, k1[..., 2:3] * T * T], axis=-1)
+    vec = np.concatenate(
+        [
+            k0[..., :1],
+            k0[..., 1:2] * T,
+            k0[..., 2:3] * T * T,
+            k1[..., :1],
+            k1[..., 1:2] * T,
+            k1[..., 2:3] * T * T,
+        ],
+        axis=-1,
+    )
     return np.einsum("ij,saj->sai", HERMITE5, vec)
 
 
@@ -106,8 +117,9 @@ class QuinticSpline:
     def segment_index(self, t) -> np.ndarray:
         """Index of the segment holding each t (right-continuous at breaks, clamped)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        return np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0,
-                       len(self.durations) - 1)
+        return np.clip(
+            np.searchsorted(self.breaks, t, side="right") - 1, 0, len(self.durations) - 1
+        )
 
     def evaluate(self, t, order: int = 0) -> np.ndarray:
         """d^order/dt^order of the spline at t: (n_axes,) for a scalar t, else (N, n_axes)."""
@@ -117,7 +129,7 @@ class QuinticSpline:
         T = self.durations[k]
         s = np.clip((t - self.breaks[k]) / T, 0.0, 1.0)
         out = np.einsum("ni,nai->na", monomials(s, order), self.coefficients[k])
-        out = out / (T ** order)[:, None]
+        out = out / (T**order)[:, None]
         return out[0] if scalar else out
 
     def states(self, t) -> np.ndarray:
@@ -126,7 +138,7 @@ class QuinticSpline:
         k = self.segment_index(t)
         T = self.durations[k][:, None]
         s = np.clip((t - self.breaks[k]) / T[:, 0], 0.0, 1.0)
-        m = np.stack([monomials(s, d) / T ** d for d in range(3)], axis=-1)  # (N, 6, 3)
+        m = np.stack([monomials(s, d) / T**d for d in range(3)], axis=-1)  # (N, 6, 3)
         return np.einsum("nid,nai->nad", m, self.coefficients[k])
 
     def to_piecewise_polynomial(self):
@@ -136,7 +148,8 @@ class QuinticSpline:
 
         mats = []
         for c, T in zip(self.coefficients, self.durations):
-            local = c / (T ** _POW)  # coefficients of (t - t_k)^j
-            mats.append(np.array([[Polynomial(np.ascontiguousarray(row))] for row in local],
-                                 dtype=object))
+            local = c / (T**_POW)  # coefficients of (t - t_k)^j
+            mats.append(
+                np.array([[Polynomial(np.ascontiguousarray(row))] for row in local], dtype=object)
+            )
         return PiecewisePolynomial(mats, list(self.breaks))

@@ -52,8 +52,9 @@ class ComStructure:
         included; maps ``M_p``, ``M_a`` (S, n) and the z bound rows (4 S, n_z)."""
         T, flight = self.T, self.flight
         stance = np.flatnonzero(~flight)
-        cnt = np.maximum(P.samples_per_phase,
-                         np.ceil(T[stance] / P.max_sample_spacing - 1e-9).astype(int) + 1)
+        cnt = np.maximum(
+            P.samples_per_phase, np.ceil(T[stance] / P.max_sample_spacing - 1e-9).astype(int) + 1
+        )
         seg = np.repeat(stance, cnt)
         first = np.repeat(np.cumsum(cnt) - cnt, cnt)
         s = (np.arange(len(seg)) - first) / np.repeat(cnt - 1, cnt)
@@ -80,9 +81,9 @@ class ComStructure:
         Mp, Mv, Ma = (np.einsum("qi,qin->qn", wi, Lc[segq]) for wi in self.Wq)
         st = ~self.flight[segq]
         self.tq_rel = np.concatenate([[0.0], np.cumsum(T)])[segq] + sq * T[segq]
-        self.Ea = (2.0 * P.w_acc * w * Ma.T)
-        self.Ev = (2.0 * P.w_vel * w * Mv.T)
-        self.Ec = (2.0 * P.w_centroid * w * st * Mp.T)
+        self.Ea = 2.0 * P.w_acc * w * Ma.T
+        self.Ev = 2.0 * P.w_vel * w * Mv.T
+        self.Ec = 2.0 * P.w_centroid * w * st * Mp.T
         reg = 2.0 * P.w_reg * np.eye(self.n)
         Hxy = self.Ea @ Ma + self.Ev @ Mv + self.Ec @ Mp + reg
         blocks = [Hxy, Hxy]
@@ -92,7 +93,7 @@ class ComStructure:
             blocks.append(self.Eaz @ Ma + self.Eh @ Mp + reg)
         H = np.zeros((self.ny, self.ny))
         for i, b in enumerate(blocks):
-            H[i * self.n:(i + 1) * self.n, i * self.n:(i + 1) * self.n] = b
+            H[i * self.n : (i + 1) * self.n, i * self.n : (i + 1) * self.n] = b
         # QP variable scaling y = D x (Jacobi: unit Hessian diagonal; the knot accelerations
         # are only weakly penalised, unscaled condition numbers reach 1e8..1e16 otherwise).
         # Only the scaled Hessian Hs = D H D is kept (memory of the cached structures).
@@ -102,5 +103,6 @@ class ComStructure:
 
 def structure_key(T, flight) -> tuple:
     """Cache key of a :class:`ComStructure`: durations rounded to 1e-10 s, flight flags."""
-    return tuple(np.round(np.asarray(T, float) * 1e10).astype(np.int64).tolist()), \
-        tuple(bool(f) for f in flight)
+    return tuple(np.round(np.asarray(T, float) * 1e10).astype(np.int64).tolist()), tuple(
+        bool(f) for f in flight
+    )

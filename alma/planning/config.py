@@ -57,8 +57,14 @@ def resolve_gait_parameters(config: "Locomotion", name: str) -> GaitParameters:
     locomotion-wide values (cycle time / duty factor stay None: the pattern's defaults)."""
     own = config.gaits.get(name, GaitParameters())
     base = GAIT_DEFAULTS.get(name, GaitParameters())
-    out = GaitParameters(**{f.name: getattr(own, f.name) if getattr(own, f.name) is not None
-                            else getattr(base, f.name) for f in dataclasses.fields(GaitParameters)})
+    out = GaitParameters(
+        **{
+            f.name: getattr(own, f.name)
+            if getattr(own, f.name) is not None
+            else getattr(base, f.name)
+            for f in dataclasses.fields(GaitParameters)
+        }
+    )
     if out.lead_in is None:
         out.lead_in = 0.0
     if out.foothold_feedback_gain is None:
@@ -108,7 +114,9 @@ class Locomotion:
     commands: list[VelocityCommand] = field(default_factory=list)
     swing_apex_height: float = 0.08  # m above the higher of lift-off and target
     swing_retarget_min_remaining: float = 0.05  # s: no foothold updates in the last part of a swing
-    reach_half_extent: list[float] = field(default_factory=lambda: [0.15, 0.12])  # m, around the hip
+    reach_half_extent: list[float] = field(
+        default_factory=lambda: [0.15, 0.12]
+    )  # m, around the hip
     foothold_feedback_gain: float = 1.0  # inverted-pendulum feedback on the velocity error
     com_horizon: float = 1.2  # s
     zmp_margin: float = 0.02  # m inside the support polygons

@@ -112,8 +112,10 @@ def _region_halfplanes(params: FootholdParams, polygon=None) -> tuple[np.ndarray
         ex, ey = (float(e) for e in params.reach_half_extent)
         if not (ex >= 0.0 and ey >= 0.0):
             raise ValueError(f"reach_half_extent must be >= 0, got {params.reach_half_extent}")
-        return (np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]),
-                np.array([ex, ex, ey, ey]))
+        return (
+            np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]),
+            np.array([ex, ex, ey, ey]),
+        )
     v = hull_vertices(np.asarray(poly, dtype=float))
     if len(v) < 3:
         raise ValueError("a reach polygon needs >= 3 non-collinear vertices")
@@ -141,8 +143,9 @@ def project_onto_region(q, G: np.ndarray, h: np.ndarray) -> np.ndarray:
     return min(feas, key=lambda c: float(np.sum((c - q) ** 2)))
 
 
-def _solve_qp(H_diag: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray,
-              solver: str) -> tuple[np.ndarray | None, str]:
+def _solve_qp(
+    H_diag: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray, solver: str
+) -> tuple[np.ndarray | None, str]:
     """min 1/2 x' diag(H) x + f' x s.t. A x <= b. Returns (x or None, message)."""
     if solver == "quadprog":
         import quadprog
@@ -155,23 +158,39 @@ def _solve_qp(H_diag: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray,
     if solver == "daqp":
         import daqp
 
-        x, _, flag, _ = daqp.solve(np.diag(H_diag), f, np.ascontiguousarray(A), b,
-                                   np.full(len(b), -1e30), np.zeros(len(b), dtype=np.int32),
-                                   primal_tol=1e-9)  # default 1e-6 > FEASIBILITY_TOL
+        x, _, flag, _ = daqp.solve(
+            np.diag(H_diag),
+            f,
+            np.ascontiguousarray(A),
+            b,
+            np.full(len(b), -1e30),
+            np.zeros(len(b), dtype=np.int32),
+            primal_tol=1e-9,
+        )  # default 1e-6 > FEASIBILITY_TOL
         if flag < 1:
             return None, f"daqp failed: exitflag {flag}"
         return np.asarray(x, dtype=float), "daqp: optimal"
     raise ValueError(f"unknown solver {solver!r} (quadprog | daqp)")
 
 
-def plan_footholds(legs: Sequence[str], hip_offsets_B: Mapping[str, Sequence[float]],
-                   com_xy, com_vel_xy, com_height: float, base_yaw: float, v_des_xy,
-                   yaw_rate_des: float, time_to_touchdown: Mapping[str, float],
-                   stance_duration: Mapping[str, float],
-                   previous: Mapping[str, Sequence[float]] | None = None,
-                   params: FootholdParams | None = None, *, velocity_frame: str = "base",
-                   base_xy=None, reach_polygons: Mapping[str, Sequence] | None = None
-                   ) -> FootholdPlan:
+def plan_footholds(
+    legs: Sequence[str],
+    hip_offsets_B: Mapping[str, Sequence[float]],
+    com_xy,
+    com_vel_xy,
+    com_height: float,
+    base_yaw: float,
+    v_des_xy,
+    yaw_rate_des: float,
+    time_to_touchdown: Mapping[str, float],
+    stance_duration: Mapping[str, float],
+    previous: Mapping[str, Sequence[float]] | None = None,
+    params: FootholdParams | None = None,
+    *,
+    velocity_frame: str = "base",
+    base_xy=None,
+    reach_polygons: Mapping[str, Sequence] | None = None,
+) -> FootholdPlan:
     """Plan the (x, y) footholds of ``legs`` (module docstring: frames, reference, QP).
 
     ``hip_offsets_B``: hip (x, y) relative to the base origin, base frame. ``com_xy`` /
@@ -232,11 +251,11 @@ def plan_footholds(legs: Sequence[str], hip_offsets_B: Mapping[str, Sequence[flo
         if previous is not None and leg in previous and params.weight_prev > 0.0:
             w += params.weight_prev
             target = target + params.weight_prev * _vec2(previous[leg], f"previous[{leg}]")
-        H_diag[2 * i:2 * i + 2] = 2.0 * w
-        f[2 * i:2 * i + 2] = -2.0 * target
+        H_diag[2 * i : 2 * i + 2] = 2.0 * w
+        f[2 * i : 2 * i + 2] = -2.0 * target
         G_W, hw = regions[leg]
         blk = np.zeros((len(G_W), 2 * n))
-        blk[:, 2 * i:2 * i + 2] = G_W
+        blk[:, 2 * i : 2 * i + 2] = G_W
         A_blocks.append(blk)
         b_blocks.append(hw)
 
@@ -245,8 +264,9 @@ def plan_footholds(legs: Sequence[str], hip_offsets_B: Mapping[str, Sequence[flo
         return _plan(feet, False, msg + "; returned the references projected onto the regions")
 
     def _plan(feet, ok, msg) -> FootholdPlan:
-        active = {leg: bool(np.max(regions[leg][0] @ feet[leg] - regions[leg][1]) > -1e-6)
-                  for leg in legs}
+        active = {
+            leg: bool(np.max(regions[leg][0] @ feet[leg] - regions[leg][1]) > -1e-6) for leg in legs
+        }
         return FootholdPlan(feet, refs, ok, msg, centers, yaws, active)
 
     if n == 0:
@@ -257,11 +277,14 @@ def plan_footholds(legs: Sequence[str], hip_offsets_B: Mapping[str, Sequence[flo
         return fallback(msg)
     if not np.all(np.isfinite(x)) or np.max(A @ x - b) > FEASIBILITY_TOL:
         return fallback(f"{msg} but the solution violates the reach constraints")
-    return _plan({leg: x[2 * i:2 * i + 2].copy() for i, leg in enumerate(legs)}, True, msg)
+    return _plan({leg: x[2 * i : 2 * i + 2].copy() for i, leg in enumerate(legs)}, True, msg)
 
 
-def reach_violation(plan: FootholdPlan, params: FootholdParams | None = None,
-                    reach_polygons: Mapping[str, Sequence] | None = None) -> dict[str, float]:
+def reach_violation(
+    plan: FootholdPlan,
+    params: FootholdParams | None = None,
+    reach_polygons: Mapping[str, Sequence] | None = None,
+) -> dict[str, float]:
     """Per leg ``max(G (p - c) - h)`` in the yaw-at-touchdown frame (<= 0: inside the region)."""
     params = params or FootholdParams()
     out = {}

@@ -52,22 +52,38 @@ class Gait:
             raise ValueError(f"cycle_time must be > 0, got {self.cycle_time}")
         if any(not (0.0 < d <= 1.0) for d in duty):
             raise ValueError(f"duty factors must be in (0, 1], got {duty}")
-        for key, val in (("legs", legs), ("liftoff_phase", lo), ("duty_factor", duty),
-                         ("cycle_time", float(self.cycle_time))):
+        for key, val in (
+            ("legs", legs),
+            ("liftoff_phase", lo),
+            ("duty_factor", duty),
+            ("cycle_time", float(self.cycle_time)),
+        ):
             object.__setattr__(self, key, val)
 
     @classmethod
-    def from_mapping(cls, name: str, cycle_time: float, liftoff: Mapping[str, float],
-                     duty: Mapping[str, float] | float) -> "Gait":
+    def from_mapping(
+        cls,
+        name: str,
+        cycle_time: float,
+        liftoff: Mapping[str, float],
+        duty: Mapping[str, float] | float,
+    ) -> "Gait":
         """Build from {leg: lift-off phase} and {leg: duty} (or one duty for all legs)."""
         legs = tuple(liftoff)
         d = {leg: float(duty) for leg in legs} if isinstance(duty, (int, float)) else duty
-        return cls(name, cycle_time, legs, tuple(liftoff[k] for k in legs),
-                   tuple(d[k] for k in legs))
+        return cls(
+            name, cycle_time, legs, tuple(liftoff[k] for k in legs), tuple(d[k] for k in legs)
+        )
 
     @classmethod
-    def from_touchdown(cls, name: str, cycle_time: float, legs: Sequence[str],
-                       touchdown_phase: Sequence[float], duty_factor: Sequence[float]) -> "Gait":
+    def from_touchdown(
+        cls,
+        name: str,
+        cycle_time: float,
+        legs: Sequence[str],
+        touchdown_phase: Sequence[float],
+        duty_factor: Sequence[float],
+    ) -> "Gait":
         """Build from touchdown phases instead of lift-off phases (lift-off = td - (1 - d))."""
         lo = [td - (1.0 - d) for td, d in zip(touchdown_phase, duty_factor)]
         return cls(name, cycle_time, tuple(legs), tuple(lo), tuple(duty_factor))
@@ -101,8 +117,11 @@ class Gait:
 
     def support_sequence(self) -> list[tuple[float, float, tuple[str, ...]]]:
         """One cycle as (phase_start, phase_end, stance legs), covering [0, 1), merged."""
-        cuts = sorted({0.0, 1.0}.union(*((self.liftoff(l), self.touchdown(l))
-                                         for l in self.legs if self.duty(l) < 1.0)))
+        cuts = sorted(
+            {0.0, 1.0}.union(
+                *((self.liftoff(l), self.touchdown(l)) for l in self.legs if self.duty(l) < 1.0)
+            )
+        )
         out: list[tuple[float, float, tuple[str, ...]]] = []
         for a, b in zip(cuts[:-1], cuts[1:]):
             legs = self.stance_legs(0.5 * (a + b))
@@ -145,9 +164,11 @@ STANDARD_LIFTOFF_PHASES: dict[str, tuple[float, float, float, float]] = {
 }
 
 
-def standard_gaits(legs: Sequence[str] = QUADRUPED_LEGS,
-                   cycle_time: Mapping[str, float] | None = None,
-                   duty_factor: Mapping[str, float] | None = None) -> dict[str, Gait]:
+def standard_gaits(
+    legs: Sequence[str] = QUADRUPED_LEGS,
+    cycle_time: Mapping[str, float] | None = None,
+    duty_factor: Mapping[str, float] | None = None,
+) -> dict[str, Gait]:
     """The six standard quadruped gaits keyed by name (one duty factor for all legs).
 
     ``legs``: the caller's names for (left-front, right-front, left-hind, right-hind), in that

@@ -92,17 +92,23 @@ class GaitSchedule:
         for leg in gait.legs:  # nominal state at phase 0, from the last lift-off <= t_start
             t_lo = self._next_liftoff(leg, self._t, strict=True) - gait.cycle_time
             t_td = t_lo + gait.swing_duration(leg)
-            self._leg[leg] = (_Leg(True, -math.inf, math.inf) if gait.duty(leg) >= 1.0 else
-                              _Leg(False, t_lo, t_td) if self._t < t_td - TIME_TOL else
-                              _Leg(True, t_td, t_lo + gait.cycle_time))
+            self._leg[leg] = (
+                _Leg(True, -math.inf, math.inf)
+                if gait.duty(leg) >= 1.0
+                else _Leg(False, t_lo, t_td)
+                if self._t < t_td - TIME_TOL
+                else _Leg(True, t_td, t_lo + gait.cycle_time)
+            )
 
     time = property(lambda self: self._t, doc="Current time [s].")
     legs = property(lambda self: self._legs, doc="Leg names (order of the initial gait).")
     gait = property(lambda self: self._gait, doc="The active gait.")
     pending_gait = property(lambda self: self._pending, doc="Requested, not yet active gait.")
 
-    cycle_phase = property(lambda self: _wrap((self._t - self._t0) / self._gait.cycle_time),
-                           doc="Phase of the active gait's cycle in [0, 1).")
+    cycle_phase = property(
+        lambda self: _wrap((self._t - self._t0) / self._gait.cycle_time),
+        doc="Phase of the active gait's cycle in [0, 1).",
+    )
 
     def in_stance(self, leg: str) -> bool:
         return self._leg[leg].stance
@@ -204,8 +210,12 @@ class GaitSchedule:
                 break
             self._t = max(self._t, tau)
             self._touchdowns(tau)
-            if self._pending is not None and not self._armed and self._is_cycle_start(tau) \
-                    and not self._gait.is_static:
+            if (
+                self._pending is not None
+                and not self._armed
+                and self._is_cycle_start(tau)
+                and not self._gait.is_static
+            ):
                 self._arm()
             self._try_switch(tau)
             self._liftoffs(tau)
@@ -299,7 +309,12 @@ class GaitSchedule:
         if not (a.is_static or b.is_static or self._armed):
             return False
         self.switch_log.append(SwitchEvent(tau, a.name, b.name, self._requested_at))
-        self._gait, self._t0, self._pending, self._armed = b, tau + self._pending_lead_in, None, False
+        self._gait, self._t0, self._pending, self._armed = (
+            b,
+            tau + self._pending_lead_in,
+            None,
+            False,
+        )
         self._reschedule_stance(tau)
         for s in self._leg.values():
             if not math.isfinite(s.t_last):  # unbounded stance (stand): phase from here

@@ -39,7 +39,13 @@ def gamepad_to_command(axes, limits: GamepadLimits = GamepadLimits()) -> np.ndar
     """[vx, vy, yaw rate] from the stick axes (up and left are negative on a gamepad)."""
     a = list(axes) + [0.0] * max(0, 4 - len(axes))
     d = limits.deadband
-    return np.array([-limits.vx * _shape(a[1], d), -limits.vy * _shape(a[0], d), -limits.yaw_rate * _shape(a[2], d)])
+    return np.array(
+        [
+            -limits.vx * _shape(a[1], d),
+            -limits.vy * _shape(a[0], d),
+            -limits.yaw_rate * _shape(a[2], d),
+        ]
+    )
 
 
 def gamepad_to_twist(axes, limits: GamepadLimits = GamepadLimits()) -> np.ndarray:
@@ -64,8 +70,14 @@ class GamepadCommand(LeafSystem):
     `gait_command` (1): the planner's gait index, toggled by button 0 between `toggle[0]`
     (stand) and `toggle[1]` (the walking gait), starting at `toggle[1]`."""
 
-    def __init__(self, meshcat, toggle: tuple[int, int], limits: GamepadLimits = GamepadLimits(), rate_hz: float = 20.0,
-                 gripper_frame: int = 0):
+    def __init__(
+        self,
+        meshcat,
+        toggle: tuple[int, int],
+        limits: GamepadLimits = GamepadLimits(),
+        rate_hz: float = 20.0,
+        gripper_frame: int = 0,
+    ):
         super().__init__()
         self.set_name("gamepad_command")
         self._meshcat, self._limits, self._toggle = meshcat, limits, tuple(toggle)
@@ -75,18 +87,30 @@ class GamepadCommand(LeafSystem):
         x0[7] = float(gripper_frame)  # the gripper reference's frame to start in (0 = I, 1 = B)
         self._state = self.DeclareDiscreteState(x0)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / rate_hz, 0.0, self._poll)
-        self.DeclareVectorOutputPort("base_velocity_command", 3,
-                                     lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[:3]),
-                                     prerequisites_of_calc={self.discrete_state_ticket(self._state)})
-        self.DeclareVectorOutputPort("gait_command", 1,
-                                     lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[3:4]),
-                                     prerequisites_of_calc={self.discrete_state_ticket(self._state)})
-        self.DeclareVectorOutputPort("gripper_twist", 6,
-                                     lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[9:15]),
-                                     prerequisites_of_calc={self.discrete_state_ticket(self._state)})
-        self.DeclareVectorOutputPort("gripper_frame", 1,
-                                     lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[7:8]),
-                                     prerequisites_of_calc={self.discrete_state_ticket(self._state)})
+        self.DeclareVectorOutputPort(
+            "base_velocity_command",
+            3,
+            lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[:3]),
+            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
+        )
+        self.DeclareVectorOutputPort(
+            "gait_command",
+            1,
+            lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[3:4]),
+            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
+        )
+        self.DeclareVectorOutputPort(
+            "gripper_twist",
+            6,
+            lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[9:15]),
+            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
+        )
+        self.DeclareVectorOutputPort(
+            "gripper_frame",
+            1,
+            lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[7:8]),
+            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
+        )
 
     def _poll(self, context, discrete_state):
         x = context.get_discrete_state(self._state).get_value().copy()

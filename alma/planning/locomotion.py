@@ -97,15 +97,22 @@ REPLAN_DEFER_S = 0.01  # [s] a periodic COM re-plan this close before a support 
 
 def com_planner_params(config: Locomotion, height_mode: str) -> ComPlannerParams:
     """The COM planner's parameters: the locomotion config's, then its `com_planner` overrides."""
-    params = ComPlannerParams(horizon=config.com_horizon, zmp_margin=config.zmp_margin,
-                              w_vel=config.com_velocity_weight, w_centroid=0.0,
-                              height_mode=height_mode, solver=config.solver)
+    params = ComPlannerParams(
+        horizon=config.com_horizon,
+        zmp_margin=config.zmp_margin,
+        w_vel=config.com_velocity_weight,
+        w_centroid=0.0,
+        height_mode=height_mode,
+        solver=config.solver,
+    )
     known = {f.name: getattr(params, f.name) for f in dataclasses.fields(ComPlannerParams)}
     overrides = {}
     for key, value in config.com_planner.items():
         if key not in known or key in ("height_mode", "solver"):
-            raise ValueError(f"locomotion.com_planner: unknown or not overridable parameter {key!r} "
-                             f"(known: {', '.join(k for k in known if k not in ('height_mode', 'solver'))})")
+            raise ValueError(
+                f"locomotion.com_planner: unknown or not overridable parameter {key!r} "
+                f"(known: {', '.join(k for k in known if k not in ('height_mode', 'solver'))})"
+            )
         kind = type(known[key])
         if kind is int and float(value) != int(value):
             raise ValueError(f"locomotion.com_planner.{key}: needs an integer, got {value}")
@@ -120,7 +127,9 @@ class LocomotionCore:
         self.gait_params = _gait_parameters(config, legs)
         self.gaits = _configured_gaits(self.gait_params, legs)
         if config.gait not in self.gaits:
-            raise ValueError(f"locomotion.gait: unknown gait {config.gait!r} (known: {', '.join(self.gaits)})")
+            raise ValueError(
+                f"locomotion.gait: unknown gait {config.gait!r} (known: {', '.join(self.gaits)})"
+            )
         for i, c in enumerate(config.commands):
             if c.gait and c.gait not in self.gaits:
                 raise ValueError(f"locomotion.commands[{i}].gait: unknown gait {c.gait!r}")
@@ -128,11 +137,17 @@ class LocomotionCore:
         self._commands = sorted(config.commands, key=lambda c: c.t)
         # Gaits with flight phases need the height free (ballistic flight); the others plan at
         # the nominal height, a linear problem solved exactly by one QP.
-        flight = any(g.has_flight_phase() for g in self.gaits.values()
-                     if g.name == config.gait or any(c.gait == g.name for c in config.commands))
+        flight = any(
+            g.has_flight_phase()
+            for g in self.gaits.values()
+            if g.name == config.gait or any(c.gait == g.name for c in config.commands)
+        )
         self.com = ComPlanner(com_planner_params(config, "free" if flight else "fixed"))
-        self.foothold_params = FootholdParams(reach_half_extent=tuple(config.reach_half_extent),
-                                              feedback_gain=config.foothold_feedback_gain, solver=config.solver)
+        self.foothold_params = FootholdParams(
+            reach_half_extent=tuple(config.reach_half_extent),
+            feedback_gain=config.foothold_feedback_gain,
+            solver=config.solver,
+        )
         self.nominal: Nominal | None = None
         self.plan = None
         self.swings: dict[str, SwingTrajectory] = {}
@@ -158,7 +173,9 @@ class LocomotionCore:
         hips = {leg: Rz.T @ (terms.p_feet[leg][:2] - terms.p_WB[:2]) for leg in self.legs}
         X_WB = RigidTransform(RotationMatrix(R), terms.p_WB)
         ground = min(p[2] for p in terms.p_feet.values())  # height of the stance contact points
-        self.nominal = Nominal(terms.p_com[2] - ground, terms.p_WB[2], hips, X_WB.inverse() @ terms.X_WG, yaw)
+        self.nominal = Nominal(
+            terms.p_com[2] - ground, terms.p_WB[2], hips, X_WB.inverse() @ terms.X_WG, yaw
+        )
         self.ground = self.ground0 = ground
         self.schedule = GaitSchedule(self.gaits["stand"], t)
         if self.config.gait != "stand":
@@ -175,7 +192,9 @@ class LocomotionCore:
                 cmd = Command(c.vx, c.vy, c.yaw_rate, c.gait or cmd.gait)
         return cmd
 
-    def step(self, t: float, terms, command: Command, foot_forces: dict | None = None) -> WbcReferences:
+    def step(
+        self, t: float, terms, command: Command, foot_forces: dict | None = None
+    ) -> WbcReferences:
         """References for time t from the measured `terms`; `foot_forces` (leg -> (3,) estimated
         force of the environment on the foot, world frame; None: not measured) is contact
         evidence for the early touchdown detection, with the foot kinematics of `terms`."""
@@ -186,14 +205,24 @@ class LocomotionCore:
         self._com_history.append((t, terms.p_com[:2].copy()))
         while len(self._com_history) > 2 and t - self._com_history[1][0] >= self._history_span:
             self._com_history.popleft()
-        if command.gait and command.gait != self.schedule.gait.name and (
-                self.schedule.pending_gait is None or self.schedule.pending_gait.name != command.gait):
+        if (
+            command.gait
+            and command.gait != self.schedule.gait.name
+            and (
+                self.schedule.pending_gait is None
+                or self.schedule.pending_gait.name != command.gait
+            )
+        ):
             self._request(command.gait)
         was_stance = {leg: self.schedule.in_stance(leg) for leg in self.legs}
         self.schedule.advance_to(t)
         self.yaw_des += command.yaw_rate * dt
         touchdown = False
-        stance_z = [terms.p_feet[leg][2] for leg in self.legs if self.schedule.in_stance(leg) and was_stance[leg]]
+        stance_z = [
+            terms.p_feet[leg][2]
+            for leg in self.legs
+            if self.schedule.in_stance(leg) and was_stance[leg]
+        ]
         if stance_z:  # flat ground at the height of the stance contact points
             self.ground = min(stance_z)
         self._detect_touchdowns(t, terms, foot_forces)
@@ -213,7 +242,12 @@ class LocomotionCore:
         # re-plan is deferred to the change itself.
         changed = any(was_stance[leg] != self.schedule.in_stance(leg) for leg in self.legs)
         due = (t - self.t_last_com) >= 1.0 / self.config.com_replan_hz
-        if due and not changed and self.plan is not None and self.schedule.upcoming_events(REPLAN_DEFER_S):
+        if (
+            due
+            and not changed
+            and self.plan is not None
+            and self.schedule.upcoming_events(REPLAN_DEFER_S)
+        ):
             due = False
         replan = touchdown or changed or due or self.plan is None
         if replan:
@@ -233,8 +267,17 @@ class LocomotionCore:
             i = self.legs.index(leg)
             z, vz = float(terms.p_feet_all[i, 2]), float(terms.v_feet_all[3 * i + 2])
             p_ref, v_ref, _ = sw.evaluate(t)
-            ev = self.touchdown.check(t, leg, sw.phase(t), sw.t_touchdown - t, z - self.ground,
-                                      z - float(p_ref[2]), vz - float(v_ref[2]), fz, terms.p_feet_all[i])
+            ev = self.touchdown.check(
+                t,
+                leg,
+                sw.phase(t),
+                sw.t_touchdown - t,
+                z - self.ground,
+                z - float(p_ref[2]),
+                vz - float(v_ref[2]),
+                fz,
+                terms.p_feet_all[i],
+            )
             if ev is not None and self.schedule.report_touchdown(leg):
                 self.diag.early_touchdowns.append(ev)
 
@@ -275,17 +318,27 @@ class LocomotionCore:
             target = terms.p_feet[leg][:2]
         # Flat ground: the target contact point (foot sphere centre) is at the stance height.
         gp = self.gait_params[self.schedule.gait.name]
-        self.swings[leg] = SwingTrajectory(terms.p_feet[leg], np.array([target[0], target[1]]), t0, t1 - t0,
-                                           self.config.swing_apex_height, ground_height=self.ground,
-                                           liftoff_speed=gp.swing_liftoff_speed,
-                                           touchdown_speed=gp.swing_touchdown_speed)
+        self.swings[leg] = SwingTrajectory(
+            terms.p_feet[leg],
+            np.array([target[0], target[1]]),
+            t0,
+            t1 - t0,
+            self.config.swing_apex_height,
+            ground_height=self.ground,
+            liftoff_speed=gp.swing_liftoff_speed,
+            touchdown_speed=gp.swing_touchdown_speed,
+        )
 
     def _plan_footholds(self, t: float, terms, command: Command) -> None:
         """Footholds of the legs swinging or about to swing, on the whole-body COM predicted
         at each leg's touchdown by the current COM plan (the measured motion, not the command:
         the foothold planner's own prediction assumes the commanded velocity)."""
-        legs = [leg for leg in self.legs if not self.schedule.in_stance(leg)
-                or self.schedule.time_to_liftoff(leg) < self.schedule.gait.cycle_time]
+        legs = [
+            leg
+            for leg in self.legs
+            if not self.schedule.in_stance(leg)
+            or self.schedule.time_to_liftoff(leg) < self.schedule.gait.cycle_time
+        ]
         legs = [leg for leg in legs if math.isfinite(self.schedule.time_to_touchdown(leg))]
         if not legs:
             return
@@ -299,10 +352,18 @@ class LocomotionCore:
                 p_td = terms.p_com[:2] + terms.v_com[:2] * t_td
             com_arg = p_td - arc_displacement(v_cmd, self.yaw_des, command.yaw_rate, t_td)
             plan = plan_footholds(
-                [leg], {leg: self.nominal.hip_offsets_B[leg]}, com_arg, self._feedback_velocity(gait, terms),
-                self.nominal.com_height, self.yaw_des, v_cmd, command.yaw_rate, {leg: t_td},
+                [leg],
+                {leg: self.nominal.hip_offsets_B[leg]},
+                com_arg,
+                self._feedback_velocity(gait, terms),
+                self.nominal.com_height,
+                self.yaw_des,
+                v_cmd,
+                command.yaw_rate,
+                {leg: t_td},
                 {leg: max(gait.duty(leg) * gait.cycle_time, 1e-3)},
-                {leg: self.footholds[leg]} if leg in self.footholds else None, self._foothold_params(gait.name),
+                {leg: self.footholds[leg]} if leg in self.footholds else None,
+                self._foothold_params(gait.name),
             )
             if not plan.ok:
                 self.diag.foothold_failures += 1
@@ -310,24 +371,43 @@ class LocomotionCore:
             self.footholds[leg] = p
             if leg in self.swings:
                 self.swings[leg] = self.swings[leg].retarget(
-                    t, np.array([p[0], p[1]]), min_remaining=self.config.swing_retarget_min_remaining)
+                    t,
+                    np.array([p[0], p[1]]),
+                    min_remaining=self.config.swing_retarget_min_remaining,
+                )
         self.diag.footholds = dict(self.footholds)
 
     def _plan_com(self, t: float, terms, command: Command) -> None:
         phases = []
         horizon = self.config.com_horizon
         events = self.schedule.upcoming_events(horizon)
-        touchdowns = {leg: [e.time for e in events if e.leg == leg and e.kind == "touchdown"] for leg in self.legs}
-        liftoffs = {leg: [e.time for e in events if e.leg == leg and e.kind == "liftoff"] for leg in self.legs}
+        touchdowns = {
+            leg: [e.time for e in events if e.leg == leg and e.kind == "touchdown"]
+            for leg in self.legs
+        }
+        liftoffs = {
+            leg: [e.time for e in events if e.leg == leg and e.kind == "liftoff"]
+            for leg in self.legs
+        }
         v_w = self._v_des_world(command)
         for ph in self.schedule.support_phases(horizon):
-            pts = [self._contact_point(leg, ph.t_start, t, touchdowns[leg], liftoffs[leg], v_w, terms)
-                   for leg in ph.stance_legs]
+            pts = [
+                self._contact_point(leg, ph.t_start, t, touchdowns[leg], liftoffs[leg], v_w, terms)
+                for leg in ph.stance_legs
+            ]
             phases.append((ph.t_start, ph.t_end, np.array(pts) if pts else None))
         a0 = self.plan.acceleration(t) if self.plan is not None else np.zeros(3)
         v = self._v_des_world(command)
-        plan = self.com.solve(t, terms.p_com, terms.v_com, a0, with_margins(phases, self.config.zmp_margin), v,
-                              self.nominal.com_height + self.ground, ground_height=self.ground)
+        plan = self.com.solve(
+            t,
+            terms.p_com,
+            terms.v_com,
+            a0,
+            with_margins(phases, self.config.zmp_margin),
+            v,
+            self.nominal.com_height + self.ground,
+            ground_height=self.ground,
+        )
         self.diag.com_solves += 1
         self._check_zmp(t, plan)
         self.diag.last_com_solve_s = plan.solve_time
@@ -383,11 +463,15 @@ class LocomotionCore:
         feet = []
         for leg in self.legs:
             if leg in self.swings and not contact[self.legs.index(leg)]:
-                feet.append(Trajectory3(*[np.asarray(x, float) for x in self.swings[leg].evaluate(t)]))
+                feet.append(
+                    Trajectory3(*[np.asarray(x, float) for x in self.swings[leg].evaluate(t)])
+                )
             else:
                 feet.append(Trajectory3(self.stance_points[leg].copy()))
         q = RollPitchYaw(0.0, 0.0, self.yaw_des).ToQuaternion()
-        torso = Orientation(np.array([q.w(), q.x(), q.y(), q.z()]), np.array([0.0, 0.0, command.yaw_rate]))
+        torso = Orientation(
+            np.array([q.w(), q.x(), q.y(), q.z()]), np.array([0.0, 0.0, command.yaw_rate])
+        )
         # The gripper is carried: its initial pose held in the measured base frame.
         X_WB = RigidTransform(RotationMatrix(terms.R_WB), terms.p_WB)
         X_WG = X_WB @ self.nominal.X_BG
@@ -412,13 +496,17 @@ def _gait_parameters(config: Locomotion, legs) -> dict:
     names = standard_gaits(legs)
     unknown = sorted(set(config.gaits) - set(names))
     if unknown:
-        raise ValueError(f"locomotion.gaits: unknown gait {unknown[0]!r} (known: {', '.join(names)})")
+        raise ValueError(
+            f"locomotion.gaits: unknown gait {unknown[0]!r} (known: {', '.join(names)})"
+        )
     out = {name: resolve_gait_parameters(config, name) for name in names}
     for name, gp in out.items():
         for key in ("cycle_time", "duty_factor"):
             value = getattr(gp, key)
             if value is not None and not (value > 0.0 and (key != "duty_factor" or value <= 1.0)):
-                raise ValueError(f"locomotion.gaits.{name}.{key}: must be > 0 (duty <= 1), got {value}")
+                raise ValueError(
+                    f"locomotion.gaits.{name}.{key}: must be > 0 (duty <= 1), got {value}"
+                )
         if not (math.isfinite(gp.lead_in) and gp.lead_in >= 0.0):
             raise ValueError(f"locomotion.gaits.{name}.lead_in: must be >= 0, got {gp.lead_in}")
         for key in ("foothold_feedback_gain", "swing_liftoff_speed", "swing_touchdown_speed"):

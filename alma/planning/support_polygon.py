@@ -142,8 +142,13 @@ def chebyshev_center(G: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, float]:
                 best = sol[feas][np.argmax(sol[feas][:, 2])]
                 return best[:2].copy(), float(best[2])
     a_ub = np.column_stack([G, np.ones(m)])
-    res = linprog(c=[0.0, 0.0, -1.0], A_ub=a_ub, b_ub=h,
-                  bounds=[(None, None), (None, None), (0.0, None)], method="highs")
+    res = linprog(
+        c=[0.0, 0.0, -1.0],
+        A_ub=a_ub,
+        b_ub=h,
+        bounds=[(None, None), (None, None), (0.0, None)],
+        method="highs",
+    )
     if res.status != 0:
         raise ValueError(f"chebyshev_center: LP failed ({res.message})")
     return res.x[:2].copy(), float(res.x[2])
@@ -189,8 +194,14 @@ class SupportPolygon:
         return bool(v <= tol) if np.ndim(v) == 0 else v <= tol
 
 
-def support_polygon(points, margin: float = 0.0, *, line_tolerance: float = 1e-3,
-                    point_tolerance: float = 1e-3, tol: float = GEOM_TOL) -> SupportPolygon:
+def support_polygon(
+    points,
+    margin: float = 0.0,
+    *,
+    line_tolerance: float = 1e-3,
+    point_tolerance: float = 1e-3,
+    tol: float = GEOM_TOL,
+) -> SupportPolygon:
     """Support region of 2-D contact points, shrunk by ``margin`` (see module docstring)."""
     if margin < 0.0:
         raise ValueError(f"margin must be >= 0, got {margin}")
@@ -212,8 +223,9 @@ def support_polygon(points, margin: float = 0.0, *, line_tolerance: float = 1e-3
             G, h = _box(mid, point_tolerance)
             return SupportPolygon(kind, v, G, h, margin, True, mid, 0.0)
         G = np.array([n, -n, u, -u])
-        h = np.array([n @ a + line_tolerance, -(n @ a) + line_tolerance,
-                      u @ b - margin, -(u @ a) - margin])
+        h = np.array(
+            [n @ a + line_tolerance, -(n @ a) + line_tolerance, u @ b - margin, -(u @ a) - margin]
+        )
         return SupportPolygon(kind, v, G, h, margin, False, mid, 0.0)
     G, h0 = polygon_halfplanes(v)
     c, r = chebyshev_center(G, h0)

@@ -53,9 +53,20 @@ class SwingTrajectory:
     ``max(ground_height, z_liftoff, z_target)``; ``apex_phase`` in (0, 1).
     """
 
-    def __init__(self, p_liftoff, p_target, t_liftoff: float, duration: float,
-                 apex_height: float, ground_height: float = 0.0, apex_phase: float = 0.5,
-                 liftoff_speed: float = 0.0, touchdown_speed: float = 0.0, *, _start=None):
+    def __init__(
+        self,
+        p_liftoff,
+        p_target,
+        t_liftoff: float,
+        duration: float,
+        apex_height: float,
+        ground_height: float = 0.0,
+        apex_phase: float = 0.5,
+        liftoff_speed: float = 0.0,
+        touchdown_speed: float = 0.0,
+        *,
+        _start=None,
+    ):
         if not (math.isfinite(duration) and duration > 0.0):
             raise ValueError(f"duration must be > 0, got {duration}")
         if not (math.isfinite(apex_height) and apex_height >= 0.0):
@@ -64,8 +75,12 @@ class SwingTrajectory:
             raise ValueError(f"apex_phase must be in (0, 1), got {apex_phase}")
         if not (math.isfinite(t_liftoff) and math.isfinite(ground_height)):
             raise ValueError("t_liftoff and ground_height must be finite")
-        if not (math.isfinite(liftoff_speed) and liftoff_speed >= 0.0
-                and math.isfinite(touchdown_speed) and touchdown_speed >= 0.0):
+        if not (
+            math.isfinite(liftoff_speed)
+            and liftoff_speed >= 0.0
+            and math.isfinite(touchdown_speed)
+            and touchdown_speed >= 0.0
+        ):
             raise ValueError("liftoff_speed and touchdown_speed must be finite and >= 0")
         self.ground_height = float(ground_height)
         self.p_liftoff = _p3(p_liftoff, self.ground_height, "p_liftoff")
@@ -93,10 +108,10 @@ class SwingTrajectory:
     def _build(self, t0: float, p0: np.ndarray, v0: np.ndarray) -> PiecewisePolynomial:
         t1, p1 = self.t_touchdown, self.p_target
         if t1 - t0 < _MIN_DT:  # nothing left to plan: a constant at the target
-            return PiecewisePolynomial.FirstOrderHold([t0 - _MIN_DT, t0],
-                                                      np.column_stack([p1, p1]))
-        xy = PiecewisePolynomial.CubicHermite([t0, t1], np.column_stack([p0[:2], p1[:2]]),
-                                              np.column_stack([v0[:2], np.zeros(2)]))
+            return PiecewisePolynomial.FirstOrderHold([t0 - _MIN_DT, t0], np.column_stack([p1, p1]))
+        xy = PiecewisePolynomial.CubicHermite(
+            [t0, t1], np.column_stack([p0[:2], p1[:2]]), np.column_stack([v0[:2], np.zeros(2)])
+        )
         breaks, pos, vel = [t0], [p0], [v0]
         if self.t_apex - t0 > _MIN_DT and t1 - self.t_apex > _MIN_DT:
             ta = self.t_apex  # x-y sampled from its cubic: the 3-knot Hermite reproduces it
@@ -106,8 +121,7 @@ class SwingTrajectory:
         breaks.append(t1)
         pos.append(p1)
         vel.append(np.array([0.0, 0.0, -self.touchdown_speed]))
-        return PiecewisePolynomial.CubicHermite(breaks, np.column_stack(pos),
-                                                np.column_stack(vel))
+        return PiecewisePolynomial.CubicHermite(breaks, np.column_stack(pos), np.column_stack(vel))
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(position, velocity, acceleration), each (3,), at absolute time ``t``.
@@ -121,8 +135,11 @@ class SwingTrajectory:
             return self.p_target.copy(), np.zeros(3), np.zeros(3)
         tt = max(t, self.trajectory.start_time())
         pp = self.trajectory
-        return (pp.value(tt)[:, 0].copy(), pp.EvalDerivative(tt, 1)[:, 0].copy(),
-                pp.EvalDerivative(tt, 2)[:, 0].copy())
+        return (
+            pp.value(tt)[:, 0].copy(),
+            pp.EvalDerivative(tt, 1)[:, 0].copy(),
+            pp.EvalDerivative(tt, 2)[:, 0].copy(),
+        )
 
     def position(self, t: float) -> np.ndarray:
         return self.evaluate(t)[0]
@@ -131,8 +148,13 @@ class SwingTrajectory:
         """Swing progress ``(t - t_liftoff) / duration`` clipped to [0, 1]."""
         return min(max((t - self.t_liftoff) / self.duration, 0.0), 1.0)
 
-    def retarget(self, t_now: float, p_target_new, ground_height: float | None = None,
-                 min_remaining: float = 0.0) -> "SwingTrajectory":
+    def retarget(
+        self,
+        t_now: float,
+        p_target_new,
+        ground_height: float | None = None,
+        min_remaining: float = 0.0,
+    ) -> "SwingTrajectory":
         """New trajectory to ``p_target_new`` continuous in position & velocity at ``t_now``.
 
         Keeps lift-off time, touchdown time, apex height/phase (the apex height is recomputed
@@ -145,9 +167,15 @@ class SwingTrajectory:
         remaining = self.t_touchdown - t_now
         if remaining <= max(min_remaining, _MIN_DT):
             return self
-        kw = dict(t_liftoff=self.t_liftoff, duration=self.duration,
-                  apex_height=self.apex_height, ground_height=gh, apex_phase=self.apex_phase,
-                  liftoff_speed=self.liftoff_speed, touchdown_speed=self.touchdown_speed)
+        kw = dict(
+            t_liftoff=self.t_liftoff,
+            duration=self.duration,
+            apex_height=self.apex_height,
+            ground_height=gh,
+            apex_phase=self.apex_phase,
+            liftoff_speed=self.liftoff_speed,
+            touchdown_speed=self.touchdown_speed,
+        )
         if t_now <= self.t_liftoff:
             return SwingTrajectory(self.p_liftoff, p_target_new, **kw)
         p, v, _ = self.evaluate(t_now)
@@ -157,9 +185,13 @@ class SwingTrajectory:
 DEFAULT_TOUCHDOWN_FORCE = 40.0  # [N]; ANYmal-class robot (~ 55 kg): ~ 1/3 of a stance load
 
 
-def detect_touchdown(phase: float, in_contact: bool, normal_force: float | None = None,
-                     min_phase: float = 0.5,
-                     force_threshold: float | None = DEFAULT_TOUCHDOWN_FORCE) -> bool:
+def detect_touchdown(
+    phase: float,
+    in_contact: bool,
+    normal_force: float | None = None,
+    min_phase: float = 0.5,
+    force_threshold: float | None = DEFAULT_TOUCHDOWN_FORCE,
+) -> bool:
     """Early-touchdown rule for a swinging foot.
 
     Returns True iff the swing has progressed far enough, ``phase >= min_phase`` (phase in
@@ -174,5 +206,9 @@ def detect_touchdown(phase: float, in_contact: bool, normal_force: float | None 
         return False
     if in_contact:
         return True
-    return (normal_force is not None and force_threshold is not None
-            and math.isfinite(normal_force) and normal_force >= force_threshold)
+    return (
+        normal_force is not None
+        and force_threshold is not None
+        and math.isfinite(normal_force)
+        and normal_force >= force_threshold
+    )

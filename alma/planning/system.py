@@ -25,9 +25,9 @@ from pydrake.systems.framework import LeafSystem
 
 from alma.control.references import PORT_SIZES
 from alma.control.terms import DynamicsTerms
+from alma.estimation.limb_observer import LimbForceObserver
 from alma.planning.config import Locomotion
 from alma.planning.locomotion import Command, LocomotionCore
-from alma.estimation.limb_observer import LimbForceObserver
 from alma.robot.model import load_robot_model
 
 COMMAND_LIMIT = 1.5
@@ -56,9 +56,13 @@ class LocomotionPlanner(LeafSystem):
         # Optional: an index into `gait_names` (a gamepad's toggle); negative = no request.
         self._gait_port = self.DeclareVectorInputPort("gait_command", 1)
         self._torque_port = self.DeclareVectorInputPort("measured_joint_torques", model.n_joints)
-        self._tau_rows = np.array([model.v_start[j] for j in model.joint_names])  # τ -> u layout (Sᵀτ)
-        self._observer = LimbForceObserver({leg: [model.v_start[j] for j in model.leg_joints[leg]] for leg in model.legs},
-                                           config.early_touchdown.observer_gain)
+        self._tau_rows = np.array(
+            [model.v_start[j] for j in model.joint_names]
+        )  # τ -> u layout (Sᵀτ)
+        self._observer = LimbForceObserver(
+            {leg: [model.v_start[j] for j in model.leg_joints[leg]] for leg in model.legs},
+            config.early_touchdown.observer_gain,
+        )
         self.gait_names = tuple(self.core.gaits)
         self._refs = {name: self.DeclareDiscreteState(PORT_SIZES[name]) for name in OUTPUTS}
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
@@ -96,7 +100,9 @@ class LocomotionPlanner(LeafSystem):
                 command.gait = self.gait_names[k]
             elif not (math.isfinite(g) and g < 0):  # (negative: no request)
                 self.rejected_commands += 1
-        refs = self.core.step(t_ref, terms, command, self._foot_forces(context, terms)).port_vectors()
+        refs = self.core.step(
+            t_ref, terms, command, self._foot_forces(context, terms)
+        ).port_vectors()
         for name in OUTPUTS:
             state.get_mutable_discrete_state(self._refs[name]).set_value(refs[name])
 
@@ -115,4 +121,7 @@ class LocomotionPlanner(LeafSystem):
         self._observer.update(context.get_time(), terms.M, terms.h, terms.u, tau_u)
         if not started:
             return None
-        return {leg: self._observer.force(leg, terms.J_feet_all[3 * i : 3 * i + 3]) for i, leg in enumerate(self.model.legs)}
+        return {
+            leg: self._observer.force(leg, terms.J_feet_all[3 * i : 3 * i + 3])
+            for i, leg in enumerate(self.model.legs)
+        }

@@ -41,8 +41,15 @@ from alma.planning.config import EarlyTouchdown
 from alma.planning.swing import detect_touchdown
 
 
-def touchdown_evidence(params: EarlyTouchdown, phase: float, remaining: float, height: float,
-                       above_ref: float, vz_error: float, fz: float | None) -> bool:
+def touchdown_evidence(
+    params: EarlyTouchdown,
+    phase: float,
+    remaining: float,
+    height: float,
+    above_ref: float,
+    vz_error: float,
+    fz: float | None,
+) -> bool:
     """One tick's evidence that a swinging foot has touched down early.
 
     ``phase`` in [0, 1] of the swing, ``remaining`` [s] to its planned touchdown, ``height`` [m]
@@ -60,9 +67,13 @@ def touchdown_evidence(params: EarlyTouchdown, phase: float, remaining: float, h
     if not (math.isfinite(vz_error) and vz_error >= params.stall_speed):
         return False
     if fz is not None:
-        return detect_touchdown(phase, False, fz, min_phase=params.min_phase, force_threshold=params.force_threshold)
-    kinematic = bool((math.isfinite(height) and height <= params.height_tolerance)
-                     or (math.isfinite(above_ref) and above_ref >= params.track_tolerance))
+        return detect_touchdown(
+            phase, False, fz, min_phase=params.min_phase, force_threshold=params.force_threshold
+        )
+    kinematic = bool(
+        (math.isfinite(height) and height <= params.height_tolerance)
+        or (math.isfinite(above_ref) and above_ref >= params.track_tolerance)
+    )
     return detect_touchdown(phase, kinematic, None, min_phase=params.min_phase)
 
 
@@ -84,9 +95,17 @@ class TouchdownDetector:
 
     def __init__(self, params: EarlyTouchdown, legs):
         if params.confirm_ticks < 1:
-            raise ValueError(f"early_touchdown.confirm_ticks must be >= 1, got {params.confirm_ticks}")
-        for key in ("min_remaining", "force_threshold", "stall_speed", "height_tolerance", "track_tolerance",
-                    "observer_gain"):
+            raise ValueError(
+                f"early_touchdown.confirm_ticks must be >= 1, got {params.confirm_ticks}"
+            )
+        for key in (
+            "min_remaining",
+            "force_threshold",
+            "stall_speed",
+            "height_tolerance",
+            "track_tolerance",
+            "observer_gain",
+        ):
             v = getattr(params, key)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"early_touchdown.{key} must be finite and >= 0, got {v}")
@@ -98,18 +117,35 @@ class TouchdownDetector:
     def reset(self, leg: str) -> None:
         self._count[leg] = 0
 
-    def check(self, t: float, leg: str, phase: float, remaining: float, height: float, above_ref: float,
-              vz_error: float, fz: float | None, position=()) -> EarlyTouchdownEvent | None:
+    def check(
+        self,
+        t: float,
+        leg: str,
+        phase: float,
+        remaining: float,
+        height: float,
+        above_ref: float,
+        vz_error: float,
+        fz: float | None,
+        position=(),
+    ) -> EarlyTouchdownEvent | None:
         """Feed one tick of a swinging leg (`touchdown_evidence`'s arguments; `position`, the
         foot's, is only recorded in the event)."""
-        if not self.params.enabled or not touchdown_evidence(self.params, phase, remaining, height, above_ref,
-                                                             vz_error, fz):
+        if not self.params.enabled or not touchdown_evidence(
+            self.params, phase, remaining, height, above_ref, vz_error, fz
+        ):
             self._count[leg] = 0
             return None
         self._count[leg] += 1
         if self._count[leg] < self.params.confirm_ticks:
             return None
         self._count[leg] = 0
-        return EarlyTouchdownEvent(float(t), leg, float(remaining), float(height),
-                                   math.nan if fz is None else float(fz), "kinematics" if fz is None else "force",
-                                   tuple(float(x) for x in position))
+        return EarlyTouchdownEvent(
+            float(t),
+            leg,
+            float(remaining),
+            float(height),
+            math.nan if fz is None else float(fz),
+            "kinematics" if fz is None else "force",
+            tuple(float(x) for x in position),
+        )

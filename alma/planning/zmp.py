@@ -68,7 +68,9 @@ def with_margins(phases: list, margin: float) -> list:
                 continue
             u = (b - a) / ln
             s = min(margin, 0.5 * ln)  # the line's end caps are shrunk by the margin
-            best = max(clearance(hull, a + u * (s + x * (ln - 2.0 * s))) for x in np.linspace(0.0, 1.0, 9))
+            best = max(
+                clearance(hull, a + u * (s + x * (ln - 2.0 * s))) for x in np.linspace(0.0, 1.0, 9)
+            )
             reach = min(reach, max(best, 0.0))
         if reach < margin - 1e-12:
             out[k] = (t0, t1, support_polygon(np.asarray(pts), reach))

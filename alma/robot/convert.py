@@ -146,9 +146,15 @@ def _fix_inertias(robot: ET.Element) -> list[str]:
         inertia = link.find("inertial/inertia")
         if inertia is None:
             continue
-        k = {key: float(inertia.get(key, 0.0)) for key in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
+        k = {
+            key: float(inertia.get(key, 0.0)) for key in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+        }
         I = np.array(
-            [[k["ixx"], k["ixy"], k["ixz"]], [k["ixy"], k["iyy"], k["iyz"]], [k["ixz"], k["iyz"], k["izz"]]]
+            [
+                [k["ixx"], k["ixy"], k["ixz"]],
+                [k["ixy"], k["iyy"], k["iyz"]],
+                [k["ixz"], k["iyz"], k["izz"]],
+            ]
         )
         moments = np.linalg.eigvalsh(I)
         triangle = moments[0] + moments[1] >= moments[2] * (1 - 1e-9)
@@ -156,7 +162,9 @@ def _fix_inertias(robot: ET.Element) -> list[str]:
             continue
         for key in ("ixy", "ixz", "iyz"):
             inertia.set(key, "0")
-        fixes.append(f"link {link.get('name')}: invalid inertia (principal {moments.tolist()}), products zeroed")
+        fixes.append(
+            f"link {link.get('name')}: invalid inertia (principal {moments.tolist()}), products zeroed"
+        )
     return fixes
 
 
@@ -171,7 +179,9 @@ def _fix_duplicate_materials(robot: ET.Element) -> list[str]:
             if name in seen and seen[name] != rgba:
                 new = f"{name}_{link.get('name')}"
                 material.set("name", new)
-                fixes.append(f"material {name!r} redefined in link {link.get('name')}: renamed {new!r}")
+                fixes.append(
+                    f"material {name!r} redefined in link {link.get('name')}: renamed {new!r}"
+                )
             else:
                 seen.setdefault(name, rgba)
     return fixes
@@ -191,8 +201,12 @@ def _convert_visual_meshes(robot, upstream: Upstream, out_dir: Path, options) ->
         uri = mesh.get("filename")
         if uri not in converted:
             dae = upstream.resolve(uri)
-            rel = Path("meshes") / Path(uri[len("package://example-robot-data/robots/") :]).with_suffix(".gltf")
-            meshes.convert_dae_to_gltf(dae, out_dir / rel, _face_budget(dae, options), options.texture_px)
+            rel = Path("meshes") / Path(
+                uri[len("package://example-robot-data/robots/") :]
+            ).with_suffix(".gltf")
+            meshes.convert_dae_to_gltf(
+                dae, out_dir / rel, _face_budget(dae, options), options.texture_px
+            )
             converted[uri] = rel.as_posix()
         mesh.set("filename", converted[uri])
         # The glTF carries the upstream mesh colours; a URDF colour would override them.
@@ -220,17 +234,25 @@ def _capsule_between(a: np.ndarray, b: np.ndarray, radius: float) -> ET.Element:
     R = RotationMatrix.MakeFromOneVector(d, 2)
     rpy = RollPitchYaw(R).vector()
     collision = ET.Element("collision", name="capsule")
-    ET.SubElement(collision, "origin", xyz=" ".join(f"{x:.6g}" for x in (a + b) / 2),
-                  rpy=" ".join(f"{x:.9g}" for x in rpy))
+    ET.SubElement(
+        collision,
+        "origin",
+        xyz=" ".join(f"{x:.6g}" for x in (a + b) / 2),
+        rpy=" ".join(f"{x:.9g}" for x in rpy),
+    )
     geometry = ET.SubElement(collision, "geometry")
-    ET.SubElement(geometry, f"{{{DRAKE_NS}}}capsule", radius=f"{radius:g}", length=f"{np.linalg.norm(d):.6g}")
+    ET.SubElement(
+        geometry, f"{{{DRAKE_NS}}}capsule", radius=f"{radius:g}", length=f"{np.linalg.norm(d):.6g}"
+    )
     return collision
 
 
 def _replace_mesh_collisions(robot: ET.Element, options: ConversionOptions) -> list[str]:
     """Drops mesh collisions; arm links get capsules to their child joints, the hand a box."""
     offsets = _child_joint_offsets(robot)
-    ee_joint = next(j for j in robot.findall("joint") if j.find("child").get("link").endswith("end_effector"))
+    ee_joint = next(
+        j for j in robot.findall("joint") if j.find("child").get("link").endswith("end_effector")
+    )
     hand = ee_joint.find("parent").get("link")
     ee_xyz = _floats(ee_joint.find("origin").get("xyz"))
     fixes = []
@@ -244,7 +266,11 @@ def _replace_mesh_collisions(robot: ET.Element, options: ConversionOptions) -> l
         if "finger" in name:
             fixes.append(f"link {name}: mesh collision dropped (gripper box covers the fingers)")
             continue
-        radius = options.wrist_capsule_radius if name.endswith(("_4", "_5", "_6")) else options.arm_capsule_radius
+        radius = (
+            options.wrist_capsule_radius
+            if name.endswith(("_4", "_5", "_6"))
+            else options.arm_capsule_radius
+        )
         ends = [o for o in offsets.get(name, []) if np.linalg.norm(o) > 1e-3]
         if name == hand:
             ends = [ee_xyz * 0.55]  # the hand body, up to where the fingers start
@@ -252,9 +278,18 @@ def _replace_mesh_collisions(robot: ET.Element, options: ConversionOptions) -> l
             link.append(_capsule_between(np.zeros(3), end, radius))
         if name == hand:
             box = ET.SubElement(link, "collision", name="gripper_pad")
-            ET.SubElement(box, "origin", xyz=" ".join(f"{x:.6g}" for x in ee_xyz * 0.85), rpy="0 0 0")
-            ET.SubElement(ET.SubElement(box, "geometry"), "box", size=" ".join(map(str, options.gripper_box_size)))
-        fixes.append(f"link {name}: mesh collision -> {len(ends)} capsule(s)" + (" + gripper_pad box" if name == hand else ""))
+            ET.SubElement(
+                box, "origin", xyz=" ".join(f"{x:.6g}" for x in ee_xyz * 0.85), rpy="0 0 0"
+            )
+            ET.SubElement(
+                ET.SubElement(box, "geometry"),
+                "box",
+                size=" ".join(map(str, options.gripper_box_size)),
+            )
+        fixes.append(
+            f"link {name}: mesh collision -> {len(ends)} capsule(s)"
+            + (" + gripper_pad box" if name == hand else "")
+        )
     return fixes
 
 
@@ -265,7 +300,9 @@ def _fix_transmissions(robot: ET.Element) -> list[str]:
     the arm), the same order as the joints in q and v.
     """
     joints = {j.get("name"): j for j in robot.findall("joint")}
-    movable = [n for n, j in joints.items() if j.get("type") in ("revolute", "continuous", "prismatic")]
+    movable = [
+        n for n, j in joints.items() if j.get("type") in ("revolute", "continuous", "prismatic")
+    ]
     fixes, existing = [], {}
     for t in list(robot.findall("transmission")):
         joint = t.find("joint").get("name")
@@ -279,9 +316,15 @@ def _fix_transmissions(robot: ET.Element) -> list[str]:
         if t is None:
             t = ET.Element("transmission", name=f"{name}_trans")
             ET.SubElement(t, "type").text = "transmission_interface/SimpleTransmission"
-            ET.SubElement(ET.SubElement(t, "joint", name=name), "hardwareInterface").text = "EffortJointInterface"
-            ET.SubElement(ET.SubElement(t, "actuator", name=f"{name}_actuator"), "mechanicalReduction").text = "1"
-            fixes.append(f"joint {name}: SimpleTransmission added (effort limit {joints[name].find('limit').get('effort')})")
+            ET.SubElement(
+                ET.SubElement(t, "joint", name=name), "hardwareInterface"
+            ).text = "EffortJointInterface"
+            ET.SubElement(
+                ET.SubElement(t, "actuator", name=f"{name}_actuator"), "mechanicalReduction"
+            ).text = "1"
+            fixes.append(
+                f"joint {name}: SimpleTransmission added (effort limit {joints[name].find('limit').get('effort')})"
+            )
         for reduction in t.iter("mechanicalReduction"):
             if reduction.text.strip() != "1":
                 fixes.append(
@@ -306,7 +349,9 @@ def _close_fingers(robot: ET.Element, options: ConversionOptions) -> list[str]:
         limit, axis, origin = joint.find("limit"), joint.find("axis"), joint.find("origin")
         angle = options.finger_close_fraction * float(limit.get("upper"))
         R0 = RotationMatrix(RollPitchYaw(_floats(origin.get("rpy"))))
-        R = R0 @ RotationMatrix(AngleAxis(angle, _floats(axis.get("xyz")) / np.linalg.norm(_floats(axis.get("xyz")))))
+        R = R0 @ RotationMatrix(
+            AngleAxis(angle, _floats(axis.get("xyz")) / np.linalg.norm(_floats(axis.get("xyz"))))
+        )
         origin.set("rpy", " ".join(f"{x:.9g}" for x in RollPitchYaw(R).vector()))
         fixes.append(f"joint {name}: welded closed at {angle:.3f} rad about its axis")
     return fixes

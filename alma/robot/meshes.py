@@ -69,7 +69,9 @@ def _decimate(mesh: trimesh.Trimesh, target_faces: int) -> trimesh.Trimesh:
     points = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
     faces = np.ascontiguousarray(mesh.faces, dtype=np.int32)
     if not _has_texture(mesh):
-        new_points, new_faces = fast_simplification.simplify(points, faces, target_count=target_faces)
+        new_points, new_faces = fast_simplification.simplify(
+            points, faces, target_count=target_faces
+        )
         out = trimesh.Trimesh(vertices=new_points, faces=new_faces, process=False)
         out.visual = trimesh.visual.ColorVisuals(out, face_colors=_colour(mesh))
         return out

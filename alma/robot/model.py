@@ -15,8 +15,8 @@ The paper's u = [ᴵv_B; ᴮω_IB; q̇_j] differs only in the order and frame of
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from functools import lru_cache
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -87,7 +87,11 @@ class RobotModel:
         names = tuple(j.name() for j in movable)
         leg_joints = {leg: tuple(n for n in names if n.startswith(leg + "_")) for leg in legs}
         arm_joints = tuple(n for n in names if not any(n in js for js in leg_joints.values()))
-        shoulder = plant.get_joint(plant.GetJointByName(arm_joints[0], instance).index()).parent_body().name()
+        shoulder = (
+            plant.get_joint(plant.GetJointByName(arm_joints[0], instance).index())
+            .parent_body()
+            .name()
+        )
         floating = [b for b in plant.GetFloatingBaseBodies()]
         base = plant.get_body(floating[0]).name() if floating else "base"
         context = plant.CreateDefaultContext()
@@ -180,7 +184,10 @@ def _instance_index_maps(plant, joints) -> tuple[dict[int, int], dict[int, int]]
     for j in joints:
         q_idx += range(j.position_start(), j.position_start() + j.num_positions())
         v_idx += range(j.velocity_start(), j.velocity_start() + j.num_velocities())
-    return ({g: i for i, g in enumerate(sorted(q_idx))}, {g: i for i, g in enumerate(sorted(v_idx))})
+    return (
+        {g: i for i, g in enumerate(sorted(q_idx))},
+        {g: i for i, g in enumerate(sorted(v_idx))},
+    )
 
 
 def _nominal_pose(plant, instance, context, q_rel: dict[int, int]) -> np.ndarray:

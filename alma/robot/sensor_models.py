@@ -123,8 +123,14 @@ class ImuSpec:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"imu.{name} must be finite and > 0, got {v!r}")
-        for name in ("accel_noise_density", "gyro_noise_density", "accel_bias_instability",
-                     "gyro_bias_instability", "accel_turn_on_bias", "gyro_turn_on_bias"):
+        for name in (
+            "accel_noise_density",
+            "gyro_noise_density",
+            "accel_bias_instability",
+            "gyro_bias_instability",
+            "accel_turn_on_bias",
+            "gyro_turn_on_bias",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"imu.{name} must be finite and >= 0, got {v!r}")
@@ -139,17 +145,21 @@ def imu_turn_on_bias(spec: ImuSpec, seed: int, stream: int = 0) -> np.ndarray:
     return _rng(seed, stream, -1).standard_normal(BIAS_SIZE) * spec.turn_on_sigma
 
 
-def imu_step(spec: ImuSpec, bias: np.ndarray, k: int, ideal: np.ndarray, seed: int,
-             stream: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def imu_step(
+    spec: ImuSpec, bias: np.ndarray, k: int, ideal: np.ndarray, seed: int, stream: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """Sample k: (ỹ_k = sat(y_k + b_k + σ_w n_k), b_{k+1}); `ideal` = y_k = [f_S; ω_S]."""
     n = _rng(seed, stream, k).standard_normal(2 * IMU_SIZE)
     limit = spec.full_range
-    measured = np.clip(np.asarray(ideal, float) + bias + spec.white_sigma * n[:IMU_SIZE], -limit, limit)
+    measured = np.clip(
+        np.asarray(ideal, float) + bias + spec.white_sigma * n[:IMU_SIZE], -limit, limit
+    )
     return measured, np.asarray(bias, float) + spec.walk_sigma * n[IMU_SIZE:]
 
 
-def imu_ideal_from_motion(R0: np.ndarray, R1: np.ndarray, v0: np.ndarray, v1: np.ndarray, dt: float,
-                          g_W: np.ndarray) -> np.ndarray:
+def imu_ideal_from_motion(
+    R0: np.ndarray, R1: np.ndarray, v0: np.ndarray, v1: np.ndarray, dt: float, g_W: np.ndarray
+) -> np.ndarray:
     """The strapdown-integrated ideal sample over [t0, t1] (an MTi's Δv/Δθ outputs over Δt):
     ω̄ = Log(R0ᵀR1)/Δt and f̄ = R0ᵀ((v1 − v0)/Δt − g), R, v the sensor frame's attitude and
     velocity in W. A filter propagating R1 = R0 Exp(ω̄Δt), v1 = v0 + (R0 f̄ + g)Δt is then exact."""
@@ -184,8 +194,9 @@ class EncoderSpec:
             raise ValueError(f"encoder.rate_hz must be finite and > 0, got {self.rate_hz!r}")
 
 
-def encoder_step(spec: EncoderSpec, q: np.ndarray, qd: np.ndarray, k: int, seed: int,
-                 stream: int = 1) -> tuple[np.ndarray, np.ndarray]:
+def encoder_step(
+    spec: EncoderSpec, q: np.ndarray, qd: np.ndarray, k: int, seed: int, stream: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
     """Sample k of the joint encoders: (q̃, q̇̃) from the true joint positions and rates."""
     q, qd = np.asarray(q, float), np.asarray(qd, float)
     n = _rng(seed, stream, k).standard_normal(2 * q.size)

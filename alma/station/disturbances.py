@@ -1,7 +1,6 @@
 """Scripted disturbances (sim only): pushes on robot bodies through the station's
 `sim_applied_spatial_force` input."""
 
-
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,10 +28,20 @@ class PushGenerator(LeafSystem):
         for i, p in enumerate(pushes):
             if len(p.force) != 3 or not np.all(np.isfinite(p.force)) or not p.duration > 0:
                 raise ValueError(f"pushes[{i}]: needs a finite 3-D force and a duration > 0")
-            self._pushes.append((p.t, p.t + p.duration, np.asarray(p.force, float), plant.GetBodyByName(p.body).index()))
+            self._pushes.append(
+                (
+                    p.t,
+                    p.t + p.duration,
+                    np.asarray(p.force, float),
+                    plant.GetBodyByName(p.body).index(),
+                )
+            )
         self.DeclareAbstractOutputPort(
-            "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc,
-            prerequisites_of_calc={self.time_ticket()})
+            "spatial_forces",
+            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+            self._calc,
+            prerequisites_of_calc={self.time_ticket()},
+        )
 
     def active(self, t: float) -> list[tuple]:
         return [p for p in self._pushes if p[0] <= t < p[1]]

@@ -50,8 +50,16 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import Accelerometer, Gyroscope
 
-from alma.robot.sensor_models import BIAS_SIZE, IMU_SIZE, EncoderSpec, ImuSpec, encoder_step, imu_ideal_from_motion, \
-    imu_step, imu_turn_on_bias
+from alma.robot.sensor_models import (
+    BIAS_SIZE,
+    IMU_SIZE,
+    EncoderSpec,
+    ImuSpec,
+    encoder_step,
+    imu_ideal_from_motion,
+    imu_step,
+    imu_turn_on_bias,
+)
 
 IMU_FRAME = "imu_link"
 MEASURED_IMU = "measured_imu"  # [f_S (3) m/s²; ω_S (3) rad/s], IMU frame
@@ -88,12 +96,26 @@ class ImuSampler(LeafSystem):
     """`state` (the robot's [q; v]), `specific_force`, `angular_rate` (the ideal Drake sensors')
     → `measured_imu` (6), sampled with errors (module docstring). X_BS: the IMU on the base."""
 
-    def __init__(self, spec: ImuSpec, X_BS: RigidTransform, g_W, nq: int, nv: int, seed: int = 0, stream: int = 0,
-                 integrated: bool = True):
+    def __init__(
+        self,
+        spec: ImuSpec,
+        X_BS: RigidTransform,
+        g_W,
+        nq: int,
+        nv: int,
+        seed: int = 0,
+        stream: int = 0,
+        integrated: bool = True,
+    ):
         super().__init__()
         spec.check()
         self.set_name("imu_sampler")
-        self._spec, self._seed, self._stream, self._integrated = spec, int(seed), int(stream), integrated
+        self._spec, self._seed, self._stream, self._integrated = (
+            spec,
+            int(seed),
+            int(stream),
+            integrated,
+        )
         self._dt = 1.0 / spec.rate_hz
         self._R_BS, self._p_BS = X_BS.rotation().matrix(), X_BS.translation()
         self._g, self._nq = np.asarray(g_W, float), nq
@@ -105,8 +127,9 @@ class ImuSampler(LeafSystem):
         # offset 0, as every 400 Hz reader's (ZOHs, controllers): the same event times exactly, so
         # a reader at t_k and this sampler see the plant's state at t_k alike
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._sample)
-        self.DeclareVectorOutputPort(MEASURED_IMU, IMU_SIZE, self._output,
-                                     prerequisites_of_calc={self.all_sources_ticket()})
+        self.DeclareVectorOutputPort(
+            MEASURED_IMU, IMU_SIZE, self._output, prerequisites_of_calc={self.all_sources_ticket()}
+        )
 
     def _motion(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(R_WS, v_WS, ω_W) of the sensor frame now, from the floating base's state."""
@@ -127,10 +150,19 @@ class ImuSampler(LeafSystem):
 
     def _initialize(self, context, state):
         R, v, w_W = self._motion(context)
-        ideal = np.concatenate([R.T @ (-self._g), R.T @ w_W]) if self._integrated \
+        ideal = (
+            np.concatenate([R.T @ (-self._g), R.T @ w_W])
+            if self._integrated
             else np.concatenate([self._f.Eval(context), self._w.Eval(context)])
-        held, bias = imu_step(self._spec, imu_turn_on_bias(self._spec, self._seed, self._stream), 0, ideal,
-                              self._seed, self._stream)
+        )
+        held, bias = imu_step(
+            self._spec,
+            imu_turn_on_bias(self._spec, self._seed, self._stream),
+            0,
+            ideal,
+            self._seed,
+            self._stream,
+        )
         x = np.zeros(_N_STATE)
         x[_BIAS], x[_V0], x[_R0], x[_T0], x[_HELD] = bias, v, R.ravel(), context.get_time(), held
         state.get_mutable_vector(self._x).SetFromVector(x)
@@ -139,9 +171,17 @@ class ImuSampler(LeafSystem):
         x = context.get_discrete_state(self._x).value().copy()
         if context.get_time() - x[_T0] < 0.5 * self._dt:  # at t_0, right after the initialization
             return
-        measured, bias = imu_step(self._spec, x[_BIAS], self._k(x), self._ideal(context, x), self._seed, self._stream)
+        measured, bias = imu_step(
+            self._spec, x[_BIAS], self._k(x), self._ideal(context, x), self._seed, self._stream
+        )
         R, v, _ = self._motion(context)
-        x[_BIAS], x[_V0], x[_R0], x[_T0], x[_HELD] = bias, v, R.ravel(), context.get_time(), measured
+        x[_BIAS], x[_V0], x[_R0], x[_T0], x[_HELD] = (
+            bias,
+            v,
+            R.ravel(),
+            context.get_time(),
+            measured,
+        )
         state.get_mutable_vector(self._x).SetFromVector(x)
 
     def _output(self, context, output: BasicVector):
@@ -149,15 +189,25 @@ class ImuSampler(LeafSystem):
         if context.get_time() - x[_T0] < 0.5 * self._dt:  # just sampled: hold the sample
             output.SetFromVector(x[_HELD])
             return
-        measured, _ = imu_step(self._spec, x[_BIAS], self._k(x), self._ideal(context, x), self._seed, self._stream)
+        measured, _ = imu_step(
+            self._spec, x[_BIAS], self._k(x), self._ideal(context, x), self._seed, self._stream
+        )
         output.SetFromVector(measured)
 
 
 class EncoderSampler(LeafSystem):
     """`state` (the robot's [q; v]) → `measured_joint_positions`, `measured_joint_velocities`."""
 
-    def __init__(self, nq: int, nv: int, q_index: np.ndarray, v_index: np.ndarray, spec: EncoderSpec,
-                 seed: int = 0, stream: int = 1):
+    def __init__(
+        self,
+        nq: int,
+        nv: int,
+        q_index: np.ndarray,
+        v_index: np.ndarray,
+        spec: EncoderSpec,
+        seed: int = 0,
+        stream: int = 1,
+    ):
         super().__init__()
         spec.check()
         self.set_name("encoder_sampler")
@@ -165,8 +215,12 @@ class EncoderSampler(LeafSystem):
         self._qi, self._vi = np.asarray(q_index, int), nq + np.asarray(v_index, int)
         n = self._qi.size
         self._in = self.DeclareVectorInputPort("state", nq + nv)
-        self.DeclareVectorOutputPort(MEASURED_JOINT_POSITIONS, n, lambda c, o: o.SetFromVector(self._measure(c)[0]))
-        self.DeclareVectorOutputPort(MEASURED_JOINT_VELOCITIES, n, lambda c, o: o.SetFromVector(self._measure(c)[1]))
+        self.DeclareVectorOutputPort(
+            MEASURED_JOINT_POSITIONS, n, lambda c, o: o.SetFromVector(self._measure(c)[0])
+        )
+        self.DeclareVectorOutputPort(
+            MEASURED_JOINT_VELOCITIES, n, lambda c, o: o.SetFromVector(self._measure(c)[1])
+        )
 
     def _measure(self, context):
         k = int(np.floor(context.get_time() * self._spec.rate_hz + 1e-6))
@@ -181,13 +235,26 @@ def add_ideal_imu(builder, plant, body, X_BS: RigidTransform) -> tuple[Accelerom
     gyro = builder.AddNamedSystem("imu_gyroscope", Gyroscope(body, X_BS))
     for sensor in (accel, gyro):
         builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
-        builder.Connect(plant.get_body_spatial_velocities_output_port(), sensor.get_body_velocities_input_port())
-    builder.Connect(plant.get_body_spatial_accelerations_output_port(), accel.get_body_accelerations_input_port())
+        builder.Connect(
+            plant.get_body_spatial_velocities_output_port(), sensor.get_body_velocities_input_port()
+        )
+    builder.Connect(
+        plant.get_body_spatial_accelerations_output_port(),
+        accel.get_body_accelerations_input_port(),
+    )
     return accel, gyro
 
 
-def add_imu_sensors(builder, plant, instance, model, imu: ImuSpec | None = None,
-                    encoders: EncoderSpec | None = None, seed: int = 0, integrated: bool = True) -> dict:
+def add_imu_sensors(
+    builder,
+    plant,
+    instance,
+    model,
+    imu: ImuSpec | None = None,
+    encoders: EncoderSpec | None = None,
+    seed: int = 0,
+    integrated: bool = True,
+) -> dict:
     """The IMU (ideal Drake sensors + `ImuSampler`) and the encoders on a finalized `plant` in
     `builder`; returns {port name: OutputPort} for `SENSOR_PORTS` plus the ideal sensors'
     outputs as `ideal_specific_force` and `ideal_angular_rate` (sim only)."""
@@ -196,12 +263,17 @@ def add_imu_sensors(builder, plant, instance, model, imu: ImuSpec | None = None,
     g_W = plant.gravity_field().gravity_vector()
     accel, gyro = add_ideal_imu(builder, plant, body, X_BS)
     X_base_S = base_to_imu(plant, instance, model.base_body)
-    sampler = builder.AddSystem(ImuSampler(imu, X_base_S, g_W, model.nq, model.nv, seed, integrated=integrated))
+    sampler = builder.AddSystem(
+        ImuSampler(imu, X_base_S, g_W, model.nq, model.nv, seed, integrated=integrated)
+    )
     builder.Connect(plant.get_state_output_port(instance), sampler.GetInputPort("state"))
     builder.Connect(accel.get_measurement_output_port(), sampler.GetInputPort("specific_force"))
     builder.Connect(gyro.get_measurement_output_port(), sampler.GetInputPort("angular_rate"))
-    enc = builder.AddSystem(EncoderSampler(model.nq, model.nv, model.joint_q_indices, model.joint_v_indices,
-                                           encoders, seed))
+    enc = builder.AddSystem(
+        EncoderSampler(
+            model.nq, model.nv, model.joint_q_indices, model.joint_v_indices, encoders, seed
+        )
+    )
     builder.Connect(plant.get_state_output_port(instance), enc.GetInputPort("state"))
     return {
         MEASURED_IMU: sampler.GetOutputPort(MEASURED_IMU),

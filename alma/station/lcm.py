@@ -74,9 +74,12 @@ def make_lcm_station(scenario: Scenario, lcm=None) -> LcmStation:
 
     builder = DiagramBuilder()
     subscriber = builder.AddNamedSystem(
-        "state_subscriber", LcmSubscriberSystem(channels.state, TaggedSerializer(robot_state_t), lcm)
+        "state_subscriber",
+        LcmSubscriberSystem(channels.state, TaggedSerializer(robot_state_t), lcm),
     )
-    receiver = builder.AddSystem(StateReceiver(model, period, config.max_state_age_s, channels.state))
+    receiver = builder.AddSystem(
+        StateReceiver(model, period, config.max_state_age_s, channels.state)
+    )
     builder.Connect(subscriber.get_output_port(), receiver.GetInputPort("lcm_message"))
 
     kd = damping_gains(model, config.damping_kd_leg, config.damping_kd_arm)
@@ -85,7 +88,9 @@ def make_lcm_station(scenario: Scenario, lcm=None) -> LcmStation:
     forced = {TriggerType.kForced}
     command_publisher = builder.AddNamedSystem(
         "command_publisher",
-        LcmPublisherSystem(channels.command, PySerializer(joint_command_t), lcm, publish_triggers=forced),
+        LcmPublisherSystem(
+            channels.command, PySerializer(joint_command_t), lcm, publish_triggers=forced
+        ),
     )
     builder.Connect(sender.GetOutputPort("command"), command_publisher.get_input_port())
 
@@ -93,21 +98,35 @@ def make_lcm_station(scenario: Scenario, lcm=None) -> LcmStation:
     builder.Connect(receiver.GetOutputPort("safety"), status.GetInputPort("safety"))
     status_publisher = builder.AddNamedSystem(
         "status_publisher",
-        LcmPublisherSystem(channels.status, PySerializer(controller_status_t), lcm, publish_triggers=forced),
+        LcmPublisherSystem(
+            channels.status, PySerializer(controller_status_t), lcm, publish_triggers=forced
+        ),
     )
     builder.Connect(status.GetOutputPort("status"), status_publisher.get_input_port())
 
     builder.ExportInput(sender.GetInputPort("actuation"), ports.ACTUATION)
     builder.ExportOutput(receiver.GetOutputPort("estimated_state"), ports.ESTIMATED_STATE)
-    builder.ExportOutput(receiver.GetOutputPort("measured_joint_torques"), ports.MEASURED_JOINT_TORQUES)
+    builder.ExportOutput(
+        receiver.GetOutputPort("measured_joint_torques"), ports.MEASURED_JOINT_TORQUES
+    )
     builder.ExportOutput(receiver.GetOutputPort("foot_contacts"), LCM_FOOT_CONTACTS)
     builder.ExportOutput(receiver.GetOutputPort("safety"), LCM_SAFETY)
     builder.ExportInput(status.GetInputPort("controller_status"), LCM_CONTROLLER_STATUS)
     builder.ExportInput(status.GetInputPort("task_errors"), LCM_TASK_ERRORS)
     diagram = builder.Build()
     diagram.set_name("station")
-    return LcmStation(diagram, model, lcm, config, channels, period, subscriber, receiver,
-                      command_publisher, status_publisher)
+    return LcmStation(
+        diagram,
+        model,
+        lcm,
+        config,
+        channels,
+        period,
+        subscriber,
+        receiver,
+        command_publisher,
+        status_publisher,
+    )
 
 
 def offline_lcm(url: str):
@@ -119,7 +138,10 @@ def offline_lcm(url: str):
 
 def connect_controller_status(builder, station: LcmStation, controller) -> None:
     """Feeds the controller's `status` and `task_errors` (if it has them) to the status channel."""
-    for output, station_input in (("status", LCM_CONTROLLER_STATUS), ("task_errors", LCM_TASK_ERRORS)):
+    for output, station_input in (
+        ("status", LCM_CONTROLLER_STATUS),
+        ("task_errors", LCM_TASK_ERRORS),
+    ):
         if controller.HasOutputPort(output):
             port = controller.GetOutputPort(output)
             if port.size() == station.diagram.GetInputPort(station_input).size():

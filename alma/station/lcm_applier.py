@@ -37,22 +37,42 @@ WAITING = robot_state_t.MODE_WAITING
 COMMANDED = robot_state_t.MODE_COMMANDED
 DAMPING = robot_state_t.MODE_DAMPING
 TIMEOUT_DAMPING = robot_state_t.MODE_TIMEOUT_DAMPING
-MODE_NAMES = {WAITING: "waiting for the first command", COMMANDED: "commanded",
-              DAMPING: "damping (commanded)", TIMEOUT_DAMPING: "no valid command: joint damping"}
+MODE_NAMES = {
+    WAITING: "waiting for the first command",
+    COMMANDED: "commanded",
+    DAMPING: "damping (commanded)",
+    TIMEOUT_DAMPING: "no valid command: joint damping",
+}
 _FIELDS = ("torque", "position", "velocity", "kp", "kd")
 
 
-def joint_torques(command: np.ndarray, q: np.ndarray, qd: np.ndarray, limit: np.ndarray) -> np.ndarray:
+def joint_torques(
+    command: np.ndarray, q: np.ndarray, qd: np.ndarray, limit: np.ndarray
+) -> np.ndarray:
     """τ of a stored command (rows: torque, position, velocity, kp, kd), clamped to ±limit."""
     torque, position, velocity, kp, kd = command
     return np.clip(torque + kp * (position - q) + kd * (velocity - qd), -limit, limit)
 
 
 class CommandApplier(GatedReceiver):
-    def __init__(self, model: RobotModel, period: float, command_timeout: float, damping_kd: np.ndarray,
-                 channel: str = ""):
-        super().__init__("command_applier", model, joint_command_t, decode_command, command_timeout, "command",
-                         channel, log)
+    def __init__(
+        self,
+        model: RobotModel,
+        period: float,
+        command_timeout: float,
+        damping_kd: np.ndarray,
+        channel: str = "",
+    ):
+        super().__init__(
+            "command_applier",
+            model,
+            joint_command_t,
+            decode_command,
+            command_timeout,
+            "command",
+            channel,
+            log,
+        )
         self._kd = np.asarray(damping_kd, float)
         self._limit = np.asarray(model.effort_limit, float)
         self._qj, self._vj = model.joint_q_indices, model.joint_v_indices
@@ -63,8 +83,14 @@ class CommandApplier(GatedReceiver):
         self._command_mode = self.DeclareDiscreteState(1)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort("actuation", n, self._calc_actuation)
-        self.DeclareVectorOutputPort("mode", 1, lambda c, out: out.SetAtIndex(0, self._evaluate(c)[2]))
-        self.DeclareVectorOutputPort("book", GateBook.SIZE, lambda c, out: out.SetFromVector(self._evaluate(c)[0].to_vector()))
+        self.DeclareVectorOutputPort(
+            "mode", 1, lambda c, out: out.SetAtIndex(0, self._evaluate(c)[2])
+        )
+        self.DeclareVectorOutputPort(
+            "book",
+            GateBook.SIZE,
+            lambda c, out: out.SetFromVector(self._evaluate(c)[0].to_vector()),
+        )
 
     def _values(self, context, book, verdict, decoded):
         """(mode, command rows (5, n)): `_evaluate` returns (book, verdict, mode, rows, decoded)."""
@@ -87,7 +113,7 @@ class CommandApplier(GatedReceiver):
         _, _, mode, rows, _ = self._evaluate(context)
         x = self._state.Eval(context)
         m = self._model
-        q, qd = x[: m.nq][self._qj], x[m.nq:][self._vj]
+        q, qd = x[: m.nq][self._qj], x[m.nq :][self._vj]
         if mode in (COMMANDED, DAMPING):
             tau = joint_torques(rows, q, qd, self._limit)
         elif mode == TIMEOUT_DAMPING:

@@ -72,14 +72,22 @@ def bench_lcm(quick: bool = False) -> dict:
 
 def table(r: dict) -> str:
     kept = r["robot_overruns"] == 0 and r["controller_resyncs"] == 0
-    rows = (("round trip: state sent → its command taken", "round_trip"), ("controller tick", "controller_tick"))
-    return "\n".join([
-        f"LCM loop: {r['scenario']} over {r['lcm_url']}, {r['duration_s']:g} s in real time, "
-        f"{r['round_trip_samples']} round trips; robot overruns {r['robot_overruns']}, controller re-anchors "
-        f"{r['controller_resyncs']}{'' if kept else ' (real time not kept)'}",
-        f"  {'(ms)':<42}{'median':>8}{'p99':>8}",
-        *(f"  {label:<42}{_fmt(r[f'{key}_median_ms'])}{_fmt(r[f'{key}_p99_ms'])}" for label, key in rows),
-    ])
+    rows = (
+        ("round trip: state sent → its command taken", "round_trip"),
+        ("controller tick", "controller_tick"),
+    )
+    return "\n".join(
+        [
+            f"LCM loop: {r['scenario']} over {r['lcm_url']}, {r['duration_s']:g} s in real time, "
+            f"{r['round_trip_samples']} round trips; robot overruns {r['robot_overruns']}, controller re-anchors "
+            f"{r['controller_resyncs']}{'' if kept else ' (real time not kept)'}",
+            f"  {'(ms)':<42}{'median':>8}{'p99':>8}",
+            *(
+                f"  {label:<42}{_fmt(r[f'{key}_median_ms'])}{_fmt(r[f'{key}_p99_ms'])}"
+                for label, key in rows
+            ),
+        ]
+    )
 
 
 def _fmt(x: float | None) -> str:
@@ -99,24 +107,56 @@ def _run_pair(out: Path, prefix: str, duration: float) -> tuple[dict, dict]:
 
     def start(name: str, command: list[str]) -> subprocess.Popen:
         with (out / f"{name}.log").open("w") as log:
-            proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                    start_new_session=True)
+            proc = subprocess.Popen(
+                command,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,
+            )
         started.append(proc)
         return proc
 
     try:
-        robot = start("robot-sim", _alma("robot-sim", SCENARIO, "--channel-prefix", prefix, "--duration",
-                                         str(ROBOT_BOUND_S), "--wait-timeout", str(START_TIMEOUT_S),
-                                         "--summary", str(summary_file)))
-        controller = start("controller", _alma("run", SCENARIO, "--backend", "lcm", "--channel-prefix", prefix,
-                                               "--duration", str(duration), "--metrics", str(metrics_file)))
+        robot = start(
+            "robot-sim",
+            _alma(
+                "robot-sim",
+                SCENARIO,
+                "--channel-prefix",
+                prefix,
+                "--duration",
+                str(ROBOT_BOUND_S),
+                "--wait-timeout",
+                str(START_TIMEOUT_S),
+                "--summary",
+                str(summary_file),
+            ),
+        )
+        controller = start(
+            "controller",
+            _alma(
+                "run",
+                SCENARIO,
+                "--backend",
+                "lcm",
+                "--channel-prefix",
+                prefix,
+                "--duration",
+                str(duration),
+                "--metrics",
+                str(metrics_file),
+            ),
+        )
         try:
             rc = controller.wait(timeout=START_TIMEOUT_S + 3 * duration)
         except subprocess.TimeoutExpired:
             rc = None
         if rc != 0:
-            raise RuntimeError(f"alma run --backend lcm {'timed out' if rc is None else f'exited {rc}'}\n"
-                               + _tails(out))
+            raise RuntimeError(
+                f"alma run --backend lcm {'timed out' if rc is None else f'exited {rc}'}\n"
+                + _tails(out)
+            )
         robot.terminate()  # SIGTERM: robot-sim ends its run and writes its summary
         robot.wait(timeout=30)
         if not summary_file.is_file() or not metrics_file.is_file():
@@ -143,8 +183,12 @@ def _tails(out: Path) -> str:
 def main(argv: list[str] | None = None) -> int:
     import argparse
 
-    parser = argparse.ArgumentParser(prog="python -m alma.station.lcm_bench", description=__doc__.split("\n")[0])
-    parser.add_argument("--quick", action="store_true", help=f"{QUICK_S:g} s instead of {FULL_S:g} s")
+    parser = argparse.ArgumentParser(
+        prog="python -m alma.station.lcm_bench", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help=f"{QUICK_S:g} s instead of {FULL_S:g} s"
+    )
     parser.add_argument("--json", metavar="PATH", help="also write the results as JSON")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()

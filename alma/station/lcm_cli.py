@@ -19,12 +19,23 @@ LCM_DIAGRAMS = ("gripper_circle",)
 
 def add_lcm_flags(parser) -> None:
     """--lcm-url, --channel-prefix (override the scenario's `lcm:` block) and --rt-priority."""
-    parser.add_argument("--lcm-url", metavar="URL", help="LCM URL (default: the scenario's, udpm://239.255.76.67:7667?ttl=0)")
-    parser.add_argument("--channel-prefix", metavar="P",
-                        help="prefix of the STATE, COMMAND and STATUS channels (default: the scenario's, ALMA_)")
-    parser.add_argument("--rt-priority", type=int, metavar="N",
-                        help="run under SCHED_FIFO at priority N (1-99), as a robot's control processes do; "
-                             "needs CAP_SYS_NICE (warns and goes on without it)")
+    parser.add_argument(
+        "--lcm-url",
+        metavar="URL",
+        help="LCM URL (default: the scenario's, udpm://239.255.76.67:7667?ttl=0)",
+    )
+    parser.add_argument(
+        "--channel-prefix",
+        metavar="P",
+        help="prefix of the STATE, COMMAND and STATUS channels (default: the scenario's, ALMA_)",
+    )
+    parser.add_argument(
+        "--rt-priority",
+        type=int,
+        metavar="N",
+        help="run under SCHED_FIFO at priority N (1-99), as a robot's control processes do; "
+        "needs CAP_SYS_NICE (warns and goes on without it)",
+    )
 
 
 def set_realtime_priority(priority: int | None) -> bool:
@@ -37,13 +48,19 @@ def set_realtime_priority(priority: int | None) -> bool:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         return True
     except (PermissionError, OSError, AttributeError) as e:
-        print(f"alma: --rt-priority {priority} not applied ({e}); running at normal priority", file=sys.stderr)
+        print(
+            f"alma: --rt-priority {priority} not applied ({e}); running at normal priority",
+            file=sys.stderr,
+        )
         return False
 
 
 def add_run_flags(parser) -> None:
-    parser.add_argument("--backend", choices=["sim", "lcm"],
-                        help="sim: simulate here; lcm: drive a robot over LCM, e.g. `alma robot-sim` (default: the scenario's)")
+    parser.add_argument(
+        "--backend",
+        choices=["sim", "lcm"],
+        help="sim: simulate here; lcm: drive a robot over LCM, e.g. `alma robot-sim` (default: the scenario's)",
+    )
     add_lcm_flags(parser)
 
 
@@ -60,25 +77,56 @@ def setup_run(scenario, args) -> str | None:
     """Applies `alma run`'s LCM flags to the scenario; returns a usage problem, or None."""
     apply_lcm_flags(scenario, args)
     if scenario.backend == "lcm" and (args.meshcat or args.record or args.gamepad):
-        return ("--meshcat, --record and --gamepad need the sim backend: on lcm, watch the robot with "
-                "`alma robot-sim --meshcat`, or record with lcm-logger and play it with `alma replay`")
+        return (
+            "--meshcat, --record and --gamepad need the sim backend: on lcm, watch the robot with "
+            "`alma robot-sim --meshcat`, or record with lcm-logger and play it with `alma replay`"
+        )
     if scenario.backend == "lcm":
         set_realtime_priority(args.rt_priority)
-        signal.signal(signal.SIGTERM, _interrupt)  # end the run cleanly: a damping command, then metrics
+        signal.signal(
+            signal.SIGTERM, _interrupt
+        )  # end the run cleanly: a damping command, then metrics
     return None
 
 
 def add_commands(sub, scenario_loader) -> None:
-    s = sub.add_parser("robot-sim", help="the simulated robot as a separate process that speaks only LCM")
-    s.add_argument("scenario", metavar="SCENARIO", help="shipped scenario name or YAML path (plant, scene, pushes)")
-    s.add_argument("--duration", type=float, default=math.inf,
-                   help="seconds of physics after the first command, then exit (default: until interrupted)")
-    s.add_argument("--wait-timeout", type=float, default=math.inf, metavar="S",
-                   help="give up if no valid command arrives within S wall-clock seconds")
-    s.add_argument("--rate", type=float, default=1.0,
-                   help="real-time rate (default 1; below 1 on a machine too slow for real time — the controller follows)")
-    s.add_argument("--meshcat", action="store_true", help="show the simulated robot in Meshcat (prints the URL)")
-    s.add_argument("--summary", metavar="PATH.json", help="write the run's summary (modes, rejections, latency)")
+    s = sub.add_parser(
+        "robot-sim", help="the simulated robot as a separate process that speaks only LCM"
+    )
+    s.add_argument(
+        "scenario",
+        metavar="SCENARIO",
+        help="shipped scenario name or YAML path (plant, scene, pushes)",
+    )
+    s.add_argument(
+        "--duration",
+        type=float,
+        default=math.inf,
+        help="seconds of physics after the first command, then exit (default: until interrupted)",
+    )
+    s.add_argument(
+        "--wait-timeout",
+        type=float,
+        default=math.inf,
+        metavar="S",
+        help="give up if no valid command arrives within S wall-clock seconds",
+    )
+    s.add_argument(
+        "--rate",
+        type=float,
+        default=1.0,
+        help="real-time rate (default 1; below 1 on a machine too slow for real time — the controller follows)",
+    )
+    s.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="show the simulated robot in Meshcat (prints the URL)",
+    )
+    s.add_argument(
+        "--summary",
+        metavar="PATH.json",
+        help="write the run's summary (modes, rejections, latency)",
+    )
     add_lcm_flags(s)
     s.set_defaults(func=lambda args: cmd_robot_sim(args, scenario_loader))
 
@@ -86,7 +134,9 @@ def add_commands(sub, scenario_loader) -> None:
     s.add_argument("log", metavar="LOG", help="an LCM log file")
     s.add_argument("--channel", help="the state channel (default: the one channel ending in STATE)")
     s.add_argument("--scenario", help="draw this scenario's scene objects too")
-    s.add_argument("--record", metavar="PATH.html", help="write a self-contained Meshcat replay and exit")
+    s.add_argument(
+        "--record", metavar="PATH.html", help="write a self-contained Meshcat replay and exit"
+    )
     s.add_argument("--fps", type=float, default=32.0, help="frames per second drawn (default 32)")
     s.add_argument("--no-wait", action="store_true", help="exit when the log has played")
     s.set_defaults(func=lambda args: cmd_replay(args, scenario_loader))
@@ -108,12 +158,22 @@ def cmd_robot_sim(args, scenario_loader) -> int:
     set_realtime_priority(args.rt_priority)
     robot = RobotSim(scenario, meshcat=meshcat, realtime_rate=args.rate)
     channels = robot.parts.channels
-    print(f"robot-sim {scenario.name}: state on {channels.state} at {scenario.lcm.state_rate_hz:g} Hz, "
-          f"commands on {channels.command}, {scenario.lcm.url}; waiting for the controller", flush=True)
+    print(
+        f"robot-sim {scenario.name}: state on {channels.state} at {scenario.lcm.state_rate_hz:g} Hz, "
+        f"commands on {channels.command}, {scenario.lcm.url}; waiting for the controller",
+        flush=True,
+    )
     summary = robot.run(args.duration, args.wait_timeout)
-    shown = {k: v for k, v in summary.items() if not (k.startswith("commands_rejected_") and v == 0)}
-    print("robot-sim: " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
-                                    for k, v in shown.items()), flush=True)
+    shown = {
+        k: v for k, v in summary.items() if not (k.startswith("commands_rejected_") and v == 0)
+    }
+    print(
+        "robot-sim: "
+        + ", ".join(
+            f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in shown.items()
+        ),
+        flush=True,
+    )
     if args.summary:
         Path(args.summary).parent.mkdir(parents=True, exist_ok=True)
         Path(args.summary).write_text(json.dumps(summary, indent=2) + "\n")
@@ -138,7 +198,10 @@ def cmd_replay(args, scenario_loader) -> int:
     if not args.record:
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
     skipped = f", skipped {log.skipped}" if log.skipped else ""
-    print(f"replay: {len(log.times)} states on {log.channel} over {log.times[-1]:.2f} s{skipped}", flush=True)
+    print(
+        f"replay: {len(log.times)} states on {log.channel} over {log.times[-1]:.2f} s{skipped}",
+        flush=True,
+    )
     frames = replay(log, meshcat, scenario, fps=args.fps, realtime=not args.record)
     if args.record:
         print(f"  replay       {write_replay(meshcat, Path(args.record))} ({frames} frames)")

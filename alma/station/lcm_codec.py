@@ -112,13 +112,27 @@ def state_message(
 def decode_state(msg: robot_state_t, model: RobotModel) -> RobotState | Rejection:
     """The robot's vectors from a state message, or why the message cannot be used."""
     problem = _check_named_arrays(
-        msg.num_joints, msg.joint_name, model.joint_names, "joint",
-        joint_position=msg.joint_position, joint_velocity=msg.joint_velocity, joint_torque=msg.joint_torque,
-    ) or _check_named_arrays(msg.num_feet, msg.foot_name, model.legs, "foot", foot_contact=msg.foot_contact)
+        msg.num_joints,
+        msg.joint_name,
+        model.joint_names,
+        "joint",
+        joint_position=msg.joint_position,
+        joint_velocity=msg.joint_velocity,
+        joint_torque=msg.joint_torque,
+    ) or _check_named_arrays(
+        msg.num_feet, msg.foot_name, model.legs, "foot", foot_contact=msg.foot_contact
+    )
     if problem:
         return problem
-    names = ("base_orientation", "base_position", "base_angular_velocity", "base_linear_velocity",
-             "joint_position", "joint_velocity", "joint_torque")
+    names = (
+        "base_orientation",
+        "base_position",
+        "base_angular_velocity",
+        "base_linear_velocity",
+        "joint_position",
+        "joint_velocity",
+        "joint_torque",
+    )
     arrays = [np.asarray(getattr(msg, name), float) for name in names]
     for name, a in zip(names, arrays):
         if not np.all(np.isfinite(a)):
@@ -173,7 +187,13 @@ def command_message(
     msg.mode = int(mode)
     msg.num_joints = n
     msg.joint_name = list(model.joint_names)
-    for name, values in (("torque", torque), ("position", position), ("velocity", velocity), ("kp", kp), ("kd", kd)):
+    for name, values in (
+        ("torque", torque),
+        ("position", position),
+        ("velocity", velocity),
+        ("kp", kp),
+        ("kd", kd),
+    ):
         setattr(msg, name, (zero if values is None else np.asarray(values, float)).tolist())
     return msg
 
@@ -181,8 +201,13 @@ def command_message(
 def decode_command(msg: joint_command_t, model: RobotModel) -> JointCommand | Rejection:
     """The command in joint_names order, or why it cannot be used. Every joint must be named."""
     fields = ("torque", "position", "velocity", "kp", "kd")
-    problem = _check_named_arrays(msg.num_joints, msg.joint_name, model.joint_names, "joint",
-                                  **{f: getattr(msg, f) for f in fields})
+    problem = _check_named_arrays(
+        msg.num_joints,
+        msg.joint_name,
+        model.joint_names,
+        "joint",
+        **{f: getattr(msg, f) for f in fields},
+    )
     if problem:
         return problem
     values = {}

@@ -35,7 +35,12 @@ class LcmConfig:
         out = []
         if not self.url:
             out.append(("lcm.url", "must not be empty"))
-        for name in ("state_rate_hz", "max_state_age_s", "command_timeout_s", "first_state_timeout_s"):
+        for name in (
+            "state_rate_hz",
+            "max_state_age_s",
+            "command_timeout_s",
+            "first_state_timeout_s",
+        ):
             if not getattr(self, name) > 0:
                 out.append((f"lcm.{name}", f"must be > 0, got {getattr(self, name)}"))
         for name in ("damping_kd_leg", "damping_kd_arm"):

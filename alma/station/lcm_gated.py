@@ -29,13 +29,24 @@ def decode_received(received: Received, lcm_type, decode, model: RobotModel):
     if received.message is None:
         return Rejection("undecodable", received.error) if received.error else None
     if not isinstance(received.message, lcm_type):
-        return Rejection("undecodable", f"not a {lcm_type.__name__}: {type(received.message).__name__}")
+        return Rejection(
+            "undecodable", f"not a {lcm_type.__name__}: {type(received.message).__name__}"
+        )
     return decode(received.message, model)
 
 
 class GatedReceiver(LeafSystem):
-    def __init__(self, name: str, model: RobotModel, lcm_type, decode, max_age: float, what: str, channel: str,
-                 log: logging.Logger):
+    def __init__(
+        self,
+        name: str,
+        model: RobotModel,
+        lcm_type,
+        decode,
+        max_age: float,
+        what: str,
+        channel: str,
+        log: logging.Logger,
+    ):
         """`decode(message, model)` validates an `lcm_type` message; a message is stale after
         `max_age` s; `what` ("state", "command") and `channel` name it in the log."""
         super().__init__()
@@ -65,12 +76,17 @@ class GatedReceiver(LeafSystem):
         if self._memo is not None and self._memo[0] == key:
             return self._memo[1]
         book = GateBook.from_vector(stored)
-        decoded = decode_received(received, self._type, self._decode, self._model) if received.tag != book.tag \
+        decoded = (
+            decode_received(received, self._type, self._decode, self._model)
+            if received.tag != book.tag
             else None
+        )
         verdict = None
         if decoded is not None:
             kind = decoded.kind if isinstance(decoded, Rejection) else None
-            book, verdict = gate(book, received.tag, 0 if kind else decoded.seq, kind, t, self._max_age)
+            book, verdict = gate(
+                book, received.tag, 0 if kind else decoded.seq, kind, t, self._max_age
+            )
         result = (book, verdict, *self._values(context, book, verdict, decoded), decoded)
         self._memo = (key, result)
         return result
@@ -80,6 +96,16 @@ class GatedReceiver(LeafSystem):
         state.get_mutable_vector(self._book).SetFromVector(book.to_vector())
         if verdict is not None and verdict.kind is not None and verdict.kind not in self._logged:
             self._logged.add(verdict.kind)
-            detail = decoded.detail if isinstance(decoded, Rejection) else "sequence number not increasing"
-            self._log.warning("%s%s rejected (%s): %s; further %s rejections are only counted", self._what,
-                              f" on {self._channel}" if self._channel else "", verdict.kind, detail, verdict.kind)
+            detail = (
+                decoded.detail
+                if isinstance(decoded, Rejection)
+                else "sequence number not increasing"
+            )
+            self._log.warning(
+                "%s%s rejected (%s): %s; further %s rejections are only counted",
+                self._what,
+                f" on {self._channel}" if self._channel else "",
+                verdict.kind,
+                detail,
+                verdict.kind,
+            )

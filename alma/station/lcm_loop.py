@@ -129,8 +129,11 @@ class ControllerLoop:
         # Silent for half the state's max age: the clock goes on on the wall clock, so the state
         # turns stale and damping commands flow before the robot's own command timeout fires.
         # More than RESYNC_TICKS from the clock: re-anchor (a few lost messages are not that).
-        self.clock = MessageClock(station.period, fallback_s=config.max_state_age_s / 2,
-                                  resync_s=RESYNC_TICKS * station.period)
+        self.clock = MessageClock(
+            station.period,
+            fallback_s=config.max_state_age_s / 2,
+            resync_s=RESYNC_TICKS * station.period,
+        )
         self.watch = StateWatch(station.lcm, station.channels.state, wall)
         self.stats = LoopStats()
         self._last_mode = None
@@ -138,8 +141,12 @@ class ControllerLoop:
         self._root = simulator.get_mutable_context()
         self._contexts = {
             name: system.GetMyMutableContextFromRoot(self._root)
-            for name, system in (("subscriber", station.subscriber), ("receiver", station.receiver),
-                                 ("command", station.command_publisher), ("status", station.status_publisher))
+            for name, system in (
+                ("subscriber", station.subscriber),
+                ("receiver", station.receiver),
+                ("command", station.command_publisher),
+                ("status", station.status_publisher),
+            )
         }
         self._safety_port = station.diagram.GetOutputPort("lcm_safety")
         self._station_context = station.diagram.GetMyContextFromRoot(self._root)
@@ -164,11 +171,15 @@ class ControllerLoop:
                     log.warning("first state message unusable: %s", reason)
                 reasons.add(reason)
             if self._wall() >= deadline:
-                seen = f"{self.watch.count} unusable message(s) ({'; '.join(sorted(reasons))})" if self.watch.count \
+                seen = (
+                    f"{self.watch.count} unusable message(s) ({'; '.join(sorted(reasons))})"
+                    if self.watch.count
                     else "no message"
+                )
                 raise LcmTimeout(
                     f"no valid robot state on {station.channels.state!r} within {timeout_s:g} s ({seen}) at "
-                    f"{station.config.url}; is `alma robot-sim` running with the same --channel-prefix and --lcm-url?")
+                    f"{station.config.url}; is `alma robot-sim` running with the same --channel-prefix and --lcm-url?"
+                )
         self.clock.start(self.watch.utime, self.watch.wall_time)
         self._force_subscriber()
         self._root.SetTime(0.0)
@@ -193,8 +204,11 @@ class ControllerLoop:
         wait = self.clock.next_wall_deadline() - self._wall() if self._blocking else 0.0
         self._pump(max(0.0, min(wait, 0.1)))
         if self.watch.take():
-            target = self.clock.on_message(self.watch.utime, self.watch.wall_time) \
-                if self.watch.utime is not None else self.clock.on_silence(self._wall())
+            target = (
+                self.clock.on_message(self.watch.utime, self.watch.wall_time)
+                if self.watch.utime is not None
+                else self.clock.on_silence(self._wall())
+            )
         else:
             target = self.clock.on_silence(self._wall())
         if target is None:
@@ -224,8 +238,15 @@ class ControllerLoop:
             if self._blocking:
                 time.sleep(station.period)
             t = self.clock.t + k * station.period
-            msg = command_message(model, int(round(t * 1e6)), 0, self.clock.tick + k, joint_command_t.MODE_DAMPING,
-                                  np.zeros(model.n_joints), kd=gains)
+            msg = command_message(
+                model,
+                int(round(t * 1e6)),
+                0,
+                self.clock.tick + k,
+                joint_command_t.MODE_DAMPING,
+                np.zeros(model.n_joints),
+                kd=gains,
+            )
             station.lcm.Publish(station.channels.command, msg.encode())
 
     # --- internals -----------------------------------------------------------------------

@@ -37,13 +37,25 @@ SAFETY_SIZE = SAFETY_REJECTS + len(REJECT_KINDS)
 RUNNING = controller_status_t.MODE_RUNNING
 DAMPING_STALE = controller_status_t.MODE_DAMPING_STALE
 DAMPING_SEQUENCE = controller_status_t.MODE_DAMPING_SEQUENCE
-MODE_NAMES = {RUNNING: "running", DAMPING_STALE: "damping (stale state)",
-              DAMPING_SEQUENCE: "damping (state out of sequence)"}
+MODE_NAMES = {
+    RUNNING: "running",
+    DAMPING_STALE: "damping (stale state)",
+    DAMPING_SEQUENCE: "damping (state out of sequence)",
+}
 
 
 class StateReceiver(GatedReceiver):
     def __init__(self, model: RobotModel, period: float, max_state_age: float, channel: str = ""):
-        super().__init__("state_receiver", model, robot_state_t, decode_state, max_state_age, "state", channel, log)
+        super().__init__(
+            "state_receiver",
+            model,
+            robot_state_t,
+            decode_state,
+            max_state_age,
+            "state",
+            channel,
+            log,
+        )
         self._last_mode = None
         self._x = self.DeclareDiscreteState(np.concatenate([model.q_nominal, np.zeros(model.nv)]))
         self._tau = self.DeclareDiscreteState(model.n_joints)
@@ -52,20 +64,32 @@ class StateReceiver(GatedReceiver):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._update)
         n = model.nq + model.nv
-        self.DeclareVectorOutputPort("estimated_state", n, lambda c, out: out.SetFromVector(self._evaluate(c)[2]))
-        self.DeclareVectorOutputPort("measured_joint_torques", model.n_joints,
-                                     lambda c, out: out.SetFromVector(self._evaluate(c)[3]))
-        self.DeclareVectorOutputPort("foot_contacts", len(model.legs),
-                                     lambda c, out: out.SetFromVector(self._evaluate(c)[4]))
-        self.DeclareVectorOutputPort("safety", SAFETY_SIZE, lambda c, out: out.SetFromVector(self._safety(c)))
+        self.DeclareVectorOutputPort(
+            "estimated_state", n, lambda c, out: out.SetFromVector(self._evaluate(c)[2])
+        )
+        self.DeclareVectorOutputPort(
+            "measured_joint_torques",
+            model.n_joints,
+            lambda c, out: out.SetFromVector(self._evaluate(c)[3]),
+        )
+        self.DeclareVectorOutputPort(
+            "foot_contacts", len(model.legs), lambda c, out: out.SetFromVector(self._evaluate(c)[4])
+        )
+        self.DeclareVectorOutputPort(
+            "safety", SAFETY_SIZE, lambda c, out: out.SetFromVector(self._safety(c))
+        )
 
     def _values(self, context, book, verdict, decoded):
         """(x, τ, contacts, utime): `_evaluate` returns (book, verdict, x, τ, contacts, utime, decoded)."""
         if verdict is not None and verdict.accepted:
             return decoded.x, decoded.joint_torques, decoded.foot_contacts, float(decoded.utime)
         ds = context.get_discrete_state()
-        return (ds.get_value(self._x).copy(), ds.get_value(self._tau).copy(), ds.get_value(self._contacts).copy(),
-                float(ds.get_value(self._utime)[0]))
+        return (
+            ds.get_value(self._x).copy(),
+            ds.get_value(self._tau).copy(),
+            ds.get_value(self._contacts).copy(),
+            float(ds.get_value(self._utime)[0]),
+        )
 
     def mode(self, book: GateBook, t: float) -> int:
         if book.stale(t, self._max_age):
@@ -75,7 +99,9 @@ class StateReceiver(GatedReceiver):
     def _safety(self, context) -> np.ndarray:
         book, _, _, _, _, utime, _ = self._evaluate(context)
         t = context.get_time()
-        return np.array([self.mode(book, t), book.age(t), utime, book.accepted, *book.rejects], dtype=float)
+        return np.array(
+            [self.mode(book, t), book.age(t), utime, book.accepted, *book.rejects], dtype=float
+        )
 
     def _update(self, context, state):
         book, verdict, x, tau, contacts, utime, decoded = self._evaluate(context)

@@ -19,8 +19,15 @@ import threading
 
 
 class LossyRelay:
-    def __init__(self, lcm, robot_prefix: str, controller_prefix: str, drop_state: float = 0.0,
-                 drop_command: float = 0.0, seed: int = 0):
+    def __init__(
+        self,
+        lcm,
+        robot_prefix: str,
+        controller_prefix: str,
+        drop_state: float = 0.0,
+        drop_command: float = 0.0,
+        seed: int = 0,
+    ):
         self._lcm = lcm
         self._rng = random.Random(seed)
         self.drop = {"state": float(drop_state), "command": float(drop_command)}
@@ -75,7 +82,9 @@ class PythonLcm:
     def _run(self) -> None:
         if self._rt_priority is not None:
             try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self._rt_priority))  # this thread
+                os.sched_setscheduler(
+                    0, os.SCHED_FIFO, os.sched_param(self._rt_priority)
+                )  # this thread
             except (PermissionError, OSError, AttributeError):
                 pass  # a normal-priority relay
         while not self._stop.is_set():

@@ -57,9 +57,13 @@ def read_states(path: Path, model, channel: str | None = None) -> LogStates:
         by_channel.setdefault(event.channel, []).append(decoded)
     if not by_channel:
         wanted = repr(channel) if channel else "a *STATE channel"
-        raise ValueError(f"{path}: no valid robot_state_t messages on {wanted} (channels: {counts or 'none'})")
+        raise ValueError(
+            f"{path}: no valid robot_state_t messages on {wanted} (channels: {counts or 'none'})"
+        )
     if len(by_channel) > 1:
-        raise ValueError(f"{path}: robot states on several channels {sorted(by_channel)}: pick one with --channel")
+        raise ValueError(
+            f"{path}: robot states on several channels {sorted(by_channel)}: pick one with --channel"
+        )
     name, states = next(iter(by_channel.items()))
     utime0 = states[0].utime
     return LogStates(

@@ -49,14 +49,29 @@ class GateBook:
     SIZE = 5 + len(REJECT_KINDS)
 
     def to_vector(self) -> np.ndarray:
-        return np.array([self.tag, self.accepted, self.last_seq, self.t_accept, float(self.sequence_fault),
-                         *self.rejects], dtype=float)
+        return np.array(
+            [
+                self.tag,
+                self.accepted,
+                self.last_seq,
+                self.t_accept,
+                float(self.sequence_fault),
+                *self.rejects,
+            ],
+            dtype=float,
+        )
 
     @classmethod
     def from_vector(cls, v) -> GateBook:
         v = np.asarray(v, float)
-        return cls(float(v[0]), int(v[1]), int(v[2]), float(v[3]), bool(v[4] > 0.5),
-                   tuple(int(c) for c in v[5:5 + len(REJECT_KINDS)]))
+        return cls(
+            float(v[0]),
+            int(v[1]),
+            int(v[2]),
+            float(v[3]),
+            bool(v[4] > 0.5),
+            tuple(int(c) for c in v[5 : 5 + len(REJECT_KINDS)]),
+        )
 
     def stale(self, t: float, max_age: float) -> bool:
         return self.accepted == 0 or t - self.t_accept > max_age
@@ -79,8 +94,9 @@ class Verdict:
 NOT_NEW = Verdict(new=False, accepted=False)
 
 
-def gate(book: GateBook, tag: float, seq: int, rejection_kind: str | None, t: float, max_age: float
-         ) -> tuple[GateBook, Verdict]:
+def gate(
+    book: GateBook, tag: float, seq: int, rejection_kind: str | None, t: float, max_age: float
+) -> tuple[GateBook, Verdict]:
     """Judges the latest message (`tag`, `seq`, decoding verdict) at receiver time `t`."""
     if tag == book.tag or tag == NO_TAG:
         return book, NOT_NEW
@@ -91,6 +107,17 @@ def gate(book: GateBook, tag: float, seq: int, rejection_kind: str | None, t: fl
         counts = list(book.rejects)
         counts[REJECT_KINDS.index(kind)] += 1
         fault = True if kind == OUT_OF_SEQUENCE else book.sequence_fault
-        return replace(book, tag=tag, rejects=tuple(counts), sequence_fault=fault), Verdict(True, False, kind)
-    return (replace(book, tag=tag, accepted=book.accepted + 1, last_seq=int(seq), t_accept=float(t),
-                    sequence_fault=False), Verdict(True, True))
+        return replace(book, tag=tag, rejects=tuple(counts), sequence_fault=fault), Verdict(
+            True, False, kind
+        )
+    return (
+        replace(
+            book,
+            tag=tag,
+            accepted=book.accepted + 1,
+            last_seq=int(seq),
+            t_accept=float(t),
+            sequence_fault=False,
+        ),
+        Verdict(True, True),
+    )

@@ -46,7 +46,9 @@ class CommandSender(LeafSystem):
         self._kd = np.asarray(damping_kd, float)
         self._actuation = self.DeclareVectorInputPort("actuation", model.n_joints)
         self._safety = self.DeclareVectorInputPort("safety", SAFETY_SIZE)
-        self.DeclareAbstractOutputPort("command", lambda: AbstractValue.Make(joint_command_t()), self._calc)
+        self.DeclareAbstractOutputPort(
+            "command", lambda: AbstractValue.Make(joint_command_t()), self._calc
+        )
 
     def command(self, context) -> joint_command_t:
         t = context.get_time()
@@ -55,10 +57,19 @@ class CommandSender(LeafSystem):
         tau = self._actuation.Eval(context)
         state_utime = int(safety[SAFETY_STATE_UTIME])
         if int(safety[SAFETY_MODE]) == RUNNING and np.all(np.isfinite(tau)):
-            return command_message(self._model, utime, state_utime, seq, joint_command_t.MODE_TORQUE, tau)
+            return command_message(
+                self._model, utime, state_utime, seq, joint_command_t.MODE_TORQUE, tau
+            )
         n = self._model.n_joints
-        return command_message(self._model, utime, state_utime, seq, joint_command_t.MODE_DAMPING, np.zeros(n),
-                               kd=self._kd)
+        return command_message(
+            self._model,
+            utime,
+            state_utime,
+            seq,
+            joint_command_t.MODE_DAMPING,
+            np.zeros(n),
+            kd=self._kd,
+        )
 
     def _calc(self, context, output):
         output.set_value(self.command(context))
@@ -75,7 +86,9 @@ class StatusSender(LeafSystem):
         self._safety = self.DeclareVectorInputPort("safety", SAFETY_SIZE)
         self._wbc_status = self.DeclareVectorInputPort("controller_status", WBC_STATUS_SIZE)
         self._task_errors = self.DeclareVectorInputPort("task_errors", len(self._task_names))
-        self.DeclareAbstractOutputPort("status", lambda: AbstractValue.Make(controller_status_t()), self._calc)
+        self.DeclareAbstractOutputPort(
+            "status", lambda: AbstractValue.Make(controller_status_t()), self._calc
+        )
 
     def status(self, context) -> controller_status_t:
         t = context.get_time()
@@ -87,10 +100,21 @@ class StatusSender(LeafSystem):
             solve_status, solve_time = int(w[0]), float(w[1])
         errors = {}
         if self._task_errors.HasValue(context):
-            errors = dict(zip(self._task_names, (float(e) for e in self._task_errors.Eval(context))))
+            errors = dict(
+                zip(self._task_names, (float(e) for e in self._task_errors.Eval(context)))
+            )
         rejects = {k: int(c) for k, c in zip(REJECT_KINDS, s[SAFETY_REJECTS:])}
-        return status_message(utime, seq, int(s[SAFETY_MODE]), float(s[SAFETY_AGE]), solve_status, solve_time,
-                              errors, int(s[SAFETY_ACCEPTED]), rejects)
+        return status_message(
+            utime,
+            seq,
+            int(s[SAFETY_MODE]),
+            float(s[SAFETY_AGE]),
+            solve_status,
+            solve_time,
+            errors,
+            int(s[SAFETY_ACCEPTED]),
+            rejects,
+        )
 
     def _calc(self, context, output):
         output.set_value(self.status(context))

@@ -34,9 +34,13 @@ class StateEncoder(LeafSystem):
         self._offset = self.DeclareNumericParameter(BasicVector([0.0]))
         self._state = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
         self._tau = self.DeclareVectorInputPort("measured_joint_torques", model.n_joints)
-        self._contacts = self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
+        self._contacts = self.DeclareAbstractInputPort(
+            "contact_results", AbstractValue.Make(ContactResults())
+        )
         self._mode = self.DeclareVectorInputPort("mode", 1)
-        self.DeclareAbstractOutputPort("state", lambda: AbstractValue.Make(robot_state_t()), self._calc)
+        self.DeclareAbstractOutputPort(
+            "state", lambda: AbstractValue.Make(robot_state_t()), self._calc
+        )
 
     def foot_contacts(self, results: ContactResults) -> np.ndarray:
         flags = np.zeros(len(self._model.legs))

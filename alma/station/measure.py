@@ -24,8 +24,12 @@ class GraspWrenchMeter(LeafSystem):
         self._index = int(joint.index())
         self._m_g = mass * plant.gravity_field().gravity_vector()
         self._plant, self._joint = plant, joint
-        self._reaction = self.DeclareAbstractInputPort("reaction_forces", plant.get_reaction_forces_output_port().Allocate())
-        self._body_poses = self.DeclareAbstractInputPort("body_poses", plant.get_body_poses_output_port().Allocate())
+        self._reaction = self.DeclareAbstractInputPort(
+            "reaction_forces", plant.get_reaction_forces_output_port().Allocate()
+        )
+        self._body_poses = self.DeclareAbstractInputPort(
+            "body_poses", plant.get_body_poses_output_port().Allocate()
+        )
         self.DeclareVectorOutputPort("wrench", 6, self._calc)
 
     def _calc(self, context, out):
@@ -55,7 +59,9 @@ class CopSample:
     @classmethod
     def from_vector(cls, v) -> CopSample:
         v = np.asarray(v, float)
-        return cls(float(v[0]), float(v[1]), float(v[2]), float(v[3]), tuple(float(f) for f in v[4:8]))
+        return cls(
+            float(v[0]), float(v[1]), float(v[2]), float(v[3]), tuple(float(f) for f in v[4:8])
+        )
 
 
 class CenterOfPressureMeter(LeafSystem):
@@ -70,8 +76,9 @@ class CenterOfPressureMeter(LeafSystem):
         if len(foot_bodies) != 4:
             raise ValueError(f"CopSample holds 4 feet, got {len(foot_bodies)}")
         self._feet = {int(b.index()): i for i, b in enumerate(foot_bodies)}
-        self._results = self.DeclareAbstractInputPort("contact_results",
-                                                      plant.get_contact_results_output_port().Allocate())
+        self._results = self.DeclareAbstractInputPort(
+            "contact_results", plant.get_contact_results_output_port().Allocate()
+        )
         self.DeclareVectorOutputPort("cop", CopSample.SIZE, self._calc)
 
     def _calc(self, context, out):
@@ -83,7 +90,9 @@ class CenterOfPressureMeter(LeafSystem):
             foot = self._feet.get(b, self._feet.get(a))
             if foot is None:
                 continue
-            f = info.contact_force()[2] * (1.0 if b in self._feet else -1.0)  # (the force on body B, in W)
+            f = info.contact_force()[2] * (
+                1.0 if b in self._feet else -1.0
+            )  # (the force on body B, in W)
             feet[foot] += f
             moment += f * info.contact_point()
         fz = float(feet.sum())

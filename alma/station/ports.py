@@ -17,17 +17,27 @@ ESTIMATED_STATE = "estimated_state"  # output: [q (25); v (24)], Drake's floatin
 MEASURED_JOINT_TORQUES = "measured_joint_torques"  # output: τ_meas (18), N·m
 
 # Sim-only ports: disturbances and ground truth, never read by a controller.
-SIM_APPLIED_SPATIAL_FORCE = "sim_applied_spatial_force"  # input: list of ExternallyAppliedSpatialForce
+SIM_APPLIED_SPATIAL_FORCE = (
+    "sim_applied_spatial_force"  # input: list of ExternallyAppliedSpatialForce
+)
 SIM_CONTACT_RESULTS = "sim_contact_results"  # output: ContactResults (evaluation only)
 SIM_QUERY_OBJECT = "sim_query_object"  # output: SceneGraph QueryObject (visualisation only)
 SIM_REACTION_FORCES = "sim_reaction_forces"  # output: joint reaction forces (evaluation only)
 SIM_BODY_POSES = "sim_body_poses"  # output: body poses (evaluation only)
-SIM_TRUE_STATE = "sim_true_state"  # output: the robot's true [q; v], before sensing (evaluation only)
+SIM_TRUE_STATE = (
+    "sim_true_state"  # output: the robot's true [q; v], before sensing (evaluation only)
+)
 
 CONTROLLER_INPUTS = (ACTUATION,)
 CONTROLLER_OUTPUTS = (ESTIMATED_STATE, MEASURED_JOINT_TORQUES)
 SIM_ONLY_INPUTS = (SIM_APPLIED_SPATIAL_FORCE,)
-SIM_ONLY_OUTPUTS = (SIM_CONTACT_RESULTS, SIM_QUERY_OBJECT, SIM_REACTION_FORCES, SIM_BODY_POSES, SIM_TRUE_STATE)
+SIM_ONLY_OUTPUTS = (
+    SIM_CONTACT_RESULTS,
+    SIM_QUERY_OBJECT,
+    SIM_REACTION_FORCES,
+    SIM_BODY_POSES,
+    SIM_TRUE_STATE,
+)
 
 
 @dataclass(frozen=True)
@@ -39,7 +49,11 @@ class PortSizes:
     nu: int
 
     def expected(self) -> dict[str, int]:
-        return {ACTUATION: self.nu, ESTIMATED_STATE: self.nq + self.nv, MEASURED_JOINT_TORQUES: self.nu}
+        return {
+            ACTUATION: self.nu,
+            ESTIMATED_STATE: self.nq + self.nv,
+            MEASURED_JOINT_TORQUES: self.nu,
+        }
 
 
 def check_station(station, sizes: PortSizes) -> None:

@@ -34,12 +34,25 @@ class Sensing:
 
     @property
     def noisy(self) -> bool:
-        return any(v > 0 for v in (self.base_angle_noise, self.base_position_noise,
-                                   self.joint_position_noise, self.velocity_noise, self.torque_noise))
+        return any(
+            v > 0
+            for v in (
+                self.base_angle_noise,
+                self.base_position_noise,
+                self.joint_position_noise,
+                self.velocity_noise,
+                self.torque_noise,
+            )
+        )
 
     def check(self) -> None:
-        for name in ("base_angle_noise", "base_position_noise", "joint_position_noise", "velocity_noise",
-                     "torque_noise"):
+        for name in (
+            "base_angle_noise",
+            "base_position_noise",
+            "joint_position_noise",
+            "velocity_noise",
+            "torque_noise",
+        ):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"sensing.{name} must be finite and >= 0, got {v!r}")
@@ -54,7 +67,9 @@ def state_noise_sample(rng, nq: int, nv: int, s: Sensing) -> np.ndarray:
     out = np.empty(6 + (nq - 7) + nv)
     out[0:3] = rng.normal(0.0, s.base_angle_noise, 3) if s.base_angle_noise else 0.0
     out[3:6] = rng.normal(0.0, s.base_position_noise, 3) if s.base_position_noise else 0.0
-    out[6 : nq - 1] = rng.normal(0.0, s.joint_position_noise, nq - 7) if s.joint_position_noise else 0.0
+    out[6 : nq - 1] = (
+        rng.normal(0.0, s.joint_position_noise, nq - 7) if s.joint_position_noise else 0.0
+    )
     out[nq - 1 :] = rng.normal(0.0, s.velocity_noise, nv) if s.velocity_noise else 0.0
     return out
 
@@ -84,17 +99,25 @@ class StateNoise(LeafSystem):
         self._in = self.DeclareVectorInputPort("state_in", nq + nv)
         self._noise = self.DeclareDiscreteState(6 + (nq - 7) + nv)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / sensing.rate_hz, 0.0, self._sample)
-        self.DeclareVectorOutputPort("state_out", nq + nv, self._output,
-                                     prerequisites_of_calc={self.xd_ticket(), self._in.ticket()})
+        self.DeclareVectorOutputPort(
+            "state_out",
+            nq + nv,
+            self._output,
+            prerequisites_of_calc={self.xd_ticket(), self._in.ticket()},
+        )
 
     def _sample(self, context, state):
         k = int(round(context.get_time() * self._s.rate_hz))
         rng = np.random.default_rng([self._s.seed, self._stream, k])
-        state.get_mutable_vector(self._noise).SetFromVector(state_noise_sample(rng, self._nq, self._nv, self._s))
+        state.get_mutable_vector(self._noise).SetFromVector(
+            state_noise_sample(rng, self._nq, self._nv, self._s)
+        )
 
     def _output(self, context, output: BasicVector):
         x = self._in.Eval(context)
-        output.SetFromVector(apply_state_noise(x, context.get_discrete_state(self._noise).value(), self._nq))
+        output.SetFromVector(
+            apply_state_noise(x, context.get_discrete_state(self._noise).value(), self._nq)
+        )
 
 
 class VectorNoise(LeafSystem):
@@ -107,16 +130,21 @@ class VectorNoise(LeafSystem):
         self._in = self.DeclareVectorInputPort("in", size)
         self._noise = self.DeclareDiscreteState(size)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / rate_hz, 0.0, self._sample)
-        self.DeclareVectorOutputPort("out", size, self._output,
-                                     prerequisites_of_calc={self.xd_ticket(), self._in.ticket()})
+        self.DeclareVectorOutputPort(
+            "out", size, self._output, prerequisites_of_calc={self.xd_ticket(), self._in.ticket()}
+        )
 
     def _sample(self, context, state):
         k = int(round(context.get_time() * self._rate))
         rng = np.random.default_rng([self._seed, self._stream, k])
-        state.get_mutable_vector(self._noise).SetFromVector(rng.normal(0.0, self._sigma, self._in.size()))
+        state.get_mutable_vector(self._noise).SetFromVector(
+            rng.normal(0.0, self._sigma, self._in.size())
+        )
 
     def _output(self, context, output: BasicVector):
-        output.SetFromVector(self._in.Eval(context) + context.get_discrete_state(self._noise).value())
+        output.SetFromVector(
+            self._in.Eval(context) + context.get_discrete_state(self._noise).value()
+        )
 
 
 def add_sensing(builder, plant, robot, sensing: Sensing, controller_rate_hz: float):
@@ -131,17 +159,29 @@ def add_sensing(builder, plant, robot, sensing: Sensing, controller_rate_hz: flo
         # still holds the previous tick's command (discrete updates at one instant see the state
         # before it): the sampling is itself one tick, the buffer holds the others. The command
         # of tick k then reaches the plant at tick k + latency_ticks (tests/station/test_sensing.py).
-        delay = builder.AddNamedSystem("actuation_latency", DiscreteTimeDelay(
-            1.0 / controller_rate_hz, int(sensing.latency_ticks) - 1, actuation.size()))
+        delay = builder.AddNamedSystem(
+            "actuation_latency",
+            DiscreteTimeDelay(
+                1.0 / controller_rate_hz, int(sensing.latency_ticks) - 1, actuation.size()
+            ),
+        )
         builder.Connect(delay.get_output_port(), actuation)
         actuation = delay.get_input_port()
-    if sensing.base_angle_noise or sensing.base_position_noise or sensing.joint_position_noise \
-            or sensing.velocity_noise:
-        noise = builder.AddSystem(StateNoise(plant.num_positions(robot), plant.num_velocities(robot), sensing))
+    if (
+        sensing.base_angle_noise
+        or sensing.base_position_noise
+        or sensing.joint_position_noise
+        or sensing.velocity_noise
+    ):
+        noise = builder.AddSystem(
+            StateNoise(plant.num_positions(robot), plant.num_velocities(robot), sensing)
+        )
         builder.Connect(state, noise.get_input_port())
         state = noise.get_output_port()
     if sensing.torque_noise:
-        noise = builder.AddSystem(VectorNoise(torques.size(), sensing.torque_noise, sensing.rate_hz, sensing.seed))
+        noise = builder.AddSystem(
+            VectorNoise(torques.size(), sensing.torque_noise, sensing.rate_hz, sensing.seed)
+        )
         builder.Connect(torques, noise.get_input_port())
         torques = noise.get_output_port()
     return actuation, state, torques

@@ -40,7 +40,9 @@ class SimStation:
     grasps: list = field(default_factory=list)  # GraspSpec of each grasped scene object (sim only)
 
 
-def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None = None) -> SimStation:
+def make_sim_station(
+    scenario: Scenario, meshcat=None, record_fps: float | None = None
+) -> SimStation:
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
     robot, urdf = add_robot(plant)
@@ -51,32 +53,49 @@ def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None 
         try:
             attached += _add_scene_object(plant, robot, obj, X_WG0, gripper_frame, grasps)
         except RuntimeError as e:  # Drake's parser: a broken model file is the user's input
-            raise ScenarioError(f"{scenario.name or 'scenario'}: scene_objects[{i}].file: cannot load "
-                                f"{obj.file!r}: {' '.join(str(e).split())[:300]}") from None
+            raise ScenarioError(
+                f"{scenario.name or 'scenario'}: scene_objects[{i}].file: cannot load "
+                f"{obj.file!r}: {' '.join(str(e).split())[:300]}"
+            ) from None
     plant.Finalize()
     model = RobotModel.from_plant(plant, robot, urdf)
     _set_robot_contact(plant, scene_graph, robot, scenario.ground_friction, attached)
     _set_default_robot_pose(plant, robot, model, q0)
 
     # measurement noise and actuation latency (scenario.sensing; none by default)
-    actuation, state, torques = add_sensing(builder, plant, robot, scenario.sensing, scenario.controller.rate_hz)
+    actuation, state, torques = add_sensing(
+        builder, plant, robot, scenario.sensing, scenario.controller.rate_hz
+    )
     builder.ExportInput(actuation, ports.ACTUATION)
     builder.ExportOutput(state, ports.ESTIMATED_STATE)
     builder.ExportOutput(torques, ports.MEASURED_JOINT_TORQUES)
-    captured = [g for g in grasps if g.engage_distance > 0]  # the closing gripper pulls before the weld
+    captured = [
+        g for g in grasps if g.engage_distance > 0
+    ]  # the closing gripper pulls before the weld
     if captured:
         from alma.manipulation.grasp import CAPTURE
         from alma.manipulation.grasp_capture import GraspCapture
 
-        capture = builder.AddSystem(GraspCapture([(g.gripper_frame, g.object_frame) for g in captured], CAPTURE))
+        capture = builder.AddSystem(
+            GraspCapture([(g.gripper_frame, g.object_frame) for g in captured], CAPTURE)
+        )
         for k, g in enumerate(captured):
             g.capture = (capture, k)
         builder.Connect(plant.get_body_poses_output_port(), capture.GetInputPort("body_poses"))
-        builder.Connect(plant.get_body_spatial_velocities_output_port(), capture.GetInputPort("body_spatial_velocities"))
-        builder.Connect(capture.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
-        builder.ExportInput(capture.GetInputPort("applied_spatial_force"), ports.SIM_APPLIED_SPATIAL_FORCE)
+        builder.Connect(
+            plant.get_body_spatial_velocities_output_port(),
+            capture.GetInputPort("body_spatial_velocities"),
+        )
+        builder.Connect(
+            capture.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port()
+        )
+        builder.ExportInput(
+            capture.GetInputPort("applied_spatial_force"), ports.SIM_APPLIED_SPATIAL_FORCE
+        )
     else:
-        builder.ExportInput(plant.get_applied_spatial_force_input_port(), ports.SIM_APPLIED_SPATIAL_FORCE)
+        builder.ExportInput(
+            plant.get_applied_spatial_force_input_port(), ports.SIM_APPLIED_SPATIAL_FORCE
+        )
     builder.ExportOutput(plant.get_contact_results_output_port(), ports.SIM_CONTACT_RESULTS)
     builder.ExportOutput(scene_graph.get_query_output_port(), ports.SIM_QUERY_OBJECT)
     builder.ExportOutput(plant.get_reaction_forces_output_port(), ports.SIM_REACTION_FORCES)
@@ -94,7 +113,10 @@ def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None 
             scene_graph,
             meshcat,
             MeshcatVisualizerParams(
-                role=Role.kProximity, prefix="collision", visible_by_default=False, publish_period=1.0 / fps
+                role=Role.kProximity,
+                prefix="collision",
+                visible_by_default=False,
+                publish_period=1.0 / fps,
             ),
         )
     diagram = builder.Build()
@@ -104,11 +126,17 @@ def make_sim_station(scenario: Scenario, meshcat=None, record_fps: float | None 
 
 def _add_ground(plant, mu: float) -> None:
     world = plant.world_body()
-    plant.RegisterCollisionGeometry(world, RigidTransform(), HalfSpace(), "ground", CoulombFriction(mu, mu))
-    plant.RegisterVisualGeometry(world, RigidTransform([0, 0, -0.01]), Box(20, 20, 0.02), "ground", GROUND_COLOUR)
+    plant.RegisterCollisionGeometry(
+        world, RigidTransform(), HalfSpace(), "ground", CoulombFriction(mu, mu)
+    )
+    plant.RegisterVisualGeometry(
+        world, RigidTransform([0, 0, -0.01]), Box(20, 20, 0.02), "ground", GROUND_COLOUR
+    )
 
 
-def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform, gripper_frame: str, grasps: list) -> list:
+def _add_scene_object(
+    plant, robot, obj, X_WG0: RigidTransform, gripper_frame: str, grasps: list
+) -> list:
     """Adds one scene object; returns the bodies that touch the robot by design (attached).
     A grasp's weld constraint is appended to `grasps` (a `GraspSpec`)."""
     from alma.manipulation.scene_models import needs_generated_model, scene_object_sdf
@@ -142,8 +170,20 @@ def _add_scene_object(plant, robot, obj, X_WG0: RigidTransform, gripper_frame: s
             target, grasped, X_GB = body.body_frame(), body, RigidTransform()
             X_BG_gripper = gripper.GetFixedPoseInBodyFrame() @ X_WG0.inverse() @ X
         cid = plant.AddWeldConstraint(gripper.body(), X_BG_gripper, grasped, X_GB)
-        grasps.append(GraspSpec(obj.name, cid, gripper, target, grasped, instances[0], obj.grasp_engage_distance,
-                                obj.grasp_engage_angle, force_limit=obj.grip_force_limit, free_body=obj.attach == "free"))
+        grasps.append(
+            GraspSpec(
+                obj.name,
+                cid,
+                gripper,
+                target,
+                grasped,
+                instances[0],
+                obj.grasp_engage_distance,
+                obj.grasp_engage_angle,
+                force_limit=obj.grip_force_limit,
+                free_body=obj.attach == "free",
+            )
+        )
     touching = obj.attach == "gripper" or obj.grasp or obj.relative_to == "gripper"
     return [body] if touching else []
 
@@ -171,7 +211,11 @@ def initial_robot_configuration(scenario: Scenario):
     q[0:4] = [quat.w(), quat.x(), quat.y(), quat.z()]
     q[4:7] = [pose.base_xy[0], pose.base_xy[1], q[6] - lowest + pose.drop_height]
     plant.SetPositions(context, q)
-    return q, plant.GetFrameByName(model.gripper_frame).CalcPoseInWorld(context), model.gripper_frame
+    return (
+        q,
+        plant.GetFrameByName(model.gripper_frame).CalcPoseInWorld(context),
+        model.gripper_frame,
+    )
 
 
 def _set_robot_contact(plant, scene_graph, robot, mu: float, attached=()) -> None:

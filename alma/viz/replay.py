@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+
 def frame_robot(meshcat, target, position) -> None:
     """Points Meshcat's default camera (scenario `outputs.camera_*`; kept in StaticHtml replays)."""
     meshcat.SetCameraPose(np.asarray(position, float), np.asarray(target, float))

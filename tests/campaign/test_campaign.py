@@ -28,7 +28,9 @@ def test_trials_are_reproducible_independent_and_inside_the_ranges(seed, index):
     assert env.push_impulse_ns.lo <= t.push_impulse_ns <= env.push_impulse_ns.hi
     assert t.latency_ticks in env.latency_ticks and 0 <= t.push_direction_deg < 360
     assert env.base_position_noise.lo <= t.base_position_noise <= env.base_position_noise.hi
-    assert t.nominal(env) == (t.friction >= 0.6 and t.payload_kg <= 3.3 and t.push_impulse_ns <= 22.5)
+    assert t.nominal(env) == (
+        t.friction >= 0.6 and t.payload_kg <= 3.3 and t.push_impulse_ns <= 22.5
+    )
 
 
 def test_the_base_position_noise_is_drawn_last_and_leaves_the_other_draws_as_they_were():
@@ -39,7 +41,9 @@ def test_the_base_position_noise_is_drawn_last_and_leaves_the_other_draws_as_the
     data = json.loads((Path(__file__).parents[2] / "docs/campaign/campaign.json").read_text())
     scenarios = data["meta"]["scenarios"]
     for stored in data["trials"][:20]:
-        t = draw_trial(data["meta"]["seed"], stored["trial"]["index"], scenarios, Envelope()).to_dict()
+        t = draw_trial(
+            data["meta"]["seed"], stored["trial"]["index"], scenarios, Envelope()
+        ).to_dict()
         assert t.pop("base_position_noise") > 0 and t == stored["trial"]
 
 
@@ -55,13 +59,22 @@ def test_a_trial_scenario_carries_every_perturbation():
     s = trial_scenario(t, duration=5.0)
     assert s.ground_friction == t.friction and s.duration == 5.0
     payload = [o for o in s.scene_objects if o.name == PAYLOAD_NAME]
-    assert len(payload) == 1 and payload[0].mass_kg == pytest.approx(t.payload_kg) and payload[0].attach == "gripper"
+    assert (
+        len(payload) == 1
+        and payload[0].mass_kg == pytest.approx(t.payload_kg)
+        and payload[0].attach == "gripper"
+    )
     push = s.pushes[-1]
     assert math.hypot(*push.force[:2]) * push.duration == pytest.approx(t.push_impulse_ns)
-    assert math.degrees(math.atan2(push.force[1], push.force[0])) % 360 == pytest.approx(t.push_direction_deg)
+    assert math.degrees(math.atan2(push.force[1], push.force[0])) % 360 == pytest.approx(
+        t.push_direction_deg
+    )
     assert s.sensing.latency_ticks == t.latency_ticks and s.sensing.torque_noise == t.torque_noise
     assert s.sensing.base_position_noise == t.base_position_noise > 0
-    assert s.controller.model_mass_error == t.mass_error and s.controller.model_mass_seed == t.mass_seed
+    assert (
+        s.controller.model_mass_error == t.mass_error
+        and s.controller.model_mass_seed == t.mass_seed
+    )
     assert not s.outputs.record
 
 
@@ -76,14 +89,22 @@ def test_a_carried_object_takes_the_trial_payload_as_its_mass():
 
 def test_judging_and_the_summary():
     assert judge("trot", {"fell": False, "nan_count": 0}) == []
-    assert judge("trot", {"fell": True, "clamp_longest_ticks": CLAMP_LASTING_TICKS}) == ["fell", "torque limits"]
-    assert judge("trot", {"clamp_ticks": 40, "clamp_longest_ticks": CLAMP_LASTING_TICKS - 1}) == []  # brief ones
+    assert judge("trot", {"fell": True, "clamp_longest_ticks": CLAMP_LASTING_TICKS}) == [
+        "fell",
+        "torque limits",
+    ]
+    assert (
+        judge("trot", {"clamp_ticks": 40, "clamp_longest_ticks": CLAMP_LASTING_TICKS - 1}) == []
+    )  # brief ones
     assert judge("trot", {"applied_torque_limit_violations": 1}) == ["torque limits"]
     assert judge("door", {"door_angle_max_deg": 40.0}) == ["door not opened"]
     assert judge("door", {"door_angle_max_deg": 40.0}, full_length=False) == []  # a shortened trial
     env = Envelope()
     trials = draw_trials(0, 4, ["stand"], env)
-    results = [TrialResult(t.to_dict(), i % 2 == 0, [] if i % 2 == 0 else ["fell"]) for i, t in enumerate(trials)]
+    results = [
+        TrialResult(t.to_dict(), i % 2 == 0, [] if i % 2 == 0 else ["fell"])
+        for i, t in enumerate(trials)
+    ]
     s = summarize(results, env)
     assert s["all"] == {"trials": 4, "successes": 2, "success_rate": 0.5}
     assert s["failure_reasons"] == {"fell": 2}
@@ -125,8 +146,29 @@ def test_only_runs_the_campaigns_trials_of_those_scenarios(tmp_path):
     from alma.cli import main
 
     out = tmp_path / "only"
-    assert main(["campaign", "--scenarios", "stand", "trot", "--trials", "4", "--only", "stand", "--duration", "0.05",
-                 "--workers", "1", "--seed", "3", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "campaign",
+                "--scenarios",
+                "stand",
+                "trot",
+                "--trials",
+                "4",
+                "--only",
+                "stand",
+                "--duration",
+                "0.05",
+                "--workers",
+                "1",
+                "--seed",
+                "3",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     trials = [t["trial"] for t in json.loads((out / "campaign.json").read_text())["trials"]]
     assert [t["index"] for t in trials] == [0, 2] and {t["scenario"] for t in trials} == {"stand"}
     assert trials[1] == draw_trial(3, 2, ["stand", "trot"], Envelope()).to_dict()
@@ -143,9 +185,14 @@ def test_a_trials_model_errors_reach_every_controller_side_model(robot):
     plant, _, model = robot
     built = build(trial_scenario(draw_trial(7, 3, ["door"], Envelope())))  # planner, estimator, WBC
     q, u = model.q_nominal, np.zeros(model.nv)
-    models = [built.controller.terms, built.references._terms,
-              built.manipulation.estimator._jac.terms]
+    models = [
+        built.controller.terms,
+        built.references._terms,
+        built.manipulation.estimator._jac.terms,
+    ]
     M = [terms.update(q, u).M.copy() for terms in models]
     assert all(np.array_equal(M[0], m) for m in M[1:])
-    assert len({terms.mass for terms in models}) == 1 and models[0].mass != pytest.approx(model.total_mass, rel=1e-4)
+    assert len({terms.mass for terms in models}) == 1 and models[0].mass != pytest.approx(
+        model.total_mass, rel=1e-4
+    )
     assert not np.allclose(M[0], DynamicsTerms(plant, model).update(q, u).M, rtol=1e-3)

@@ -80,10 +80,20 @@ def disagreements(record: Lockstep, rtol: float = 1e-6) -> list[str]:
         scale = max(1.0, float(np.abs(p.tau).max()))
         err = float(np.abs(p.tau - n.tau).max()) / scale
         # τ_d before the clamp, and the clamp count (issue 18's torque checks read them)
-        err_d = float(np.abs(p.tau_demand - n.tau_demand).max()) / max(1.0, float(np.abs(p.tau_demand).max()))
+        err_d = float(np.abs(p.tau_demand - n.tau_demand).max()) / max(
+            1.0, float(np.abs(p.tau_demand).max())
+        )
         pp, np_ = p.timing.get("paths"), n.timing.get("paths")
-        if err > rtol or err_d > rtol or p.clamped != n.clamped or p.status != n.status or pp != np_:
-            bad.append(f"tick {k} (t = {t.now}): |Δτ|/|τ| = {err:.2e}, |Δτ_d|/|τ_d| = {err_d:.2e}, "
-                       f"clamped {p.clamped}/{n.clamped}, status {p.status}/{n.status}, "
-                       f"paths {pp}/{np_}, messages {p.message!r}/{n.message!r}")
+        if (
+            err > rtol
+            or err_d > rtol
+            or p.clamped != n.clamped
+            or p.status != n.status
+            or pp != np_
+        ):
+            bad.append(
+                f"tick {k} (t = {t.now}): |Δτ|/|τ| = {err:.2e}, |Δτ_d|/|τ_d| = {err_d:.2e}, "
+                f"clamped {p.clamped}/{n.clamped}, status {p.status}/{n.status}, "
+                f"paths {pp}/{np_}, messages {p.message!r}/{n.message!r}"
+            )
     return bad

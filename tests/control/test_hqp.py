@@ -6,18 +6,20 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import scipy.optimize
 import quadprog
-from hypothesis import HealthCheck, assume, given, settings, strategies as st
+import scipy.optimize
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 from alma.control import qp_backends
-from alma.control.hqp import HierarchicalQP, Task, solve as hqp_solve
+from alma.control.hqp import HierarchicalQP, Task
+from alma.control.hqp import solve as hqp_solve
 from alma.control.hqp_bench import build_problem
 from alma.control.native_hqp import solve_native
 
 TAU = 1e-8
 PY_SOLVERS = ["quadprog", "daqp"]
-SOLVERS = PY_SOLVERS + ["native"]   # "native": the compiled cascade (alma._native, eiquadprog)
+SOLVERS = PY_SOLVERS + ["native"]  # "native": the compiled cascade (alma._native, eiquadprog)
 
 
 def solve(levels, n, *, solver="daqp", **kw):
@@ -79,12 +81,12 @@ def _reference_level(level, n, E_rows, ineq_C, ineq_ub, xi_prev):
     for Cj, ubj in zip(ineq_C, ineq_ub):  # -C_j ξ ≥ -ub_j
         for row, ub in zip(Cj, ubj):
             cons.append(np.r_[-row, np.zeros(mi)]), rhs.append(-ub)
-    for i in range(mi):                  # w_i - Cw_i ξ ≥ -dw_i
+    for i in range(mi):  # w_i - Cw_i ξ ≥ -dw_i
         g = np.zeros(nv)
         g[:n], g[n + i] = -Cw[i], 1.0
         cons.append(g), rhs.append(-dw[i])
     x = np.zeros(nv)
-    for _ in range(3):   # Tikhonov δ‖ξ‖², then proximal refinements δ‖ξ − ξ_prev‖²
+    for _ in range(3):  # Tikhonov δ‖ξ‖², then proximal refinements δ‖ξ − ξ_prev‖²
         ap = a.copy()
         ap[:n] += delta * x[:n]
         if cons:
@@ -106,13 +108,13 @@ def reference_cascade(levels, n, anchor=None, rooms=(1e-10, 1e-9, TAU)):
     xi_prev = np.zeros(n) if anchor is None else anchor
     fvals = []
     for level in levels:
-        if anchor is None:   # re-centre: quadprog may leave ξ_prev outside by round-off
+        if anchor is None:  # re-centre: quadprog may leave ξ_prev outside by round-off
             for j, (Cj, ubj) in enumerate(zip(ineq_C, ineq_ub)):
                 assert (Cj @ xi_prev - ubj).max(initial=0.0) < 1e-7
                 ineq_ub[j] = np.maximum(ubj, Cj @ xi_prev + TAU)
         if anchor is None:
             xi, s, Aw = _reference_level(level, n, E_rows, ineq_C, ineq_ub, xi_prev)
-        else:   # exactly the anchor's higher slacks, plus the smallest room GI accepts
+        else:  # exactly the anchor's higher slacks, plus the smallest room GI accepts
             for room in rooms:
                 ubs = [ub + room * (1.0 + np.abs(ub)) for ub in ineq_ub]
                 try:
@@ -158,15 +160,15 @@ def random_hierarchy(seed, n, n_levels, p_defic=0.3, p_infeas=0.3, p_weight=0.3)
             if me + mi == 0:
                 me = 1
             r0 = min(me, n)
-            if me >= 2 and rng.random() < p_defic:           # rank-deficient A
+            if me >= 2 and rng.random() < p_defic:  # rank-deficient A
                 r0 = int(rng.integers(1, min(me, n)))
             A = _rand_matrix(rng, me, n, r0)
-            if me and earlier_rows and rng.random() < 0.3:   # row already fixed above
+            if me and earlier_rows and rng.random() < 0.3:  # row already fixed above
                 A[0] = earlier_rows[int(rng.integers(len(earlier_rows)))]
             b = rng.standard_normal(me) * 2.0
             C = rng.standard_normal((mi, n))
-            d = C @ x0 + rng.uniform(-0.5, 1.0, mi)          # mostly feasible around x0
-            if rng.random() < p_infeas:                      # contradictory pair
+            d = C @ x0 + rng.uniform(-0.5, 1.0, mi)  # mostly feasible around x0
+            if rng.random() < p_infeas:  # contradictory pair
                 c = rng.standard_normal(n)
                 gap = rng.uniform(0.1, 2.0)
                 C = np.vstack([C, c, -c])
@@ -174,9 +176,16 @@ def random_hierarchy(seed, n, n_levels, p_defic=0.3, p_infeas=0.3, p_weight=0.3)
             w = 1.0
             if rng.random() < p_weight:
                 w = rng.uniform(0.2, 5.0, me + C.shape[0])
-            level.append(Task(f"L{k}T{j}", A=A if me else None, b=b if me else None,
-                              C=C if C.shape[0] else None, d=d if C.shape[0] else None,
-                              weight=w))
+            level.append(
+                Task(
+                    f"L{k}T{j}",
+                    A=A if me else None,
+                    b=b if me else None,
+                    C=C if C.shape[0] else None,
+                    d=d if C.shape[0] else None,
+                    weight=w,
+                )
+            )
             earlier_rows.extend(A)
         levels.append(level)
     return levels
@@ -202,7 +211,7 @@ def assert_lexicographic(levels, n, res, fref=None, rtol=1e-6, atol=1e-6, rtol_c
     f2, _ = reference_cascade(levels, n, anchor=xi, rooms=(r2, 1e-8))
     for k, level in enumerate(levels):
         f = level_objective(level, xi, n)
-        sens = max(f1[k] - f2[k], 0.0) / (r2 - r1)   # d(optimum)/d(room on higher rows)
+        sens = max(f1[k] - f2[k], 0.0) / (r2 - r1)  # d(optimum)/d(room on higher rows)
         f0 = f1[k] + sens * r1
         # the higher levels' values are only kept to within ~τ by design: allow sens·τ
         tol = atol + rtol * abs(f0) + sens * TAU
@@ -211,7 +220,7 @@ def assert_lexicographic(levels, n, res, fref=None, rtol=1e-6, atol=1e-6, rtol_c
         chain_tol = atol + (rtol if k == 0 else rtol_chain) * abs(fref[k]) + 10 * sens * TAU
         assert abs(f - fref[k]) <= chain_tol, ("differs from chained reference", k, f, fref[k])
         rep = res.levels[k]
-        if rep.status == "optimal":   # lower levels did not degrade this level
+        if rep.status == "optimal":  # lower levels did not degrade this level
             assert rep.objective == pytest.approx(f, rel=1e-6, abs=1e-6)
 
 
@@ -244,27 +253,52 @@ def test_two_levels_vs_slsqp(seed, n, solver):
     def f0(x):
         return np.sum((s0["A"] @ x[:n] - s0["b"]) ** 2) + x[n:] @ x[n:]
 
-    cons0 = [{"type": "ineq", "fun": lambda x: x[n:] - (s0["C"] @ x[:n] - s0["d"]),
-              "jac": lambda x: np.hstack([-s0["C"], np.eye(m0)])}] if m0 else []
-    r0 = scipy.optimize.minimize(f0, np.zeros(n + m0), method="SLSQP", constraints=cons0,
-                                 options={"ftol": 1e-15, "maxiter": 1000})
+    cons0 = (
+        [
+            {
+                "type": "ineq",
+                "fun": lambda x: x[n:] - (s0["C"] @ x[:n] - s0["d"]),
+                "jac": lambda x: np.hstack([-s0["C"], np.eye(m0)]),
+            }
+        ]
+        if m0
+        else []
+    )
+    r0 = scipy.optimize.minimize(
+        f0,
+        np.zeros(n + m0),
+        method="SLSQP",
+        constraints=cons0,
+        options={"ftol": 1e-15, "maxiter": 1000},
+    )
     assume(r0.success)
     f0_ref = level_objective(levels[0], r0.x[:n], n)
     assert level_objective(levels[0], xi, n) == pytest.approx(f0_ref, rel=1e-6, abs=1e-7)
     ub0 = np.maximum(s0["C"] @ xi, s0["d"])
     cons1 = []
     if s0["A"].shape[0]:
-        cons1.append({"type": "eq", "fun": lambda x: s0["A"] @ (x - xi),
-                      "jac": lambda x: s0["A"]})
+        cons1.append({"type": "eq", "fun": lambda x: s0["A"] @ (x - xi), "jac": lambda x: s0["A"]})
     if m0:
-        cons1.append({"type": "ineq", "fun": lambda x: ub0 - s0["C"] @ x,
-                      "jac": lambda x: -s0["C"]})
+        cons1.append(
+            {"type": "ineq", "fun": lambda x: ub0 - s0["C"] @ x, "jac": lambda x: -s0["C"]}
+        )
     # started at our point: SLSQP can only find a better one if ours is not optimal
-    r1 = scipy.optimize.minimize(lambda x: level_objective(levels[1], x, n), xi,
-                                 method="SLSQP", constraints=cons1,
-                                 options={"ftol": 1e-15, "maxiter": 1000})
-    viol = max([0.0] + [float(np.abs(c["fun"](r1.x)).max()) if c["type"] == "eq"
-                        else float(max(0.0, -c["fun"](r1.x).min())) for c in cons1])
+    r1 = scipy.optimize.minimize(
+        lambda x: level_objective(levels[1], x, n),
+        xi,
+        method="SLSQP",
+        constraints=cons1,
+        options={"ftol": 1e-15, "maxiter": 1000},
+    )
+    viol = max(
+        [0.0]
+        + [
+            float(np.abs(c["fun"](r1.x)).max())
+            if c["type"] == "eq"
+            else float(max(0.0, -c["fun"](r1.x).min()))
+            for c in cons1
+        ]
+    )
     assume(viol < 1e-10)
     f1 = level_objective(levels[1], xi, n)
     assert f1 <= level_objective(levels[1], r1.x, n) + 1e-7 + 1e-7 * abs(f1)
@@ -323,11 +357,10 @@ def test_quadprog_and_daqp_agree(params, fast):
 # ----------------------------------------------------------------------------- exact cases
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_infeasible_pair_gives_minimum_violation_slacks(solver):
-    box = Task("box", C=np.array([[1.0], [-1.0]]), d=np.array([-1.0, -1.0]))   # x ≤ −1, x ≥ 1
-    res = solve([[box], [Task("x=5", A=np.array([[1.0]]), b=np.array([5.0]))]], 1,
-                solver=solver)
+    box = Task("box", C=np.array([[1.0], [-1.0]]), d=np.array([-1.0, -1.0]))  # x ≤ −1, x ≥ 1
+    res = solve([[box], [Task("x=5", A=np.array([[1.0]]), b=np.array([5.0]))]], 1, solver=solver)
     assert res.ok
-    assert res.xi[0] == pytest.approx(0.0, abs=1e-8)           # stays put for the lower level
+    assert res.xi[0] == pytest.approx(0.0, abs=1e-8)  # stays put for the lower level
     np.testing.assert_allclose(res.levels[0].slacks, [1.0, 1.0], atol=1e-8)
     assert res.levels[0].objective == pytest.approx(2.0, abs=1e-7)
     assert res.levels[1].residual == pytest.approx(5.0, abs=1e-7)
@@ -351,30 +384,51 @@ def test_weighted_slacks_and_same_level_tradeoff(solver):
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_two_dimensional_cases_by_hand(solver):
     # level 0: x1 + x2 = 2 ; level 1: x1 = 3  →  (3, −1)
-    r = solve([[Task("sum", A=[[1.0, 1.0]], b=[2.0])], [Task("x1", A=[[1.0, 0.0]], b=[3.0])]],
-              2, solver=solver)
+    r = solve(
+        [[Task("sum", A=[[1.0, 1.0]], b=[2.0])], [Task("x1", A=[[1.0, 0.0]], b=[3.0])]],
+        2,
+        solver=solver,
+    )
     np.testing.assert_allclose(r.xi, [3.0, -1.0], atol=1e-10)
     assert [lv.nullspace_dim for lv in r.levels] == [1, 0]
     # level 0: x2 ≥ 0 ; level 1: x1 + x2 = 2, x1 − x2 = 4  →  (3, 0), objective 2
-    r = solve([[Task("x2>=0", C=[[0.0, -1.0]], d=[0.0])],
-               [Task("eqs", A=[[1.0, 1.0], [1.0, -1.0]], b=[2.0, 4.0])]], 2, solver=solver)
-    np.testing.assert_allclose(r.xi, [3.0, 0.0], atol=2 * TAU)   # x2 ≥ −τ for level 1
+    r = solve(
+        [
+            [Task("x2>=0", C=[[0.0, -1.0]], d=[0.0])],
+            [Task("eqs", A=[[1.0, 1.0], [1.0, -1.0]], b=[2.0, 4.0])],
+        ],
+        2,
+        solver=solver,
+    )
+    np.testing.assert_allclose(r.xi, [3.0, 0.0], atol=2 * TAU)  # x2 ≥ −τ for level 1
     assert r.levels[1].objective == pytest.approx(2.0, abs=1e-7)
     # level 0: x1 ≤ 1 ; level 1: x = (2, 2) (closed form violates → LDP keeps x2 = 2)
-    r = solve([[Task("x1<=1", C=[[1.0, 0.0]], d=[1.0])],
-               [Task("x=(2,2)", A=np.eye(2), b=[2.0, 2.0])]], 2, solver=solver)
+    r = solve(
+        [[Task("x1<=1", C=[[1.0, 0.0]], d=[1.0])], [Task("x=(2,2)", A=np.eye(2), b=[2.0, 2.0])]],
+        2,
+        solver=solver,
+    )
     np.testing.assert_allclose(r.xi, [1.0, 2.0], atol=2 * TAU)
     # same-level weights: 1·(x1−0)² + 9·(x1−4)² → x1 = 3.6 ; x2 free → 0 (min-norm)
-    r = solve([[Task("a", A=[[1.0, 0.0]], b=[0.0]), Task("b", A=[[1.0, 0.0]], b=[4.0],
-                                                        weight=9.0)]], 2, solver=solver)
+    r = solve(
+        [[Task("a", A=[[1.0, 0.0]], b=[0.0]), Task("b", A=[[1.0, 0.0]], b=[4.0], weight=9.0)]],
+        2,
+        solver=solver,
+    )
     np.testing.assert_allclose(r.xi, [3.6, 0.0], atol=1e-10)
     assert r.levels[0].rank == 1
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
-def test_empty_nullspace_skips_lower_levels(solver):   # (a level may also be a bare Task)
-    r = solve([Task("fix", A=np.eye(3), b=[1.0, 2.0, 3.0]),
-               Task("lower", A=[[1.0, 1.0, 1.0]], b=[0.0], C=[[1.0, 0, 0]], d=[0.0])], 3, solver=solver)
+def test_empty_nullspace_skips_lower_levels(solver):  # (a level may also be a bare Task)
+    r = solve(
+        [
+            Task("fix", A=np.eye(3), b=[1.0, 2.0, 3.0]),
+            Task("lower", A=[[1.0, 1.0, 1.0]], b=[0.0], C=[[1.0, 0, 0]], d=[0.0]),
+        ],
+        3,
+        solver=solver,
+    )
     assert r.ok
     np.testing.assert_allclose(r.xi, [1.0, 2.0, 3.0])
     assert r.levels[1].status == "skipped"
@@ -385,8 +439,15 @@ def test_empty_nullspace_skips_lower_levels(solver):   # (a level may also be a 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_task_already_fixed_above_gets_rank_zero(solver):
     A = np.array([[1.0, 2.0, 0.0]])
-    r = solve([[Task("t", A=A, b=[1.0])], [Task("same", A=3 * A, b=[7.0])],
-               [Task("rest", A=np.eye(3), b=[0.0, 0.0, 5.0])]], 3, solver=solver)
+    r = solve(
+        [
+            [Task("t", A=A, b=[1.0])],
+            [Task("same", A=3 * A, b=[7.0])],
+            [Task("rest", A=np.eye(3), b=[0.0, 0.0, 5.0])],
+        ],
+        3,
+        solver=solver,
+    )
     assert r.ok and r.levels[1].rank == 0
     assert A @ r.xi == pytest.approx([1.0])
     assert r.xi[2] == pytest.approx(5.0)
@@ -403,7 +464,7 @@ def test_alma_shaped_problem(seed, feet, grip):
         eom, ncm, tau, fc = levels[0]
         assert np.abs(eom.A @ res.xi - eom.b).max() < 1e-7
         assert np.abs(ncm.A @ res.xi - ncm.b).max() < 1e-7
-        for t in (tau, fc):   # feasible up to the documented τ·(1 + |d|) per level below
+        for t in (tau, fc):  # feasible up to the documented τ·(1 + |d|) per level below
             assert np.all(t.C @ res.xi - t.d <= 3 * TAU * (1 + np.abs(t.d)))
     np.testing.assert_allclose(results["quadprog"].xi, results["daqp"].xi, atol=1e-6)
     np.testing.assert_allclose(results["native"].xi, results["quadprog"].xi, atol=1e-6)
@@ -411,7 +472,7 @@ def test_alma_shaped_problem(seed, feet, grip):
 
 # ----------------------------------------------------------------------------- failures
 def _needs_qp_at_level1():
-    top = [Task("sum", A=[[1.0, 1.0]], b=[2.0])]                  # closed form: (1, 1)
+    top = [Task("sum", A=[[1.0, 1.0]], b=[2.0])]  # closed form: (1, 1)
     low = [Task("pull", A=[[1.0, 0.0]], b=[3.0]), Task("cap", C=[[1.0, 0.0]], d=[-5.0])]
     return [top, low]
 
@@ -422,7 +483,7 @@ def test_backend_failure_is_reported_with_solution_of_levels_above():
     res = solve(_needs_qp_at_level1(), 2, solver=broken)
     assert calls and not res.ok and res.failed_level == 1
     assert "'pull'" in res.message and "'cap'" in res.message and "forced failure" in res.message
-    np.testing.assert_allclose(res.xi, [1.0, 1.0], atol=1e-12)   # level 0's solution
+    np.testing.assert_allclose(res.xi, [1.0, 1.0], atol=1e-12)  # level 0's solution
     assert res.levels[0].status == "optimal" and res.levels[1].status == "failed"
     assert res.levels[1].message == "forced failure"
     assert res.levels[1].residual == pytest.approx(2.0) and res.levels[1].slacks[0] == 6.0
@@ -431,12 +492,15 @@ def test_backend_failure_is_reported_with_solution_of_levels_above():
 @pytest.mark.parametrize("solver", PY_SOLVERS)
 def test_real_adapters_report_failures(monkeypatch, solver):
     if solver == "quadprog":
+
         def boom(*a, **k):
             raise ValueError("constraints are inconsistent, no solution")
+
         monkeypatch.setattr(qp_backends._quadprog, "solve_qp", boom)
     else:
-        monkeypatch.setattr(qp_backends._daqp, "solve",
-                            lambda H, f, *a, **k: (np.zeros(len(f)), 0.0, -1, {}))
+        monkeypatch.setattr(
+            qp_backends._daqp, "solve", lambda H, f, *a, **k: (np.zeros(len(f)), 0.0, -1, {})
+        )
     res = solve(_needs_qp_at_level1(), 2, solver=solver)
     assert not res.ok and res.failed_level == 1
     assert solver in res.message and ("inconsistent" in res.message or "infeasible" in res.message)
@@ -451,8 +515,10 @@ def test_level0_failure_returns_zero_and_bad_points_are_rejected():
     res = solve(levels, 1, solver=lambda H, f, G, h: (np.full(len(f), np.nan), None))
     assert not res.ok and "not finite" in res.message and np.isfinite(res.xi).all()
     # a back-end returning a point that breaks a higher-priority inequality is caught
-    lv = [[Task("x<=0", C=[[1.0, 0.0]], d=[0.0])],
-          [Task("x=1", A=[[1.0, 0.0]], b=[1.0], C=[[0.0, 1.0]], d=[-1.0])]]
+    lv = [
+        [Task("x<=0", C=[[1.0, 0.0]], d=[0.0])],
+        [Task("x=1", A=[[1.0, 0.0]], b=[1.0], C=[[0.0, 1.0]], d=[-1.0])],
+    ]
     res = solve(lv, 2, solver=lambda H, f, G, h: (np.full(len(f), 10.0), None))
     assert not res.ok and res.failed_level == 1 and "higher-priority" in res.message
 
@@ -471,7 +537,7 @@ def test_input_validation_names_the_task():
     with pytest.raises(ValueError, match="'wide'.*n = 3"):
         solve([[Task("wide", A=np.eye(2), b=[0.0, 0.0])]], 3)
     t = Task("mutated", A=np.eye(2), b=[1.0, 1.0])
-    t.b[1] = np.nan                                           # modified after construction
+    t.b[1] = np.nan  # modified after construction
     with pytest.raises(ValueError, match="'mutated'.*b.*non-finite"):
         solve([[Task("ok", C=[[1.0, 0.0]], d=[1.0])], [t]], 2)
     with pytest.raises(ValueError, match="unknown QP solver"):
@@ -491,20 +557,30 @@ def test_a_feasible_level_daqp_calls_infeasible_is_solved_exactly():
     levels = []
     for k in range(3):
         w = data[f"w{k}"]
-        levels.append([Task(str(data[f"name{k}"]), A=data[f"A{k}"], b=data[f"b{k}"], C=data[f"C{k}"], d=data[f"d{k}"],
-                            weight=float(w[0]) if w.size == 1 else w)])
+        levels.append(
+            [
+                Task(
+                    str(data[f"name{k}"]),
+                    A=data[f"A{k}"],
+                    b=data[f"b{k}"],
+                    C=data[f"C{k}"],
+                    d=data[f"d{k}"],
+                    weight=float(w[0]) if w.size == 1 else w,
+                )
+            ]
+        )
     before = qp_backends.RESCUES["quadprog"]
     rd = solve(levels, n, solver="daqp", reg=float(data["reg"]))
     rq = solve(levels, n, solver="quadprog", reg=float(data["reg"]))
     assert rd.ok and rq.ok, rd.message
     assert qp_backends.RESCUES["quadprog"] > before
     assert_lexicographic(levels, n, rd)
-    rn = solve(levels, n, solver="native", reg=float(data["reg"]))   # Goldfarb–Idnani, compiled
+    rn = solve(levels, n, solver="native", reg=float(data["reg"]))  # Goldfarb–Idnani, compiled
     assert rn.ok, rn.message
     # quadprog alone gets within 1e-4 of the second level's optimum (its ε-regularised H leaves
     # a small bias that 3 proximal steps do not remove on this degenerate level)
     for a, b, c in zip(rd.levels[:2], rq.levels[:2], rn.levels[:2]):
         assert a.objective == pytest.approx(b.objective, rel=1e-4, abs=1e-9)
         assert a.objective <= b.objective + 1e-9
-        assert a.objective == pytest.approx(c.objective, rel=1e-4, abs=1e-9)   # (the same algorithm)
+        assert a.objective == pytest.approx(c.objective, rel=1e-4, abs=1e-9)  # (the same algorithm)
         assert a.objective <= c.objective + 1e-9

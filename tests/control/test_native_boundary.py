@@ -8,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from alma.control.native import NativeWholeBodyControl, REFS_SIZE, pack_references
+from alma.control.hqp import Task
+from alma.control.native import REFS_SIZE, NativeWholeBodyControl, pack_references
 from alma.control.native_hqp import solve_native
 from alma.control.native_model import native_model
-from alma.control.hqp import Task
 from alma.control.references import hold_references
 from alma.control.terms import DynamicsTerms
 from alma.control.wbc_config import Wbc
@@ -35,12 +35,26 @@ def call(core, q, u, refs, tau=None, now=0.0, memory=None):
 @pytest.mark.parametrize("bad", ["int", "float32", "short", "2d", "list", "strided"])
 def test_bad_arrays_raise_naming_the_argument(setup, arg, bad):
     core, model, q, u, refs = setup
-    args = {"q": q, "u": u, "refs": refs, "tau_measured": np.zeros(model.n_joints), "memory": core.initial_memory()}
+    args = {
+        "q": q,
+        "u": u,
+        "refs": refs,
+        "tau_measured": np.zeros(model.n_joints),
+        "memory": core.initial_memory(),
+    }
     x = args[arg]
-    args[arg] = {"int": x.astype(np.int64), "float32": x.astype(np.float32), "short": x[:-1],
-                 "2d": x.reshape(1, -1), "list": list(x), "strided": np.repeat(x, 2)[::2]}[bad]
+    args[arg] = {
+        "int": x.astype(np.int64),
+        "float32": x.astype(np.float32),
+        "short": x[:-1],
+        "2d": x.reshape(1, -1),
+        "list": list(x),
+        "strided": np.repeat(x, 2)[::2],
+    }[bad]
     with pytest.raises((TypeError, ValueError), match=f"'{arg}'"):
-        core.core.step(args["q"], args["u"], args["refs"], args["tau_measured"], 0.0, args["memory"])
+        core.core.step(
+            args["q"], args["u"], args["refs"], args["tau_measured"], 0.0, args["memory"]
+        )
 
 
 def test_non_finite_memory_raises(setup):
@@ -56,7 +70,11 @@ def test_non_finite_state_references_and_torques_follow_the_reference(setup):
     bad_q = q.copy()
     bad_q[2] = np.inf
     out = call(core, bad_q, u, refs)
-    assert out[1] == 2 and out[2] == "non-finite estimated state" and np.all(out[0][: model.n_joints] == 0.0)
+    assert (
+        out[1] == 2
+        and out[2] == "non-finite estimated state"
+        and np.all(out[0][: model.n_joints] == 0.0)
+    )
     bad_r = refs.copy()
     bad_r[30] = np.nan  # a swing foot's reference with every foot in stance: no task reads it
     assert call(core, q, u, bad_r)[1] == 0
@@ -84,12 +102,27 @@ def test_model_and_hqp_boundaries():
 
     A = np.eye(2)
     with pytest.raises(ValueError, match="level 0 .*A"):
-        _native.hqp_solve([("t", np.full((2, 2), np.nan), np.zeros(2), np.zeros((0, 2)), np.zeros(0), None, None)], 2)
+        _native.hqp_solve(
+            [
+                (
+                    "t",
+                    np.full((2, 2), np.nan),
+                    np.zeros(2),
+                    np.zeros((0, 2)),
+                    np.zeros(0),
+                    None,
+                    None,
+                )
+            ],
+            2,
+        )
     with pytest.raises(ValueError, match="level 0 .*b"):
         _native.hqp_solve([("t", A, np.zeros(3), np.zeros((0, 2)), np.zeros(0), None, None)], 2)
     with pytest.raises(ValueError, match="level 0 .*A"):
-        _native.hqp_solve([("t", np.eye(3), np.zeros(3), np.zeros((0, 2)), np.zeros(0), None, None)], 2)
-    with pytest.raises(ValueError, match="'bad'.*non-finite"):   # (the Python Task's own check)
+        _native.hqp_solve(
+            [("t", np.eye(3), np.zeros(3), np.zeros((0, 2)), np.zeros(0), None, None)], 2
+        )
+    with pytest.raises(ValueError, match="'bad'.*non-finite"):  # (the Python Task's own check)
         solve_native([[Task("bad", A=[[np.nan, 0.0]], b=[0.0])]], 2)
 
 

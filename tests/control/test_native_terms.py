@@ -8,7 +8,8 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from alma.control.native_model import native_model
 from alma.control.terms import DynamicsTerms
@@ -23,7 +24,11 @@ RTOL = 1e-9
 def models(mass_seed: int):
     """(Drake terms, native model) with the same mass errors (seed −1: the exact model)."""
     plant, _, model = load_robot_model()
-    scales = None if mass_seed < 0 else model_mass_scales(plant, Wbc(model_mass_error=0.1, model_mass_seed=mass_seed))
+    scales = (
+        None
+        if mass_seed < 0
+        else model_mass_scales(plant, Wbc(model_mass_error=0.1, model_mass_seed=mass_seed))
+    )
     return DynamicsTerms(plant, model, scales), native_model(model, scales)
 
 
@@ -34,7 +39,11 @@ def random_state(seed: int):
     quat = rng.standard_normal(4)
     q[0:4] = quat / np.linalg.norm(quat)
     q[4:7] += rng.uniform(-1.0, 1.0, 3)
-    q[7:] = rng.uniform(model.q_lower, model.q_upper) if seed % 2 else q[7:] + 0.3 * rng.standard_normal(18)
+    q[7:] = (
+        rng.uniform(model.q_lower, model.q_upper)
+        if seed % 2
+        else q[7:] + 0.3 * rng.standard_normal(18)
+    )
     q[7:] = np.where(np.isfinite(q[7:]), q[7:], 0.0)
     u = rng.standard_normal(24) * rng.choice([0.1, 1.0, 5.0])
     return q, u
@@ -53,8 +62,25 @@ def test_native_terms_match_drake(seed, mass_seed):
     drake, native = models(mass_seed)
     q, u = random_state(seed)
     t, n = drake.update(q, u), native.terms(q, u)
-    for key in ("M", "h", "g", "J_com", "Jdu_com", "p_com", "v_com", "J_G", "Jdu_G", "V_WG", "p_WS",
-                "J_feet_all", "Jdu_feet_all", "p_feet_all", "v_feet_all", "R_WB", "p_WB"):
+    for key in (
+        "M",
+        "h",
+        "g",
+        "J_com",
+        "Jdu_com",
+        "p_com",
+        "v_com",
+        "J_G",
+        "Jdu_G",
+        "V_WG",
+        "p_WS",
+        "J_feet_all",
+        "Jdu_feet_all",
+        "p_feet_all",
+        "v_feet_all",
+        "R_WB",
+        "p_WB",
+    ):
         close(getattr(t, key), n[key], key)
     close(t.X_WG.translation(), n["p_WG"], "p_WG")
     close(t.X_WG.rotation().matrix(), n["R_WG"], "R_WG")

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from native_lockstep import disagreements, run_lockstep
 
 SHORT = {"trot": 240, "gripper_wrench": 120, "payload_stand": 160, "reach_singular": 80}
@@ -18,7 +17,10 @@ SHORT = {"trot": 240, "gripper_wrench": 120, "payload_stand": 160, "reach_singul
 def check(record, min_ticks):
     assert len(record.ticks) >= min_ticks
     bad = disagreements(record)
-    assert not bad, f"{record.scenario}: {len(bad)} of {len(record.ticks)} ticks disagree:\n" + "\n".join(bad[:5])
+    assert not bad, (
+        f"{record.scenario}: {len(bad)} of {len(record.ticks)} ticks disagree:\n"
+        + "\n".join(bad[:5])
+    )
     for t in record.ticks:
         if t.python.status == 2:  # the same reason, word for word
             assert t.native.message == t.python.message
@@ -35,7 +37,9 @@ def test_short_closed_loop_agreement(name):
     if name == "gripper_wrench":
         assert all(t.refs.gripper_mode == 1 and t.refs.contact[4] for t in r.ticks[1:])
     if name == "payload_stand":
-        assert r.native.payload.mass > 0.5 and r.python.payload.mass == pytest.approx(r.native.payload.mass, rel=1e-6)
+        assert r.native.payload.mass > 0.5 and r.python.payload.mass == pytest.approx(
+            r.native.payload.mass, rel=1e-6
+        )
 
 
 @pytest.mark.slow
@@ -73,6 +77,7 @@ def test_forced_fallbacks_agree():
 def test_priority_one_infeasible_falls_back_alike():
     def edit(s):
         s.controller.min_normal_force = 5000.0  # per foot: beyond what the joint torques can hold
+
     r = check(run_lockstep("wbc_stand", 12, edit=edit), 11)
     assert all(t.python.status == 2 for t in r.ticks)
     assert sum("priority 1 infeasible" in t.native.message for t in r.ticks) >= 10
@@ -83,9 +88,11 @@ def test_degenerate_level_qps_match_goldfarb_idnani():
     non-unique optimal sets in directions no objective sees. The native cascade is the
     Goldfarb–Idnani configuration of the Python one (ε-regularised, proximal refinement), so it
     picks the same point as `solver: quadprog`; DAQP's proximal mode may pick another."""
+
     def edit(s):
         s.controller.min_normal_force = 400.0
         s.controller.solver = "quadprog"
+
     r = check(run_lockstep("wbc_stand", 12, edit=edit), 11)
     assert all("qp" in t.python.timing["paths"] for t in r.ticks[1:])
 
@@ -137,7 +144,14 @@ def test_the_tick_is_pure():
     assert m0.shape == (core.memory_size,)
     view = core.memory_view(m0)
     np.testing.assert_array_equal(view["q_hold"], model.nominal_joint_positions)
-    assert set(view) >= {"tau_last", "over_speed", "abort_speed_spikes", "ticks", "observer_M", "payload_mass"}
+    assert set(view) >= {
+        "tau_last",
+        "over_speed",
+        "abort_speed_spikes",
+        "ticks",
+        "observer_M",
+        "payload_mass",
+    }
     out1, m1 = core.step(q, u, refs, None, 0.0, m0)
     out2, m2 = core.step(q, u, refs, None, 0.0, m0)
     np.testing.assert_array_equal(out1.tau, out2.tau)

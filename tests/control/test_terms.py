@@ -41,10 +41,14 @@ def test_com_terms_match_finite_differences(robot, seed):
     plant, model, terms, q, u, t0, ctx = setup(robot, seed)
     plant.SetPositionsAndVelocities(ctx, np.concatenate([q, u]))
     # J_com = M[3:6]/m equals the plant's own COM Jacobian.
-    J_ref = plant.CalcJacobianCenterOfMassTranslationalVelocity(ctx, JacobianWrtVariable.kV, plant.world_frame(), plant.world_frame())
+    J_ref = plant.CalcJacobianCenterOfMassTranslationalVelocity(
+        ctx, JacobianWrtVariable.kV, plant.world_frame(), plant.world_frame()
+    )
     assert np.allclose(t0.J_com, J_ref, atol=1e-12)
     # J̇_com u from (C u)[3:6]/m equals the plant's (slow) bias COM acceleration ...
-    a_ref = plant.CalcBiasCenterOfMassTranslationalAcceleration(ctx, JacobianWrtVariable.kV, plant.world_frame(), plant.world_frame())
+    a_ref = plant.CalcBiasCenterOfMassTranslationalAcceleration(
+        ctx, JacobianWrtVariable.kV, plant.world_frame(), plant.world_frame()
+    )
     assert np.allclose(t0.Jdu_com, a_ref, atol=1e-10)
     # ... and central finite differences of v_com(q(t)) = J_com(q(t)) u along constant u.
     dt = 1e-6
@@ -61,10 +65,16 @@ def test_jacobians_and_bias_match_finite_differences(robot, seed):
     tp, tm = terms.update(qp, u), terms.update(qm, u)
     for leg in model.legs:
         # J u is the time derivative of the contact point position ...
-        assert np.allclose((tp.p_feet[leg] - tm.p_feet[leg]) / (2 * dt), t0.J_feet[leg] @ u, atol=1e-6)
+        assert np.allclose(
+            (tp.p_feet[leg] - tm.p_feet[leg]) / (2 * dt), t0.J_feet[leg] @ u, atol=1e-6
+        )
         # ... and J̇u the derivative of J u along the motion.
-        assert np.allclose((tp.v_feet[leg] - tm.v_feet[leg]) / (2 * dt), t0.Jdu_feet[leg], atol=1e-5)
-    assert np.allclose((tp.X_WG.translation() - tm.X_WG.translation()) / (2 * dt), t0.V_WG[3:], atol=1e-6)
+        assert np.allclose(
+            (tp.v_feet[leg] - tm.v_feet[leg]) / (2 * dt), t0.Jdu_feet[leg], atol=1e-5
+        )
+    assert np.allclose(
+        (tp.X_WG.translation() - tm.X_WG.translation()) / (2 * dt), t0.V_WG[3:], atol=1e-6
+    )
     assert np.allclose((tp.V_WG - tm.V_WG) / (2 * dt), t0.Jdu_G, atol=1e-5)
     assert np.allclose((tp.p_com - tm.p_com) / (2 * dt), t0.v_com, atol=1e-6)
 

@@ -14,8 +14,12 @@ from pydrake.multibody.tree import MultibodyForces
 from alma.control import wbc as wbc_module
 from alma.control.references import GRIPPER_WRENCH, hold_references
 from alma.control.tasks import Layout, floor_limb_jacobians, floor_singular_values
-from alma.control.wbc import (STATUS_FALLBACK, STATUS_LOWER_LEVEL_FAILED, STATUS_OK,
-                               StatefulWholeBodyControl)
+from alma.control.wbc import (
+    STATUS_FALLBACK,
+    STATUS_LOWER_LEVEL_FAILED,
+    STATUS_OK,
+    StatefulWholeBodyControl,
+)
 from alma.control.wbc_config import Wbc
 
 
@@ -78,7 +82,14 @@ def test_feasible_motion_tasks_are_tracked_exactly(robot, wbc):
     refs.com.p = refs.com.p + np.array([0.01, 0.005, 0.0])
     out = wbc.step(q, u, refs)
     names = list(wbc_module.TASK_NAMES)
-    for task in ("com_xy", "torso_height", "torso_orientation", "gripper_motion", "no_contact_motion", "eom"):
+    for task in (
+        "com_xy",
+        "torso_height",
+        "torso_orientation",
+        "gripper_motion",
+        "no_contact_motion",
+        "eom",
+    ):
         assert out.task_errors[names.index(task)] < 1e-3, task
     t = wbc.last_terms
     a_G = t.J_G @ out.udot + t.Jdu_G
@@ -128,6 +139,7 @@ def test_injected_solver_failures_are_reported(robot, monkeypatch):
             result = real_solve(self, levels[:k])
             msg = f"level {k} (tasks: {[t.name for t in levels[k]]}) failed: injected"
             return dataclasses.replace(result, ok=False, failed_level=k, message=msg)
+
         return solve
 
     monkeypatch.setattr(hqp.HierarchicalQP, "solve", fail_level(1))
@@ -146,8 +158,12 @@ def test_hierarchy_is_data(robot):
     with pytest.raises(ValueError, match="unknown task"):
         StatefulWholeBodyControl(plant, model, Wbc(levels=[["eom", "no_such_task"]]))
     # Moving the torso orientation below the gripper still solves, with its own error.
-    levels = [["eom", "torque_limits", "friction_cone", "no_contact_motion"],
-              ["com_xy", "torso_height", "gripper_motion"], ["torso_orientation"], ["contact_wrench_min"]]
+    levels = [
+        ["eom", "torque_limits", "friction_cone", "no_contact_motion"],
+        ["com_xy", "torso_height", "gripper_motion"],
+        ["torso_orientation"],
+        ["contact_wrench_min"],
+    ]
     core = StatefulWholeBodyControl(plant, model, Wbc(levels=levels))
     q, u = model.q_nominal.copy(), np.zeros(24)
     refs = hold_references(core.terms.update(q, u), model.legs)
@@ -239,5 +255,8 @@ def test_a_joint_speed_spike_is_counted_but_a_lasting_one_aborts(robot):
     assert core.step(q, u, refs).status == STATUS_OK and core.abort_speed_spikes == 1
     statuses = [core.step(q, fast, refs) for _ in range(3)]
     assert [o.status for o in statuses[:2]] == [STATUS_OK, STATUS_OK]
-    assert statuses[2].status == STATUS_FALLBACK and "joint speed beyond 25 rad/s for 3 ticks" in statuses[2].message
+    assert (
+        statuses[2].status == STATUS_FALLBACK
+        and "joint speed beyond 25 rad/s for 3 ticks" in statuses[2].message
+    )
     assert core.abort_speed_spikes == 1  # the lasting one is not a spike

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-from alma.control.wbc_status import DIAGNOSTICS, DIAGNOSTICS_TIMINGS, STATUS
+from alma.control.wbc_status import DIAGNOSTICS_TIMINGS, STATUS
 
 
 def test_both_backends_share_one_memory_layout(robot):
@@ -57,9 +57,13 @@ def _outcome(built, ctx) -> dict:
     diag[list(DIAGNOSTICS_TIMINGS)] = 0.0
     status = c.GetOutputPort("status").Eval(cc).copy()
     status[STATUS["solve_time_s"]] = 0.0
-    out = {"state_log": built.state_log.FindLog(ctx).data().copy(),
-           "torque_log": built.torque_log.FindLog(ctx).data().copy(),
-           "memory": c.memory(cc).copy(), "diagnostics": diag, "status": status}
+    out = {
+        "state_log": built.state_log.FindLog(ctx).data().copy(),
+        "torque_log": built.torque_log.FindLog(ctx).data().copy(),
+        "memory": c.memory(cc).copy(),
+        "diagnostics": diag,
+        "status": status,
+    }
     ports = ("actuation", "torque_demand", "contact_wrenches", "task_errors", "payload_estimate")
     for name in ports:
         out[name] = c.GetOutputPort(name).Eval(cc).copy()

@@ -20,7 +20,9 @@ from alma.robot.sensor_models import ImuSpec, imu_ideal_from_motion, imu_step, i
 R_BS = np.diag([-1.0, 1.0, -1.0])  # ANYmal B's imu_link: upside down
 P_BS = np.array([0.038, 0.06245, 0.1837])
 RADIUS = 0.031
-FEET_B = np.array([[0.33, 0.22, -0.5], [0.33, -0.22, -0.5], [-0.33, 0.22, -0.5], [-0.33, -0.22, -0.5]])
+FEET_B = np.array(
+    [[0.33, 0.22, -0.5], [0.33, -0.22, -0.5], [-0.33, 0.22, -0.5], [-0.33, -0.22, -0.5]]
+)
 LEGS = np.arange(12).reshape(4, 3)
 G = np.array([0.0, 0.0, -9.81])
 DT = 1.0 / 400.0
@@ -75,12 +77,21 @@ class Run:
         meas, self.bias = imu_step(self.spec, self.bias, self.k, ideal, self.seed)
         down = contacts.copy()
         in_air = np.isnan(down[:, 0])
-        feet = np.where(in_air[:, None], FEET_B, (down + [0, 0, RADIUS] - m.p) @ m.R)  # sphere centres in B
+        feet = np.where(
+            in_air[:, None], FEET_B, (down + [0, 0, RADIUS] - m.p) @ m.R
+        )  # sphere centres in B
         feet_dot = np.where(in_air[:, None], 0.0, -(m.v @ m.R))  # ṗ_B of a still contact point
         self.prev = m
-        return EstimatorInputs(meas, np.zeros(18), np.concatenate([feet_dot.ravel(), np.zeros(6)]), feet,
-                               np.tile(np.eye(3), (4, 1, 1)), np.zeros((4, 3, 3)), (~in_air).astype(float),
-                               np.where(in_air, 0.0, 100.0))
+        return EstimatorInputs(
+            meas,
+            np.zeros(18),
+            np.concatenate([feet_dot.ravel(), np.zeros(6)]),
+            feet,
+            np.tile(np.eye(3), (4, 1, 1)),
+            np.zeros((4, 3, 3)),
+            (~in_air).astype(float),
+            np.where(in_air, 0.0, 100.0),
+        )
 
     def step(self, m: Motion, contacts: np.ndarray, u: EstimatorInputs | None = None):
         if self.memory is None:

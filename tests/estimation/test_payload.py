@@ -15,8 +15,14 @@ from pydrake.multibody.tree import SpatialInertia, UnitInertia
 
 from alma.control.terms import DynamicsTerms
 from alma.estimation.limb_observer import LimbForceObserver
-from alma.estimation.payload import (GRAVITY, PayloadIdentifier, add_point_mass, moment_regressor,
-                                     payload_wrench, point_mass_terms)
+from alma.estimation.payload import (
+    GRAVITY,
+    PayloadIdentifier,
+    add_point_mass,
+    moment_regressor,
+    payload_wrench,
+    point_mass_terms,
+)
 from alma.robot.model import add_robot
 
 
@@ -36,9 +42,16 @@ def test_point_mass_terms_equal_drakes_plant_with_the_mass_welded_on(robot):
     m, c_G = 2.3, np.array([0.07, -0.02, 0.03])
     with_mass = MultibodyPlant(0.0)
     instance, _ = add_robot(with_mass)
-    body = with_mass.AddRigidBody("payload", instance, SpatialInertia(mass=m, p_PScm_E=np.zeros(3), G_SP_E=UnitInertia(0, 0, 0)))
-    with_mass.WeldFrames(with_mass.GetFrameByName(model.gripper_frame, instance), body.body_frame(),
-                         RigidTransform(c_G))
+    body = with_mass.AddRigidBody(
+        "payload",
+        instance,
+        SpatialInertia(mass=m, p_PScm_E=np.zeros(3), G_SP_E=UnitInertia(0, 0, 0)),
+    )
+    with_mass.WeldFrames(
+        with_mass.GetFrameByName(model.gripper_frame, instance),
+        body.body_frame(),
+        RigidTransform(c_G),
+    )
     with_mass.Finalize()
     ctx = with_mass.CreateDefaultContext()
     q, u = _state(model, 4)
@@ -67,16 +80,24 @@ def test_payload_wrench_is_the_weight_at_the_com():
 
 
 @settings(max_examples=40, deadline=None)
-@given(mass=st.floats(0.3, 5.0), c=st.lists(st.floats(-0.15, 0.15), min_size=3, max_size=3),
-       rpy=st.lists(st.floats(-0.6, 0.6), min_size=3, max_size=3))
+@given(
+    mass=st.floats(0.3, 5.0),
+    c=st.lists(st.floats(-0.15, 0.15), min_size=3, max_size=3),
+    rpy=st.lists(st.floats(-0.6, 0.6), min_size=3, max_size=3),
+)
 def test_identification_recovers_mass_and_the_weights_moment(mass, c, rpy):
     """A payload's weight seen at a few gripper orientations: m̂ → m, and the identified (m̂, ĉ)
     predicts the weight's moment at G at the current orientation, short by exactly the prior's
     shrinkage ε/((m g)² + ε) = 1/(4m² + 1) (ε = (0.5 kg · g)²: 20 % at 1 kg, 2.7 % at 3 kg)."""
     c = np.array(c)
-    ident = PayloadIdentifier(time_constant_s=0.1, max_mass_kg=6.0, max_offset_m=0.3, until_s=math.inf)
+    ident = PayloadIdentifier(
+        time_constant_s=0.1, max_mass_kg=6.0, max_offset_m=0.3, until_s=math.inf
+    )
     base = RotationMatrix(RollPitchYaw(*rpy))
-    tilts = [RotationMatrix(RollPitchYaw(a, b, 0.0)) for a, b in ((0, 0), (0.5, 0), (0, 0.5), (-0.5, 0.3))]
+    tilts = [
+        RotationMatrix(RollPitchYaw(a, b, 0.0))
+        for a, b in ((0, 0), (0.5, 0), (0, 0.5), (-0.5, 0.3))
+    ]
     t = 0.0
     for tilt in tilts:
         R = (tilt @ base).matrix()
@@ -85,7 +106,9 @@ def test_identification_recovers_mass_and_the_weights_moment(mass, c, rpy):
             ident.update(t, payload_wrench(mass, c, R), R)
     assert ident.mass == pytest.approx(mass, rel=1e-6)
     n, n_hat = payload_wrench(mass, c, R)[:3], ident.wrench(R)[:3]
-    assert np.linalg.norm(n_hat - n) <= (1.0 / (4.0 * mass**2 + 1.0) + 0.01) * np.linalg.norm(n) + 1e-6
+    assert (
+        np.linalg.norm(n_hat - n) <= (1.0 / (4.0 * mass**2 + 1.0) + 0.01) * np.linalg.norm(n) + 1e-6
+    )
 
 
 def test_identification_is_bounded_gated_and_held():
@@ -112,8 +135,18 @@ def test_identification_is_bounded_gated_and_held():
 
 
 def test_identification_rejects_bad_parameters():
-    for kwargs in ({"time_constant_s": 0.0}, {"max_mass_kg": math.nan}, {"max_offset_m": -1.0}, {"until_s": -1.0}):
-        args = {"time_constant_s": 0.1, "max_mass_kg": 5.0, "max_offset_m": 0.3, "until_s": 1.0} | kwargs
+    for kwargs in (
+        {"time_constant_s": 0.0},
+        {"max_mass_kg": math.nan},
+        {"max_offset_m": -1.0},
+        {"until_s": -1.0},
+    ):
+        args = {
+            "time_constant_s": 0.1,
+            "max_mass_kg": 5.0,
+            "max_offset_m": 0.3,
+            "until_s": 1.0,
+        } | kwargs
         with pytest.raises(ValueError, match=next(iter(kwargs))):
             PayloadIdentifier(**args)
 
@@ -126,7 +159,9 @@ def test_arm_observer_sees_the_gripper_wrench_only(robot):
     t = DynamicsTerms(plant, model).update(q, u)
     rng = np.random.default_rng(5)
     w = rng.uniform(-10, 10, 6)
-    ext = t.J_G.T @ w + sum(t.J_feet_all[3 * i : 3 * i + 3].T @ rng.uniform(0, 150, 3) for i in range(4))
+    ext = t.J_G.T @ w + sum(
+        t.J_feet_all[3 * i : 3 * i + 3].T @ rng.uniform(0, 150, 3) for i in range(4)
+    )
     udot = np.zeros(model.nv)
     tau_u = t.M @ udot + t.h - ext  # the torques that keep u̇ = 0 under those forces
     arm = [model.v_start[j] for j in model.arm_joints]

@@ -9,8 +9,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from alma.estimation.estimator_layout import (DIVERGED_COVARIANCE, DIVERGED_INNOVATION, ERROR, STATUS,
-                                              EstimatorConfig, EstimatorInputs)
+from alma.estimation.estimator_layout import (
+    DIVERGED_COVARIANCE,
+    DIVERGED_INNOVATION,
+    ERROR,
+    STATUS,
+    EstimatorConfig,
+    EstimatorInputs,
+)
 from alma.robot.sensor_models import ImuSpec
 from tests.estimation.synthetic import DT, G, Motion, Run, attitude_error_deg, standing_feet, tilted
 
@@ -34,8 +40,10 @@ def _check_standing(seconds: float, seed: int):
     run, m, outs = stand(seconds, seed, every=40)
     drift = max(np.linalg.norm(o.q[4:7] - m.p) for _, o in outs)
     tilt = max(np.abs(attitude_error_deg(o.q[0:4], m.R)[:2]).max() for _, o in outs)
-    print(f"{seconds:.0f} s standing (seed {seed}): position drift {1000 * drift:.2f} mm, "
-          f"roll/pitch error ≤ {tilt:.3f}°")
+    print(
+        f"{seconds:.0f} s standing (seed {seed}): position drift {1000 * drift:.2f} mm, "
+        f"roll/pitch error ≤ {tilt:.3f}°"
+    )
     assert drift <= 0.01
     assert tilt <= 0.2
     assert outs[-1][1].status_value("diverged") == 0
@@ -87,8 +95,13 @@ def drop_and_land(seed: int, fall_s: float = 2.0, stand_s: float = 2.0, land_g: 
 @given(st.integers(0, 2**31 - 1))
 def test_drop_2_s_and_landing(seed):
     err, out = drop_and_land(seed)
-    print(f"drop (seed {seed}): " + ", ".join(
-        f"{k} Δz {1000 * e[2]:+.1f} mm |Δxy| {1000 * np.linalg.norm(e[:2]):.1f} mm" for k, e in err.items()))
+    print(
+        f"drop (seed {seed}): "
+        + ", ".join(
+            f"{k} Δz {1000 * e[2]:+.1f} mm |Δxy| {1000 * np.linalg.norm(e[:2]):.1f} mm"
+            for k, e in err.items()
+        )
+    )
     for e in err.values():
         assert abs(e[2]) <= 0.02  # landing height within 2 cm (Pronto's test: 5 cm)
     assert out.status_value("diverged") == 0
@@ -117,19 +130,30 @@ def test_a_non_finite_imu_sample_is_rejected_and_the_last_one_used():
     bad = _replace(u, imu=np.array([np.nan, 0, 0, 0, np.inf, 0]))
     m_bad, out_bad = run.est.step(memory, bad)
     m_held, out_held = run.est.step(memory, _replace(u, imu=u_prev.imu))
-    assert out_bad.status_value("imu_rejected_now") == 1 and out_bad.status_value("imu_rejected") == 1
+    assert (
+        out_bad.status_value("imu_rejected_now") == 1 and out_bad.status_value("imu_rejected") == 1
+    )
     assert np.all(np.isfinite(out_bad.state))
-    np.testing.assert_array_equal(out_bad.state, out_held.state)  # the prediction goes on with the held sample
+    np.testing.assert_array_equal(
+        out_bad.state, out_held.state
+    )  # the prediction goes on with the held sample
     _, out_next = run.est.step(m_bad, u)
-    assert out_next.status_value("imu_rejected_now") == 0 and out_next.status_value("imu_rejected") == 1
+    assert (
+        out_next.status_value("imu_rejected_now") == 0
+        and out_next.status_value("imu_rejected") == 1
+    )
 
 
 def test_non_finite_encoders_skip_the_update_and_hold_the_joints():
     run, m, _ = stand(1.0, 5)
     u = run.inputs(m, standing_feet(m.p, m.R, 0.0))
     q_j = np.full(18, np.nan)
-    m_bad, out = run.est.step(run.memory, _replace(u, joint_positions=q_j, foot_positions=np.full((4, 3), np.nan)))
-    assert out.status_value("encoder_rejected_now") == 1 and out.status_value("encoder_rejected") == 1
+    m_bad, out = run.est.step(
+        run.memory, _replace(u, joint_positions=q_j, foot_positions=np.full((4, 3), np.nan))
+    )
+    assert (
+        out.status_value("encoder_rejected_now") == 1 and out.status_value("encoder_rejected") == 1
+    )
     assert np.all(np.isfinite(out.state))
     np.testing.assert_array_equal(out.q[7:], run.est.output(run.memory).q[7:])
     assert np.linalg.norm(out.q[4:7] - m.p) < 0.005
@@ -160,13 +184,26 @@ def test_a_slipping_foot_is_down_weighted_and_the_estimate_does_not_jump(foot, s
 
 
 def test_inconsistent_kinematics_set_the_innovation_divergence_flag():
-    run, m, _ = stand(0.5, 2, config=EstimatorConfig(slip_gate=1e12))  # no slip gate: every row is used
+    run, m, _ = stand(
+        0.5, 2, config=EstimatorConfig(slip_gate=1e12)
+    )  # no slip gate: every row is used
     feet = standing_feet(m.p, m.R, 0.0)
-    sign = np.array([1.0, 1.0, -1.0, -1.0])[:, None] * [0.3, 0.0, 0.0]  # front feet go forward, hind feet back
+    sign = np.array([1.0, 1.0, -1.0, -1.0])[:, None] * [
+        0.3,
+        0.0,
+        0.0,
+    ]  # front feet go forward, hind feet back
     for k in range(200):  # the legs disagree: no base motion explains them
         u = run.inputs(m, feet)
-        out = run.step(m, feet, _replace(u, foot_positions=u.foot_positions + sign * DT * k,
-                                         joint_velocities=u.joint_velocities + np.r_[sign.ravel(), np.zeros(6)]))
+        out = run.step(
+            m,
+            feet,
+            _replace(
+                u,
+                foot_positions=u.foot_positions + sign * DT * k,
+                joint_velocities=u.joint_velocities + np.r_[sign.ravel(), np.zeros(6)],
+            ),
+        )
     assert out.status_value("diverged") == DIVERGED_INNOVATION
     assert out.status_value("gate_streak") >= EstimatorConfig().divergence_ticks
 
@@ -205,10 +242,16 @@ def test_stance_needs_the_schedule_and_the_force_and_four_feet_share_the_weight(
     run, m, _ = stand(0.1, 1, config=config)
     feet = standing_feet(m.p, m.R, 0.0)
     u = run.inputs(m, feet)
-    _, out = run.est.step(run.memory, _replace(u, foot_force_z=np.full(4, 60.0)))  # ≥ ½·350/4 = 44 N
+    _, out = run.est.step(
+        run.memory, _replace(u, foot_force_z=np.full(4, 60.0))
+    )  # ≥ ½·350/4 = 44 N
     assert out.status_value("feet_in_stance") == 4
     two = np.array([1.0, 0.0, 0.0, 1.0])
-    _, out = run.est.step(run.memory, _replace(u, contact_schedule=two, foot_force_z=60.0 * two))  # < 82 N
+    _, out = run.est.step(
+        run.memory, _replace(u, contact_schedule=two, foot_force_z=60.0 * two)
+    )  # < 82 N
     assert out.status_value("feet_in_stance") == 0
-    _, out = run.est.step(run.memory, _replace(u, contact_schedule=two, foot_force_z=np.full(4, 120.0)))
+    _, out = run.est.step(
+        run.memory, _replace(u, contact_schedule=two, foot_force_z=np.full(4, 120.0))
+    )
     assert out.status_value("feet_in_stance") == 2  # scheduled and loaded; the others are uncertain

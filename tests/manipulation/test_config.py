@@ -24,8 +24,9 @@ def test_gripper_block_loads_and_builds_its_trajectory():
     traj = config.trajectory()
     assert traj.frame == FRAME_B and traj.relative
     assert (traj.start_time, traj.end_time) == (1.0, 3.0)  # sorted by time
-    np.testing.assert_allclose(traj.evaluate(3.0, anchor=RigidTransform()).X.translation(),
-                               [0.2, 0, -0.3])
+    np.testing.assert_allclose(
+        traj.evaluate(3.0, anchor=RigidTransform()).X.translation(), [0.2, 0, -0.3]
+    )
     system = config.make(400.0)
     assert system.dt == pytest.approx(0.0025)
     assert GripperReferenceConfig().trajectory() is None
@@ -39,4 +40,3 @@ def test_contact_estimation_block_defaults_to_the_plant_rate():
     assert ContactEstimationConfig(rate_hz=400.0).make(0.001).dt == pytest.approx(0.0025)
     with pytest.raises(ValueError, match="K_O Δt"):
         ContactEstimationConfig(gain=2000.0).make(0.001)
-

@@ -18,8 +18,15 @@ from alma.manipulation.contact_estimation import (
 from alma.manipulation.estimation_check import APPLIED_WRENCH, run_check
 
 RNG = np.random.default_rng(5)
-LAMBDA = np.concatenate([[3.0, -2.0, 95.0], [-4.0, 1.0, 88.0], [2.0, 3.0, 80.0], [1.0, -1.0, 84.0],
-                         [1.5, -0.5, 2.0, -30.0, 12.0, 8.0]])
+LAMBDA = np.concatenate(
+    [
+        [3.0, -2.0, 95.0],
+        [-4.0, 1.0, 88.0],
+        [2.0, 3.0, 80.0],
+        [1.0, -1.0, 84.0],
+        [1.5, -0.5, 2.0, -30.0, 12.0, 8.0],
+    ]
+)
 
 
 @pytest.fixture(scope="module")
@@ -113,7 +120,9 @@ def test_leaf_system_ports_and_nan_inputs(robot):
     # the gripper out of the contact set through the port
     est.GetInputPort("contact_state").FixValue(context, [1, 1, 1, 1, 0])
     sim.AdvanceTo(0.51)
-    np.testing.assert_array_equal(est.GetOutputPort("contact_forces").Eval(context)[12:], np.zeros(6))
+    np.testing.assert_array_equal(
+        est.GetOutputPort("contact_forces").Eval(context)[12:], np.zeros(6)
+    )
     lam = est.GetOutputPort("contact_forces").Eval(context)
     held = lam.copy()
     est.GetInputPort("measured_joint_torques").FixValue(context, np.full(model.n_joints, np.nan))

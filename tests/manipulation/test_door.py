@@ -15,15 +15,37 @@ from pydrake.multibody.tree import ForceElementIndex, RevoluteSpring
 
 from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
 from alma.manipulation.config import DoorOpeningConfig
-from alma.manipulation.door import (APPROACH, CLOSING, GAVE_UP, PUSH, WAIT, WALKED, WALKING, DoorOpeningCore,
-                                    DoorState, door_angle, pack_state, push_direction, unpack_state)
+from alma.manipulation.door import (
+    APPROACH,
+    CLOSING,
+    GAVE_UP,
+    PUSH,
+    WAIT,
+    WALKED,
+    WALKING,
+    DoorOpeningCore,
+    DoorState,
+    door_angle,
+    pack_state,
+    push_direction,
+    unpack_state,
+)
 from alma.manipulation.door_model import DoorModel, door_sdf
 from alma.manipulation.pose_integration import box_plus, pose_exp, pose_log
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
-X_WH = RigidTransform(RollPitchYaw(0, 0, 0.3), [1.0, -0.2, 0.85])  # a handle, push direction yawed 0.3 rad
-CFG = DoorOpeningConfig(rate_hz=100.0, approach_start=0.5, grasp_dwell=0.2, speed_ramp=0.0, force_rate_limit=0.0,
-                        walk_start_angle_deg=10.0, walk_distance=1.0)
+X_WH = RigidTransform(
+    RollPitchYaw(0, 0, 0.3), [1.0, -0.2, 0.85]
+)  # a handle, push direction yawed 0.3 rad
+CFG = DoorOpeningConfig(
+    rate_hz=100.0,
+    approach_start=0.5,
+    grasp_dwell=0.2,
+    speed_ramp=0.0,
+    force_rate_limit=0.0,
+    walk_start_angle_deg=10.0,
+    walk_distance=1.0,
+)
 
 
 @pytest.mark.parametrize("theta", [0.0, 0.4, -1.2, 1.5])
@@ -51,7 +73,9 @@ def test_waits_then_approaches_the_handle_at_limited_speed():
     assert np.linalg.norm(v) == pytest.approx(CFG.approach_speed)
     e = X_WH.translation() - far.translation()
     np.testing.assert_allclose(v / np.linalg.norm(v), e / np.linalg.norm(e))
-    assert np.linalg.norm(cmd.twist[:3]) == pytest.approx(0.5)  # 0.3 rad of yaw, saturated at 0.5 rad/s
+    assert np.linalg.norm(cmd.twist[:3]) == pytest.approx(
+        0.5
+    )  # 0.3 rad of yaw, saturated at 0.5 rad/s
     assert cmd.twist[2] > 0
 
 
@@ -60,7 +84,9 @@ def test_grasps_after_the_dwell_at_the_handle_and_starts_pushing():
     s = DoorState(phase=APPROACH)
     s, _ = step(core, s, 1.0, X_WG=X_WH)
     assert s.phase == CLOSING
-    s, _ = step(core, s, 1.1, X_WG=RigidTransform([1.05, -0.2, 0.85]))  # slipped away: approach again
+    s, _ = step(
+        core, s, 1.1, X_WG=RigidTransform([1.05, -0.2, 0.85])
+    )  # slipped away: approach again
     assert s.phase == APPROACH
     s, _ = step(core, s, 1.2, X_WG=X_WH)
     s, cmd = step(core, s, 1.3, X_WG=X_WH)
@@ -74,7 +100,9 @@ def test_the_approach_servoes_the_measured_gripper_onto_the_handle():
     """The WBC leaves a steady offset (the measured gripper 1.5 cm low and 0.15 rad rolled from its
     reference): the reference's target absorbs it, and the measured gripper ends at the handle."""
     core = DoorOpeningCore(CFG, X_WH)
-    offset = pose_exp(np.r_[0.15, 0.0, 0.0, 0.0, 0.0, -0.015])  # X_ref⁻¹ X_WG, in the reference frame
+    offset = pose_exp(
+        np.r_[0.15, 0.0, 0.0, 0.0, 0.0, -0.015]
+    )  # X_ref⁻¹ X_WG, in the reference frame
     s, X_ref = DoorState(phase=APPROACH, t_approach=0.5), X_WH
     t = 0.5
     for _ in range(800):
@@ -85,7 +113,10 @@ def test_the_approach_servoes_the_measured_gripper_onto_the_handle():
         X_ref = box_plus(X_ref, cmd.twist, core.dt)
     assert s.phase == PUSH
     e = pose_log(X_WH.inverse() @ X_ref @ offset)  # the measured gripper at the handle
-    assert np.linalg.norm(e[3:]) < CFG.grasp_tolerance and np.linalg.norm(e[:3]) < CFG.grasp_angle_tolerance
+    assert (
+        np.linalg.norm(e[3:]) < CFG.grasp_tolerance
+        and np.linalg.norm(e[:3]) < CFG.grasp_angle_tolerance
+    )
 
 
 def test_gives_up_when_the_handle_stays_out_of_reach():
@@ -100,9 +131,18 @@ def test_gives_up_when_the_handle_stays_out_of_reach():
 
 
 def test_the_state_vector_round_trips():
-    s = DoorState(phase=CLOSING, t_phase=1.5, theta=0.2, walk=WALKING, walk_origin=(1.0, 2.0, 0.3),
-                  R_WG0=RotationMatrix.MakeZRotation(0.4).matrix(), offset=np.arange(6.0), error=-np.arange(6.0),
-                  t_approach=0.5, line_integral=0.1)
+    s = DoorState(
+        phase=CLOSING,
+        t_phase=1.5,
+        theta=0.2,
+        walk=WALKING,
+        walk_origin=(1.0, 2.0, 0.3),
+        R_WG0=RotationMatrix.MakeZRotation(0.4).matrix(),
+        offset=np.arange(6.0),
+        error=-np.arange(6.0),
+        t_approach=0.5,
+        line_integral=0.1,
+    )
     back = unpack_state(pack_state(s))
     for k, v in s.__dict__.items():
         np.testing.assert_allclose(getattr(back, k), v)
@@ -125,7 +165,9 @@ def test_the_force_pushes_along_the_turned_normal_and_integrates_the_speed_error
         t += core.dt
         s, cmd = step(core, s, t, X_WG=X)
         forces.append(s.force)
-        np.testing.assert_allclose(cmd.wrench[3:], -s.force * d, atol=1e-12)  # λ_G = the door's push back
+        np.testing.assert_allclose(
+            cmd.wrench[3:], -s.force * d, atol=1e-12
+        )  # λ_G = the door's push back
         assert not cmd.wrench[:3].any()
     assert s.theta == pytest.approx(0.5)
     assert np.all(np.diff(forces) > 0) and s.v_des == pytest.approx(CFG.open_speed)
@@ -149,7 +191,11 @@ def test_the_force_saturates_without_winding_up():
 def test_desired_speed_tapers_to_zero_at_the_target_angle():
     core, s, _ = pushing()
     target = math.radians(CFG.target_angle_deg)
-    for theta, expected in ((0.3, CFG.open_speed), (target - math.radians(7.5), CFG.open_speed / 2), (target, 0.0)):
+    for theta, expected in (
+        (0.3, CFG.open_speed),
+        (target - math.radians(7.5), CFG.open_speed / 2),
+        (target, 0.0),
+    ):
         s.theta = theta
         assert core.desired_speed(3.0, s) == pytest.approx(expected)
     s.theta = -target  # the other hinge side
@@ -160,7 +206,9 @@ def test_walks_forward_on_its_line_past_the_start_angle_then_stops():
     core, s, X0 = pushing(theta=math.radians(5.0))
     s, cmd = step(core, s, 2.0, X_WG=X0, base=(0.0, 0.0, 0.0))
     assert s.walk == 0 and not cmd.walk_gait
-    X = RigidTransform(RotationMatrix.MakeZRotation(math.radians(12.0)) @ X_WH.rotation(), X_WH.translation())
+    X = RigidTransform(
+        RotationMatrix.MakeZRotation(math.radians(12.0)) @ X_WH.rotation(), X_WH.translation()
+    )
     s, cmd = step(core, s, 2.01, X_WG=X, base=(0.0, 0.0, 0.0))
     assert s.walk == WALKING and cmd.walk_gait and cmd.base_velocity[0] == CFG.walk_speed
     s, cmd = step(core, s, 2.02, X_WG=X, base=(0.5, -0.1, 0.05))  # pushed right and turned left
@@ -194,15 +242,23 @@ def test_door_opens_away_from_the_robot_on_a_spring(hinge):
     plant = door_plant(d)
     joint = plant.GetJointByName("hinge")
     assert joint.default_damping() == pytest.approx(1.5)
-    elements = [plant.get_force_element(ForceElementIndex(i)) for i in range(plant.num_force_elements())]
+    elements = [
+        plant.get_force_element(ForceElementIndex(i)) for i in range(plant.num_force_elements())
+    ]
     springs = [e for e in elements if isinstance(e, RevoluteSpring)]
     assert len(springs) == 1 and springs[0].default_stiffness() == pytest.approx(7.0)
     ctx = plant.CreateDefaultContext()
     handle = plant.GetFrameByName("handle")
     p0 = handle.CalcPoseInWorld(ctx).translation()
     side = 1.0 if hinge == "left" else -1.0
-    np.testing.assert_allclose(p0, [-(d.thickness / 2 + d.handle_standoff), side * (d.width / 2 - (d.width - d.handle_inset)),
-                                    d.handle_height])
+    np.testing.assert_allclose(
+        p0,
+        [
+            -(d.thickness / 2 + d.handle_standoff),
+            side * (d.width / 2 - (d.width - d.handle_inset)),
+            d.handle_height,
+        ],
+    )
     joint.set_angle(ctx, 0.4)
     X = handle.CalcPoseInWorld(ctx)
     assert X.translation()[0] > p0[0] + 0.3  # opens towards +x
@@ -215,4 +271,8 @@ def test_door_opens_away_from_the_robot_on_a_spring(hinge):
 
 def test_door_model_problems():
     assert DoorModel().problems() == []
-    assert [k for k, _ in DoorModel(width=-1, hinge="up", handle_inset=2.0).problems()] == ["width", "hinge", "handle_inset"]
+    assert [k for k, _ in DoorModel(width=-1, hinge="up", handle_inset=2.0).problems()] == [
+        "width",
+        "hinge",
+        "handle_inset",
+    ]

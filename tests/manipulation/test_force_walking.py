@@ -12,8 +12,17 @@ from pydrake.systems.analysis import Simulator
 from alma.manipulation.config import ForceWalkingConfig
 from alma.manipulation.force_walking import ForceTriggeredWalking, ForceWalkingCore, base_yaw
 
-CFG = ForceWalkingConfig(rate_hz=100.0, threshold=10.0, deadband=6.0, gain=0.02, max_speed=0.3,
-                         max_acceleration=0.5, force_time_constant=0.0, timeout=1.0, enable_after=0.0)
+CFG = ForceWalkingConfig(
+    rate_hz=100.0,
+    threshold=10.0,
+    deadband=6.0,
+    gain=0.02,
+    max_speed=0.3,
+    max_acceleration=0.5,
+    force_time_constant=0.0,
+    timeout=1.0,
+    enable_after=0.0,
+)
 
 
 def run(core, forces, yaw=0.0, t0=0.0, s=None):
@@ -63,7 +72,9 @@ def test_speed_saturates():
 
 def test_deadband_and_timeout_back_to_stand():
     core = ForceWalkingCore(CFG)
-    states = run(core, [(2.0, [15.0, 0.0]), (1.0, [8.0, 0.0])])  # then between deadband and threshold
+    states = run(
+        core, [(2.0, [15.0, 0.0]), (1.0, [8.0, 0.0])]
+    )  # then between deadband and threshold
     assert states[-1][1].walking and states[-1][1].command[0] == pytest.approx(CFG.gain * 2.0)
     later = run(core, [(3.0, [3.0, 0.0])], t0=states[-1][0], s=states[-1][1])  # released
     stopped = [t for t, s in later if np.all(s.command == 0)]
@@ -97,7 +108,9 @@ def test_bad_settings_are_refused():
 
 def test_leaf_system_commands_the_planner(robot):
     _, _, model = robot
-    system = ForceTriggeredWalking(ForceWalkingConfig(enable_after=0.0), ("stand", "static_walk", "trot"))
+    system = ForceTriggeredWalking(
+        ForceWalkingConfig(enable_after=0.0), ("stand", "static_walk", "trot")
+    )
     ctx = system.CreateDefaultContext()
     forces = np.zeros(18)
     forces[15:18] = [0.0, -30.0, -32.0]  # pulled to the right (and the payload's weight)

@@ -45,8 +45,17 @@ class Plant:
 
 def monitor():
     bushing, plant = Capture(), Plant()
-    spec = GraspSpec("door", 0, Frame(), Frame(), None, None, engage_distance=0.01, engage_angle=0.1,
-                     capture=(bushing, 0))
+    spec = GraspSpec(
+        "door",
+        0,
+        Frame(),
+        Frame(),
+        None,
+        None,
+        engage_distance=0.01,
+        engage_angle=0.1,
+        capture=(bushing, 0),
+    )
     m = GraspMonitor(plant, [spec])
     m._simulator = type("S", (), {"get_mutable_context": lambda self: None})()
     return m, spec, bushing, plant, GraspEvents()
@@ -68,7 +77,9 @@ def test_captures_within_the_region_ramps_in_and_welds_once_converged():
     assert bushing.k[-1] == pytest.approx(0.5 * CAPTURE.force_stiffness)  # half way up the ramp
     at(0.0005, 0.002)
     m._close(None, spec, ev, 1.25)
-    assert plant.active and ev.engaged_at == 1.25 and bushing.k[-1] == 0.0  # welded, the spring slack
+    assert (
+        plant.active and ev.engaged_at == 1.25 and bushing.k[-1] == 0.0
+    )  # welded, the spring slack
 
 
 def test_a_handle_that_gets_away_is_let_go_and_captured_afresh():
@@ -77,7 +88,11 @@ def test_a_handle_that_gets_away_is_let_go_and_captured_afresh():
     m._close(None, spec, ev, 1.0)
     at(0.025)
     m._close(None, spec, ev, 1.05)
-    assert [e[1] for e in ev.log] == ["capturing", "capture lost"] and bushing.k[-1] == 0.0 and not plant.active
+    assert (
+        [e[1] for e in ev.log] == ["capturing", "capture lost"]
+        and bushing.k[-1] == 0.0
+        and not plant.active
+    )
     at(0.006)
     m._close(None, spec, ev, 2.0)
     assert ev.log[-1][1] == "capturing" and ev.log[-1][0] == 2.0

@@ -20,7 +20,9 @@ DT = 1.0 / RATE
 def robot_state(model, t: float = 0.0, base_twist=np.zeros(6)):
     """The nominal pose, the base moving with a constant twist (ω_WB, v_WB in W) for t seconds."""
     q, v = model.q_nominal.copy(), np.zeros(model.nv)
-    X = box_plus(RigidTransform(RotationMatrix(), q[4:7]), base_twist, t)  # R0 = identity in the SRDF pose
+    X = box_plus(
+        RigidTransform(RotationMatrix(), q[4:7]), base_twist, t
+    )  # R0 = identity in the SRDF pose
     quat = X.rotation().ToQuaternion()
     q[0:4], q[4:7] = [quat.w(), quat.x(), quat.y(), quat.z()], X.translation()
     v[0:6] = base_twist
@@ -82,7 +84,9 @@ def test_starts_at_the_measured_gripper_pose_and_holds_without_commands(robot):
     assert pose_from_vector(out[:7]).IsNearlyEqualTo(X_WG, 1e-12)
     np.testing.assert_array_equal(out[7:], np.zeros(12))
     assert system.GetOutputPort("gripper_mode").Eval(context)[0] == 0
-    np.testing.assert_array_equal(system.GetOutputPort("gripper_wrench_ref").Eval(context), np.zeros(6))
+    np.testing.assert_array_equal(
+        system.GetOutputPort("gripper_wrench_ref").Eval(context), np.zeros(6)
+    )
 
 
 def test_constant_twist_in_I_integrates_exactly_at_the_rate(robot):
@@ -109,7 +113,9 @@ def _drive(system, sim, context, model, base_twist, ticks, frame_at=None):
     reference pose after each tick."""
     poses = []
     for k in range(ticks):
-        system.GetInputPort("estimated_state").FixValue(context, robot_state(model, k * DT, base_twist))
+        system.GetInputPort("estimated_state").FixValue(
+            context, robot_state(model, k * DT, base_twist)
+        )
         if frame_at and k in frame_at:
             system.GetInputPort("frame_command").FixValue(context, [frame_at[k]])
         advance_ticks(sim, k)
@@ -128,8 +134,14 @@ def test_frame_switches_do_not_jump_the_commanded_world_pose(robot):
     for k in range(40):  # in I with no twist: fixed in the world while the base moves
         assert poses[k].IsNearlyEqualTo(X0, 1e-12)
     # the switch to B at tick 40 keeps the pose of tick 39, then G rides with the base
-    X_WB40 = pose_from_vector(np.concatenate([robot_state(model, 40 * DT, base_twist)[4:7],
-                                              robot_state(model, 40 * DT, base_twist)[0:4]]))
+    X_WB40 = pose_from_vector(
+        np.concatenate(
+            [
+                robot_state(model, 40 * DT, base_twist)[4:7],
+                robot_state(model, 40 * DT, base_twist)[0:4],
+            ]
+        )
+    )
     X_BG = X_WB40.inverse() @ X0
     for k in range(40, 81):  # tick 80 still uses B: the switch back re-expresses that pose
         x = robot_state(model, k * DT, base_twist)
@@ -170,8 +182,11 @@ def test_twist_in_B_moves_the_gripper_relative_to_the_base(robot):
 
 def test_follows_a_relative_trajectory_then_resumes_twist_integration(robot):
     _, _, model = robot
-    waypoints = [GripperWaypoint(0.1, [0, 0, 0]), GripperWaypoint(0.4, [0.05, 0.02, -0.1], [0, 15, 0]),
-                 GripperWaypoint(0.6, [0.1, 0.0, -0.05], [0, 0, 20])]
+    waypoints = [
+        GripperWaypoint(0.1, [0, 0, 0]),
+        GripperWaypoint(0.4, [0.05, 0.02, -0.1], [0, 15, 0]),
+        GripperWaypoint(0.6, [0.1, 0.0, -0.05], [0, 0, 20]),
+    ]
     traj = GripperTrajectory.from_waypoints(waypoints, frame="I", relative=True)
     x = robot_state(model)
     system, sim, context = make(robot, x, trajectory=traj)

@@ -14,7 +14,12 @@ PATH = [PathPoint(1.0, [0.0, 0.0]), PathPoint(3.0, [1.0, 0.0]), PathPoint(5.0, [
 
 
 def test_hand_path_is_piecewise_linear_in_time_and_held_at_the_ends():
-    for t, p, v in ((0.0, [0, 0], [0, 0]), (2.0, [0.5, 0], [0.5, 0]), (4.0, [1, 1], [0, 1]), (9.0, [1, 2], [0, 0])):
+    for t, p, v in (
+        (0.0, [0, 0], [0, 0]),
+        (2.0, [0.5, 0], [0.5, 0]),
+        (4.0, [1, 1], [0, 1]),
+        (9.0, [1, 2], [0, 0]),
+    ):
         offset, vel = hand_offset(PATH, t)
         np.testing.assert_allclose(offset, p)
         np.testing.assert_allclose(vel, v)
@@ -22,7 +27,9 @@ def test_hand_path_is_piecewise_linear_in_time_and_held_at_the_ends():
 
 
 def test_pull_is_a_horizontal_spring_damper_limited_in_magnitude():
-    f = pull_force([1.0, 0.0, 5.0], [0.1, 0.0, 0.0], [0.9, 0.0, 0.0], [0.0, 0.0, 0.0], 200.0, 30.0, 60.0)
+    f = pull_force(
+        [1.0, 0.0, 5.0], [0.1, 0.0, 0.0], [0.9, 0.0, 0.0], [0.0, 0.0, 0.0], 200.0, 30.0, 60.0
+    )
     np.testing.assert_allclose(f, [200 * 0.1 + 30 * 0.1, 0.0, 0.0])  # z ignored
     f = pull_force([3.0, 4.0, 0.0], [0, 0, 0], [0, 0, 0], [0, 0, 0], 200.0, 0.0, 60.0)
     assert np.linalg.norm(f) == pytest.approx(60.0)
@@ -47,6 +54,8 @@ def test_mass_override_scales_the_first_link():
     body = plant.GetBodyByName("box")
     assert body.default_mass() == pytest.approx(6.6)
     # twice the mass, the same shape: twice the inertia of models/box.sdf
-    np.testing.assert_allclose(body.default_rotational_inertia().get_moments(), 2 * np.array([0.022, 0.03575, 0.03575]))
+    np.testing.assert_allclose(
+        body.default_rotational_inertia().get_moments(), 2 * np.array([0.022, 0.03575, 0.03575])
+    )
     with pytest.raises(ValueError, match="> 0"):
         with_mass(text, 0.0)

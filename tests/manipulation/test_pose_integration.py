@@ -42,7 +42,9 @@ def test_box_plus_is_exact_for_a_constant_twist():
     for _ in range(n):
         X = box_plus(X, w, dt)
     T = n * dt
-    np.testing.assert_allclose(X.rotation().matrix(), rodrigues(T * w[:3]) @ X0.rotation().matrix(), atol=1e-12)
+    np.testing.assert_allclose(
+        X.rotation().matrix(), rodrigues(T * w[:3]) @ X0.rotation().matrix(), atol=1e-12
+    )
     np.testing.assert_allclose(X.translation(), X0.translation() + T * w[3:], atol=1e-12)
 
 
@@ -57,7 +59,9 @@ def _base(t: float):
     """A base moving with constant twist (zero acceleration): ω_WB, v_WB constant in W."""
     w, v = np.array([0.2, -0.1, 0.6]), np.array([0.5, 0.2, -0.1])
     R0 = RollPitchYaw(0.1, 0.05, -0.4).ToRotationMatrix()
-    return RigidTransform(RotationMatrix(rodrigues(t * w)) @ R0, [0.1, 0.2, 0.5] + t * v), np.concatenate([w, v])
+    return RigidTransform(
+        RotationMatrix(rodrigues(t * w)) @ R0, [0.1, 0.2, 0.5] + t * v
+    ), np.concatenate([w, v])
 
 
 def _relative(t: float) -> RigidTransform:
@@ -83,15 +87,22 @@ def test_to_world_matches_finite_differences_of_the_composed_motion():
     dR = (Xp.rotation().matrix() - Xm.rotation().matrix()) / (2 * h)
     W = dR @ R.T
     np.testing.assert_allclose(ref_W.V[:3], [W[2, 1], W[0, 2], W[1, 0]], atol=1e-7)
-    np.testing.assert_allclose(ref_W.V[3:], (Xp.translation() - Xm.translation()) / (2 * h), atol=1e-7)
+    np.testing.assert_allclose(
+        ref_W.V[3:], (Xp.translation() - Xm.translation()) / (2 * h), atol=1e-7
+    )
     # [ω̇; v̇]: differences of the world twist (the base has no acceleration here).
-    V = [to_world(MotionReference(_relative(s)[0], V_BG, np.zeros(6)), *_base(s)).V for s in (t - h, t + h)]
+    V = [
+        to_world(MotionReference(_relative(s)[0], V_BG, np.zeros(6)), *_base(s)).V
+        for s in (t - h, t + h)
+    ]
     np.testing.assert_allclose(ref_W.A, (V[1] - V[0]) / (2 * h), atol=1e-7)
 
 
 def test_from_world_inverts_to_world_and_change_frame_keeps_the_world_pose():
     X_WB, V_WB = _base(0.3)
-    ref_B = MotionReference(X0, np.array([0.1, 0.2, -0.3, 0.4, -0.5, 0.6]), np.array([1.0, -2, 3, -4, 5, -6]))
+    ref_B = MotionReference(
+        X0, np.array([0.1, 0.2, -0.3, 0.4, -0.5, 0.6]), np.array([1.0, -2, 3, -4, 5, -6])
+    )
     back = from_world(to_world(ref_B, X_WB, V_WB), X_WB, V_WB)
     assert back.X.IsNearlyEqualTo(ref_B.X, 1e-14)
     np.testing.assert_allclose(back.V, ref_B.V, atol=1e-14)
@@ -130,8 +141,11 @@ def test_frame_names_and_base_pose():
 
 
 def _waypoints():
-    return [GripperWaypoint(0.5, [0, 0, 0], [0, 0, 0]), GripperWaypoint(1.5, [0.1, -0.05, 0.2], [0, 20, 30]),
-            GripperWaypoint(2.5, [0.2, 0.1, 0.1], [-10, 0, 60])]
+    return [
+        GripperWaypoint(0.5, [0, 0, 0], [0, 0, 0]),
+        GripperWaypoint(1.5, [0.1, -0.05, 0.2], [0, 20, 30]),
+        GripperWaypoint(2.5, [0.2, 0.1, 0.1], [-10, 0, 60]),
+    ]
 
 
 def test_trajectory_passes_through_its_waypoints_and_holds_outside():
@@ -152,7 +166,9 @@ def test_trajectory_twist_is_the_derivative_of_its_pose():
     ref, m, p = traj.evaluate(t), traj.evaluate(t - h), traj.evaluate(t + h)
     W = (p.X.rotation().matrix() - m.X.rotation().matrix()) / (2 * h) @ ref.X.rotation().matrix().T
     np.testing.assert_allclose(ref.V[:3], [W[2, 1], W[0, 2], W[1, 0]], atol=1e-6)
-    np.testing.assert_allclose(ref.V[3:], (p.X.translation() - m.X.translation()) / (2 * h), atol=1e-6)
+    np.testing.assert_allclose(
+        ref.V[3:], (p.X.translation() - m.X.translation()) / (2 * h), atol=1e-6
+    )
     np.testing.assert_allclose(ref.A[3:], (p.V[3:] - m.V[3:]) / (2 * h), atol=1e-5)
 
 
@@ -161,7 +177,9 @@ def test_relative_trajectory_starts_at_its_anchor():
     assert traj.evaluate(0.5, X0).X.IsNearlyEqualTo(X0, 1e-12)
     end = traj.evaluate(2.5, X0).X
     wp = _waypoints()[-1].pose()
-    assert end.IsNearlyEqualTo(RigidTransform(wp.rotation() @ X0.rotation(), X0.translation() + wp.translation()), 1e-12)
+    assert end.IsNearlyEqualTo(
+        RigidTransform(wp.rotation() @ X0.rotation(), X0.translation() + wp.translation()), 1e-12
+    )
     with pytest.raises(ValueError, match="anchor"):
         traj.evaluate(1.0)
 

@@ -33,7 +33,12 @@ def test_gripper_reference_owns_the_gripper_ports_and_the_contact_state():
     merge = named(b, "contact_state_merge")
     assert source(b, merge, "contact_state") == ("locomotion_planner", "contact_state")
     assert source(b, wbc, "com_ref") == ("locomotion_planner", "com_ref")
-    assert b.manipulation.owned == {"gripper_ref", "gripper_wrench_ref", "gripper_mode", "contact_state"}
+    assert b.manipulation.owned == {
+        "gripper_ref",
+        "gripper_wrench_ref",
+        "gripper_mode",
+        "contact_state",
+    }
     assert not b.monitors  # nothing grasped
 
 
@@ -45,10 +50,18 @@ def test_door_behaviour_drives_the_gripper_reference_and_the_planner():
     for port in ("base_velocity_command", "gait_command"):
         assert source(b, planner, port) == ("door_opening", port)
     est = named(b, "contact_force_estimator")
-    assert (est, est.GetInputPort("contact_state").get_index()) not in b.diagram.connection_map()  # all limbs
+    assert (
+        est,
+        est.GetInputPort("contact_state").get_index(),
+    ) not in b.diagram.connection_map()  # all limbs
     assert source(b, est, "measured_joint_torques")[1] == "measured_joint_torques"
     assert len(b.monitors) == 1 and b.station.grasps[0].engage_distance > 0
-    assert {"estimated_contact_forces", "true_foot_forces", "door_status", "object_poses_door"} <= set(b.logs)
+    assert {
+        "estimated_contact_forces",
+        "true_foot_forces",
+        "door_status",
+        "object_poses_door",
+    } <= set(b.logs)
 
 
 PULL = """
@@ -67,14 +80,25 @@ pushes: [{t: 1.0, duration: 0.1, force: [0, 50, 0]}]
 def test_force_walking_human_and_pushes_share_the_applied_force_port():
     b = build(load_scenario_text(PULL))
     planner, walker = named(b, "locomotion_planner"), named(b, "force_triggered_walking")
-    assert source(b, planner, "base_velocity_command") == ("force_triggered_walking", "base_velocity_command")
+    assert source(b, planner, "base_velocity_command") == (
+        "force_triggered_walking",
+        "base_velocity_command",
+    )
     assert source(b, walker, "contact_forces") == ("contact_force_estimator", "contact_forces")
     est = named(b, "contact_force_estimator")
-    assert source(b, est, "contact_state") == ("contact_state_merge", "contact_state")  # use_contact_state
+    assert source(b, est, "contact_state") == (
+        "contact_state_merge",
+        "contact_state",
+    )  # use_contact_state
     station = b.station.diagram
-    mux, _ = b.diagram.connection_map()[(station, station.GetInputPort("sim_applied_spatial_force").get_index())]
+    mux, _ = b.diagram.connection_map()[
+        (station, station.GetInputPort("sim_applied_spatial_force").get_index())
+    ]
     assert mux.get_name() == "applied_force_mux"
-    assert {source(b, mux, mux.get_input_port(i).get_name())[0] for i in range(2)} == {"human", "push_generator"}
+    assert {source(b, mux, mux.get_input_port(i).get_name())[0] for i in range(2)} == {
+        "human",
+        "push_generator",
+    }
     assert b.station.plant.GetBodyByName("box").default_mass() == pytest.approx(5.0)
     assert b.station.grasps[0].force_limit == 100 and b.station.grasps[0].free_body
 
@@ -97,7 +121,13 @@ def door_at_the_gripper(offset_x: float, engage: float = 0.01) -> str:
 
     _, X_WG0, _ = initial_robot_configuration(load_scenario("stand"))
     d = DoorModel()
-    p_handle = np.array([-(d.thickness / 2 + d.handle_standoff), d.width / 2 - (d.width - d.handle_inset), d.handle_height])
+    p_handle = np.array(
+        [
+            -(d.thickness / 2 + d.handle_standoff),
+            d.width / 2 - (d.width - d.handle_inset),
+            d.handle_height,
+        ]
+    )
     xyz = X_WG0.translation() - p_handle + [offset_x, 0.0, 0.0]
     return f"""
 controller: !JointPd {{}}
@@ -114,11 +144,17 @@ def simulate(text: str, t: float, arm_speed: list | None = None):
         m.attach(sim)
     sim.Initialize()
     plant, spec = b.station.plant, b.station.grasps[0]
-    active_at_start = plant.GetConstraintActiveStatus(plant.GetMyContextFromRoot(sim.get_context()), spec.constraint)
+    active_at_start = plant.GetConstraintActiveStatus(
+        plant.GetMyContextFromRoot(sim.get_context()), spec.constraint
+    )
     sim.AdvanceTo(t)
     if arm_speed is not None:  # the arm's largest joint speed over the run
-        arm_speed.append(float(np.abs(b.state_log.FindLog(sim.get_context()).data()[25 + 18:]).max()))
-    active = plant.GetConstraintActiveStatus(plant.GetMyContextFromRoot(sim.get_context()), spec.constraint)
+        arm_speed.append(
+            float(np.abs(b.state_log.FindLog(sim.get_context()).data()[25 + 18 :]).max())
+        )
+    active = plant.GetConstraintActiveStatus(
+        plant.GetMyContextFromRoot(sim.get_context()), spec.constraint
+    )
     return active_at_start, active, b.monitors[0].events[spec.name]
 
 

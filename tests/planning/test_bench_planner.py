@@ -8,8 +8,23 @@ from alma.cli import main
 
 def test_bench_planner_writes_the_json_keys(tmp_path, capsys):
     out = tmp_path / "planner.json"
-    rc = main(["bench", "planner", "--replans", "3", "--horizons", "0.5", "1", "--trot-duration",
-               "0.05", "--foothold-calls", "3", "--json", str(out)])
+    rc = main(
+        [
+            "bench",
+            "planner",
+            "--replans",
+            "3",
+            "--horizons",
+            "0.5",
+            "1",
+            "--trot-duration",
+            "0.05",
+            "--foothold-calls",
+            "3",
+            "--json",
+            str(out),
+        ]
+    )
     assert rc == 0
     assert "headline" in capsys.readouterr().out
     r = json.loads(out.read_text())

@@ -90,7 +90,9 @@ def reference_support(points, margin):
     if len(pts) == 1:
         c = np.array(pts[0])
         return "point", set(pts), margin > 0, 0.0, lambda q: np.abs(q - c).max() <= POINT_TOL
-    a, b = max(((p, q) for p in pts for q in pts), key=lambda pq: np.hypot(*np.subtract(pq[0], pq[1])))
+    a, b = max(
+        ((p, q) for p in pts for q in pts), key=lambda pq: np.hypot(*np.subtract(pq[0], pq[1]))
+    )
     a, b = np.array(a), np.array(b)
     u = (b - a) / np.linalg.norm(b - a)
     n = np.array([-u[1], u[0]])
@@ -98,8 +100,13 @@ def reference_support(points, margin):
         length = float(np.linalg.norm(b - a))
         if margin > 0 and length - 2 * margin < TOL:
             return "line", {tuple(a), tuple(b)}, True, 0.0, None
-        return "line", {tuple(a), tuple(b)}, False, 0.0, \
-            lambda q: abs(n @ (q - a)) <= LINE_TOL and u @ a + margin <= u @ q <= u @ b - margin
+        return (
+            "line",
+            {tuple(a), tuple(b)},
+            False,
+            0.0,
+            lambda q: abs(n @ (q - a)) <= LINE_TOL and u @ a + margin <= u @ q <= u @ b - margin,
+        )
     rows = []  # outward unit normal, offset of every hull edge
     for p in pts:
         for q in pts:
@@ -110,13 +117,27 @@ def reference_support(points, margin):
             if all(nn @ np.subtract(r, p) <= TOL for r in pts):
                 rows.append((nn, float(nn @ p), p, q))
     vertices = {p for _, _, p, q in rows} | {q for _, _, p, q in rows}
-    vertices = {v for v in vertices if not any(  # drop a vertex inside an edge's span
-        nn @ v - h > -TOL and 0 < np.subtract(v, p) @ np.subtract(q, p) < np.subtract(q, p) @ np.subtract(q, p) - TOL
-        and v not in (p, q) for nn, h, p, q in rows)}
+    vertices = {
+        v
+        for v in vertices
+        if not any(  # drop a vertex inside an edge's span
+            nn @ v - h > -TOL
+            and 0
+            < np.subtract(v, p) @ np.subtract(q, p)
+            < np.subtract(q, p) @ np.subtract(q, p) - TOL
+            and v not in (p, q)
+            for nn, h, p, q in rows
+        )
+    }
     G = np.array([r[0] for r in rows])
     h = np.array([r[1] for r in rows])
-    res = linprog([0, 0, -1], A_ub=np.column_stack([G, np.ones(len(G))]), b_ub=h,
-                  bounds=[(None, None), (None, None), (0, None)], method="highs")
+    res = linprog(
+        [0, 0, -1],
+        A_ub=np.column_stack([G, np.ones(len(G))]),
+        b_ub=h,
+        bounds=[(None, None), (None, None), (0, None)],
+        method="highs",
+    )
     radius = float(res.x[2])
     kind = {3: "triangle", 4: "quadrilateral"}[len(vertices)]
     if margin > 0 and margin > radius - TOL:
@@ -136,9 +157,22 @@ def degenerate_feet(draw):
     a, b, c = (r * np.array([np.cos(t), np.sin(t)]) for t in (t0, t0 + g1, t0 + g1 + g2))
     tiny = draw(st.floats(-1e-9, 1e-9))
     s = draw(st.floats(0.1, 0.9))
-    kind = draw(st.sampled_from(["coincident_pair", "on_edge", "inside", "collinear", "all_coincident", "two",
-                                 "beyond_edge"]))
-    out = draw(st.floats(1e-3, 0.05)) * np.array([(b - a)[1], -(b - a)[0]]) / np.linalg.norm(b - a)  # (CCW: outward)
+    kind = draw(
+        st.sampled_from(
+            [
+                "coincident_pair",
+                "on_edge",
+                "inside",
+                "collinear",
+                "all_coincident",
+                "two",
+                "beyond_edge",
+            ]
+        )
+    )
+    out = (
+        draw(st.floats(1e-3, 0.05)) * np.array([(b - a)[1], -(b - a)[0]]) / np.linalg.norm(b - a)
+    )  # (CCW: outward)
     feet = {
         "coincident_pair": [a, b, c, a + tiny],
         "on_edge": [a, b, c, a + s * (b - a) + tiny * np.array([-(b - a)[1], (b - a)[0]])],
@@ -154,13 +188,16 @@ def degenerate_feet(draw):
 
 @settings(max_examples=150, deadline=None)
 @given(degenerate_feet(), st.sampled_from([0.0, 0.02, 0.1, 0.3]), st.integers(0, 2**31 - 1))
-def test_fast_support_polygon_on_degenerate_feet_matches_an_independent_reference(feet, margin, seed):
+def test_fast_support_polygon_on_degenerate_feet_matches_an_independent_reference(
+    feet, margin, seed
+):
     kind, vertices, clipped, radius, contains = reference_support(feet, margin)
     for sp in (fast_support_polygon(feet, margin), support_polygon(feet, margin)):
         assert sp.kind == kind and sp.margin_clipped == clipped
         got = {tuple(v) for v in sp.vertices}
-        assert len(got) == len(vertices) and all(min(np.hypot(*np.subtract(g, v)) for v in vertices) < 1e-8
-                                                 for g in got)
+        assert len(got) == len(vertices) and all(
+            min(np.hypot(*np.subtract(g, v)) for v in vertices) < 1e-8 for g in got
+        )
         assert abs(sp.inner_radius - radius) < 1e-7
         if contains is None:  # clipped: a small box around a point of the support
             assert sp.contains(sp.inner_point) and (kind == "point" or sp.inner_radius >= 0.0)

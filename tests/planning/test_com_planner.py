@@ -8,8 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import alma.planning.com_problem as com_problem
-from alma.planning.com_planner import (ComPlanner, ComPlannerParams, PlanSegment,
-                                       build_segments)
+from alma.planning.com_planner import ComPlanner, ComPlannerParams, PlanSegment, build_segments
 from alma.planning.com_problem import ComProblem
 from alma.planning.com_spline import HERMITE5, QuinticSpline, monomials
 from alma.planning.gait import standard_gaits
@@ -68,13 +67,20 @@ def assert_zmp_inside_dense(plan, tol=MARGIN):
 def assert_c2(plan, tol=1e-9):
     sp = plan.spline
     for k in range(len(sp.durations) - 1):
-        c0, c1, T0, T1 = sp.coefficients[k], sp.coefficients[k + 1], sp.durations[k], \
-            sp.durations[k + 1]
+        c0, c1, T0, T1 = (
+            sp.coefficients[k],
+            sp.coefficients[k + 1],
+            sp.durations[k],
+            sp.durations[k + 1],
+        )
         for order in range(3):
-            left = c0 @ monomials(1.0, order)[0] / T0 ** order
-            right = c1 @ monomials(0.0, order)[0] / T1 ** order
-            assert np.allclose(left, right, rtol=0, atol=tol * max(1.0, np.abs(left).max())), \
-                (k, order, left - right)
+            left = c0 @ monomials(1.0, order)[0] / T0**order
+            right = c1 @ monomials(0.0, order)[0] / T1**order
+            assert np.allclose(left, right, rtol=0, atol=tol * max(1.0, np.abs(left).max())), (
+                k,
+                order,
+                left - right,
+            )
 
 
 def assert_starts_at(plan, p0, v0, a0):
@@ -150,8 +156,13 @@ def test_standing_at_rest_stays_at_rest():
 
 
 @settings(max_examples=12, deadline=None)
-@given(st.floats(-0.1, 0.1), st.floats(-0.08, 0.08), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3),
-       st.floats(-0.04, 0.04))
+@given(
+    st.floats(-0.1, 0.1),
+    st.floats(-0.08, 0.08),
+    st.floats(-0.3, 0.3),
+    st.floats(-0.3, 0.3),
+    st.floats(-0.04, 0.04),
+)
 def test_standing_from_offset_converges_with_zmp_inside(x, y, vx, vy, dz):
     planner = ComPlanner()
     t, p, v, a = 0.0, np.array([x, y, H_NOM + dz]), np.array([vx, vy, 0.0]), np.zeros(3)
@@ -205,14 +216,17 @@ def test_trot_receding_horizon_closed_loop():
         assert_zmp_inside_dense(plan)
         times.append(plan.solve_time)
         iters.append(plan.iterations)
-    assert p[0] == pytest.approx(0.5 * t + centroid(gait_phases("trot", 0, v)[0][2].vertices)[0],
-                                 abs=0.03)
+    assert p[0] == pytest.approx(
+        0.5 * t + centroid(gait_phases("trot", 0, v)[0][2].vertices)[0], abs=0.03
+    )
     # real-time iteration: one QP per re-plan unless the linearisation error exceeds the
     # feasibility tolerance; the 0.8 s trot cycle is 20 re-plans, so structures repeat
     assert np.median(iters) == 1 and max(iters) <= ComPlannerParams().sqp_iterations_max
     assert planner.structure_hits > 0
-    print(f"trot 1.2 s horizon ({len(plan.segments)} segments): median solve "
-          f"{1e3 * np.median(times):.2f} ms, max {1e3 * np.max(times):.2f} ms")
+    print(
+        f"trot 1.2 s horizon ({len(plan.segments)} segments): median solve "
+        f"{1e3 * np.median(times):.2f} ms, max {1e3 * np.max(times):.2f} ms"
+    )
 
 
 def test_structure_cache_gives_the_same_plans():
@@ -244,8 +258,7 @@ def test_zmp_constraint_gradient_matches_finite_differences():
     nz = len(prob.rs)
     f0 = prob._row_residuals(y)[0]
     eps = 1e-6
-    J = np.column_stack([(prob._row_residuals(y + eps * e)[0] - f0) / eps
-                         for e in np.eye(prob.ny)])
+    J = np.column_stack([(prob._row_residuals(y + eps * e)[0] - f0) / eps for e in np.eye(prob.ny)])
     assert np.abs(C[:nz] - J).max() < 1e-4 * max(1.0, np.abs(J).max())
     assert np.allclose(C[:nz] @ y - c[:nz], f0, atol=1e-12)  # linearisation exact at y
     # bound rows are linear: C y - c is the exact residual (all of them in the free mode)
@@ -280,8 +293,10 @@ def test_static_walk_triangles():
 def test_daqp_and_quadprog_agree():
     v = (0.4, 0.05)
     ph = gait_phases("trot", 0.0, v)
-    plans = [ComPlanner(ComPlannerParams(solver=s)).solve(0.0, *start_state(ph, v), ph, v, H_NOM)
-             for s in ("quadprog", "daqp")]
+    plans = [
+        ComPlanner(ComPlannerParams(solver=s)).solve(0.0, *start_state(ph, v), ph, v, H_NOM)
+        for s in ("quadprog", "daqp")
+    ]
     assert all(p.ok and p.feasible for p in plans)
     ts = dense_times(plans[0], 200)
     assert np.abs(plans[0].position(ts) - plans[1].position(ts)).max() < 1e-6
@@ -291,8 +306,9 @@ def test_velocity_command_may_be_a_function_of_time():
     box = support_polygon([(-5, -5), (5, -5), (5, 5), (-5, 5)], MARGIN)  # ZMP never binding
     v_des = lambda t: 0.4 * np.array([math.cos(0.8 * t), math.sin(0.8 * t)])  # noqa: E731
     P = ComPlannerParams(w_centroid=0.0)
-    plan = ComPlanner(P).solve(0.0, [0, 0, H_NOM], [0.4, 0, 0], np.zeros(3),
-                               [(0.0, 2.0, box)], v_des, H_NOM)
+    plan = ComPlanner(P).solve(
+        0.0, [0, 0, H_NOM], [0.4, 0, 0], np.zeros(3), [(0.0, 2.0, box)], v_des, H_NOM
+    )
     ts = np.linspace(0.0, 1.0, 21)
     assert np.abs(plan.velocity(ts)[:, :2] - np.array([v_des(t) for t in ts])).max() < 0.02
 
@@ -332,8 +348,14 @@ def test_replanning_in_flight_starts_ballistic():
 def test_fixed_height_rejects_flight():
     with pytest.raises(ValueError):
         ComPlanner(ComPlannerParams(height_mode="fixed")).solve(
-            0.0, [0, 0, H_NOM], np.zeros(3), np.zeros(3), [(0, 0.3, QUAD), (0.3, 0.5, None)],
-            (0, 0), H_NOM)
+            0.0,
+            [0, 0, H_NOM],
+            np.zeros(3),
+            np.zeros(3),
+            [(0, 0.3, QUAD), (0.3, 0.5, None)],
+            (0, 0),
+            H_NOM,
+        )
 
 
 # -- linear vs nonlinear -----------------------------------------------------------------------
@@ -365,8 +387,7 @@ def test_sqp_converges_when_height_varies():
     v = (0.5, 0.0)
     ph = gait_phases("running_trot", 0.0, v)
     p0, v0, a0 = start_state(ph, v)
-    plan = ComPlanner(ComPlannerParams(sqp_iterations_max=10)).solve(0.0, p0, v0, a0, ph, v,
-                                                                      H_NOM)
+    plan = ComPlanner(ComPlannerParams(sqp_iterations_max=10)).solve(0.0, p0, v0, a0, ph, v, H_NOM)
     h = plan.violation_history
     assert plan.ok and plan.feasible and len(h) >= 3
     assert h[0] > 1e-3  # the first linearisation (constant height) is visibly wrong ...
@@ -378,8 +399,9 @@ def test_sqp_converges_when_height_varies():
     # nothing pushes z away from it (standing)
     p_rest = np.array([*centroid(QUAD.vertices), H_NOM])
     args = (0.0, p_rest, np.zeros(3), np.zeros(3), [(0.0, 2.0, QUAD)], (0, 0), H_NOM)
-    free, fixed = (ComPlanner(ComPlannerParams(height_mode=m)).solve(*args)
-                   for m in ("free", "fixed"))
+    free, fixed = (
+        ComPlanner(ComPlannerParams(height_mode=m)).solve(*args) for m in ("free", "fixed")
+    )
     ts = dense_times(free)
     assert np.abs(free.position(ts) - fixed.position(ts)).max() < 1e-7
 
@@ -438,21 +460,26 @@ def test_bad_solver_answers_are_detected(monkeypatch, solver):
     name = "solve_qp" if solver == "quadprog" else "solve"
 
     def nan_answer(H, *args, **kwargs):
-        return (np.full(len(H), np.nan), 0.0, 1, {}) if solver == "daqp" else \
-            (np.full(len(H), np.nan), 0.0)
+        return (
+            (np.full(len(H), np.nan), 0.0, 1, {})
+            if solver == "daqp"
+            else (np.full(len(H), np.nan), 0.0)
+        )
 
     for fake in (nan_answer, lambda *a, **k: (_ for _ in ()).throw(ValueError("inconsistent"))):
         monkeypatch.setattr(mod, name, fake)
         plan = ComPlanner(ComPlannerParams(solver=solver)).solve(
-            0.0, [0, 0, H_NOM], np.zeros(3), np.zeros(3), [(0, 2, QUAD)], (0, 0), H_NOM)
+            0.0, [0, 0, H_NOM], np.zeros(3), np.zeros(3), [(0, 2, QUAD)], (0, 0), H_NOM
+        )
         assert not plan.ok and plan.fallback
         assert np.all(np.isfinite(plan.position(np.linspace(0, 2, 9))))
 
 
 def test_non_finite_input_raises():
     with pytest.raises(ValueError):
-        ComPlanner().solve(0.0, [np.nan, 0, H_NOM], np.zeros(3), np.zeros(3), [(0, 2, QUAD)],
-                           (0, 0), H_NOM)
+        ComPlanner().solve(
+            0.0, [np.nan, 0, H_NOM], np.zeros(3), np.zeros(3), [(0, 2, QUAD)], (0, 0), H_NOM
+        )
 
 
 def test_plan_segment_flight_flag():

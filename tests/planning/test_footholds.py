@@ -24,12 +24,38 @@ H, G = 0.5, 9.81
 IP = math.sqrt(H / G)
 
 
-def plan(legs=LEGS, *, com=(0.0, 0.0), vel=(0.0, 0.0), h=H, yaw=0.0, v_des=(0.0, 0.0),
-         wz=0.0, ttd=0.2, stance=0.48, previous=None, params=None, **kw):
+def plan(
+    legs=LEGS,
+    *,
+    com=(0.0, 0.0),
+    vel=(0.0, 0.0),
+    h=H,
+    yaw=0.0,
+    v_des=(0.0, 0.0),
+    wz=0.0,
+    ttd=0.2,
+    stance=0.48,
+    previous=None,
+    params=None,
+    **kw,
+):
     ttd = ttd if isinstance(ttd, dict) else {leg: ttd for leg in legs}
     stance = stance if isinstance(stance, dict) else {leg: stance for leg in legs}
-    return plan_footholds(legs, HIPS, com, vel, h, yaw, v_des, wz, ttd, stance, previous,
-                          params or FootholdParams(weight_prev=0.0), **kw)
+    return plan_footholds(
+        legs,
+        HIPS,
+        com,
+        vel,
+        h,
+        yaw,
+        v_des,
+        wz,
+        ttd,
+        stance,
+        previous,
+        params or FootholdParams(weight_prev=0.0),
+        **kw,
+    )
 
 
 def hip_projection(leg, com=(0.0, 0.0), yaw=0.0):
@@ -71,8 +97,9 @@ def test_forward_velocity_feedforward_is_v_T_over_2(frame):
     # with a time to touchdown the hip also travels v * t_td before the touchdown
     p = plan(v_des=(v, 0.0), vel=(v, 0.0), ttd=0.2, stance=T, velocity_frame=frame)
     for leg in LEGS:
-        np.testing.assert_allclose(p.footholds[leg] - p0.footholds[leg],
-                                   [v * (0.2 + T / 2), 0], atol=1e-9)
+        np.testing.assert_allclose(
+            p.footholds[leg] - p0.footholds[leg], [v * (0.2 + T / 2), 0], atol=1e-9
+        )
 
 
 def test_base_frame_velocity_is_rotated_by_the_yaw():
@@ -80,16 +107,18 @@ def test_base_frame_velocity_is_rotated_by_the_yaw():
     p0 = plan(yaw=yaw, ttd=0.0)
     p = plan(yaw=yaw, v_des=(v, 0.0), vel=rot2(yaw) @ [v, 0.0], ttd=0.0, stance=T)
     for leg in LEGS:
-        np.testing.assert_allclose(p.footholds[leg] - p0.footholds[leg],
-                                   rot2(yaw) @ [v * T / 2, 0.0], atol=1e-9)
+        np.testing.assert_allclose(
+            p.footholds[leg] - p0.footholds[leg], rot2(yaw) @ [v * T / 2, 0.0], atol=1e-9
+        )
 
 
 @pytest.mark.parametrize("dv", [0.1, -0.1, 0.05])
 def test_inverted_pendulum_feedback_sign(dv):
     v = 0.2
     p0 = plan(v_des=(v, 0.0), vel=(v, 0.0))
-    p = plan(v_des=(v, 0.0), vel=(v + dv, 0.0), params=FootholdParams(weight_prev=0.0,
-                                                                       feedback_gain=1.5))
+    p = plan(
+        v_des=(v, 0.0), vel=(v + dv, 0.0), params=FootholdParams(weight_prev=0.0, feedback_gain=1.5)
+    )
     for leg in LEGS:
         d = p.footholds[leg] - p0.footholds[leg]
         np.testing.assert_allclose(d, [1.5 * dv * IP, 0.0], atol=1e-9)
@@ -111,19 +140,22 @@ def test_yaw_rate_rotates_footholds_about_the_com():
     ttd = {"LF": 0.0, "RF": 0.1, "LH": 0.2, "RH": 0.3}
     p = plan(com=com, wz=wz, ttd=ttd)
     for leg in LEGS:
-        np.testing.assert_allclose(p.footholds[leg] - com, rot2(wz * ttd[leg]) @ HIPS[leg],
-                                   atol=1e-9)
+        np.testing.assert_allclose(
+            p.footholds[leg] - com, rot2(wz * ttd[leg]) @ HIPS[leg], atol=1e-9
+        )
 
 
 def test_angular_feedforward_adds_the_hip_tangential_velocity():
     wz, T = 0.6, 0.4
     base = plan(wz=wz, ttd=0.0, stance=T)
-    p = plan(wz=wz, ttd=0.0, stance=T,
-             params=FootholdParams(weight_prev=0.0, angular_feedforward=True))
+    p = plan(
+        wz=wz, ttd=0.0, stance=T, params=FootholdParams(weight_prev=0.0, angular_feedforward=True)
+    )
     for leg in LEGS:
         x, y = HIPS[leg]
-        np.testing.assert_allclose(p.footholds[leg] - base.footholds[leg],
-                                   wz * np.array([-y, x]) * T / 2, atol=1e-9)
+        np.testing.assert_allclose(
+            p.footholds[leg] - base.footholds[leg], wz * np.array([-y, x]) * T / 2, atol=1e-9
+        )
 
 
 def test_arc_displacement_matches_numerical_integration():
@@ -132,12 +164,14 @@ def test_arc_displacement_matches_numerical_integration():
     vel = np.array([rot2(yaw + wz * si) @ v_B for si in s])
     num = np.trapezoid(vel, s, axis=0)
     np.testing.assert_allclose(arc_displacement(v_B, yaw, wz, t), num, atol=1e-8)
-    np.testing.assert_allclose(arc_displacement(v_B, yaw, 1e-12, t), rot2(yaw) @ v_B * t,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        arc_displacement(v_B, yaw, 1e-12, t), rot2(yaw) @ v_B * t, atol=1e-12
+    )
     p = plan(v_des=v_B, vel=rot2(yaw) @ v_B, yaw=yaw, wz=wz, ttd=t, stance=0.0)
     for leg in LEGS:
-        np.testing.assert_allclose(p.footholds[leg], num + rot2(yaw + wz * t) @ HIPS[leg],
-                                   atol=1e-7)
+        np.testing.assert_allclose(
+            p.footholds[leg], num + rot2(yaw + wz * t) @ HIPS[leg], atol=1e-7
+        )
 
 
 def _assert_kkt_box(plan_, ext):
@@ -171,8 +205,13 @@ def test_references_outside_reach_are_projected_onto_the_boundary(solver):
     _assert_kkt_box(p, ext)
     # both solvers agree
     other = "daqp" if solver == "quadprog" else "quadprog"
-    q = plan(yaw=0.4, v_des=(1.0, 0.0), vel=(2.0, 0.8), stance=0.5,
-             params=FootholdParams(reach_half_extent=ext, weight_prev=0.0, solver=other))
+    q = plan(
+        yaw=0.4,
+        v_des=(1.0, 0.0),
+        vel=(2.0, 0.8),
+        stance=0.5,
+        params=FootholdParams(reach_half_extent=ext, weight_prev=0.0, solver=other),
+    )
     for leg in LEGS:
         np.testing.assert_allclose(p.footholds[leg], q.footholds[leg], atol=1e-7)
 
@@ -225,8 +264,18 @@ def test_solver_failure_returns_projected_references(monkeypatch):
 def test_any_number_of_legs_and_input_validation():
     hips = {f"L{i}": (0.3 - 0.3 * (i // 2), 0.2 * (1 - 2 * (i % 2))) for i in range(6)}
     legs = tuple(hips)
-    p = plan_footholds(legs, hips, (0, 0), (0, 0), H, 0.0, (0, 0), 0.0,
-                       dict.fromkeys(legs, 0.1), dict.fromkeys(legs, 0.3))
+    p = plan_footholds(
+        legs,
+        hips,
+        (0, 0),
+        (0, 0),
+        H,
+        0.0,
+        (0, 0),
+        0.0,
+        dict.fromkeys(legs, 0.1),
+        dict.fromkeys(legs, 0.3),
+    )
     assert p.ok and set(p.footholds) == set(legs)
     for leg in legs:
         np.testing.assert_allclose(p.footholds[leg], hips[leg], atol=1e-9)
@@ -245,9 +294,18 @@ def test_any_number_of_legs_and_input_validation():
 
 fin = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)  # noqa: E731
 vec = lambda lo, hi: st.tuples(fin(lo, hi), fin(lo, hi))  # noqa: E731
-inputs = st.fixed_dictionaries(dict(
-    com=vec(-2, 2), vel=vec(-1.5, 1.5), h=fin(0.2, 0.7), yaw=fin(-math.pi, math.pi),
-    v_des=vec(-1, 1), wz=fin(-1.5, 1.5), ttd=fin(0.0, 0.5), stance=fin(0.0, 0.8)))
+inputs = st.fixed_dictionaries(
+    dict(
+        com=vec(-2, 2),
+        vel=vec(-1.5, 1.5),
+        h=fin(0.2, 0.7),
+        yaw=fin(-math.pi, math.pi),
+        v_des=vec(-1, 1),
+        wz=fin(-1.5, 1.5),
+        ttd=fin(0.0, 0.5),
+        stance=fin(0.0, 0.8),
+    )
+)
 
 
 @settings(max_examples=150, deadline=None)
@@ -272,8 +330,14 @@ def test_mirror_symmetric_inputs_give_mirrored_footholds(inp):
     def m(v):
         return (v[0], -v[1])
 
-    mirrored = dict(inp, com=m(inp["com"]), vel=m(inp["vel"]), v_des=m(inp["v_des"]),
-                    yaw=-inp["yaw"], wz=-inp["wz"])
+    mirrored = dict(
+        inp,
+        com=m(inp["com"]),
+        vel=m(inp["vel"]),
+        v_des=m(inp["v_des"]),
+        yaw=-inp["yaw"],
+        wz=-inp["wz"],
+    )
     a, b = plan(**inp), plan(**mirrored)
     for leg in LEGS:
         np.testing.assert_allclose(b.footholds[MIRROR[leg]], m(a.footholds[leg]), atol=1e-7)

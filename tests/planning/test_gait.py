@@ -67,8 +67,7 @@ def test_standard_gait_parameters():
 
 
 def test_overrides_and_custom_leg_names():
-    g = standard_gaits(("a", "b", "c", "d"), cycle_time={"trot": 1.0},
-                       duty_factor={"trot": 0.55})
+    g = standard_gaits(("a", "b", "c", "d"), cycle_time={"trot": 1.0}, duty_factor={"trot": 0.55})
     trot = g["trot"]
     assert trot.cycle_time == 1.0 and trot.duty("a") == 0.55
     assert trot.liftoff("a") == trot.liftoff("d") != trot.liftoff("b")  # LF+RH diagonal
@@ -101,7 +100,13 @@ def test_gait_validation():
 
 def test_support_type_names():
     assert [support_type(n) for n in range(6)] == [
-        "none", "point", "line", "triangle", "quadrilateral", "polygon"]
+        "none",
+        "point",
+        "line",
+        "triangle",
+        "quadrilateral",
+        "polygon",
+    ]
 
 
 # ------------------------------------------------------------------ nominal schedule
@@ -295,8 +300,9 @@ def test_switching_rule_and_safety(a_name, b_name, t_req):
     # --- the switch happens at the documented safe instant, and at the first one
     next_cycle = (math.floor(t_req / a.cycle_time + 1e-9) + 1) * a.cycle_time
     # legs airborne at A's cycle start land on schedule; then the switch (full support)
-    landing = [next_cycle + a.touchdown(l) * a.cycle_time
-               for l in LEGS if not a.in_stance(l, 1.0 - 1e-9)]
+    landing = [
+        next_cycle + a.touchdown(l) * a.cycle_time for l in LEGS if not a.in_stance(l, 1.0 - 1e-9)
+    ]
     armed_switch = max([next_cycle] + landing)
     all_stance = [max(ph.t_start, t_req) for ph in before if len(ph.stance_legs) == 4]
     if a.is_static:
@@ -323,8 +329,9 @@ def test_switching_rule_and_safety(a_name, b_name, t_req):
             open_lo[ev.leg] = ev.time
         elif ev.leg in open_lo:
             dur = ev.time - open_lo.pop(ev.leg)
-            assert min(abs(dur - a.swing_duration(ev.leg)),
-                       abs(dur - b.swing_duration(ev.leg))) < 1e-9
+            assert (
+                min(abs(dur - a.swing_duration(ev.leg)), abs(dur - b.swing_duration(ev.leg))) < 1e-9
+            )
     # --- after the transition the schedule is exactly B, phase 0 at the switch
     settle = t_s + a.cycle_time + b.cycle_time
     for ph in predicted:
@@ -334,8 +341,12 @@ def test_switching_rule_and_safety(a_name, b_name, t_req):
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.sampled_from(NAMES), st.sampled_from(NAMES), st.floats(0.0, 2.0),
-       st.lists(st.floats(0.001, 0.2), min_size=5, max_size=40))
+@given(
+    st.sampled_from(NAMES),
+    st.sampled_from(NAMES),
+    st.floats(0.0, 2.0),
+    st.lists(st.floats(0.001, 0.2), min_size=5, max_size=40),
+)
 def test_prediction_matches_stepping(a_name, b_name, t_req, steps):
     sch = started(a_name)
     sch.advance_to(t_req)
@@ -389,8 +400,9 @@ def test_early_touchdown_while_waiting_for_switch():
 
 def test_any_number_of_legs():
     legs = ("L1", "L2", "L3", "R1", "R2", "R3")
-    tripod = Gait.from_mapping("tripod", 1.0, {"L1": 0, "R2": 0, "L3": 0,
-                                               "R1": 0.5, "L2": 0.5, "R3": 0.5}, 0.6)
+    tripod = Gait.from_mapping(
+        "tripod", 1.0, {"L1": 0, "R2": 0, "L3": 0, "R1": 0.5, "L2": 0.5, "R3": 0.5}, 0.6
+    )
     stand = Gait("stand", 1.0, legs, (0,) * 6, (1.0,) * 6)
     sch = GaitSchedule(stand)
     sch.request_gait(tripod)

@@ -16,9 +16,15 @@ from alma.planning.gamepad import GamepadCommand, GamepadLimits, gamepad_to_comm
 def test_stick_mapping_and_deadband():
     lim = GamepadLimits(vx=0.5, vy=0.3, yaw_rate=0.6, deadband=0.1)
     assert np.allclose(gamepad_to_command([0.05, -0.05, 0.0, 0.0], lim), 0.0)
-    assert np.allclose(gamepad_to_command([0.0, -1.0, 0.0, 0.0], lim), [0.5, 0.0, 0.0])  # left stick up: forward
-    assert np.allclose(gamepad_to_command([-1.0, 0.0, 1.0, 0.0], lim), [0.0, 0.3, -0.6])  # left: +vy, right: turn right
-    assert gamepad_to_command([0.0, -0.55, 0, 0], lim)[0] == pytest.approx(0.25)  # halfway past the deadband
+    assert np.allclose(
+        gamepad_to_command([0.0, -1.0, 0.0, 0.0], lim), [0.5, 0.0, 0.0]
+    )  # left stick up: forward
+    assert np.allclose(
+        gamepad_to_command([-1.0, 0.0, 1.0, 0.0], lim), [0.0, 0.3, -0.6]
+    )  # left: +vy, right: turn right
+    assert gamepad_to_command([0.0, -0.55, 0, 0], lim)[0] == pytest.approx(
+        0.25
+    )  # halfway past the deadband
 
 
 @given(st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=6))
@@ -62,12 +68,17 @@ def test_arm_mode_moves_the_gripper_instead_of_the_base_and_x_switches_the_frame
     from alma.planning.gamepad import gamepad_to_twist
 
     lim = GamepadLimits()
-    assert np.allclose(gamepad_to_twist([0.0, -1.0, 0.0, 1.0], lim), [0, 0, 0, lim.gripper_speed, 0, -lim.gripper_speed])
+    assert np.allclose(
+        gamepad_to_twist([0.0, -1.0, 0.0, 1.0], lim),
+        [0, 0, 0, lim.gripper_speed, 0, -lim.gripper_speed],
+    )
     meshcat = FakeMeshcat()
     system = GamepadCommand(meshcat, toggle=(0, 2), rate_hz=20.0)
     ctx = system.CreateDefaultContext()
     sim = Simulator(system, ctx)
-    meshcat.pad = SimpleNamespace(index=0, axes=[0.0, -1.0, 0.0, 0.0], button_values=[0.0, 1.0, 0.0])  # B: arm mode
+    meshcat.pad = SimpleNamespace(
+        index=0, axes=[0.0, -1.0, 0.0, 0.0], button_values=[0.0, 1.0, 0.0]
+    )  # B: arm mode
     sim.AdvanceTo(0.06)
     assert np.allclose(system.GetOutputPort("base_velocity_command").Eval(ctx), 0)  # the base stops
     assert system.GetOutputPort("gripper_twist").Eval(ctx)[3] == pytest.approx(lim.gripper_speed)

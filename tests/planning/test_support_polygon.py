@@ -102,8 +102,9 @@ def test_margin_shrinks_polygon(pts, frac):
         assert not poly.contains(q)
         if poly0.contains(q):
             assert poly0.violation(q) > -m
-        q_far = poly.inner_point + (poly0.inner_radius - m) * 0.999 * (mid - poly.inner_point) \
-            / np.linalg.norm(mid - poly.inner_point)
+        q_far = poly.inner_point + (poly0.inner_radius - m) * 0.999 * (
+            mid - poly.inner_point
+        ) / np.linalg.norm(mid - poly.inner_point)
         assert poly.contains(q_far)
     # shrunk set is a subset: its vertices-free test on random samples
     rng = np.random.default_rng(0)
@@ -137,8 +138,12 @@ def test_too_large_margin_collapses_to_inner_point(pts, factor):
 def test_kind_is_invariant_under_rigid_motion(offset, angle, scale):
     base = np.array([[0.3, 0.2], [-0.3, 0.2], [-0.3, -0.2], [0.3, -0.2], [0.0, 0.2]])
     rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
-    for subset, kind in [(base, "quadrilateral"), (base[:3], "triangle"),
-                         (base[[0, 1, 4]], "line"), (base[[2, 2]], "point")]:
+    for subset, kind in [
+        (base, "quadrilateral"),
+        (base[:3], "triangle"),
+        (base[[0, 1, 4]], "line"),
+        (base[[2, 2]], "point"),
+    ]:
         moved = scale * subset @ rot.T + np.array(offset)
         assert classify(moved) == kind
 

@@ -52,8 +52,9 @@ def test_derivatives_match_finite_differences_and_c1():
     _fd_check(tr, np.linspace(0.01, 0.39, 36))  # avoids the apex knot (0.2)
     # C1 across the apex knot: velocity continuous, and acceleration only jumps there
     e = 1e-9
-    np.testing.assert_allclose(tr.evaluate(tr.t_apex - e)[1], tr.evaluate(tr.t_apex + e)[1],
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        tr.evaluate(tr.t_apex - e)[1], tr.evaluate(tr.t_apex + e)[1], atol=1e-6
+    )
     # equal end heights, apex at mid-swing: acceleration continuous at the apex too
     sym = SwingTrajectory(P0, P1, 0.0, 0.4, 0.1)
     np.testing.assert_allclose(sym.evaluate(0.2 - e)[2], sym.evaluate(0.2 + e)[2], atol=1e-5)
@@ -119,8 +120,7 @@ def test_random_swings(p0, p1, t0, T, apex, apex_phase, s_re, p2):
     z = np.array([tr.position(t)[2] for t in ts])
     top = max(0.0, p0[2], p1[2]) + apex
     assert z.max() <= top + 1e-9 and z.max() >= top - 1e-6
-    _fd_check(tr, t0 + T * np.array([0.13, 0.37, 0.61, 0.88]), h=1e-6, atol_v=1e-4,
-              atol_a=0.5)
+    _fd_check(tr, t0 + T * np.array([0.13, 0.37, 0.61, 0.88]), h=1e-6, atol_v=1e-4, atol_a=0.5)
     t_now = t0 + s_re * T
     rt = tr.retarget(t_now, p2)
     np.testing.assert_allclose(rt.evaluate(t_now)[0], tr.evaluate(t_now)[0], atol=1e-9)

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from alma.planning.config import EarlyTouchdown
 from alma.estimation.limb_observer import LimbForceObserver
+from alma.planning.config import EarlyTouchdown
 from alma.planning.touchdown import TouchdownDetector, touchdown_evidence
 
 
@@ -49,13 +49,17 @@ def test_observer_recovers_each_foot_force_from_its_leg_rows(robot):
             obs.update(k * dt, t.M, t.h, u, tau_u)
             u = u + dt * udot
         for leg in model.legs:
-            np.testing.assert_allclose(obs.force(leg, t.J_feet[leg]), lam[leg], rtol=tol, atol=tol * 200)
+            np.testing.assert_allclose(
+                obs.force(leg, t.J_feet[leg]), lam[leg], rtol=tol, atol=tol * 200
+            )
     # the first-order filter: after one tick at a = K_O dt = 0.25, a quarter of the step
     obs = LimbForceObserver(_leg_rows(model), 100.0)
     obs.update(0.0, t.M, t.h, t.u, tau_u)
     assert not np.any(obs.force("LF", t.J_feet["LF"]))
     obs.update(dt, t.M, t.h, t.u + dt * udot, tau_u)
-    np.testing.assert_allclose(obs.force("LF", t.J_feet["LF"]), 0.25 * lam["LF"], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(
+        obs.force("LF", t.J_feet["LF"]), 0.25 * lam["LF"], rtol=1e-6, atol=1e-6
+    )
     obs.reset()
     assert not obs.running and not np.any(obs.r["LF"])
     with pytest.raises(ValueError, match="gain"):
@@ -114,7 +118,10 @@ def test_detector_confirms_over_consecutive_ticks_and_resets():
     assert kin is not None and kin.source == "kinematics" and math.isnan(kin.force)
     off = TouchdownDetector(EarlyTouchdown(enabled=False), ("LF",))
     assert all(off.check(k, "LF", **args) is None for k in range(5))
-    for bad, match in ((EarlyTouchdown(confirm_ticks=0), "confirm_ticks"), (EarlyTouchdown(min_phase=1.5), "min_phase"),
-                       (EarlyTouchdown(force_threshold=-1.0), "force_threshold")):
+    for bad, match in (
+        (EarlyTouchdown(confirm_ticks=0), "confirm_ticks"),
+        (EarlyTouchdown(min_phase=1.5), "min_phase"),
+        (EarlyTouchdown(force_threshold=-1.0), "force_threshold"),
+    ):
         with pytest.raises(ValueError, match=match):
             TouchdownDetector(bad, ("LF",))

@@ -46,8 +46,11 @@ def test_model_sizes_and_actuators(robot):
     assert model.legs == ("LF", "RF", "LH", "RH")
     assert all(len(js) == 3 for js in model.leg_joints.values()) and len(model.arm_joints) == 6
     # Effort limits are the upstream ones, joint by joint.
-    upstream = {j.get("name"): float(j.find("limit").get("effort"))
-                for j in ET.parse(locate().urdf).getroot().findall("joint") if j.get("type") == "revolute"}
+    upstream = {
+        j.get("name"): float(j.find("limit").get("effort"))
+        for j in ET.parse(locate().urdf).getroot().findall("joint")
+        if j.get("type") == "revolute"
+    }
     for name, limit in zip(model.joint_names, model.effort_limit):
         assert limit == upstream[name] > 0
     # Actuation order = q_j order = v_j order.
@@ -88,7 +91,10 @@ def test_foot_and_gripper_frames(robot):
     plant, _, model = robot
     ctx = plant.CreateDefaultContext()
     plant.SetPositions(ctx, model.q_nominal)
-    feet = {leg: plant.GetFrameByName(f).CalcPoseInWorld(ctx).translation() for leg, f in model.foot_frames.items()}
+    feet = {
+        leg: plant.GetFrameByName(f).CalcPoseInWorld(ctx).translation()
+        for leg, f in model.foot_frames.items()
+    }
     # Mirror symmetry of the standing pose: left/right and front/hind.
     assert np.allclose(feet["LF"] * [1, -1, 1], feet["RF"], atol=1e-9)
     assert np.allclose(feet["LF"] * [-1, 1, 1], feet["LH"], atol=1e-9)

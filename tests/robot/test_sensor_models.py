@@ -10,8 +10,14 @@ from hypothesis import strategies as st
 from pydrake.math import RollPitchYaw
 
 from alma.estimation.state_estimator import exp_so3
-from alma.robot.sensor_models import (EncoderSpec, ImuSpec, encoder_step, imu_ideal_from_motion, imu_step,
-                                      imu_turn_on_bias)
+from alma.robot.sensor_models import (
+    EncoderSpec,
+    ImuSpec,
+    encoder_step,
+    imu_ideal_from_motion,
+    imu_step,
+    imu_turn_on_bias,
+)
 
 MTI = ImuSpec()
 G = np.array([0.0, 0.0, -9.81])
@@ -23,10 +29,14 @@ def test_mti_100_figures_as_discrete_sigmas():
     np.testing.assert_allclose(MTI.white_sigma[3:], math.radians(0.2))
     np.testing.assert_allclose(MTI.white_sigma[:3], 1.2e-3 * 9.80665)
     # K = B √(3/τ_c), σ_b = K √Δt
-    np.testing.assert_allclose(MTI.walk_sigma[3:], math.radians(10 / 3600) * math.sqrt(3 / 1000) * math.sqrt(1 / 400))
+    np.testing.assert_allclose(
+        MTI.walk_sigma[3:], math.radians(10 / 3600) * math.sqrt(3 / 1000) * math.sqrt(1 / 400)
+    )
     np.testing.assert_allclose(MTI.turn_on_sigma[3:], math.radians(0.5) / 3)
     ideal = MTI.scaled(0.0, 0.0)
-    assert not ideal.white_sigma.any() and not ideal.walk_sigma.any() and not ideal.turn_on_sigma.any()
+    assert (
+        not ideal.white_sigma.any() and not ideal.walk_sigma.any() and not ideal.turn_on_sigma.any()
+    )
 
 
 @settings(max_examples=25)
@@ -48,7 +58,9 @@ def test_imu_noise_and_bias_statistics():
     zero = np.zeros(6)
     white = np.array([imu_step(MTI, zero, k, y, seed)[0] for k in range(n)])
     np.testing.assert_allclose(white.std(axis=0), MTI.white_sigma, rtol=0.05)
-    np.testing.assert_allclose(white.mean(axis=0), 0.0, atol=4 * MTI.white_sigma.max() / math.sqrt(n))
+    np.testing.assert_allclose(
+        white.mean(axis=0), 0.0, atol=4 * MTI.white_sigma.max() / math.sqrt(n)
+    )
     biases = np.array([imu_turn_on_bias(MTI, s) for s in range(n)])
     np.testing.assert_allclose(biases.std(axis=0), MTI.turn_on_sigma, rtol=0.05)
     b = zero
@@ -63,11 +75,18 @@ def test_imu_noise_and_bias_statistics():
 
 def test_imu_saturates_at_its_full_range():
     m, _ = imu_step(MTI.scaled(0, 0), np.zeros(6), 0, np.array([300.0, -300, 1, 20, -20, 1]), 0)
-    np.testing.assert_allclose(m, [MTI.accel_range, -MTI.accel_range, 1, MTI.gyro_range, -MTI.gyro_range, 1])
+    np.testing.assert_allclose(
+        m, [MTI.accel_range, -MTI.accel_range, 1, MTI.gyro_range, -MTI.gyro_range, 1]
+    )
 
 
 @settings(max_examples=20)
-@given(st.floats(-3, 3), st.floats(-1.5, 1.5), st.floats(-3, 3), st.lists(st.floats(-2, 2), min_size=6, max_size=6))
+@given(
+    st.floats(-3, 3),
+    st.floats(-1.5, 1.5),
+    st.floats(-3, 3),
+    st.lists(st.floats(-2, 2), min_size=6, max_size=6),
+)
 def test_the_integrated_ideal_sample_is_exact_for_the_strapdown_propagation(r, p, yaw, wv):
     R0 = RollPitchYaw(r, p, yaw).ToRotationMatrix().matrix()
     w, dv = np.array(wv[:3]), np.array(wv[3:])
@@ -79,8 +98,12 @@ def test_the_integrated_ideal_sample_is_exact_for_the_strapdown_propagation(r, p
     np.testing.assert_allclose(y[3:], w, atol=1e-9)
     np.testing.assert_allclose(v0 + (R0 @ y[:3] + G) * dt, v1, atol=1e-12)
     # at rest: +g up in the sensor frame; in free fall: 0
-    np.testing.assert_allclose(imu_ideal_from_motion(R0, R0, v0, v0, dt, G)[:3], R0.T @ -G, atol=1e-12)
-    np.testing.assert_allclose(imu_ideal_from_motion(R0, R0, v0, v0 + G * dt, dt, G)[:3], 0.0, atol=1e-12)
+    np.testing.assert_allclose(
+        imu_ideal_from_motion(R0, R0, v0, v0, dt, G)[:3], R0.T @ -G, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        imu_ideal_from_motion(R0, R0, v0, v0 + G * dt, dt, G)[:3], 0.0, atol=1e-12
+    )
 
 
 @settings(max_examples=25)

@@ -14,8 +14,14 @@ from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
 from alma.estimation.state_estimator import exp_so3, rotation_from_wxyz
 from alma.robot.model import RobotModel, add_robot
 from alma.robot.sensor_models import ImuSpec, imu_turn_on_bias
-from alma.station.imu_sensors import (MEASURED_IMU, MEASURED_JOINT_POSITIONS, add_ideal_imu, add_imu_sensors,
-                                      base_to_imu, imu_mount)
+from alma.station.imu_sensors import (
+    MEASURED_IMU,
+    MEASURED_JOINT_POSITIONS,
+    add_ideal_imu,
+    add_imu_sensors,
+    base_to_imu,
+    imu_mount,
+)
 
 G = 9.81
 R_BS = np.diag([-1.0, 1.0, -1.0])
@@ -27,7 +33,9 @@ def _plant(time_step: float, weld_base: bool):
     plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=time_step), builder)
     instance, urdf = add_robot(plant)
     if weld_base:
-        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", instance), RigidTransform([0, 0, 1.0]))
+        plant.WeldFrames(
+            plant.world_frame(), plant.GetFrameByName("base", instance), RigidTransform([0, 0, 1.0])
+        )
     plant.Finalize()
     return builder, plant, instance, urdf
 
@@ -44,7 +52,9 @@ def test_ideal_sensors_at_rest_read_g_up(upside_down):
     builder, plant, instance, _ = _plant(0.0, weld_base=True)
     body, X_BS = imu_mount(plant, instance)
     if not upside_down:  # a sensor frame aligned with the world
-        X_BS = X_BS @ RigidTransform(RotationMatrix.MakeYRotation(np.pi))  # imu_link is rpy (0, π, 0)
+        X_BS = X_BS @ RigidTransform(
+            RotationMatrix.MakeYRotation(np.pi)
+        )  # imu_link is rpy (0, π, 0)
     accel, gyro = add_ideal_imu(builder, plant, body, X_BS)
     builder.ExportInput(plant.get_actuation_input_port(), "u")
     diagram = builder.Build()
@@ -64,7 +74,9 @@ def _free_fall(spec: ImuSpec, seconds: float, seed: int = 0, w0=(0.0, 0.0, 0.5))
     ports["state"] = plant.get_state_output_port(instance)
     logs = {}
     for name in (MEASURED_IMU, MEASURED_JOINT_POSITIONS, "ideal_specific_force", "state"):
-        zoh = builder.AddSystem(ZeroOrderHold(1.0 / spec.rate_hz, ports[name].size()))  # a reader at t_k
+        zoh = builder.AddSystem(
+            ZeroOrderHold(1.0 / spec.rate_hz, ports[name].size())
+        )  # a reader at t_k
         builder.Connect(ports[name], zoh.get_input_port())
         logs[name] = LogVectorOutput(zoh.get_output_port(), builder, 1.0 / spec.rate_hz)
     builder.ExportInput(plant.get_actuation_input_port(), "u")
@@ -73,11 +85,19 @@ def _free_fall(spec: ImuSpec, seconds: float, seed: int = 0, w0=(0.0, 0.0, 0.5))
     ctx = sim.get_mutable_context()
     diagram.GetInputPort("u").FixValue(ctx, np.zeros(18))
     pc = plant.GetMyMutableContextFromRoot(ctx)
-    x0 = np.r_[model.q_nominal + np.r_[np.zeros(6), 3.0, np.zeros(18)], w0, 1.0, 0.0, 0.0, np.zeros(18)]
+    x0 = np.r_[
+        model.q_nominal + np.r_[np.zeros(6), 3.0, np.zeros(18)], w0, 1.0, 0.0, 0.0, np.zeros(18)
+    ]
     plant.SetPositionsAndVelocities(pc, instance, x0)
     sim.AdvanceTo(seconds)
     # a hold's log at t_{k+1} shows what it sampled at t_k
-    return {k: log.FindLog(ctx).data()[:, 1:].T for k, log in logs.items()}, diagram, plant, instance, x0
+    return (
+        {k: log.FindLog(ctx).data()[:, 1:].T for k, log in logs.items()},
+        diagram,
+        plant,
+        instance,
+        x0,
+    )
 
 
 def _imu_velocity(x: np.ndarray):
@@ -101,8 +121,11 @@ def test_integrating_the_sampled_imu_gives_the_velocity_a_reader_sees():
     assert np.abs(err[0]).max() <= 1.01 * G * 0.001
     # the rates likewise: R_{k-1} Exp(ω̄_k Δt) = R_k
     for k in range(2, len(X)):
-        np.testing.assert_allclose(_imu_velocity(X[k - 1])[1] @ exp_so3(imu[k, 3:] / 400), _imu_velocity(X[k])[1],
-                                   atol=1e-9)
+        np.testing.assert_allclose(
+            _imu_velocity(X[k - 1])[1] @ exp_so3(imu[k, 3:] / 400),
+            _imu_velocity(X[k])[1],
+            atol=1e-9,
+        )
     # the ideal Drake accelerometer: 0 in free fall (the rotation's centripetal term aside)
     assert np.abs(logs["ideal_specific_force"][2:]).max() < 0.05
 
@@ -114,10 +137,14 @@ def test_the_imu_carries_the_turn_on_bias_and_is_reproducible():
     c, *_ = _free_fall(spec, 0.1, seed=5, w0=(0, 0, 0))
     assert np.array_equal(a[MEASURED_IMU], b[MEASURED_IMU])
     assert not np.array_equal(a[MEASURED_IMU], c[MEASURED_IMU])
-    m = a[MEASURED_IMU][2:42]  # 2 + 3 plant steps per pair of samples: pairs average the free fall out
+    m = a[MEASURED_IMU][
+        2:42
+    ]  # 2 + 3 plant steps per pair of samples: pairs average the free fall out
     pairs = 0.5 * (m[0::2] + m[1::2])
     b0 = imu_turn_on_bias(spec, 4)
-    np.testing.assert_allclose(pairs.mean(axis=0), b0, atol=4 * spec.white_sigma.max() / np.sqrt(len(pairs)))
+    np.testing.assert_allclose(
+        pairs.mean(axis=0), b0, atol=4 * spec.white_sigma.max() / np.sqrt(len(pairs))
+    )
 
 
 def test_two_contexts_of_one_diagram_share_nothing():
@@ -136,7 +163,11 @@ def test_two_contexts_of_one_diagram_share_nothing():
     for t in np.arange(1, 21) * 0.0025:  # stepped interleaved
         for sim, out in zip(sims, outs):
             sim.AdvanceTo(t)
-            out.append(sampler.GetOutputPort(MEASURED_IMU).Eval(sampler.GetMyContextFromRoot(sim.get_context())).copy())
+            out.append(
+                sampler.GetOutputPort(MEASURED_IMU)
+                .Eval(sampler.GetMyContextFromRoot(sim.get_context()))
+                .copy()
+            )
     assert np.array_equal(np.array(outs[0]), np.array(outs[1]))
 
 

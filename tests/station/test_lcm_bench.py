@@ -18,7 +18,12 @@ def _positive(x) -> bool:
 def test_quick_bench_measures_the_round_trip_and_leaves_no_process(capsys):
     before = _children()
     r = bench_lcm(quick=True)
-    for key in ("round_trip_median_ms", "round_trip_p99_ms", "round_trip_samples", "controller_tick_median_ms"):
+    for key in (
+        "round_trip_median_ms",
+        "round_trip_p99_ms",
+        "round_trip_samples",
+        "controller_tick_median_ms",
+    ):
         assert _positive(r[key]), (key, r)
     assert r["round_trip_p99_ms"] >= r["round_trip_median_ms"]
     assert isinstance(r["machine"], str) and r["machine"]
@@ -28,9 +33,20 @@ def test_quick_bench_measures_the_round_trip_and_leaves_no_process(capsys):
 
 
 def test_table_marks_missing_numbers():
-    text = table({"scenario": "s", "lcm_url": "u", "duration_s": 2.0, "round_trip_samples": 3, "robot_overruns": 1,
-                  "controller_resyncs": 0, "round_trip_median_ms": 1.5, "round_trip_p99_ms": 2.0,
-                  "controller_tick_median_ms": float("nan"), "controller_tick_p99_ms": None})
+    text = table(
+        {
+            "scenario": "s",
+            "lcm_url": "u",
+            "duration_s": 2.0,
+            "round_trip_samples": 3,
+            "robot_overruns": 1,
+            "controller_resyncs": 0,
+            "round_trip_median_ms": 1.5,
+            "round_trip_p99_ms": 2.0,
+            "controller_tick_median_ms": float("nan"),
+            "controller_tick_p99_ms": None,
+        }
+    )
     assert "1.50" in text and "–" in text and "real time not kept" in text
 
 

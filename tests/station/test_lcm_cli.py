@@ -21,7 +21,9 @@ DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 def test_committed_lcm_diagram_is_current_and_shares_the_controller():
     scenario = load_scenario("gripper_circle")
     committed = DIAGRAMS / "gripper_circle_lcm.dot"
-    assert committed.is_file() and (DIAGRAMS / "gripper_circle_lcm.svg").is_file(), "run `make diagrams`"
+    assert committed.is_file() and (DIAGRAMS / "gripper_circle_lcm.svg").is_file(), (
+        "run `make diagrams`"
+    )
     current = diagram_dot(build(scenario, backend="lcm", lcm=offline_lcm(scenario.lcm.url)).diagram)
     assert current == committed.read_text(), f"{committed} is stale; run `make diagrams`"
     sim = (DIAGRAMS / "gripper_circle.dot").read_text()
@@ -33,17 +35,25 @@ def test_committed_lcm_diagram_is_current_and_shares_the_controller():
 
 def test_alma_diagram_backend_lcm_writes_the_lcm_name(tmp_path, capsys):
     assert main(["diagram", "gripper_circle", "--backend", "lcm", "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "gripper_circle_lcm.dot").read_text() == (DIAGRAMS / "gripper_circle_lcm.dot").read_text()
+    assert (tmp_path / "gripper_circle_lcm.dot").read_text() == (
+        DIAGRAMS / "gripper_circle_lcm.dot"
+    ).read_text()
 
 
 def test_run_on_lcm_rejects_scene_flags_and_times_out_in_one_line(tmp_path, capsys):
     assert main(["run", "gripper_circle", "--backend", "lcm", "--meshcat"]) == 2
     assert "sim backend" in capsys.readouterr().err
     lonely = tmp_path / "lonely.yaml"  # memq:// in a process of its own: no robot will ever answer
-    lonely.write_text("controller: !JointPd {}\nbackend: lcm\nlcm: {url: 'memq://', first_state_timeout_s: 0.2}\n")
+    lonely.write_text(
+        "controller: !JointPd {}\nbackend: lcm\nlcm: {url: 'memq://', first_state_timeout_s: 0.2}\n"
+    )
     assert main(["run", str(lonely), "--duration", "0.1"]) == 1
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "no valid robot state on 'ALMA_STATE'" in err and "robot-sim" in err
+    assert (
+        len(err.splitlines()) == 1
+        and "no valid robot state on 'ALMA_STATE'" in err
+        and "robot-sim" in err
+    )
 
 
 def test_scenario_checks_the_lcm_block(tmp_path):
@@ -69,7 +79,11 @@ def test_read_states_keeps_valid_states_and_counts_the_rest(tmp_path, robot):
     log.write_event(10, "X_COMMAND", b"not a state")
     log.close()
     states = read_states(path, model)
-    assert states.channel == "X_STATE" and len(states.times) == 5 and states.skipped == {"non_finite": 1}
+    assert (
+        states.channel == "X_STATE"
+        and len(states.times) == 5
+        and states.skipped == {"non_finite": 1}
+    )
     np.testing.assert_allclose(states.times, [0, 0.0025, 0.005, 0.0075, 0.01])
     assert states.channels == {"X_STATE": 6, "X_COMMAND": 1}
     with pytest.raises(ValueError, match="no valid robot_state_t"):

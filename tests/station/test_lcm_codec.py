@@ -58,17 +58,20 @@ def _drop_last_joint(msg) -> None:
     msg.num_joints -= 1  # consistent arrays, but the robot has 18 joints
 
 
-@pytest.mark.parametrize("kind, spoil", [
-    ("wrong_size", lambda m: setattr(m, "joint_torque", m.joint_torque[:-1])),
-    ("wrong_size", _drop_last_joint),
-    ("unknown_name", lambda m: m.joint_name.__setitem__(3, "LF_KNEE_TYPO")),
-    ("unknown_name", lambda m: m.foot_name.__setitem__(0, "XX")),
-    ("duplicate_name", lambda m: m.joint_name.__setitem__(1, m.joint_name[0])),
-    ("non_finite", lambda m: m.joint_velocity.__setitem__(5, math.nan)),
-    ("non_finite", lambda m: m.base_position.__setitem__(2, math.inf)),
-    ("bad_quaternion", lambda m: setattr(m, "base_orientation", [0.9, 0.0, 0.0, 0.0])),
-    ("bad_mode", lambda m: setattr(m, "mode", 9)),
-])
+@pytest.mark.parametrize(
+    "kind, spoil",
+    [
+        ("wrong_size", lambda m: setattr(m, "joint_torque", m.joint_torque[:-1])),
+        ("wrong_size", _drop_last_joint),
+        ("unknown_name", lambda m: m.joint_name.__setitem__(3, "LF_KNEE_TYPO")),
+        ("unknown_name", lambda m: m.foot_name.__setitem__(0, "XX")),
+        ("duplicate_name", lambda m: m.joint_name.__setitem__(1, m.joint_name[0])),
+        ("non_finite", lambda m: m.joint_velocity.__setitem__(5, math.nan)),
+        ("non_finite", lambda m: m.base_position.__setitem__(2, math.inf)),
+        ("bad_quaternion", lambda m: setattr(m, "base_orientation", [0.9, 0.0, 0.0, 0.0])),
+        ("bad_mode", lambda m: setattr(m, "mode", 9)),
+    ],
+)
 def test_malformed_states_are_rejected_by_kind(model, kind, spoil):
     x, tau, contacts = _state(model)
     msg = state_message(model, 0, 1, x, tau, contacts, robot_state_t.MODE_COMMANDED)
@@ -81,7 +84,9 @@ def test_malformed_states_are_rejected_by_kind(model, kind, spoil):
 def test_command_round_trips_and_malformed_commands_are_rejected(model):
     n = model.n_joints
     tau, kp, kd, q, v = (np.arange(n) + k for k in range(5))
-    msg = command_message(model, 10, 5, 3, joint_command_t.MODE_TORQUE, tau, kp=kp, kd=kd, position=q, velocity=v)
+    msg = command_message(
+        model, 10, 5, 3, joint_command_t.MODE_TORQUE, tau, kp=kp, kd=kd, position=q, velocity=v
+    )
     got = decode_command(joint_command_t.decode(msg.encode()), model)
     assert isinstance(got, JointCommand) and (got.utime, got.state_utime, got.seq) == (10, 5, 3)
     for name, want in (("torque", tau), ("kp", kp), ("kd", kd), ("position", q), ("velocity", v)):
@@ -127,7 +132,11 @@ def test_gate_sequence_staleness_and_recovery():
     assert v.accepted and book.accepted == 1 and not book.stale(0.01, 0.02)
     assert gate(book, 1.0, 11, None, 0.005, 0.02)[1].new is False  # same tag: nothing new
     book, v = gate(book, 2.0, 10, None, 0.005, 0.02)  # not above the last accepted
-    assert v.kind == OUT_OF_SEQUENCE and book.sequence_fault and book.reject_counts()[OUT_OF_SEQUENCE] == 1
+    assert (
+        v.kind == OUT_OF_SEQUENCE
+        and book.sequence_fault
+        and book.reject_counts()[OUT_OF_SEQUENCE] == 1
+    )
     book, v = gate(book, 3.0, 12, "non_finite", 0.0075, 0.02)
     assert v.kind == "non_finite" and book.sequence_fault  # malformed messages do not clear it
     book, v = gate(book, 4.0, 13, None, 0.01, 0.02)

@@ -30,6 +30,7 @@ from alma.station.lcmtypes import controller_status_t, joint_command_t, robot_st
 
 DURATION = 6.0  # s of controlled standing with the gripper circle (≥ 5 s)
 
+
 def _lcm_logger() -> Path:
     """The lcm-logger binary of the lcm wheel (not its Python wrapper, which would outlive a kill)."""
     import lcm
@@ -54,7 +55,9 @@ def processes(tmp_path: Path):
     def start(name: str, *command: str) -> subprocess.Popen:
         log = tmp_path / f"{name}.log"
         with log.open("w") as out:
-            proc = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+            proc = subprocess.Popen(
+                command, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
+            )
         started.append((proc, log))
         return proc
 
@@ -94,7 +97,9 @@ def _tail(tmp_path: Path, name: str) -> str:
 
 def _tilt(quat_wxyz) -> float:
     w, x, y, z = quat_wxyz
-    return float(np.arccos(np.clip(1 - 2 * (x * x + y * y), -1, 1)))  # angle of the base z axis from vertical
+    return float(
+        np.arccos(np.clip(1 - 2 * (x * x + y * y), -1, 1))
+    )  # angle of the base z axis from vertical
 
 
 @pytest.fixture(scope="module")
@@ -108,60 +113,133 @@ def _tracking_run(tmp_path: Path, rate: float) -> tuple[dict, dict, Path, str]:
     prefix = _prefix(f"track{int(rate * 100)}")
     out = tmp_path / f"rate{rate:g}"
     out.mkdir()
-    log_file, metrics_file, summary_file = out / "run.lcmlog", out / "metrics.json", out / "robot.json"
+    log_file, metrics_file, summary_file = (
+        out / "run.lcmlog",
+        out / "metrics.json",
+        out / "robot.json",
+    )
     with processes(out) as start:
-        logger = start("lcm-logger", str(LOGGER), f"--lcm-url={DEFAULT_LCM_URL}", f"--channel={prefix}.*", "-q",
-                       "-f", str(log_file)) if LOGGER.is_file() else None
-        robot = start("robot-sim", *_alma("robot-sim", "gripper_circle", "--channel-prefix", prefix, "--duration",
-                                          "30", "--rate", str(rate), "--summary", str(summary_file)))
-        controller = start("controller", *_alma("run", "gripper_circle", "--backend", "lcm", "--channel-prefix",
-                                                prefix, "--duration", str(DURATION), "--metrics", str(metrics_file)))
+        logger = (
+            start(
+                "lcm-logger",
+                str(LOGGER),
+                f"--lcm-url={DEFAULT_LCM_URL}",
+                f"--channel={prefix}.*",
+                "-q",
+                "-f",
+                str(log_file),
+            )
+            if LOGGER.is_file()
+            else None
+        )
+        robot = start(
+            "robot-sim",
+            *_alma(
+                "robot-sim",
+                "gripper_circle",
+                "--channel-prefix",
+                prefix,
+                "--duration",
+                "30",
+                "--rate",
+                str(rate),
+                "--summary",
+                str(summary_file),
+            ),
+        )
+        controller = start(
+            "controller",
+            *_alma(
+                "run",
+                "gripper_circle",
+                "--backend",
+                "lcm",
+                "--channel-prefix",
+                prefix,
+                "--duration",
+                str(DURATION),
+                "--metrics",
+                str(metrics_file),
+            ),
+        )
         assert controller.wait(timeout=120) == 0, _tail(out, "controller") + _tail(out, "robot-sim")
         _stop(robot)
         if logger is not None:
             time.sleep(0.2)  # the logger flushes every 100 ms
             _stop(logger)
-    return json.loads(metrics_file.read_text()), json.loads(summary_file.read_text()), log_file, prefix
+    return (
+        json.loads(metrics_file.read_text()),
+        json.loads(summary_file.read_text()),
+        log_file,
+        prefix,
+    )
 
 
 def _kept_real_time(m: dict, summary: dict) -> bool:
     """Neither process fell behind: robot-sim did not overrun, the controller did not re-anchor
     its clock, and no stall was long enough for either side to damp."""
-    return (summary["overruns"] <= 2 and summary["command_timeouts"] <= 1  # (the one after the controller ends)
-            and m["lcm_resyncs"] == 0 and m["lcm_fallback_ticks"] == 0 and m["lcm_damping_ticks"] == 0)
+    return (
+        summary["overruns"] <= 2
+        and summary["command_timeouts"] <= 1  # (the one after the controller ends)
+        and m["lcm_resyncs"] == 0
+        and m["lcm_fallback_ticks"] == 0
+        and m["lcm_damping_ticks"] == 0
+    )
 
 
-def test_two_processes_track_like_the_direct_simulation_and_the_log_replays(tmp_path, direct, capsys):
+def test_two_processes_track_like_the_direct_simulation_and_the_log_replays(
+    tmp_path, direct, capsys
+):
     """In real time; if this machine could not keep real time for both processes (other load
     on 2 cores), again at half real time — the controller follows the robot's clock."""
     m, summary, log_file, prefix = _tracking_run(tmp_path, rate=1.0)
     rate = 1.0
     if not _kept_real_time(m, summary):
         with capsys.disabled():
-            print(f"\nreal time not kept (robot overruns {summary['overruns']}, controller re-anchors "
-                  f"{m['lcm_resyncs']}, wall-clock ticks {m['lcm_fallback_ticks']}, damping ticks "
-                  f"{m['lcm_damping_ticks']}, robot timeouts {summary['command_timeouts']}, tick p99 "
-                  f"{m['lcm_tick_p99_ms']:.1f} ms): rerunning at half real time")
+            print(
+                f"\nreal time not kept (robot overruns {summary['overruns']}, controller re-anchors "
+                f"{m['lcm_resyncs']}, wall-clock ticks {m['lcm_fallback_ticks']}, damping ticks "
+                f"{m['lcm_damping_ticks']}, robot timeouts {summary['command_timeouts']}, tick p99 "
+                f"{m['lcm_tick_p99_ms']:.1f} ms): rerunning at half real time"
+            )
         rate = 0.5
         m, summary, log_file, prefix = _tracking_run(tmp_path, rate=rate)
-    keys = ("gripper_rms_error_m", "fell", "lcm_ticks", "lcm_commands", "lcm_damping_ticks", "lcm_fallback_ticks",
-            "lcm_resyncs", "lcm_tick_median_ms", "lcm_tick_p99_ms", "lcm_command_gap_max_ms")
-    report = (f"rate {rate}; lcm {({k: m[k] for k in keys})}\nrobot {summary}\n"
-              f"direct gripper_rms_error_m {direct['gripper_rms_error_m']}")
+    keys = (
+        "gripper_rms_error_m",
+        "fell",
+        "lcm_ticks",
+        "lcm_commands",
+        "lcm_damping_ticks",
+        "lcm_fallback_ticks",
+        "lcm_resyncs",
+        "lcm_tick_median_ms",
+        "lcm_tick_p99_ms",
+        "lcm_command_gap_max_ms",
+    )
+    report = (
+        f"rate {rate}; lcm { ({k: m[k] for k in keys}) }\nrobot {summary}\n"
+        f"direct gripper_rms_error_m {direct['gripper_rms_error_m']}"
+    )
     assert m["fell"] is False and m["nan_count"] == 0, report
     assert m["sim_time_s"] >= 5.0 and m["lcm_ticks"] >= 0.95 * DURATION * 400, report
     assert m["gripper_rms_error_m"] <= 2 * direct["gripper_rms_error_m"], report
     # Damping only in the odd stall of this shared machine, if at all (and once on the robot
     # after the controller has ended).
-    assert m["lcm_damping_ticks"] <= 0.01 * m["lcm_ticks"] and summary["command_timeouts"] <= 2, report
+    assert m["lcm_damping_ticks"] <= 0.01 * m["lcm_ticks"] and summary["command_timeouts"] <= 2, (
+        report
+    )
     # UDP multicast between two soft-real-time processes on a shared 2-core machine: a few
     # commands in a hundred may be lost (the robot holds the last one; its timeout guards).
-    assert summary["commands_accepted"] >= m["lcm_commands"] - max(5, 0.01 * m["lcm_commands"]), report
+    assert summary["commands_accepted"] >= m["lcm_commands"] - max(5, 0.01 * m["lcm_commands"]), (
+        report
+    )
     with capsys.disabled():
-        print(f"\nrate {rate:g}: gripper rms error lcm {m['gripper_rms_error_m'] * 1e3:.4f} mm, direct "
-              f"{direct['gripper_rms_error_m'] * 1e3:.4f} mm; loop latency median "
-              f"{summary['loop_latency_median_ms']:.2f} ms, p99 {summary['loop_latency_p99_ms']:.2f} ms; "
-              f"tick median {m['lcm_tick_median_ms']:.2f} ms")
+        print(
+            f"\nrate {rate:g}: gripper rms error lcm {m['gripper_rms_error_m'] * 1e3:.4f} mm, direct "
+            f"{direct['gripper_rms_error_m'] * 1e3:.4f} mm; loop latency median "
+            f"{summary['loop_latency_median_ms']:.2f} ms, p99 {summary['loop_latency_p99_ms']:.2f} ms; "
+            f"tick median {m['lcm_tick_median_ms']:.2f} ms"
+        )
     if not LOGGER.is_file():
         pytest.skip("lcm-logger is not in this environment")
     _check_log_and_replay(log_file, prefix, tmp_path, capsys)
@@ -173,10 +251,13 @@ def _check_log_and_replay(log_file: Path, prefix: str, tmp_path: Path, capsys) -
     counts: dict[str, int] = {}
     types = {"STATE": robot_state_t, "COMMAND": joint_command_t, "STATUS": controller_status_t}
     for event in lcm.EventLog(str(log_file), "r"):
-        kind = event.channel[len(prefix):]
+        kind = event.channel[len(prefix) :]
         types[kind].decode(event.data)  # every logged message decodes as its channel's type
         counts[kind] = counts.get(kind, 0) + 1
-    assert counts.get("STATE", 0) > 400 * DURATION * 0.9 and counts.get("COMMAND", 0) > 400 * DURATION * 0.9, counts
+    assert (
+        counts.get("STATE", 0) > 400 * DURATION * 0.9
+        and counts.get("COMMAND", 0) > 400 * DURATION * 0.9
+    ), counts
     assert counts.get("STATUS", 0) > 100 * DURATION * 0.9, counts
     from alma.cli import main
 
@@ -194,7 +275,10 @@ def test_lossy_link_still_stands_and_a_killed_controller_leaves_the_robot_dampin
     link = PythonLcm(DEFAULT_LCM_URL, rt_priority=10)
     relay = LossyRelay(link, robot_prefix, controller_prefix, drop_state=0.05, seed=6)
     states: list[tuple[float, robot_state_t]] = []
-    link.Subscribe(f"{robot_prefix}STATE", lambda data: states.append((time.monotonic(), robot_state_t.decode(data))))
+    link.Subscribe(
+        f"{robot_prefix}STATE",
+        lambda data: states.append((time.monotonic(), robot_state_t.decode(data))),
+    )
     # The relay is a link in the loop: no collector pauses in this (big) pytest process.
     gc.collect()
     gc.disable()
@@ -202,14 +286,35 @@ def test_lossy_link_still_stands_and_a_killed_controller_leaves_the_robot_dampin
     try:
         with processes(tmp_path) as start:
             # (durations bound how long a process can outlive a crashed test run)
-            start("robot-sim", *_alma("robot-sim", "gripper_circle", "--channel-prefix", robot_prefix,
-                                      "--duration", "30"))
-            controller = start("controller", *_alma("run", "gripper_circle", "--backend", "lcm", "--channel-prefix",
-                                                    controller_prefix, "--duration", "30"))
+            start(
+                "robot-sim",
+                *_alma(
+                    "robot-sim",
+                    "gripper_circle",
+                    "--channel-prefix",
+                    robot_prefix,
+                    "--duration",
+                    "30",
+                ),
+            )
+            controller = start(
+                "controller",
+                *_alma(
+                    "run",
+                    "gripper_circle",
+                    "--backend",
+                    "lcm",
+                    "--channel-prefix",
+                    controller_prefix,
+                    "--duration",
+                    "30",
+                ),
+            )
             deadline = time.monotonic() + 90
             while not _commanded_for(states, 5.0):
-                assert controller.poll() is None and time.monotonic() < deadline, (
-                    _tail(tmp_path, "controller") + _tail(tmp_path, "robot-sim"))
+                assert controller.poll() is None and time.monotonic() < deadline, _tail(
+                    tmp_path, "controller"
+                ) + _tail(tmp_path, "robot-sim")
                 time.sleep(0.05)
             standing = states[-1][1]
             killed_at = time.monotonic()
@@ -225,20 +330,31 @@ def test_lossy_link_still_stands_and_a_killed_controller_leaves_the_robot_dampin
     from alma.robot.model import load_robot_model
 
     z0 = load_robot_model()[2].nominal_base_height
-    assert standing.base_position[2] > 0.9 * z0 and _tilt(standing.base_orientation) < 0.05, standing.base_position
+    assert standing.base_position[2] > 0.9 * z0 and _tilt(standing.base_orientation) < 0.05, (
+        standing.base_position
+    )
     modes = [s.mode for w, s in states if w < killed_at]
     first_command = modes.index(robot_state_t.MODE_COMMANDED)
     commanded = np.mean(np.array(modes[first_command:]) == robot_state_t.MODE_COMMANDED)
-    assert commanded > 0.95, f"commanded {commanded:.1%}\n" + _tail(tmp_path, "controller") + _tail(tmp_path, "robot-sim")
+    assert commanded > 0.95, (
+        f"commanded {commanded:.1%}\n"
+        + _tail(tmp_path, "controller")
+        + _tail(tmp_path, "robot-sim")
+    )
     latency = damping_at - killed_at
-    print(f"\nstate drop {dropped:.1%}, robot commanded {commanded:.1%} of the time; "
-          f"robot in joint damping {latency * 1e3:.1f} ms after SIGKILL")
+    print(
+        f"\nstate drop {dropped:.1%}, robot commanded {commanded:.1%} of the time; "
+        f"robot in joint damping {latency * 1e3:.1f} ms after SIGKILL"
+    )
     assert latency < 0.05
 
 
 def _first_timeout_after(states, wall: float) -> float | None:
     """Arrival time of the first state at or after `wall` in which the robot damps on its own."""
-    return next((w for w, s in list(states) if w >= wall and s.mode == robot_state_t.MODE_TIMEOUT_DAMPING), None)
+    return next(
+        (w for w, s in list(states) if w >= wall and s.mode == robot_state_t.MODE_TIMEOUT_DAMPING),
+        None,
+    )
 
 
 def _commanded_for(states, seconds: float) -> bool:

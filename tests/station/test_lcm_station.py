@@ -46,7 +46,10 @@ class Lockstep:
 
     def __init__(self, scenario_name: str = "gripper_circle", **lcm_overrides):
         self.lcm = DrakeLcm("memq://")
-        robot_scenario, controller_scenario = load_scenario(scenario_name), load_scenario(scenario_name)
+        robot_scenario, controller_scenario = (
+            load_scenario(scenario_name),
+            load_scenario(scenario_name),
+        )
         for s, prefix in ((robot_scenario, "R_"), (controller_scenario, "C_")):
             s.lcm.channel_prefix = prefix
             for key, value in lcm_overrides.items():
@@ -55,12 +58,20 @@ class Lockstep:
         self.robot = RobotSim(robot_scenario, lcm=self.lcm, realtime=False)
         self.built = build(controller_scenario, backend="lcm", lcm=self.lcm)
         self.simulator = Simulator(self.built.diagram)
-        self.loop = ControllerLoop(self.built, self.simulator, wall=self.robot.clock, blocking=False)
+        self.loop = ControllerLoop(
+            self.built, self.simulator, wall=self.robot.clock, blocking=False
+        )
         self.statuses: list[controller_status_t] = []
         self.robot_modes: list[tuple[float, int]] = []
-        self.lcm.Subscribe("C_STATUS", lambda data: self.statuses.append(controller_status_t.decode(data)))
-        self.lcm.Subscribe("R_STATE", lambda data: self.robot_modes.append(
-            (self.robot.time, robot_state_t.decode(data).mode)))
+        self.lcm.Subscribe(
+            "C_STATUS", lambda data: self.statuses.append(controller_status_t.decode(data))
+        )
+        self.lcm.Subscribe(
+            "R_STATE",
+            lambda data: self.robot_modes.append(
+                (self.robot.time, robot_state_t.decode(data).mode)
+            ),
+        )
         # The robot publishes its waiting state; the controller starts on it and answers.
         self.robot.parts.state_publisher.ForcedPublish(self.robot._ctx["publisher"])
         self.loop.start(timeout_s=1.0)
@@ -87,7 +98,9 @@ def model(robot):
 
 def test_lcm_station_exports_exactly_the_sim_contract(model):
     sim = build(load_scenario("gripper_circle")).station.diagram
-    station = lcm_station.make_lcm_station(load_scenario("gripper_circle"), DrakeLcm("memq://")).diagram
+    station = lcm_station.make_lcm_station(
+        load_scenario("gripper_circle"), DrakeLcm("memq://")
+    ).diagram
     ports.check_station(station, ports.PortSizes(model.nq, model.nv, model.n_joints))
     for name in ports.CONTROLLER_INPUTS:
         assert station.GetInputPort(name).size() == sim.GetInputPort(name).size()
@@ -97,7 +110,10 @@ def test_lcm_station_exports_exactly_the_sim_contract(model):
     outputs = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
     assert inputs == set(ports.CONTROLLER_INPUTS) | set(lcm_station.LCM_ONLY_INPUTS)
     assert outputs == set(ports.CONTROLLER_OUTPUTS) | set(lcm_station.LCM_ONLY_OUTPUTS)
-    assert all(n.startswith("lcm_") for n in (inputs | outputs) - set(ports.CONTROLLER_INPUTS + ports.CONTROLLER_OUTPUTS))
+    assert all(
+        n.startswith("lcm_")
+        for n in (inputs | outputs) - set(ports.CONTROLLER_INPUTS + ports.CONTROLLER_OUTPUTS)
+    )
 
 
 def _received(msg) -> Received:
@@ -115,19 +131,27 @@ def test_receiver_keeps_the_last_valid_state_counts_and_logs_each_kind_once(mode
     def feed(t, msg):
         """A message arrives at t: the loop has the receiver judge it (its forced update)."""
         context.SetTime(t)
-        port.FixValue(context, AbstractValue.Make(_received(msg) if msg is not None else Received()))
+        port.FixValue(
+            context, AbstractValue.Make(_received(msg) if msg is not None else Received())
+        )
         receiver.ExecuteForcedEvents(context, False)
-        return (receiver.GetOutputPort("estimated_state").Eval(context).copy(),
-                receiver.GetOutputPort("safety").Eval(context).copy())
+        return (
+            receiver.GetOutputPort("estimated_state").Eval(context).copy(),
+            receiver.GetOutputPort("safety").Eval(context).copy(),
+        )
 
     out, safety = feed(0.0, None)  # nothing yet: the nominal state, stale
     assert np.allclose(out[: model.nq], model.q_nominal) and safety[SAFETY_MODE] == DAMPING_STALE
     good = state_message(model, 0, 1, x, tau, np.ones(4), robot_state_t.MODE_COMMANDED)
     out, safety = feed(0.0025, good)
-    assert np.array_equal(out, x) and safety[SAFETY_MODE] == RUNNING and safety[SAFETY_ACCEPTED] == 1
+    assert (
+        np.array_equal(out, x) and safety[SAFETY_MODE] == RUNNING and safety[SAFETY_ACCEPTED] == 1
+    )
     caplog.set_level(logging.WARNING, logger="alma.lcm")
     for seq in (2, 3):
-        bad = state_message(model, seq, seq, x * 0 + np.nan, tau, np.ones(4), robot_state_t.MODE_COMMANDED)
+        bad = state_message(
+            model, seq, seq, x * 0 + np.nan, tau, np.ones(4), robot_state_t.MODE_COMMANDED
+        )
         out, safety = feed(0.0025 * (seq + 1), bad)
         assert np.array_equal(out, x)  # the last valid state, never NaN
     assert safety[SAFETY_REJECTS + REJECT_KINDS.index("non_finite")] == 2
@@ -136,7 +160,9 @@ def test_receiver_keeps_the_last_valid_state_counts_and_logs_each_kind_once(mode
     assert safety[SAFETY_MODE] == DAMPING_STALE
     x2 = x.copy()
     x2[7] += 0.1
-    out, safety = feed(0.0325, state_message(model, 4, 4, x2, tau, np.ones(4), robot_state_t.MODE_COMMANDED))
+    out, safety = feed(
+        0.0325, state_message(model, 4, 4, x2, tau, np.ones(4), robot_state_t.MODE_COMMANDED)
+    )
     assert np.array_equal(out, x2) and safety[SAFETY_MODE] == RUNNING
 
 
@@ -157,7 +183,9 @@ def test_command_applier_law_timeout_and_recovery(model):
             port.FixValue(context, AbstractValue.Make(_received(msg)))
         simulator.AdvanceTo(t)
         simulator.AdvancePendingEvents()
-        return applier.GetOutputPort("actuation").Eval(context).copy(), applier.GetOutputPort("mode").Eval(context)[0]
+        return applier.GetOutputPort("actuation").Eval(context).copy(), applier.GetOutputPort(
+            "mode"
+        ).Eval(context)[0]
 
     port.FixValue(context, AbstractValue.Make(Received()))
     simulator.Initialize()
@@ -165,8 +193,17 @@ def test_command_applier_law_timeout_and_recovery(model):
     assert mode == WAITING and not tau.any()
     n = model.n_joints
     q_target = model.nominal_joint_positions + 0.01
-    cmd = command_message(model, 0, 0, 1, joint_command_t.MODE_TORQUE, np.full(n, 1.0), kp=np.full(n, 100.0),
-                          kd=np.full(n, 2.0), position=q_target)
+    cmd = command_message(
+        model,
+        0,
+        0,
+        1,
+        joint_command_t.MODE_TORQUE,
+        np.full(n, 1.0),
+        kp=np.full(n, 100.0),
+        kd=np.full(n, 2.0),
+        position=q_target,
+    )
     tau, mode = at(0.001, cmd)
     want = np.clip(1.0 + 100.0 * 0.01 - 2.0 * qd, -model.effort_limit, model.effort_limit)
     assert mode == COMMANDED and np.allclose(tau, want)
@@ -193,10 +230,15 @@ def test_lockstep_tracks_like_the_direct_simulation(clean_lockstep):
     assert lcm["gripper_rms_error_m"] < 1.5 * direct["gripper_rms_error_m"], (lcm, direct)
     stats = clean_lockstep.loop.stats
     assert stats.damping_ticks == 0 and stats.fallback_ticks == 0 and stats.resyncs == 0
-    assert stats.ticks == 602  # one per state message: the waiting robot's, then physics t = 0, 2.5 ms, ..., 1.5 s
+    assert (
+        stats.ticks == 602
+    )  # one per state message: the waiting robot's, then physics t = 0, 2.5 ms, ..., 1.5 s
     assert clean_lockstep.robot.summary(0.0)["fraction_commanded"] == 1.0
     assert {s.mode for s in clean_lockstep.statuses} == {controller_status_t.MODE_RUNNING}
-    assert clean_lockstep.statuses[-1].solve_status == 0 and "gripper_motion" in clean_lockstep.statuses[-1].task_name
+    assert (
+        clean_lockstep.statuses[-1].solve_status == 0
+        and "gripper_motion" in clean_lockstep.statuses[-1].task_name
+    )
 
 
 def test_faults_switch_both_sides_to_damping_and_both_recover(caplog):
@@ -232,16 +274,25 @@ def test_faults_switch_both_sides_to_damping_and_both_recover(caplog):
     assert 0.315 <= stale_from <= 0.325  # max_state_age (20 ms) after the last state (t ≈ 0.3)
     assert all(m == RUNNING for t, m in modes_seen if t > 0.52)  # recovered
     robot_modes = [m for _, m in rig.robot_modes]
-    assert DAMPING in robot_modes and TIMEOUT_DAMPING in robot_modes and robot_modes[-1] == COMMANDED
+    assert (
+        DAMPING in robot_modes and TIMEOUT_DAMPING in robot_modes and robot_modes[-1] == COMMANDED
+    )
     timeout_from = next(t for t, m in rig.robot_modes if m == TIMEOUT_DAMPING)
-    assert 0.615 <= timeout_from <= 0.625  # command_timeout (20 ms) after the last command (t ≈ 0.6)
+    assert (
+        0.615 <= timeout_from <= 0.625
+    )  # command_timeout (20 ms) after the last command (t ≈ 0.6)
     rejects = dict(zip(REJECT_KINDS, rig.safety()[SAFETY_REJECTS:]))
-    assert rejects["non_finite"] >= 1 and rejects["undecodable"] >= 1 and rejects["unknown_name"] >= 1
+    assert (
+        rejects["non_finite"] >= 1 and rejects["undecodable"] >= 1 and rejects["unknown_name"] >= 1
+    )
     assert rejects["out_of_sequence"] >= 1
     for kind in ("non_finite", "undecodable", "unknown_name", "out_of_sequence"):
         assert sum(f"({kind})" in r.getMessage() for r in caplog.records) == 1
     statuses = {s.mode for s in rig.statuses}
-    assert {controller_status_t.MODE_DAMPING_STALE, controller_status_t.MODE_DAMPING_SEQUENCE} <= statuses
+    assert {
+        controller_status_t.MODE_DAMPING_STALE,
+        controller_status_t.MODE_DAMPING_SEQUENCE,
+    } <= statuses
     x = rig.robot.state()
     assert x[6] > 0.9 * model.nominal_base_height  # still standing after the faults
     assert not math.isnan(rig.metrics()["gripper_rms_error_m"])

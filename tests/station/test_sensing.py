@@ -11,7 +11,14 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
 
-from alma.station.sensing import Sensing, StateNoise, VectorNoise, add_sensing, apply_state_noise, state_noise_sample
+from alma.station.sensing import (
+    Sensing,
+    StateNoise,
+    VectorNoise,
+    add_sensing,
+    apply_state_noise,
+    state_noise_sample,
+)
 
 NQ, NV = 25, 24
 
@@ -29,7 +36,12 @@ def _state(rng):
 def test_state_noise_keeps_a_unit_quaternion_and_rotates_by_the_sample(seed, sigma):
     rng = np.random.default_rng(seed)
     x = _state(rng)
-    s = Sensing(base_angle_noise=sigma, base_position_noise=0.01, joint_position_noise=0.02, velocity_noise=0.1)
+    s = Sensing(
+        base_angle_noise=sigma,
+        base_position_noise=0.01,
+        joint_position_noise=0.02,
+        velocity_noise=0.1,
+    )
     noise = state_noise_sample(rng, NQ, NV, s)
     y = apply_state_noise(x, noise, NQ)
     assert np.linalg.norm(y[:4]) == pytest.approx(1.0, abs=1e-12)
@@ -101,7 +113,9 @@ def test_latency_ticks_delay_what_reaches_the_plant_by_whole_controller_ticks(la
     (robot,) = Parser(plant).AddModelsFromString(PENDULUM, "sdf")
     plant.Finalize()
     actuation, _, _ = add_sensing(b, plant, robot, Sensing(latency_ticks=latency), rate_hz)
-    assert (actuation == plant.get_actuation_input_port(robot)) == (latency == 0)  # no delay block without latency
+    assert (actuation == plant.get_actuation_input_port(robot)) == (
+        latency == 0
+    )  # no delay block without latency
     counter = b.AddSystem(TickCounter(rate_hz))
     b.Connect(counter.get_output_port(), actuation)
     diagram = b.Build()
@@ -110,7 +124,13 @@ def test_latency_ticks_delay_what_reaches_the_plant_by_whole_controller_ticks(la
 
     def monitor(root):
         tau = plant.get_actuation_input_port(robot).Eval(plant.GetMyContextFromRoot(root))[0]
-        seen.append((root.get_time(), counter.get_output_port().Eval(counter.GetMyContextFromRoot(root))[0], tau))
+        seen.append(
+            (
+                root.get_time(),
+                counter.get_output_port().Eval(counter.GetMyContextFromRoot(root))[0],
+                tau,
+            )
+        )
         return EventStatus.Succeeded()
 
     sim.set_monitor(monitor)

@@ -35,10 +35,15 @@ def test_initial_pose_is_nominal_just_above_ground(station):
     x = station.diagram.GetOutputPort(ports.ESTIMATED_STATE).Eval(ctx)
     assert np.allclose(x[m.joint_q_indices], m.nominal_joint_positions)
     plant_ctx = station.plant.GetMyContextFromRoot(ctx)
-    lowest = min(
-        station.plant.GetFrameByName(f).CalcPoseInWorld(plant_ctx).multiply(np.array(m.foot_sphere_center))[2]
-        for f in m.foot_frames.values()
-    ) - m.foot_radius
+    lowest = (
+        min(
+            station.plant.GetFrameByName(f)
+            .CalcPoseInWorld(plant_ctx)
+            .multiply(np.array(m.foot_sphere_center))[2]
+            for f in m.foot_frames.values()
+        )
+        - m.foot_radius
+    )
     assert lowest == pytest.approx(0.005, abs=1e-9)
 
 
@@ -59,7 +64,10 @@ def test_unactuated_robot_lands_on_its_feet_then_collapses(station):
     touching = set()
     for k in range(contacts.num_point_pair_contacts()):
         info = contacts.point_pair_contact_info(k)
-        touching |= {station.plant.get_body(info.bodyA_index()).name(), station.plant.get_body(info.bodyB_index()).name()}
+        touching |= {
+            station.plant.get_body(info.bodyA_index()).name(),
+            station.plant.get_body(info.bodyB_index()).name(),
+        }
     assert touching == set(m.foot_frames.values()) | {"world"}
     ctx = _simulate(station, 0.5, np.zeros(m.n_joints))
     x = station.diagram.GetOutputPort(ports.ESTIMATED_STATE).Eval(ctx)

@@ -19,8 +19,16 @@ LCMTYPES_DIR = Path(__file__).resolve().parent
 PACKAGE = "alma_lcmt"
 TYPES = (robot_state_t, joint_command_t, controller_status_t)
 
-__all__ = ["controller_status_t", "joint_command_t", "robot_state_t", "TYPES", "lcm_sources", "generate",
-           "lcm_gen_executable", "lcm_jar"]
+__all__ = [
+    "controller_status_t",
+    "joint_command_t",
+    "robot_state_t",
+    "TYPES",
+    "lcm_sources",
+    "generate",
+    "lcm_gen_executable",
+    "lcm_jar",
+]
 
 
 def lcm_sources() -> list[Path]:
@@ -54,6 +62,10 @@ def generate(out_dir: Path = LCMTYPES_DIR, language: str = "python") -> Path:
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    flags = ["-p", "--ppath", str(out_dir)] if language == "python" else ["-j", "--jpath", str(out_dir)]
-    subprocess.run([lcm_gen_executable(), *flags, *map(str, lcm_sources())], check=True, capture_output=True)
+    flags = (
+        ["-p", "--ppath", str(out_dir)] if language == "python" else ["-j", "--jpath", str(out_dir)]
+    )
+    subprocess.run(
+        [lcm_gen_executable(), *flags, *map(str, lcm_sources())], check=True, capture_output=True
+    )
     return out_dir
