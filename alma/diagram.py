@@ -19,6 +19,7 @@ from alma.control.references import PORT_SIZES
 from alma.control.wbc import model_mass_scales
 from alma.control.wbc_system import WholeBodyController
 from alma.estimation.estimation_config import ESTIMATOR_CONTACT, uses_filter
+from alma.estimation.estimator_wiring import log_estimator
 from alma.manipulation.pose_integration import frame_index
 from alma.manipulation.wiring import add_manipulation
 from alma.planning.gamepad import GamepadCommand
@@ -140,8 +141,6 @@ def build(
         )
     estimator_logs = {}
     if uses_filter(scenario):
-        from alma.estimation.estimator_wiring import log_estimator
-
         contact = (
             references.GetOutputPort("contact_state")
             if references is not None and references.HasOutputPort("contact_state")

@@ -11,6 +11,13 @@ from __future__ import annotations
 
 import math
 
+from pydrake.systems.analysis import GetIntegrationSchemes
+
+from alma.common.qp import BACKENDS
+from alma.control.wbc_config import TASK_NAMES, Wbc
+from alma.planning.gait import STANDARD_LIFTOFF_PHASES
+from alma.robot.model import load_robot_model
+
 Problem = tuple[str, str]
 
 # rows a task's gain vector spans: a gain has 1 value or this many
@@ -27,7 +34,6 @@ GAIN_ROWS = {
 
 def block_problems(s) -> list[Problem]:
     """Blocks that need another one."""
-    from alma.control.wbc_config import Wbc
 
     if not s.references.is_empty and not isinstance(s.controller, Wbc):
         return [
@@ -41,9 +47,6 @@ def block_problems(s) -> list[Problem]:
 
 def name_problems(s) -> list[Problem]:
     """Names against the registries (the WBC's tasks, the gaits, the solvers, the robot)."""
-    from alma.common.qp import BACKENDS
-    from alma.control.wbc_config import TASK_NAMES, Wbc
-    from alma.planning.gait import STANDARD_LIFTOFF_PHASES
 
     out: list[Problem] = []
     gaits = tuple(dict.fromkeys(("stand", *STANDARD_LIFTOFF_PHASES)))
@@ -99,7 +102,6 @@ def name_problems(s) -> list[Problem]:
 def robot_name_problems(s) -> list[Problem]:
     if not s.initial_pose.joint_positions and not s.pushes:
         return []
-    from alma.robot.model import load_robot_model
 
     plant, _, model = load_robot_model()
     out: list[Problem] = []
@@ -116,7 +118,6 @@ def robot_name_problems(s) -> list[Problem]:
 
 def drake_config_problems(s) -> list[Problem]:
     """Drake's own settings (MultibodyPlantConfig, SimulatorConfig) against Drake's lists."""
-    from pydrake.systems.analysis import GetIntegrationSchemes
 
     out: list[Problem] = []
     p = s.plant

@@ -11,8 +11,9 @@ import pytest
 
 from alma.campaign.runner import judge
 from alma.control.references import hold_references
-from alma.control.wbc import STATUS_FALLBACK, StatefulWholeBodyControl
+from alma.control.wbc import STATUS_FALLBACK
 from alma.control.wbc_config import Wbc
+from alma.control.wbc_stateful import StatefulWholeBodyControl
 from alma.metrics.state import torque_metrics
 from alma.robot.model import RobotModel, load_robot_model
 

@@ -3,27 +3,19 @@ state.h`): two Contexts of one diagram, stepped interleaved, each give exactly w
 alone. A system that kept a runtime in a Python attribute (a planner's schedule, a cache keyed
 on time, an observer's memory) would mix the two runs and fail this.
 
-The WBC LeafSystem and the momentum observers move their state into the Context on branch
-native2: until then the plain test is an expected failure, and `test_..._with_the_wbc_held_per_
-context` holds those objects per Context (a test-only shim), which checks every other system.
+Run on `trot`, `door` and `payload_human`: the WBC (its memory, hold references and fallback
+record), the planner (its runtime and its touchdown observer's state), the scripted references,
+the manipulation blocks and the estimators all keep theirs there.
 """
 
 from __future__ import annotations
-
-import collections
-import copy
-import functools
-import types
-import weakref
 
 import numpy as np
 import pytest
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-from alma.control.wbc_system import WholeBodyController
+from alma.control.wbc_status import DIAGNOSTICS_TIMINGS, STATUS
 from alma.diagram import build
-from alma.planning.system import LocomotionPlanner
-from alma.robot.model import load_robot_model
 from alma.scenario import load_scenario
 from alma.station.sim.grasp import GraspMonitor
 
@@ -41,8 +33,8 @@ def _simulator(scenario, built):
 
 
 # Wall-clock timings in logged vectors (not a function of the simulation): the WBC's `status`
-# row 1, its solve time (`wbc_system.py`).
-TIMINGS = {"status": 1}
+# row 1, its solve time, and the `diagnostics` timings (`wbc_status`).
+TIMINGS = {"status": [STATUS["solve_time_s"]], "diagnostics": list(DIAGNOSTICS_TIMINGS)}
 
 
 def _logs(built, sim) -> dict[str, np.ndarray]:
@@ -55,96 +47,6 @@ def _logs(built, sim) -> dict[str, np.ndarray]:
     return out
 
 
-NATIVE2 = pytest.mark.xfail(
-    strict=True, reason="WBC/observer state moves into the Context on branch native2"
-)
-
-# The Python attributes that still hold state (branch native2 moves them into the Context), by
-# class, with the event handlers that use them.
-HELD = {
-    WholeBodyController: (
-        ("core", "_in_fallback", "_hold_cache", "last_output", "last_update_s", "fallback_events"),
-        ("_capture", "_update"),
-    ),
-    LocomotionPlanner: (("_observer",), ("_initialize", "_update")),
-}
-
-
-def _held_per_context(monkeypatch):
-    """Patches the HELD handlers to swap the HELD attributes in and out per Context: as if they
-    lived in it. The robot's plant and model are shared (immutable)."""
-    plant, _, model = load_robot_model()
-    shared = {id(plant): plant, id(model): model}
-    for cls, (attrs, handlers) in HELD.items():
-        for handler in handlers:
-            monkeypatch.setattr(cls, handler, _swapping(getattr(cls, handler), attrs, shared))
-
-
-def _copy(x, memo: dict):
-    """A deep copy that shares what cannot be copied (Drake's plant, frames: immutable here)."""
-    if id(x) in memo:
-        return memo[id(x)]
-    if isinstance(x, (types.FunctionType, types.BuiltinFunctionType, type, weakref.ref)):
-        return x
-    if isinstance(x, types.MethodType):  # bound to the copy of its object
-        return types.MethodType(x.__func__, _copy(x.__self__, memo))
-    if type(x).__module__.startswith("pydrake"):
-        try:
-            y = copy.deepcopy(x)
-        except TypeError:  # a plant, a frame: shared
-            y = x
-    elif isinstance(x, np.ndarray):  # views stay views (of the copied base): buffers are shared
-        base = x
-        while isinstance(base.base, np.ndarray):
-            base = base.base
-        if base is x or not base.flags.c_contiguous:
-            y = x.copy()
-        else:
-            offset = x.__array_interface__["data"][0] - base.__array_interface__["data"][0]
-            y = np.ndarray(
-                x.shape, x.dtype, buffer=_copy(base, memo), offset=offset, strides=x.strides
-            )
-    elif isinstance(x, dict):
-        y = memo[id(x)] = type(x)()
-        y.update((k, _copy(v, memo)) for k, v in x.items())
-    elif isinstance(x, (list, collections.deque)):
-        y = memo[id(x)] = type(x)()
-        y.extend(_copy(v, memo) for v in x)
-    elif isinstance(x, tuple):
-        y = tuple(_copy(v, memo) for v in x)
-        y = type(x)(*y) if hasattr(x, "_fields") else y
-    elif hasattr(x, "__dict__"):
-        y = memo[id(x)] = copy.copy(x)
-        y.__dict__.update({k: _copy(v, memo) for k, v in x.__dict__.items()})
-    else:
-        y = copy.deepcopy(x, memo)
-    memo[id(x)] = y
-    return y
-
-
-def _swapping(handler, attrs, shared):
-    # id(context) -> (context, attributes): holding the Context's Python object keeps its id (a
-    # wrapper that is let go is made anew, under another id, at the next call).
-    per_context: dict[int, tuple] = {}
-    pristine: dict[int, dict] = {}  # id(system) -> its attributes before any run
-
-    @functools.wraps(handler)
-    def wrapped(self, context, state):
-        if id(self) not in pristine:
-            pristine[id(self)] = {a: getattr(self, a) for a in attrs}
-        if id(context) not in per_context:
-            per_context[id(context)] = (context, _copy(pristine[id(self)], dict(shared)))
-        mine = per_context[id(context)][1]
-        for a in attrs:
-            setattr(self, a, mine[a])
-        try:
-            return handler(self, context, state)
-        finally:
-            per_context[id(context)] = (context, {a: getattr(self, a) for a in attrs})
-
-    return wrapped
-
-
 _ALONE: dict[str, dict] = {}
 
 
@@ -152,7 +54,7 @@ def _check(name):
     scenario = load_scenario(name)
     built = build(scenario)
     duration = DURATION[name]
-    if name not in _ALONE:  # one Context alone (the same with or without the shim)
+    if name not in _ALONE:  # one Context alone
         alone = _simulator(scenario, built)
         alone.AdvanceTo(round(duration / CHUNK) * CHUNK)
         _ALONE[name] = _logs(built, alone)
@@ -171,13 +73,6 @@ def _check(name):
             assert np.array_equal(got[key], expected[key], equal_nan=True), key
 
 
-@NATIVE2
 @pytest.mark.parametrize("name", sorted(DURATION))
 def test_two_contexts_stepped_interleaved_each_give_what_one_gives_alone(name):
-    _check(name)
-
-
-@pytest.mark.parametrize("name", sorted(DURATION))
-def test_two_contexts_with_the_wbc_held_per_context(name, monkeypatch):
-    _held_per_context(monkeypatch)
     _check(name)

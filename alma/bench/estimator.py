@@ -17,6 +17,10 @@ import time
 
 import numpy as np
 
+from alma.estimation.estimator_pipeline import EstimatorPipeline
+from alma.estimation.native_estimator import NativeStateEstimator
+from experiments.estimator_replay import make_estimator, record, replay
+
 
 def _timed(fn, items) -> np.ndarray:
     out = np.empty(len(items))
@@ -28,9 +32,6 @@ def _timed(fn, items) -> np.ndarray:
 
 
 def bench_estimator(ticks: int = 2000, scenario: str = "trot", seed: int = 0) -> dict:
-    from alma.estimation.estimator_pipeline import EstimatorPipeline
-    from alma.estimation.native_estimator import NativeStateEstimator
-    from experiments.estimator_replay import make_estimator, record, replay
 
     rec, _ = record(scenario, duration=ticks / 400.0 + 0.01, seed=seed)
     res = replay(rec, keep_inputs=True)

@@ -27,8 +27,9 @@ import numpy as np
 from alma.control.native_model import load_native, robot_index, scaled_urdf
 from alma.control.references import WbcReferences
 from alma.control.terms import DynamicsTerms
-from alma.control.wbc import PayloadView, WbcOutput, model_mass_scales
+from alma.control.wbc import WbcOutput, model_mass_scales
 from alma.control.wbc_config import TASK_NAMES, TaskGains, Wbc
+from alma.control.wbc_stateful import PayloadView
 from alma.robot.model import RobotModel
 
 REFS_SIZE = (

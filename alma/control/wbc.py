@@ -40,7 +40,12 @@ from alma.control.tasks import (
 )
 from alma.control.terms import DynamicsTerms, Terms
 from alma.control.wbc_config import TASK_NAMES, Wbc
-from alma.control.wbc_status import memory_layout
+from alma.control.wbc_status import (  # noqa: F401 - the status codes, re-exported
+    STATUS_FALLBACK,
+    STATUS_LOWER_LEVEL_FAILED,
+    STATUS_OK,
+    memory_layout,
+)
 from alma.estimation.limb_observer import observer_force, observer_update
 from alma.estimation.payload import (
     add_point_mass,
@@ -50,7 +55,6 @@ from alma.estimation.payload import (
 )
 from alma.robot.model import RobotModel
 
-STATUS_OK, STATUS_LOWER_LEVEL_FAILED, STATUS_FALLBACK = 0, 1, 2
 # The safe output: hold the last good joint posture with a soft PD + gravity compensation.
 FALLBACK_KP = 60.0  # N·m/rad
 FALLBACK_KD = 3.0  # N·m·s/rad
@@ -423,47 +427,3 @@ class WholeBodyControl:
             clamped=int(np.count_nonzero(np.abs(demand) > self._tau_tol)),
             timing={"total": time.perf_counter() - t0},
         )
-
-
-class PayloadView:
-    """The identified payload in a stateful wrapper's memory (read-only: m̂, ĉ)."""
-
-    def __init__(self, owner):
-        self._owner = owner
-
-    @property
-    def mass(self) -> float:
-        return float(self._owner.memory_view()["payload_mass"][0])
-
-    @property
-    def c_G(self) -> np.ndarray:
-        return self._owner.memory_view()["payload_c_G"].copy()
-
-    def wants_update(self, now: float) -> bool:
-        o = self._owner
-        return o.payload_wants_update(o.memory, now)
-
-
-class StatefulWholeBodyControl(WholeBodyControl):
-    """`WholeBodyControl` keeping its memory itself: ``step(q, u, refs, tau_measured=None,
-    now=None) -> WbcOutput`` (tests, benchmarks; the LeafSystem keeps the memory in its Context)."""
-
-    def __init__(self, plant, model: RobotModel, config: Wbc):
-        super().__init__(plant, model, config)
-        self.memory = self.initial_memory()
-        self.payload = PayloadView(self) if config.payload.enabled else None
-
-    def memory_view(self, memory: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        return super().memory_view(self.memory if memory is None else memory)
-
-    @property
-    def abort_speed_spikes(self) -> int:
-        return int(self.memory[self.memory_layout["abort_speed_spikes"]][0])
-
-    def step(self, q, u, refs: WbcReferences, tau_measured=None, now=None) -> WbcOutput:
-        out, self.memory = super().step(q, u, refs, tau_measured, now, self.memory)
-        return out
-
-    def _fallback_now(self, t: Terms | None, message: str) -> WbcOutput:
-        """The fallback at the terms `t` (None: no state), this wrapper's memory updated."""
-        return self._fallback(t, message, time.perf_counter(), self.memory_view())

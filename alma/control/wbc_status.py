@@ -23,6 +23,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from alma.control.references import PORT_SIZES
+
+# the tick's status codes (the `status` port's first entry)
+STATUS_OK, STATUS_LOWER_LEVEL_FAILED, STATUS_FALLBACK = 0, 1, 2
+
 
 def _slices(fields) -> dict[str, slice]:
     out, o = {}, 0
@@ -106,8 +111,6 @@ def fallback_reason(message: str) -> int:
 
 def reason_text(code: float, detail: float, abort_joint_speed: float = 25.0) -> str:
     """A readable reason from (code, detail) as the diagnostics port carries them."""
-    from alma.control.references import PORT_SIZES
-
     code = int(code)
     if code == 2 and 0 <= int(detail) < len(PORT_SIZES):
         return f"non-finite input on port {list(PORT_SIZES)[int(detail)]!r}"
@@ -119,8 +122,6 @@ def reason_text(code: float, detail: float, abort_joint_speed: float = 25.0) -> 
 def count_qp_failure(status: int, message: str) -> bool:
     """Whether a tick counts as a QP failure (a lower level failed, or the fallback because the
     highest did)."""
-    from alma.control.wbc import STATUS_FALLBACK, STATUS_LOWER_LEVEL_FAILED
-
     failed = status == STATUS_FALLBACK and "failed" in message
     return status == STATUS_LOWER_LEVEL_FAILED or failed
 

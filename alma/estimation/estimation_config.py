@@ -15,6 +15,9 @@ import math
 import typing
 from dataclasses import dataclass, field, replace
 
+from alma.estimation.estimator_layout import EstimatorConfig
+from alma.robot.sensor_models import ImuSpec
+
 
 @dataclass
 class TrueState:
@@ -64,7 +67,6 @@ class Filter:
         return out
 
     def imu_spec(self):
-        from alma.robot.sensor_models import ImuSpec
 
         base, n, b = ImuSpec(), self.imu_noise_scale, self.imu_bias_scale
         return replace(
@@ -78,7 +80,6 @@ class Filter:
         )
 
     def estimator_config(self, rate_hz: float = 400.0):
-        from alma.estimation.estimator_layout import EstimatorConfig
 
         return EstimatorConfig(
             rate_hz=rate_hz,

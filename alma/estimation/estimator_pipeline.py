@@ -23,8 +23,12 @@ the sample itself. The dynamics terms come from `alma._native.Model` (native) or
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
+from alma.control.native_model import native_model
+from alma.control.terms import DynamicsTerms
 from alma.estimation.estimator_layout import (
     MEMORY,
     EstimatorConfig,
@@ -33,11 +37,13 @@ from alma.estimation.estimator_layout import (
     Layout,
 )
 from alma.estimation.leg_kinematics import LegKinematics, leg_joint_indices
+from alma.estimation.native_estimator import NativeStateEstimator
 from alma.estimation.state_estimator import StateEstimator
+from alma.robot.model import load_robot_model
+from alma.station.sim.imu_sensors import base_to_imu
 
-OBSERVER_GAIN = (
-    50.0  # 1/s, the momentum observer's bandwidth (the planner's early-touchdown observer's order)
-)
+# 1/s, the momentum observer's bandwidth (the planner's early-touchdown observer's order)
+OBSERVER_GAIN = 50.0
 BACKENDS = ("native", "python")
 
 
@@ -67,10 +73,6 @@ class EstimatorPipeline:
         backend: str = "native",
         observer_gain: float = OBSERVER_GAIN,
     ):
-        from dataclasses import replace
-
-        from alma.robot.model import load_robot_model
-        from alma.station.sim.imu_sensors import base_to_imu
 
         if backend not in BACKENDS:
             raise ValueError(f"estimator backend must be one of {BACKENDS}, got {backend!r}")
@@ -98,9 +100,6 @@ class EstimatorPipeline:
         self.observer = observer_layout(self.nv, self.rows.size)
         self.size = MEMORY.size + self.observer.size
         if backend == "native":
-            from alma.control.native_model import native_model
-            from alma.estimation.native_estimator import NativeStateEstimator
-
             self.filter = NativeStateEstimator(self.reference, model)
             native = native_model(model)
 
@@ -108,8 +107,6 @@ class EstimatorPipeline:
                 t = native.terms(q, v)
                 return t["M"], t["h"], t["J_feet_all"]
         else:
-            from alma.control.terms import DynamicsTerms
-
             self.filter = self.reference
             self.kinematics = LegKinematics()
             dynamics = DynamicsTerms(plant, model)

@@ -16,10 +16,14 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
 
 from alma.estimation.estimation_config import ESTIMATOR_CONTACT
+from alma.estimation.estimator_system import FEET, StateEstimator
 from alma.station import ports
+from alma.station.sim.station import initial_robot_configuration
 
 EXTRA_OUTPUTS = {
     "covariance_diagonal": "estimator_covariance_diagonal",
@@ -31,8 +35,6 @@ SIM_SENSED_STATE = "sim_sensed_state"
 
 def with_estimator(scenario, station):
     """`station` (a SimStation) whose diagram is wrapped with the estimator (module docstring)."""
-    from alma.estimation.estimator_system import StateEstimator
-    from alma.station.sim.station import initial_robot_configuration
 
     inner = station.diagram
     ports.check_station(
@@ -83,7 +85,6 @@ def log_estimator(builder, station_diagram, contact_port, period: float) -> dict
     ticks on, as its update at t_k reads them: each through a ZeroOrderHold sampled at t_k (the
     same discrete update), logged at t_{k+1}. (A log alone publishes before the updates at t_k,
     and at a plant step's time the plant's state moves in between.)"""
-    from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
 
     sources = {name: station_diagram.GetOutputPort(port) for name, port in LOGGED.items()}
     if contact_port is not None:
@@ -102,9 +103,6 @@ def replay_closed_loop(built, context, backend: str | None = None):
     (times t_k, the replayed [q; v] of each tick (T, nq + nv), the estimate the loop's tick gave),
     from tick 1 (tick 0 is the initial estimate). The tick at t_k uses the contact schedule of
     t_{k−1}, as the system does."""
-    import numpy as np
-
-    from alma.estimation.estimator_system import FEET
 
     system = _estimator_of(built)
     pipe = (
@@ -136,7 +134,6 @@ def replay_closed_loop(built, context, backend: str | None = None):
 
 
 def _estimator_of(built):
-    from alma.estimation.estimator_system import StateEstimator
 
     for system in built.station.diagram.GetSystems():
         if isinstance(system, StateEstimator):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from alma.control.native_model import load_native, robot_index, scaled_urdf
 from alma.estimation.estimator_layout import BOOK, MEMORY, STATUS, EstimatorInputs, EstimatorOutput
 from alma.estimation.state_estimator import StateEstimator
 
@@ -57,7 +58,6 @@ class NativeStateEstimator:
     """`StateEstimator`'s interface (initial_memory, step, output) on the compiled core."""
 
     def __init__(self, reference: StateEstimator, model=None):
-        from alma.control.native_model import load_native, robot_index, scaled_urdf
 
         self.reference = reference
         self.config = reference.config

@@ -20,6 +20,8 @@ import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RollPitchYaw
 
+from alma.estimation.estimator_layout import DIVERGED_REASONS, STATUS
+
 
 def _rpy(q_wxyz: np.ndarray) -> np.ndarray:
     """(T, 3) roll, pitch, yaw of (T, 4) quaternions."""
@@ -50,7 +52,6 @@ def estimator_metrics(true_states: np.ndarray, estimates: np.ndarray) -> dict:
 
 def estimator_status_metrics(status: np.ndarray) -> dict:
     """The last `estimator_status` sample (STATUS layout, (size, T)) as named counts."""
-    from alma.estimation.estimator_layout import DIVERGED_REASONS, STATUS
 
     last = status[:, -1]
     out = {

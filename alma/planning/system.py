@@ -28,7 +28,12 @@ from pydrake.systems.framework import LeafSystem
 
 from alma.control.references import PORT_SIZES
 from alma.control.terms import DynamicsTerms
-from alma.estimation.limb_observer import LimbForceObserver
+from alma.estimation.limb_observer import (
+    LimbForceObserver,
+    observer_force,
+    observer_state_fields,
+    observer_update,
+)
 from alma.planning.config import Locomotion
 from alma.planning.locomotion import Command, LocomotionCore
 from alma.robot.model import load_robot_model
@@ -64,10 +69,13 @@ class LocomotionPlanner(LeafSystem):
         self._tau_rows = np.array(
             [model.v_start[j] for j in model.joint_names]
         )  # τ -> u layout (Sᵀτ)
+        # The touchdown observer's rows, gain and groups (its state lives in the Context: `_obs`)
         self._observer = LimbForceObserver(
             {leg: [model.v_start[j] for j in model.leg_joints[leg]] for leg in model.legs},
             config.early_touchdown.observer_gain,
         )
+        n_obs = sum(n for _, n in observer_state_fields(len(self._observer.rows), model.nv))
+        self._obs = self.DeclareDiscreteState(n_obs)
         self.gait_names = tuple(core.gaits)
         self._refs = {name: self.DeclareDiscreteState(PORT_SIZES[name]) for name in OUTPUTS}
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
@@ -110,7 +118,7 @@ class LocomotionPlanner(LeafSystem):
             LocomotionCore(self.config, self.model.legs)
         )
         state.get_mutable_abstract_state(self._rejected).set_value(0)
-        self._observer.reset()
+        state.get_mutable_discrete_state(self._obs).SetZero()
         self._step(context, state, context.get_time())
 
     def _update(self, context, state):
@@ -143,26 +151,46 @@ class LocomotionPlanner(LeafSystem):
         if rejected:
             counter = state.get_mutable_abstract_state(self._rejected)
             counter.set_value(counter.get_value() + rejected)
-        refs = core.step(t_ref, terms, command, self._foot_forces(context, terms)).port_vectors()
+        forces = self._foot_forces(context, state, terms)
+        refs = core.step(t_ref, terms, command, forces).port_vectors()
         for name in OUTPUTS:
             state.get_mutable_discrete_state(self._refs[name]).set_value(refs[name])
 
-    def _foot_forces(self, context, terms) -> dict | None:
+    def _foot_forces(self, context, state, terms) -> dict | None:
         """Estimated foot forces from the measured joint torques (None: port not connected, a
-        non-finite sample, or the observer's first tick)."""
+        non-finite sample, or the observer's first tick); the observer's state is `_obs`."""
         if not self._torque_port.HasValue(context):
             return None
+        memory = state.get_mutable_discrete_state(self._obs).get_mutable_value()
         tau = self._torque_port.Eval(context)
         if not np.all(np.isfinite(tau)):
-            self._observer.reset()
+            memory[:] = 0.0  # restart
             return None
         tau_u = np.zeros(self.model.nv)
         tau_u[self._tau_rows] = tau[[self.model.actuator_index[j] for j in self.model.joint_names]]
-        started = self._observer.running
-        self._observer.update(context.get_time(), terms.M, terms.h, terms.u, tau_u)
+        ob = self._observer
+        views = ob.state_views(memory, self.model.nv)
+        started = views["running"][0] != 0.0
+        observer_update(
+            views,
+            ob.rows,
+            ob.groups.values(),
+            ob.gain,
+            context.get_time(),
+            terms.M,
+            terms.h,
+            terms.u,
+            tau_u,
+        )
         if not started:
             return None
+        r = views["r"]
         return {
-            leg: self._observer.force(leg, terms.J_feet_all[3 * i : 3 * i + 3])
+            leg: observer_force(
+                r[ob.groups[leg]],
+                terms.J_feet_all[3 * i : 3 * i + 3],
+                ob.limb_rows[leg],
+                ob.damping,
+            )
             for i, leg in enumerate(self.model.legs)
         }

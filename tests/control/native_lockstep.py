@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from alma.control.native import NativeWholeBodyControlAdapter
-from alma.control.wbc import StatefulWholeBodyControl
+from alma.control.wbc_stateful import StatefulWholeBodyControl
 from alma.robot.model import load_robot_model
 
 

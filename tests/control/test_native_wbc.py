@@ -104,8 +104,8 @@ def test_singular_arm_floors_alike():
     pair arbitrarily, and two SVDs may floor differently.)"""
     from alma.control.native import NativeWholeBodyControlAdapter
     from alma.control.references import hold_references
-    from alma.control.wbc import StatefulWholeBodyControl
     from alma.control.wbc_config import Wbc
+    from alma.control.wbc_stateful import StatefulWholeBodyControl
     from alma.robot.model import load_robot_model
 
     plant, _, model = load_robot_model()
