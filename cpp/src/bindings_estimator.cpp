@@ -19,7 +19,8 @@ namespace alma::py {
 
 template <class T>
 static T param(const nb::dict& d, const char* key) {
-  if (!d.contains(key)) throw nb::key_error((std::string("estimator params: missing '") + key + "'").c_str());
+  if (!d.contains(key))
+    throw nb::key_error((std::string("estimator params: missing '") + key + "'").c_str());
   return nb::cast<T>(d[key]);
 }
 
@@ -27,8 +28,9 @@ template <int N>
 static Eigen::Matrix<double, N, 1> fixed(const nb::dict& d, const char* key) {
   auto v = param<std::vector<double>>(d, key);
   if (v.size() != static_cast<std::size_t>(N))
-    throw nb::value_error((std::string("estimator params: '") + key + "' must have " + std::to_string(N) +
-                           " entries").c_str());
+    throw nb::value_error(
+        (std::string("estimator params: '") + key + "' must have " + std::to_string(N) + " entries")
+            .c_str());
   return Eigen::Map<Eigen::Matrix<double, N, 1>>(v.data());
 }
 
@@ -64,8 +66,8 @@ static EstimatorParams estimator_params(const nb::dict& d) {
 
 // A (rows, 3, 3) float64 array (entries may be non-finite: a sample).
 static CArray array3(nb::handle h, const char* name, long rows) {
-  const std::string msg = std::string("argument '") + name + "' must have shape (" + std::to_string(rows) +
-                          ", 3, 3), got " + describe(h);
+  const std::string msg = std::string("argument '") + name + "' must have shape (" +
+                          std::to_string(rows) + ", 3, 3), got " + describe(h);
   CArray a;
   if (!nb::try_cast(h, a, false)) return array(h, name, 3, rows, -1, false);  // (raises: the dtype)
   if (a.ndim() != 3 || static_cast<long>(a.shape(0)) != rows) throw nb::value_error(msg.c_str());
@@ -98,14 +100,16 @@ struct PyEstimator {
       throw nb::value_error("argument 'leg_joints' must list 4 legs of 3 joints");
     StateEstimatorCore::LegJoints legs;
     for (int i = 0; i < kLegs; ++i) {
-      if (leg_joints[i].size() != 3) throw nb::value_error("argument 'leg_joints' must list 4 legs of 3 joints");
+      if (leg_joints[i].size() != 3)
+        throw nb::value_error("argument 'leg_joints' must list 4 legs of 3 joints");
       for (int j = 0; j < 3; ++j) legs[i][j] = leg_joints[i][j];
     }
     try {
       core.reset(new StateEstimatorCore(estimator_params(params), mat(R), vec(p), legs, n_joints));
       if (!urdf_xml.is_none()) {
         RobotIndex ix = robot_index(nb::borrow<nb::dict>(index));
-        if (ix.n_joints() != n_joints) throw std::invalid_argument("index: joint count differs from n_joints");
+        if (ix.n_joints() != n_joints)
+          throw std::invalid_argument("index: joint count differs from n_joints");
         kin.reset(new LegKinematicsPin(nb::cast<std::string>(urdf_xml), ix, legs));
       }
     } catch (const std::invalid_argument& e) {
@@ -113,16 +117,19 @@ struct PyEstimator {
     }
   }
   int mem_size() const { return core->layout().size; }
-  CArray memory_arg(nb::handle memory) const { return array(memory, "memory", 1, mem_size(), -1, true); }
+  CArray memory_arg(nb::handle memory) const {
+    return array(memory, "memory", 1, mem_size(), -1, true);
+  }
 
   nb::tuple result(const VectorXd* mem) {
     nb::object m = mem ? to_numpy(*mem, true) : nb::none();
-    return nb::make_tuple(m, to_numpy(out.q, true), to_numpy(out.v, true), to_numpy(out.covariance_diagonal, true),
-                          to_numpy(out.status, true));
+    return nb::make_tuple(m, to_numpy(out.q, true), to_numpy(out.v, true),
+                          to_numpy(out.covariance_diagonal, true), to_numpy(out.status, true));
   }
 
   nb::tuple run(nb::handle memory, nb::handle imu, nb::handle qd_j, const double* p,
-                const double* J, const double* Jw, nb::handle schedule, nb::handle force_z, CArray& qa) {
+                const double* J, const double* Jw, nb::handle schedule, nb::handle force_z,
+                CArray& qa) {
     CArray ma = memory_arg(memory);
     CArray ia = array(imu, "imu", 1, 6, -1, false);
     CArray va = array(qd_j, "joint_velocities", 1, n, -1, false);
@@ -135,9 +142,9 @@ struct PyEstimator {
     return result(&mem);
   }
 
-  nb::tuple step(nb::handle memory, nb::handle imu, nb::handle q_j, nb::handle qd_j, nb::handle foot_positions,
-                 nb::handle foot_jacobians, nb::handle foot_rotational_jacobians, nb::handle schedule,
-                 nb::handle force_z) {
+  nb::tuple step(nb::handle memory, nb::handle imu, nb::handle q_j, nb::handle qd_j,
+                 nb::handle foot_positions, nb::handle foot_jacobians,
+                 nb::handle foot_rotational_jacobians, nb::handle schedule, nb::handle force_z) {
     CArray qa = array(q_j, "joint_positions", 1, n, -1, false);
     CArray pa = array(foot_positions, "foot_positions", 2, kLegs, 3, false);
     CArray ja = array3(foot_jacobians, "foot_jacobians", kLegs);
@@ -146,9 +153,10 @@ struct PyEstimator {
   }
 
   // The same tick with the leg kinematics computed here (Pinocchio) from the encoders.
-  nb::tuple step_encoders(nb::handle memory, nb::handle imu, nb::handle q_j, nb::handle qd_j, nb::handle schedule,
-                          nb::handle force_z) {
-    if (!kin) throw nb::value_error("this StateEstimatorCore was built without a model (urdf_xml, index)");
+  nb::tuple step_encoders(nb::handle memory, nb::handle imu, nb::handle q_j, nb::handle qd_j,
+                          nb::handle schedule, nb::handle force_z) {
+    if (!kin)
+      throw nb::value_error("this StateEstimatorCore was built without a model (urdf_xml, index)");
     CArray qa = array(q_j, "joint_positions", 1, n, -1, false);
     bool ok = true;
     for (int k = 0; k < n; ++k) ok = ok && std::isfinite(qa.data()[k]);
@@ -163,10 +171,12 @@ struct PyEstimator {
   }
 
   nb::tuple leg_kinematics(nb::handle q_j) {
-    if (!kin) throw nb::value_error("this StateEstimatorCore was built without a model (urdf_xml, index)");
+    if (!kin)
+      throw nb::value_error("this StateEstimatorCore was built without a model (urdf_xml, index)");
     CArray qa = array(q_j, "joint_positions", 1, n);
     kin->compute(qa.data(), foot_p, foot_J, foot_Jw);
-    return nb::make_tuple(numpy3(foot_p, kLegs, 3, 0), numpy3(foot_J, kLegs, 3, 3), numpy3(foot_Jw, kLegs, 3, 3));
+    return nb::make_tuple(numpy3(foot_p, kLegs, 3, 0), numpy3(foot_J, kLegs, 3, 3),
+                          numpy3(foot_Jw, kLegs, 3, 3));
   }
 
   nb::object initial_memory(nb::handle q0, nb::handle v0) const {
@@ -179,8 +189,8 @@ struct PyEstimator {
   nb::tuple output(nb::handle memory) {
     CArray ma = memory_arg(memory);
     core->output(ma.data(), out);
-    return nb::make_tuple(to_numpy(out.q, true), to_numpy(out.v, true), to_numpy(out.covariance_diagonal, true),
-                          to_numpy(out.status, true));
+    return nb::make_tuple(to_numpy(out.q, true), to_numpy(out.v, true),
+                          to_numpy(out.covariance_diagonal, true), to_numpy(out.status, true));
   }
 };
 
@@ -193,23 +203,29 @@ static std::vector<std::pair<std::string, std::pair<int, int>>> fields(
 
 void bind_estimator(nb::module_& m) {
   nb::class_<PyEstimator>(m, "StateEstimatorCore")
-      .def(nb::init<const nb::dict&, nb::handle, nb::handle, const std::vector<std::vector<int>>&, int, nb::handle,
-                    nb::handle>(),
-           "params"_a, "R_BS"_a, "p_BS"_a, "leg_joints"_a, "n_joints"_a, "urdf_xml"_a.none() = nb::none(),
-           "index"_a.none() = nb::none())
-      .def("step", &PyEstimator::step, "memory"_a, "imu"_a, "joint_positions"_a, "joint_velocities"_a,
-           "foot_positions"_a, "foot_jacobians"_a, "foot_rotational_jacobians"_a, "contact_schedule"_a,
-           "foot_force_z"_a, "One pure tick: (memory_out, q, v, covariance_diagonal, status)")
+      .def(nb::init<const nb::dict&, nb::handle, nb::handle, const std::vector<std::vector<int>>&,
+                    int, nb::handle, nb::handle>(),
+           "params"_a, "R_BS"_a, "p_BS"_a, "leg_joints"_a, "n_joints"_a,
+           "urdf_xml"_a.none() = nb::none(), "index"_a.none() = nb::none())
+      .def("step", &PyEstimator::step, "memory"_a, "imu"_a, "joint_positions"_a,
+           "joint_velocities"_a, "foot_positions"_a, "foot_jacobians"_a,
+           "foot_rotational_jacobians"_a, "contact_schedule"_a, "foot_force_z"_a,
+           "One pure tick: (memory_out, q, v, covariance_diagonal, status)")
       .def("step_encoders", &PyEstimator::step_encoders, "memory"_a, "imu"_a, "joint_positions"_a,
            "joint_velocities"_a, "contact_schedule"_a, "foot_force_z"_a,
-           "One pure tick, the leg kinematics from the encoders: (memory_out, q, v, covariance_diagonal, status)")
+           "One pure tick, the leg kinematics from the encoders: (memory_out, q, v, "
+           "covariance_diagonal, status)")
       .def("leg_kinematics", &PyEstimator::leg_kinematics, "joint_positions"_a,
-           "(foot centres in B (4, 3), their leg Jacobians (4, 3, 3), angular-velocity Jacobians (4, 3, 3))")
+           "(foot centres in B (4, 3), their leg Jacobians (4, 3, 3), angular-velocity Jacobians "
+           "(4, 3, 3))")
       .def("initial_memory", &PyEstimator::initial_memory, "q0"_a, "v0"_a)
-      .def("output", &PyEstimator::output, "memory"_a, "(q, v, covariance_diagonal, status) of a memory")
+      .def("output", &PyEstimator::output, "memory"_a,
+           "(q, v, covariance_diagonal, status) of a memory")
       .def_prop_ro("memory_size", &PyEstimator::mem_size)
-      .def_prop_ro("memory_layout", [](const PyEstimator& s) { return fields(s.core->layout().fields); })
-      .def_prop_ro("book_layout", [](const PyEstimator& s) { return fields(s.core->layout().book_fields); })
+      .def_prop_ro("memory_layout",
+                   [](const PyEstimator& s) { return fields(s.core->layout().fields); })
+      .def_prop_ro("book_layout",
+                   [](const PyEstimator& s) { return fields(s.core->layout().book_fields); })
       .def_prop_ro("status_names", [](const PyEstimator&) { return estimator_status_names(); })
       .def_prop_ro("has_kinematics", [](const PyEstimator& s) { return static_cast<bool>(s.kin); });
 }

@@ -1,9 +1,9 @@
 // The state estimator's tick (see estimator.hpp; the maths in alma/estimation/state_estimator.py,
 // which this follows operation by operation so that both agree to rounding).
+#include "alma/estimator.hpp"
+
 #include <algorithm>
 #include <cmath>
-
-#include "alma/estimator.hpp"
 
 namespace alma {
 
@@ -11,9 +11,11 @@ namespace {
 
 using RowMat3 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
 using HMat = Eigen::Matrix<double, Eigen::Dynamic, kEstNe, Eigen::RowMajor, kEstMaxRows, kEstNe>;
-using SMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kEstMaxRows, kEstMaxRows>;
+using SMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kEstMaxRows,
+                           kEstMaxRows>;
 using PHtMat = Eigen::Matrix<double, kEstNe, Eigen::Dynamic, Eigen::ColMajor, kEstNe, kEstMaxRows>;
-using RhsMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kEstMaxRows, kEstNe + 1>;
+using RhsMat =
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kEstMaxRows, kEstNe + 1>;
 using YVec = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kEstMaxRows, 1>;
 
 // indices in x and δ
@@ -77,8 +79,10 @@ void StateEstimatorCore::step(const double* mem_in, const EstimatorSample& u, do
   const Mat27 P0 = P_;
   // the memory holds the estimate at the previous tick's time: predict over the interval this
   // IMU sample ends (not at the first tick), then update with this tick's kinematics
-  double sink[kLegs];  // a stance contact point's sink rate: ṡ = ground_sink_rate + ground_compliance f_z
-  for (int i = 0; i < kLegs; ++i) sink[i] = p_.ground_sink_rate + p_.ground_compliance * std::max(u.force_z[i], 0.0);
+  double sink[kLegs];  // a stance contact point's sink rate: ṡ = ground_sink_rate +
+                       // ground_compliance f_z
+  for (int i = 0; i < kLegs; ++i)
+    sink[i] = p_.ground_sink_rate + p_.ground_compliance * std::max(u.force_z[i], 0.0);
   if (b[L.ticks] != 1.0) predict(imu, sink);
   for (int i = 0; i < kLegs; ++i) b[L.slipped_now + i] = 0.0;
   b[L.nis] = b[L.rows] = 0.0;
@@ -144,7 +148,8 @@ void StateEstimatorCore::trust(const EstimatorSample& u, std::array<double, kLeg
     n_sched += sched[i] ? 1 : 0;
   }
   const double share = p_.stance_force_fraction * p_.robot_weight / std::max(1, n_sched);
-  const double limit = p_.robot_weight > 0 ? std::min(p_.stance_force_threshold, share) : p_.stance_force_threshold;
+  const double limit =
+      p_.robot_weight > 0 ? std::min(p_.stance_force_threshold, share) : p_.stance_force_threshold;
   double* st = book_.data() + layout_.stance_time;
   for (int i = 0; i < kLegs; ++i) {
     force[i] = u.force_z[i] >= limit;
@@ -155,13 +160,15 @@ void StateEstimatorCore::trust(const EstimatorSample& u, std::array<double, kLeg
       st[i] = 0.0;  // touchdown
     else
       st[i] += p_.dt;
-    const double ramp = p_.trust_ramp_s > 0 ? std::clamp(st[i] / p_.trust_ramp_s, p_.uncertain_trust, 1.0) : 1.0;
+    const double ramp =
+        p_.trust_ramp_s > 0 ? std::clamp(st[i] / p_.trust_ramp_s, p_.uncertain_trust, 1.0) : 1.0;
     tr[i] = stance ? ramp : 0.0;
     if (sched[i] != force[i]) tr[i] = p_.uncertain_trust;
   }
 }
 
-void StateEstimatorCore::contacts_and_update(const double* imu, const EstimatorSample& u, const double* sink) {
+void StateEstimatorCore::contacts_and_update(const double* imu, const EstimatorSample& u,
+                                             const double* sink) {
   const EstimatorLayout& L = layout_;
   std::array<double, kLegs> tr;
   trust(u, tr);
@@ -175,17 +182,20 @@ void StateEstimatorCore::contacts_and_update(const double* imu, const EstimatorS
   const Matrix3d RT = R.transpose();
   const Vector3d w = Vector3d(imu[3], imu[4], imu[5]) - x_.segment<3>(kXbg);
   const Vector3d up = R.row(2).transpose();  // Rᵀ e_z
-  // the stance legs in S: Jacobians, sphere centres, contact points, u_i = ω × s + J q̇ − r ω_f × up
+  // the stance legs in S: Jacobians, sphere centres, contact points,
+  // u_i = ω × s + J q̇ − r ω_f × up
   Matrix3d J[kLegs], RJ[kLegs];
   Vector3d s[kLegs], s_c[kLegs], ui[kLegs];
   for (int k = 0; k < nf; ++k) {
     const int i = feet[k];
     J[k] = R_BS_.transpose() * Eigen::Map<const RowMat3>(u.foot_J + 9 * i);
     s[k] = R_BS_.transpose() * (Eigen::Map<const Vector3d>(u.foot_p + 3 * i) - p_BS_);
-    const double sink = p_.foot_stiffness > 0 ? std::max(u.force_z[i], 0.0) / p_.foot_stiffness : 0.0;
+    const double sink =
+        p_.foot_stiffness > 0 ? std::max(u.force_z[i], 0.0) / p_.foot_stiffness : 0.0;
     s_c[k] = s[k] - (p_.radius + sink) * up;
     const Vector3d qd(u.qd_j[legs_[i][0]], u.qd_j[legs_[i][1]], u.qd_j[legs_[i][2]]);
-    const Vector3d w_f = w + R_BS_.transpose() * (Eigen::Map<const RowMat3>(u.foot_Jw + 9 * i) * qd);
+    const Vector3d w_f =
+        w + R_BS_.transpose() * (Eigen::Map<const RowMat3>(u.foot_Jw + 9 * i) * qd);
     ui[k] = w.cross(s[k]) + J[k] * qd + p_.radius * up.cross(w_f);
     RJ[k] = R * J[k];
   }
@@ -249,7 +259,8 @@ void StateEstimatorCore::contacts_and_update(const double* imu, const EstimatorS
       H.middleRows<3>(3 * a) = H.middleRows<3>(3 * keep[a]);
       y.segment<3>(3 * a) = y.segment<3>(3 * keep[a]);
       PHt.middleCols<3>(3 * a) = PHt.middleCols<3>(3 * keep[a]);
-      for (int c = 0; c < nk; ++c) S.block<3, 3>(3 * a, 3 * c) = S.block<3, 3>(3 * keep[a], 3 * keep[c]);
+      for (int c = 0; c < nk; ++c)
+        S.block<3, 3>(3 * a, 3 * c) = S.block<3, 3>(3 * keep[a], 3 * keep[c]);
     }
     H.conservativeResize(3 * nk, kEstNe);
     y.conservativeResize(3 * nk);
@@ -258,7 +269,7 @@ void StateEstimatorCore::contacts_and_update(const double* imu, const EstimatorS
   }
   const int mk = 3 * nk;
   if (mk > 0) {
-    Eigen::LLT<SMat> llt(S);  // S = L Lᵀ
+    Eigen::LLT<SMat> llt(S);                   // S = L Lᵀ
     if (llt.info() != Eigen::Success) return;  // not positive definite: keep the prediction
     RhsMat rhs(mk, kEstNe + 1);
     rhs.leftCols(kEstNe) = PHt.transpose();
@@ -271,7 +282,8 @@ void StateEstimatorCore::contacts_and_update(const double* imu, const EstimatorS
     P_ = 0.5 * (P_ + P_.transpose()).eval();
     b[L.nis] = nis;
     b[L.rows] = mk;
-    b[L.gate_streak] = nis > p_.gate[static_cast<std::size_t>(mk - 1)] ? b[L.gate_streak] + 1.0 : 0.0;
+    b[L.gate_streak] =
+        nis > p_.gate[static_cast<std::size_t>(mk - 1)] ? b[L.gate_streak] + 1.0 : 0.0;
   }
   int n_slipped = 0;
   const Matrix3d Rn = Eigen::Map<const RowMat3>(x_.data() + kXR);

@@ -21,7 +21,7 @@ struct LegKinematicsPin::Impl {
   pin::Model model;
   std::unique_ptr<pin::Data> data;
   std::vector<pin::FrameIndex> feet;
-  std::vector<int> pin_q;                    // joint -> Pinocchio q index
+  std::vector<int> pin_q;                      // joint -> Pinocchio q index
   std::array<std::array<int, 3>, kLegs> cols;  // leg joint -> Pinocchio v column
   VectorXd q_p;
   Eigen::Matrix<double, 6, Eigen::Dynamic> Jframe;
@@ -36,11 +36,12 @@ LegKinematicsPin::LegKinematicsPin(const std::string& urdf_xml, const RobotIndex
   I.data.reset(new pin::Data(I.model));
   if (I.model.nq != index.nq || I.model.nv != index.nv)
     throw std::invalid_argument("Pinocchio model has nq " + std::to_string(I.model.nq) + ", nv " +
-                                std::to_string(I.model.nv) + "; Drake's has " + std::to_string(index.nq) +
-                                ", " + std::to_string(index.nv));
+                                std::to_string(I.model.nv) + "; Drake's has " +
+                                std::to_string(index.nq) + ", " + std::to_string(index.nv));
   std::vector<int> pin_v;
   for (const std::string& name : index.joint_names) {
-    if (!I.model.existJointName(name)) throw std::invalid_argument("Pinocchio model has no joint '" + name + "'");
+    if (!I.model.existJointName(name))
+      throw std::invalid_argument("Pinocchio model has no joint '" + name + "'");
     const auto id = I.model.getJointId(name);
     if (I.model.joints[id].nq() != 1 || I.model.joints[id].nv() != 1)
       throw std::invalid_argument("joint '" + name + "' is not a 1-DOF joint in Pinocchio");
@@ -50,7 +51,8 @@ LegKinematicsPin::LegKinematicsPin(const std::string& urdf_xml, const RobotIndex
   if (index.foot_frames.size() != static_cast<std::size_t>(kLegs))
     throw std::invalid_argument("leg kinematics: 4 foot frames expected");
   for (const auto& f : index.foot_frames) {
-    if (!I.model.existFrame(f)) throw std::invalid_argument("Pinocchio model has no frame '" + f + "'");
+    if (!I.model.existFrame(f))
+      throw std::invalid_argument("Pinocchio model has no frame '" + f + "'");
     I.feet.push_back(I.model.getFrameId(f));
   }
   for (int i = 0; i < kLegs; ++i)
@@ -63,7 +65,8 @@ LegKinematicsPin::LegKinematicsPin(const std::string& urdf_xml, const RobotIndex
   I.q_p = pin::neutral(I.model);
   I.q_p.head<7>() << 0, 0, 0, 0, 0, 0, 1;
   I.Jframe.setZero(6, I.model.nv);
-  I.p_F = Vector3d(index.foot_sphere_center[0], index.foot_sphere_center[1], index.foot_sphere_center[2]);
+  I.p_F = Vector3d(index.foot_sphere_center[0], index.foot_sphere_center[1],
+                   index.foot_sphere_center[2]);
 }
 
 LegKinematicsPin::~LegKinematicsPin() = default;

@@ -10,7 +10,9 @@ namespace alma {
 EstimatorLayout::EstimatorLayout(int n_joints) {
   if (n_joints < 1) throw std::invalid_argument("estimator: n_joints must be >= 1");
   const int book_size = kLegs + 6 + 2 * n_joints + 10 + kLegs;
-  fields = {{"x", 0, kEstNx}, {"P", kEstNx, kEstNe * kEstNe}, {"book", kEstNx + kEstNe * kEstNe, book_size}};
+  fields = {{"x", 0, kEstNx},
+            {"P", kEstNx, kEstNe * kEstNe},
+            {"book", kEstNx + kEstNe * kEstNe, book_size}};
   x = 0;
   P = kEstNx;
   book = kEstNx + kEstNe * kEstNe;
@@ -31,7 +33,8 @@ EstimatorLayout::EstimatorLayout(int n_joints) {
   imu_rejected_now = add_book("imu_rejected_now", 1);
   encoder_rejected_now = add_book("encoder_rejected_now", 1);
   slipped_now = add_book("slipped_now", kLegs);
-  if (book_fields.back().offset + kLegs != book_size) throw std::logic_error("estimator: book layout");
+  if (book_fields.back().offset + kLegs != book_size)
+    throw std::logic_error("estimator: book layout");
 }
 
 int EstimatorLayout::add_book(const std::string& name, int n) {
@@ -41,21 +44,36 @@ int EstimatorLayout::add_book(const std::string& name, int n) {
 }
 
 const std::vector<std::string>& estimator_status_names() {
-  static const std::vector<std::string> names = {
-      "ticks", "imu_rejected", "encoder_rejected", "imu_rejected_now", "encoder_rejected_now",
-      "slips", "feet_in_stance", "gate_streak", "nis", "diverged"};
+  static const std::vector<std::string> names = {"ticks",
+                                                 "imu_rejected",
+                                                 "encoder_rejected",
+                                                 "imu_rejected_now",
+                                                 "encoder_rejected_now",
+                                                 "slips",
+                                                 "feet_in_stance",
+                                                 "gate_streak",
+                                                 "nis",
+                                                 "diverged"};
   return names;
 }
 
-StateEstimatorCore::StateEstimatorCore(const EstimatorParams& params, const Matrix3d& R_BS, const Vector3d& p_BS,
-                                       const LegJoints& leg_joints, int n_joints)
-    : p_(params), R_BS_(R_BS), p_BS_(p_BS), legs_(leg_joints), n_joints_(n_joints), layout_(n_joints) {
-  if (!(p_.dt > 0 && std::isfinite(p_.dt))) throw std::invalid_argument("estimator: dt must be finite and > 0");
+StateEstimatorCore::StateEstimatorCore(const EstimatorParams& params, const Matrix3d& R_BS,
+                                       const Vector3d& p_BS, const LegJoints& leg_joints,
+                                       int n_joints)
+    : p_(params),
+      R_BS_(R_BS),
+      p_BS_(p_BS),
+      legs_(leg_joints),
+      n_joints_(n_joints),
+      layout_(n_joints) {
+  if (!(p_.dt > 0 && std::isfinite(p_.dt)))
+    throw std::invalid_argument("estimator: dt must be finite and > 0");
   if (p_.gate.size() != static_cast<std::size_t>(kEstMaxRows))
     throw std::invalid_argument("estimator: gate must have one χ² bound per row count 1..24");
   for (const auto& leg : legs_)
     for (int j : leg)
-      if (j < 0 || j >= n_joints) throw std::invalid_argument("estimator: a leg joint index is out of range");
+      if (j < 0 || j >= n_joints)
+        throw std::invalid_argument("estimator: a leg joint index is out of range");
   book_.setZero(layout_.fields[2].size);
   x_.setZero();
   P_.setZero();
@@ -109,7 +127,8 @@ void StateEstimatorCore::output(const double* mem, EstimatorOutput& out) const {
   const Matrix3d R_WS = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(x + 6);
   const Matrix3d R_WB = R_WS * R_BS_.transpose();
   const Vector3d r_W = R_WB * p_BS_;
-  const Vector3d w_W = R_WS * (Eigen::Map<const Vector3d>(b + L.last_imu + 3) - Eigen::Map<const Vector3d>(x + 30));
+  const Vector3d w_W =
+      R_WS * (Eigen::Map<const Vector3d>(b + L.last_imu + 3) - Eigen::Map<const Vector3d>(x + 30));
   out.q.head<4>() = wxyz_of(R_WB);
   out.q.segment<3>(4) = Eigen::Map<const Vector3d>(x) - r_W;
   out.v.head<3>() = w_W;
@@ -121,9 +140,16 @@ void StateEstimatorCore::output(const double* mem, EstimatorOutput& out) const {
   out.covariance_diagonal = Eigen::Map<const Mat27>(mem + L.P).diagonal();
   int in_stance = 0;
   for (int i = 0; i < kLegs; ++i) in_stance += b[L.stance_time + i] >= 0 ? 1 : 0;
-  const double status[] = {b[L.ticks], b[L.imu_rejected], b[L.encoder_rejected], b[L.imu_rejected_now],
-                           b[L.encoder_rejected_now], b[L.slips], static_cast<double>(in_stance),
-                           b[L.gate_streak], b[L.nis], b[L.diverged]};
+  const double status[] = {b[L.ticks],
+                           b[L.imu_rejected],
+                           b[L.encoder_rejected],
+                           b[L.imu_rejected_now],
+                           b[L.encoder_rejected_now],
+                           b[L.slips],
+                           static_cast<double>(in_stance),
+                           b[L.gate_streak],
+                           b[L.nis],
+                           b[L.diverged]};
   for (Eigen::Index k = 0; k < out.status.size(); ++k) out.status[k] = status[k];
 }
 

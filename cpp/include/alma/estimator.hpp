@@ -3,7 +3,8 @@
 // over a flat memory vector (EstimatorLayout, the same order as estimator_layout.MEMORY):
 //
 //     memory = [ x (33) | P (27 × 27, row-major) | book-keeping ]
-//     x = [p_WS, v_WS, R_WS (row-major), c_1..c_4, b_a, b_g],  δ = [δp, δv, δθ, δc_1..4, δb_a, δb_g]
+//     x = [p_WS, v_WS, R_WS (row-major), c_1..c_4, b_a, b_g],  δ = [δp, δv, δθ, δc_1..4, δb_a,
+//     δb_g]
 //
 // Each tick: reject a non-finite IMU sample (the last finite one stands in) or encoder sample
 // (no update), predict with the IMU (F P Fᵀ + Q over 9 rows), contact trust from the schedule
@@ -19,23 +20,27 @@
 
 namespace alma {
 
-constexpr int kEstNx = 33;  // nominal state
-constexpr int kEstNe = 27;  // error state
+constexpr int kEstNx = 33;              // nominal state
+constexpr int kEstNe = 27;              // error state
 constexpr int kEstMaxRows = 6 * kLegs;  // measurement rows: velocity + foothold per foot
 
-enum EstimatorDiverged { kDivergedNone = 0, kDivergedCovariance = 1, kDivergedInnovation = 2,
-                         kDivergedNonFinite = 3 };
+enum EstimatorDiverged {
+  kDivergedNone = 0,
+  kDivergedCovariance = 1,
+  kDivergedInnovation = 2,
+  kDivergedNonFinite = 3
+};
 
 // The filter's constants, resolved by the Python reference (StateEstimator.__init__): the
 // native core takes them as given, so both filters run on the very same numbers.
 struct EstimatorParams {
   double dt = 0.0025;
   Vector3d g{0.0, 0.0, -9.81};
-  Eigen::Matrix<double, kEstNe, 1> q_diag;  // Q's diagonal (feet in swing: 0)
-  double q_foot = 0.0;                     // a stance foothold's random walk per tick
-  Matrix3d Rv, Rp;                         // leg-velocity and foothold noise
-  double sq2 = 0.0, sqd2 = 0.0;            // encoder position / rate variances
-  std::vector<double> gate;                // χ²(m) at divergence_probability, m = 1..24
+  Eigen::Matrix<double, kEstNe, 1> q_diag;   // Q's diagonal (feet in swing: 0)
+  double q_foot = 0.0;                       // a stance foothold's random walk per tick
+  Matrix3d Rv, Rp;                           // leg-velocity and foothold noise
+  double sq2 = 0.0, sqd2 = 0.0;              // encoder position / rate variances
+  std::vector<double> gate;                  // χ²(m) at divergence_probability, m = 1..24
   Eigen::Matrix<double, kEstNe, 1> p0_diag;  // the initial covariance's diagonal
   double radius = 0.0, foot_stiffness = 0.0, ground_sink_rate = 0.0, ground_compliance = 0.0;
   double stance_force_threshold = 82.0, stance_force_fraction = 0.5, robot_weight = 0.0;
@@ -53,7 +58,8 @@ struct EstimatorLayout {
   };
   std::vector<Field> fields, book_fields;  // memory's blocks; the book's, offsets in memory
   int size = 0, x = 0, P = 0, book = 0;
-  int stance_time, last_imu, last_q, last_qd, ticks, imu_rejected, encoder_rejected, slips, gate_streak;
+  int stance_time, last_imu, last_q, last_qd, ticks, imu_rejected, encoder_rejected, slips,
+      gate_streak;
   int diverged, nis, rows, imu_rejected_now, encoder_rejected_now, slipped_now;
   explicit EstimatorLayout(int n_joints);
 
