@@ -1,0 +1,44 @@
+"""Shipped scenarios closed loop with the state estimator in the loop (issue 15): the README's
+state-estimation table.
+
+    python scripts/estimator_closed_loop.py OUT_DIR SCENARIO [SCENARIO ...] [--sink-rate 0.004]
+                                            [--compliance 0] [--duration S]
+
+Each scenario runs with `estimation: !Filter {ground_sink_rate, ground_compliance}` (everything
+else as shipped); its metrics go to OUT_DIR/SCENARIO.json and the `estimator_*` figures are
+printed (against the true state).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from alma.estimation.estimation_config import Filter
+from alma.run import RunOptions, run
+from alma.scenario import load_scenario
+
+KEYS = ("estimator_velocity_rms_error_mps", "estimator_attitude_rms_error_deg",
+        "estimator_height_rms_error_m", "estimator_drift_per_m", "estimator_yaw_drift_deg")
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("out", type=Path)
+    ap.add_argument("scenarios", nargs="+")
+    ap.add_argument("--sink-rate", type=float, default=Filter().ground_sink_rate)
+    ap.add_argument("--compliance", type=float, default=0.0)
+    ap.add_argument("--duration", type=float, default=None)
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    for name in args.scenarios:
+        s = load_scenario(name)
+        s.estimation = Filter(ground_sink_rate=args.sink_rate, ground_compliance=args.compliance)
+        m = run(s, RunOptions(duration=args.duration)).metrics
+        (args.out / f"{name}.json").write_text(json.dumps(m, indent=1, default=str) + "\n")
+        print(name, "fell" if m["fell"] else "ok", " ".join(f"{k}={m[k]:.4g}" for k in KEYS), flush=True)
+
+
+if __name__ == "__main__":
+    main()
