@@ -19,8 +19,13 @@ from alma.estimation.estimation_config import Filter
 from alma.run import RunOptions, run
 from alma.scenario import load_scenario
 
-KEYS = ("estimator_velocity_rms_error_mps", "estimator_attitude_rms_error_deg",
-        "estimator_height_rms_error_m", "estimator_drift_per_m", "estimator_yaw_drift_deg")
+KEYS = (
+    "estimator_velocity_rms_error_mps",
+    "estimator_attitude_rms_error_deg",
+    "estimator_height_rms_error_m",
+    "estimator_drift_per_m",
+    "estimator_yaw_drift_deg",
+)
 
 
 def main(argv=None) -> None:
@@ -37,7 +42,12 @@ def main(argv=None) -> None:
         s.estimation = Filter(ground_sink_rate=args.sink_rate, ground_compliance=args.compliance)
         m = run(s, RunOptions(duration=args.duration)).metrics
         (args.out / f"{name}.json").write_text(json.dumps(m, indent=1, default=str) + "\n")
-        print(name, "fell" if m["fell"] else "ok", " ".join(f"{k}={m[k]:.4g}" for k in KEYS), flush=True)
+        print(
+            name,
+            "fell" if m["fell"] else "ok",
+            " ".join(f"{k}={m[k]:.4g}" for k in KEYS),
+            flush=True,
+        )
 
 
 if __name__ == "__main__":
