@@ -18,9 +18,9 @@ from alma.control.wbc import (
     STATUS_FALLBACK,
     STATUS_LOWER_LEVEL_FAILED,
     STATUS_OK,
-    StatefulWholeBodyControl,
 )
 from alma.control.wbc_config import Wbc
+from alma.control.wbc_stateful import StatefulWholeBodyControl
 
 
 @pytest.fixture(scope="module")
