@@ -40,7 +40,7 @@ def bench_all(quick: bool = False) -> dict:
     )
     results["sim"] = {
         name: bench_sim(name, 0.3 if quick else 5.0, 1 if quick else 3)
-        for name in (SIM_SCENARIOS[:1] if quick else SIM_SCENARIOS)
+        for name in (("stand",) if quick else SIM_SCENARIOS)
     }
     results["lcm"] = bench_lcm(quick=quick)
     return results

@@ -34,7 +34,10 @@ def test_scenarios_choose_the_filter_or_the_true_state():
     [
         ("estimation: !Filter {backend: gpu}\n", "estimation.backend: must be native or python"),
         ("estimation: !Filter {bogus: 1}\n", "estimation.bogus: unknown field"),
-        ("estimation: !Kalman {}\n", "estimation: The yaml type tag value 'Kalman' did not match"),
+        (
+            "estimation: !Kalman {}\n",
+            "estimation: unknown type !Kalman (known: !TrueState, !Filter)",
+        ),
         (
             "estimation: !Filter {kinematic_velocity_sigma: [1, 2]}\n",
             "estimation.kinematic_velocity_sigma: needs 3",
