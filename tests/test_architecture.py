@@ -26,15 +26,9 @@ BEHAVIOURS = ("alma.manipulation", "alma.planning")
 # Function-level imports in alma/control/ and of bench/loop.py's WBC bench are left to branch
 # native2 (the compiled core's issue), which restructures those files in parallel.
 INNER_IMPORT_EXEMPT = ("alma/control/", "alma/bench/loop.py")
-# Over 450 lines once ruff-formatted (line length 100), in files other branches rewrite in
-# parallel: the solver, its tests and the tasks (native2), the state estimator (estnative).
-# Their owners split them; the lead drops an entry when it merges the split.
-LONG_EXEMPT = (
-    "alma/control/hqp.py",
-    "alma/control/tasks.py",
-    "tests/control/test_hqp.py",
-    "alma/estimation/state_estimator.py",
-)
+# Over 450 lines: the numpy EKF reference (516 once formatted), whose operation-by-operation
+# agreement with the compiled filter its split must keep (issue 13's note).
+LONG_EXEMPT = ("alma/estimation/state_estimator.py",)
 
 
 def _modules() -> dict[str, Path]:
