@@ -23,9 +23,7 @@ ALMA = ROOT / "alma"
 GENERATED = ("lcmtypes",)  # lcm-gen output
 MAX_LINES = 450
 BEHAVIOURS = ("alma.manipulation", "alma.planning")
-# Function-level imports in alma/control/ and of bench/loop.py's WBC bench are left to branch
-# native2 (the compiled core's issue), which restructures those files in parallel.
-INNER_IMPORT_EXEMPT = ("alma/control/", "alma/bench/loop.py")
+INNER_IMPORT_EXEMPT: tuple = ()  # (none: alma/control/ and bench/loop.py follow the rule too)
 # Over 450 lines: the numpy EKF reference (516 once formatted), whose operation-by-operation
 # agreement with the compiled filter its split must keep (issue 13's note).
 LONG_EXEMPT = ("alma/estimation/state_estimator.py",)

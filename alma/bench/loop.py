@@ -2,16 +2,22 @@
 
 from __future__ import annotations
 
+import os
 import platform
 import statistics
 import time
 
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
 from alma.common.realtime import freeze_heap
-from alma.scenario import load_scenario
+from alma.control.references import PORT_SIZES, unpack
+from alma.control.wbc_status import DIAGNOSTICS
+from alma.diagram import build
+from alma.scenario import PassiveController, load_scenario
 
 
 def machine() -> str:
-    import os
 
     return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
@@ -22,13 +28,8 @@ PASSIVE = "passive"  # bench_sim's name for the plant alone: `stand` with zero t
 def bench_sim(scenario_name: str = "stand", duration: float = 5.0, repeats: int = 3) -> dict:
     """Real-time factor of a scenario's closed-loop simulation (no visualisation);
     `PASSIVE`: the plant alone (the `stand` robot, zero torques), the floor of every RTF."""
-    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-
-    from alma.diagram import build
 
     if scenario_name == PASSIVE:
-        from alma.scenario import PassiveController
-
         scenario = load_scenario("stand")
         scenario.controller = PassiveController()
         scenario.name = PASSIVE
@@ -80,11 +81,6 @@ def bench_wbc(ticks: int = 2000, solver: str | None = None, backend: str = "nati
     port (`wbc_status.DIAGNOSTICS`), and `glue` = update − tick. The split (dynamics terms, task
     assembly, each level's solve, the solve paths) is from the tick's own timers.
     """
-    import numpy as np
-    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-
-    from alma.control.wbc_status import DIAGNOSTICS
-    from alma.diagram import build
 
     scenario = load_scenario("gripper_circle")
     scenario.controller.backend = backend
@@ -207,7 +203,6 @@ def _isolated_update(controller, root_context, step, backend: str, n: int = 300)
     """The LeafSystem update alone: the controller's state and inputs of the run's last instant
     copied into a context of its own (inputs fixed: nothing upstream to evaluate), `n` updates
     (`EvalUniquePeriodicDiscreteUpdate`) against `n` ticks of the same inputs in the same run."""
-    import numpy as np
 
     sub = controller.GetMyContextFromRoot(root_context)
     ctx = controller.CreateDefaultContext()
@@ -230,8 +225,6 @@ def _isolated_update(controller, root_context, step, backend: str, n: int = 300)
         ]
     )
     if backend != "native":
-        from alma.control.references import unpack
-
         refs = unpack(np.concatenate(((1.0,), refs)))
     updates, ticks = [], []
     for k in range(n):
@@ -248,6 +241,5 @@ def _isolated_update(controller, root_context, step, backend: str, n: int = 300)
 
 
 def _port_sizes() -> dict:
-    from alma.control.references import PORT_SIZES
 
     return PORT_SIZES

@@ -23,7 +23,9 @@ Every solver is timed on the same problems in the same run, interleaved.
 from __future__ import annotations
 
 import argparse
+import platform
 import time
+from importlib.metadata import version
 
 import numpy as np
 
@@ -151,8 +153,6 @@ def _stats(x):
 
 
 def _environment() -> str:
-    import platform
-    from importlib.metadata import version
 
     cpu = platform.processor() or platform.machine()
     try:

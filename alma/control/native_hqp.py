@@ -14,6 +14,7 @@ from typing import Sequence, Union
 import numpy as np
 
 from alma.control.hqp_task import HQPResult, LevelReport, Task
+from alma.control.native_model import load_native
 
 
 def _stack(k: int, level, n: int):
@@ -50,7 +51,6 @@ def solve_native(
     prox_steps: int = 3,
 ) -> HQPResult:
     """The cascade in C++ (same conventions and result type as `alma.control.hqp.solve`)."""
-    from alma.control.native_model import load_native
 
     _native = load_native()
     stacked = [_stack(k, lv, n) for k, lv in enumerate(levels)]

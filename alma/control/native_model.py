@@ -95,7 +95,7 @@ def load_native():
         sys.modules["alma._native"] = module
         spec.loader.exec_module(module)
         return module
-    from alma import _native
+    from alma import _native  # (the compiled extension, loaded when a native backend is built)
 
     return _native
 

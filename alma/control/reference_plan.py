@@ -11,6 +11,7 @@ start with zero velocity and acceleration. Waypoints are interpolated by
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial, PiecewiseQuaternionSlerp
 
@@ -199,7 +200,6 @@ class ReferencePlanner:
 
 
 def _quat(q):
-    from pydrake.common.eigen_geometry import Quaternion
 
     q = np.asarray(q, float)
     return Quaternion(q / np.linalg.norm(q))

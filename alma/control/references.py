@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.math import RotationMatrix
 
 PORT_SIZES = {
     "contact_state": 5,
@@ -150,7 +151,6 @@ def unpack(v: np.ndarray) -> WbcReferences | None:
 
 def hold_references(terms, legs) -> WbcReferences:
     """References that hold the measured configuration still (used for unconnected inputs)."""
-    from pydrake.math import RotationMatrix
 
     q_WB = RotationMatrix(terms.R_WB).ToQuaternion()
     q_WG = terms.X_WG.rotation().ToQuaternion()

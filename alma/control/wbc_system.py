@@ -31,7 +31,9 @@ import time
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from alma.control.native import NativeWholeBodyControl
 from alma.control.references import PACKED_SIZE, PORT_SIZES, hold_references, pack, unpack
+from alma.control.terms import DynamicsTerms
 from alma.control.wbc import STATUS_FALLBACK, WholeBodyControl
 from alma.control.wbc_config import TASK_NAMES, Wbc
 from alma.control.wbc_status import (
@@ -54,8 +56,6 @@ for _size in PORT_SIZES.values():
 def make_core(config: Wbc, plant, model):
     """The tick of `config.backend` (ValueError for an unknown one)."""
     if config.backend == "native":
-        from alma.control.native import NativeWholeBodyControl
-
         return NativeWholeBodyControl(plant, model, config)
     if config.backend == "python":
         return WholeBodyControl(plant, model, config)
@@ -72,8 +72,6 @@ class WholeBodyController(LeafSystem):
         self.model = model
         self.config = config  # (configuration only: nothing here changes after construction)
         if self.native:  # (the hold capture's terms: the Python model, with the same mass errors)
-            from alma.control.terms import DynamicsTerms
-
             self.terms = DynamicsTerms(plant, model, self.core.mass_scales)
         else:
             self.terms = self.core.terms
