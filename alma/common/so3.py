@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis, Quaternion
-from pydrake.math import RotationMatrix
+from pydrake.math import RollPitchYaw, RotationMatrix
 
 
 def exp_so3(rotation_vector) -> RotationMatrix:
@@ -75,6 +75,12 @@ def yaw_from_wxyz(q_wxyz) -> float:
     """Yaw from a quaternion (w, x, y, z): the heading of the rotated x axis in the world xy plane."""
     w, x, y, z = (float(v) for v in q_wxyz)
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def yaw_rpy(q_wxyz) -> float:
+    """The yaw of Drake's `RollPitchYaw` (Z-Y-X) of the normalised quaternion: the metrics' yaw.
+    Equal to `yaw_from_wxyz` for a unit quaternion up to roundoff."""
+    return RollPitchYaw(unit_quaternion(q_wxyz)).yaw_angle()
 
 
 def yaw_from_matrix(M) -> float:

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from alma.common.so3 import yaw_from_wxyz
+from alma.common.so3 import yaw_rpy
 from alma.planning.config import resolve_gait_parameters
 from alma.planning.gait import DEFAULT_GAIT_PARAMETERS
 from alma.robot.model import load_robot_model
@@ -88,7 +88,7 @@ def compute_locomotion_metrics(
     if not cmds:
         return out
     bounds = [c.t for c in cmds] + [times[-1]]
-    yaw = np.unwrap([yaw_from_wxyz(states[0:4, k]) for k in range(states.shape[1])])
+    yaw = np.unwrap([yaw_rpy(states[0:4, k]) for k in range(states.shape[1])])
     xy = states[4:6]
     segments, err_v, err_w = [], [], []
     gait = scenario.locomotion.gait
