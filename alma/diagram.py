@@ -19,7 +19,7 @@ from alma.control.references import PORT_SIZES
 from alma.control.wbc import model_mass_scales
 from alma.control.wbc_system import WholeBodyController
 from alma.estimation.estimation_config import ESTIMATOR_CONTACT, uses_filter
-from alma.estimation.estimator_wiring import log_estimator
+from alma.estimation.estimator_wiring import log_estimator, with_estimator
 from alma.manipulation.pose_integration import frame_index
 from alma.manipulation.wiring import add_manipulation
 from alma.planning.gamepad import GamepadCommand
@@ -107,8 +107,6 @@ def build(
     builder = DiagramBuilder()
     station = _make_station(scenario, backend, meshcat, lcm)
     if uses_filter(scenario):  # the state estimator between the raw sensors and the controllers
-        from alma.estimation.estimator_wiring import with_estimator
-
         station = with_estimator(scenario, station)
     builder.AddNamedSystem("station", station.diagram)
     ports.check_station(

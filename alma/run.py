@@ -13,6 +13,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from alma.common.realtime import freeze_heap
 from alma.diagram import build, write_diagram
 from alma.metrics.cop import cop_metrics
+from alma.metrics.estimator import estimator_metrics, estimator_status_metrics
 from alma.metrics.locomotion import compute_locomotion_metrics
 from alma.metrics.manipulation import compute_manipulation_metrics
 from alma.metrics.state import compute_metrics, estimate_error_metrics
@@ -96,8 +97,6 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
         estimate = built.state_log.FindLog(context).data()
         metrics.update(estimate_error_metrics(built.station.model, judged.data(), estimate))
         if built.estimator_logs:  # the state estimator in the loop (`!Filter`)
-            from alma.metrics.estimator import estimator_metrics, estimator_status_metrics
-
             metrics.update(estimator_metrics(judged.data(), estimate))
             status = built.estimator_logs["status"].FindLog(context).data()
             metrics.update(estimator_status_metrics(status))

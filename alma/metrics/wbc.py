@@ -23,6 +23,7 @@ import numpy as np
 from alma.common.so3 import quaternion_angle
 from alma.control.references import hold_references
 from alma.control.terms import DynamicsTerms
+from alma.control.wbc_status import diagnostics_metrics
 from alma.estimation.payload import PayloadEstimate
 from alma.robot.model import load_robot_model
 
@@ -78,8 +79,6 @@ def compute_wbc_metrics(built, context, settle_s: float = 0.5) -> dict:
             float(np.median(status[1, 1:]) * 1e6) if status.shape[1] > 1 else 0.0
         )
     if "diagnostics" in logs:  # the fallback's engagements, the speed spikes (wbc_status)
-        from alma.control.wbc_status import diagnostics_metrics
-
         d = logs["diagnostics"].FindLog(context).data()
         if d.size:
             out.update(diagnostics_metrics(d[:, -1], built.controller.config.abort_joint_speed))
