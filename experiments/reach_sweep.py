@@ -12,7 +12,8 @@ move there in 3 s and hold 3 s; the distance is the mean gripper-to-target dista
 2 s. The shipped targets are the front one at 1.10 m and one to the left at 0.81 m: the default
 radius, 0.95 m, lies between. metrics.json: per azimuth the three distances, `reach_gain_m` (the
 adaptation task's share: without − with), `torso_weight_gain_m` (Table I − without) and whether
-the target was reached with adaptation (within `REACHED_M`); reach_sweep.png: the gains in polar
+the target was reached with adaptation (within `REACHED_M`, without falling), and which
+runs fell (a fallen run's distance is no reach); reach_sweep.png: the gains in polar
 form. `--short`: the front and left targets, with and without adaptation.
 """
 
@@ -86,13 +87,17 @@ def sweep(azimuths, radius: float, height: float, runs=RUNS, workers: int = 1) -
     else:
         results = [one_run(j) for j in jobs]
     dist = {(a, r): d for a, r, d, _ in results}
+    fell = {(a, r): bool(m["fell"]) for a, r, _, m in results}
     per = []
     for a in azimuths:
         row = {"azimuth_deg": a, **{f"distance_{r}_m": dist[a, r] for r in runs}}
         row["reach_gain_m"] = dist[a, "without_adaptation"] - dist[a, "with_adaptation"]
         if "table_i" in runs:
             row["torso_weight_gain_m"] = dist[a, "table_i"] - dist[a, "without_adaptation"]
-        row["reached_with_adaptation"] = dist[a, "with_adaptation"] <= REACHED_M
+        row["reached_with_adaptation"] = (
+            dist[a, "with_adaptation"] <= REACHED_M and not fell[a, "with_adaptation"]
+        )
+        row["fell"] = [r for r in runs if fell[a, r]]  # a fallen run's distance is no reach
         per.append(row)
     metrics = {
         "radius_m": radius,
