@@ -31,7 +31,7 @@ from alma.manipulation.config import (  # noqa: F401 - part of the scenario sche
     manipulation_problems,
 )
 from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - part of the schema
-from alma.scenario_checks import raw_shape_problems, scenario_problems
+from alma.scenario_checks import block_of, raw_shape_problems, scenario_problems
 from alma.station.lcm.config import LcmConfig
 from alma.station.sim.disturbances import Push
 from alma.station.sim.door_model import DoorModel
@@ -400,19 +400,11 @@ def _locate(schema, raw, prefix: str) -> tuple[str, str]:
 
 
 def _dataclass_of(hint, value):
-    """The dataclass a field's value is read as: the field's own type, the X of Optional[X],
-    or the member of a tagged union named by the value's `!Tag`."""
-    if dataclasses.is_dataclass(hint):
-        return hint
-    args = [a for a in typing.get_args(hint) if a is not type(None)]
-    if typing.get_origin(hint) is typing.Union:
-        tag = value.get("_tag") if isinstance(value, dict) else None
-        for a in args:
-            if dataclasses.is_dataclass(a) and (
-                tag == f"!{a.__name__}" or (tag is None and len(args) == 1)
-            ):
-                return a
-    return None
+    """The dataclass a field's value is read as (`scenario_checks.block_of`: its own type, X of
+    Optional[X], the union member its `!Tag` names, or the union's first when untagged, as
+    Drake's loader reads it); None for a plain value or an unknown tag."""
+    block = block_of(hint, value)
+    return block if dataclasses.is_dataclass(block) else None
 
 
 def _list_item_dataclass(hint):

@@ -142,7 +142,7 @@ def raw_shape_problems(schema, raw, path: str = "") -> list[Problem]:
         if tag is not None and len(members) > 1 and tag not in [f"!{a.__name__}" for a in members]:
             known = ", ".join(f"!{a.__name__}" for a in members)
             return [(p, f"unknown type {tag} (known: {known})")]
-        block = _block_of(hint, value)
+        block = block_of(hint, value)
         if block is not None:
             if value is None and _optional(hint):
                 continue
@@ -173,7 +173,7 @@ def _optional(hint) -> bool:
     return typing.get_origin(hint) is typing.Union and type(None) in typing.get_args(hint)
 
 
-def _block_of(hint, value):
+def block_of(hint, value):
     """The dataclass a field's value is read as (its own type, X of Optional[X], or the union
     member its `!Tag` names; a union with no tag given: the union itself)."""
     if dataclasses.is_dataclass(hint):
