@@ -71,7 +71,6 @@ POSITIVE = {
 FRACTIONS = {
     ("GaitParameters", "duty_factor"),
     ("EarlyTouchdown", "min_phase"),
-    ("Wbc", "adaptation_yaw_ratio"),
     ("Scenario", "fall_height_fraction"),
 }
 # upper bounds of what sets a tick's work or a run's length

@@ -1,17 +1,19 @@
 """Reach in every direction (issue 17, Figs. 3/8): ground targets at 8 azimuths around the robot,
-each reached in the three runs of `reach_torso_adaptation` (with the adaptation task, without
-it, and Table I's torso orientation task).
+each reached in the three runs of `reach_torso_adaptation` (with the adaptation task, without it:
+Table I's controller, and without it with a soft torso orientation task).
 
-    python -m experiments.reach_sweep [--radius 0.95] [--height 0.05] [--azimuths 0 45 ...]
+    python -m experiments.reach_sweep [--radius 1.10] [--height 0.05] [--azimuths 0 45 ...]
                                       [--workers 1] [--out out/reach_sweep] [--short]
 
 A target lies on a circle of `--radius` around the base's nominal position, `--height` above the
 ground, at azimuth θ from the robot's heading (0: front, 90: left); the gripper points down and
 turns with θ. Its waypoints (offsets from the initial gripper pose, as in the shipped scenario)
 move there in 3 s and hold 3 s; the distance is the mean gripper-to-target distance over the last
-2 s. The shipped targets are the front one at 1.10 m and one to the left at 0.81 m: the default
-radius, 0.95 m, lies between. metrics.json: per azimuth the three distances, `reach_gain_m` (the
-adaptation task's share: without − with), `torso_weight_gain_m` (Table I − without) and whether
+2 s. The default radius, 1.10 m (the shipped front target's), lies beyond what Table I's
+controller reaches at every azimuth, so a gain shows (at 0.95 m Table I's controller misses the
+front target by only 11 cm, which caps the gain there). metrics.json: per azimuth the three
+distances, `reach_gain_m` (the
+adaptation task's share: without − with), `soft_torso_gain_m` (without − soft torso) and whether
 the target was reached with adaptation (within `REACHED_M`, without falling), and which
 runs fell (a fallen run's distance is no reach); reach_sweep.png: the gains in polar
 form. `--short`: the front and left targets, with and without adaptation.
@@ -92,8 +94,8 @@ def sweep(azimuths, radius: float, height: float, runs=RUNS, workers: int = 1) -
     for a in azimuths:
         row = {"azimuth_deg": a, **{f"distance_{r}_m": dist[a, r] for r in runs}}
         row["reach_gain_m"] = dist[a, "without_adaptation"] - dist[a, "with_adaptation"]
-        if "table_i" in runs:
-            row["torso_weight_gain_m"] = dist[a, "table_i"] - dist[a, "without_adaptation"]
+        if "soft_torso" in runs:
+            row["soft_torso_gain_m"] = dist[a, "without_adaptation"] - dist[a, "soft_torso"]
         row["reached_with_adaptation"] = (
             dist[a, "with_adaptation"] <= REACHED_M and not fell[a, "with_adaptation"]
         )
@@ -110,6 +112,8 @@ def sweep(azimuths, radius: float, height: float, runs=RUNS, workers: int = 1) -
     reached = [row["reach_gain_m"] for row in per if row["reached_with_adaptation"]]
     metrics["min_reach_gain_reached_m"] = min(reached) if reached else None
     metrics["reach_gain_m"] = float(np.mean([row["reach_gain_m"] for row in per]))
+    metrics["reach_gain_per_azimuth_m"] = [row["reach_gain_m"] for row in per]
+    metrics["fell_per_azimuth"] = [bool(row["fell"]) for row in per]
     return metrics
 
 
@@ -125,13 +129,16 @@ def plot(metrics: dict, path: Path) -> Path:
     ax = fig.add_subplot(projection="polar")
     for key, style, label in (
         ("reach_gain_m", "k-o", "adaptation task (without − with)"),
-        ("torso_weight_gain_m", "b--s", "soft torso orientation (Table I − without)"),
+        ("soft_torso_gain_m", "b--s", "soft torso orientation, no adaptation (without − soft)"),
     ):
         if key in rows[0]:
             ax.plot(theta, [100 * r[key] for r in rows] + [100 * rows[0][key]], style, label=label)
     for r in rows:
+        note = "fell: " + ", ".join(r["fell"]) if r["fell"] else ""
         if not r["reached_with_adaptation"]:
-            ax.annotate("not reached", (math.radians(r["azimuth_deg"]), 0), fontsize=7, color="0.4")
+            note = "not reached" + (f"\n{note}" if note else "")
+        if note:
+            ax.annotate(note, (math.radians(r["azimuth_deg"]), 0), fontsize=6, color="0.4")
     ax.set_title(
         f"Reach gain [cm] per azimuth (targets {metrics['radius_m']:g} m from the base, on the "
         f"ground; paper: +15 cm)",
@@ -145,7 +152,7 @@ def run_experiment(
     out: Path,
     short: bool = False,
     scenario_path: str | None = None,
-    radius: float = 0.95,
+    radius: float = 1.10,
     height: float = 0.05,
     azimuths=AZIMUTHS,
     workers: int = 1,
@@ -164,7 +171,7 @@ def run_experiment(
 
 OPTIONS = {
     "--radius": dict(
-        type=float, default=0.95, help="m from the base's nominal position (default 0.95)"
+        type=float, default=1.10, help="m from the base's nominal position (default 1.10)"
     ),
     "--height": dict(type=float, default=0.05, help="m above the ground (default 0.05)"),
     "--azimuths": dict(type=float, nargs="+", default=list(AZIMUTHS), help="deg from the heading"),

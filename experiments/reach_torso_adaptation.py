@@ -3,26 +3,27 @@ robot, reached with and without the adaptation task (eq. 3).
 
     python -m experiments.reach_torso_adaptation [--out out/reach_torso_adaptation] [--short] [--scenario my.yaml]
 
-The scenario has the adaptation task on and the torso orientation task held softly (weight 0.02,
-Table I's is 1.0: with the adaptation task prescribing the torso's angular motion). Two changes
-from Table I's controller, so three runs, each differing from the next in one thing:
+The scenario is Table I's controller with the adaptation task added to level 2 (as in the
+paper). Three runs:
 
-* `table_i`: adaptation off, the torso orientation task at Table I's gains (weight 1.0);
-* `without_adaptation`: adaptation off, the scenario's soft torso orientation task (weight 0.02);
-* `with_adaptation`: the scenario (soft torso orientation + the adaptation task).
+* `with_adaptation`: the scenario;
+* `without_adaptation`: the adaptation task off, nothing else changed (Table I's controller);
+* `soft_torso`: the adaptation task off and the torso orientation task's weight lowered to
+  `SOFT_TORSO_WEIGHT` (Table I's is 1.0), so the gripper task alone tilts the torso: the other
+  way to let the base help the arm, for comparison.
 
 Each pair of equal consecutive gripper waypoints in the scenario is a target's hold window (from
 1 s after the arrival); the mean gripper-to-target distance over it is measured in every run.
 metrics.json: `reach_gain_m` = mean distance without − with adaptation, the adaptation task's
-share alone (the paper: +0.15 m); `torso_weight_gain_m` = table_i − without_adaptation, the soft
-torso orientation weight's share; `reach_gain_total_m`, their sum; per target and per run beside
-them. Also the plot (reach_torso_adaptation.png: distance to the target and torso pitch/roll over
+share (the paper: +0.15 m); `soft_torso_gain_m` = without_adaptation − soft_torso; per target
+and per run beside them. Also the plot (reach_torso_adaptation.png: distance to the target and torso pitch/roll over
 time) and one replay per run. The short form (`--short`) holds only the first target and runs
 the two runs of `reach_gain_m`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -52,15 +53,21 @@ def hold_windows(waypoints) -> list[tuple[float, float]]:
     ]
 
 
-RUNS = ("with_adaptation", "without_adaptation", "table_i")  # (module docstring)
+RUNS = ("with_adaptation", "without_adaptation", "soft_torso")  # (module docstring)
+SOFT_TORSO_WEIGHT = 0.02
 
 
 def variant(scenario, run: str):
     """The scenario as `run` (module docstring) has it."""
-    if run in ("without_adaptation", "table_i"):
+    if run in ("without_adaptation", "soft_torso"):
         scenario.controller.torso_adaptation = False
-    if run == "table_i":
-        scenario.controller.gains["torso_orientation"] = _default_gains()["torso_orientation"]
+    if run == "soft_torso":
+        g = scenario.controller.gains.get(
+            "torso_orientation", _default_gains()["torso_orientation"]
+        )
+        scenario.controller.gains["torso_orientation"] = dataclasses.replace(
+            g, weight=SOFT_TORSO_WEIGHT
+        )
     return scenario
 
 
@@ -120,11 +127,10 @@ def run_experiment(out: Path, short: bool = False, scenario_path: str | None = N
     metrics["reach_gain_per_target_m"], metrics["reach_gain_m"] = _gain(
         per, "without_adaptation", "with_adaptation"
     )
-    if "table_i" in per:
-        metrics["torso_weight_gain_per_target_m"], metrics["torso_weight_gain_m"] = _gain(
-            per, "table_i", "without_adaptation"
+    if "soft_torso" in per:
+        metrics["soft_torso_gain_per_target_m"], metrics["soft_torso_gain_m"] = _gain(
+            per, "without_adaptation", "soft_torso"
         )
-        metrics["reach_gain_total_m"] = metrics["reach_gain_m"] + metrics["torso_weight_gain_m"]
     results = [r[4] for r in runs.values()]
     metrics.update(
         fell=any(m["fell"] for m in results),
@@ -145,8 +151,8 @@ def plot(runs, path: Path, metrics: dict) -> Path:
     )
     labels = {
         "with_adaptation": "with adaptation",
-        "without_adaptation": "without (soft torso orientation)",
-        "table_i": "without, Table I torso orientation",
+        "without_adaptation": "without (Table I)",
+        "soft_torso": f"without, torso orientation weight {SOFT_TORSO_WEIGHT:g}",
     }
     for run, style in zip(RUNS, ("-", "--", ":")):
         if run not in runs:
@@ -174,11 +180,10 @@ def main(argv=None) -> int:
         (
             "reach_gain_m",
             "reach_gain_per_target_m",
-            "torso_weight_gain_m",
-            "reach_gain_total_m",
+            "soft_torso_gain_m",
             "distance_with_adaptation_m",
             "distance_without_adaptation_m",
-            "distance_table_i_m",
+            "distance_soft_torso_m",
             "fell",
         ),
         argv,

@@ -59,14 +59,14 @@ def test_fixed_gripper_trot_full(tmp_path):
 
 
 def test_reach_torso_adaptation_short(tmp_path):
-    """The front target only, with and without the adaptation task (nothing else differs): the
-    task costs reach (measured −4.1 cm; the paper: +15 cm)."""
+    """The front target only, with and without the adaptation task (nothing else differs: Table
+    I's controller without it): the task gains reach (measured +12.1 cm; the paper: +15 cm)."""
     from experiments.reach_torso_adaptation import run_experiment
 
     m = run_experiment(tmp_path, short=True)
     healthy(m)
-    assert len(m["distance_with_adaptation_m"]) == 1 and "distance_table_i_m" not in m
-    assert -0.1 < m["reach_gain_m"] < -0.015
+    assert len(m["distance_with_adaptation_m"]) == 1 and "distance_soft_torso_m" not in m
+    assert 0.06 < m["reach_gain_m"] < 0.25
     outputs_written(
         tmp_path,
         "reach_torso_adaptation",
@@ -80,12 +80,11 @@ def test_reach_torso_adaptation_full(tmp_path):
 
     m = run_experiment(tmp_path)
     healthy(m)
-    # three runs, one change each (measured: the adaptation task −4.7 cm, −4.1 / −5.2 per target;
-    # the torso orientation weight 1.0 → 0.02 +19.8 cm; both +15.1 cm; the paper: +15 cm)
-    assert len(m["reach_gain_per_target_m"]) == 2 and max(m["reach_gain_per_target_m"]) < 0.0
-    assert -0.12 < m["reach_gain_m"] < -0.016
-    assert 0.07 < m["torso_weight_gain_m"] < 0.5 and min(m["torso_weight_gain_per_target_m"]) > 0.0
-    assert m["reach_gain_total_m"] == pytest.approx(m["reach_gain_m"] + m["torso_weight_gain_m"])
+    # measured: the adaptation task +17.2 cm (+12.1 / +22.3 per target) over Table I's
+    # controller; the soft torso weight instead +19.8 cm; the paper: +15 cm
+    assert len(m["reach_gain_per_target_m"]) == 2 and min(m["reach_gain_per_target_m"]) > 0.06
+    assert 0.12 < m["reach_gain_m"] < 0.3
+    assert 0.07 < m["soft_torso_gain_m"] < 0.5 and min(m["soft_torso_gain_per_target_m"]) > 0.0
 
 
 def test_payload_human_short(tmp_path):

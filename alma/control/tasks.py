@@ -202,8 +202,12 @@ def _torso_adaptation(v: View, k: Tick, c: TaskContext) -> None:
     """Eq. (3): shoulder velocity k_p r̂_SG mapped to base ω_x, ω_y; ω_z = c ω_x (frame B).
 
     ᴮω_des solves ᴮω × ᴮr_BS = ᴮv_S,des in the least-squares sense (the pseudo-inverse of
-    the skew matrix, with the sign that makes the shoulder move towards the gripper), then
-    ω_z is replaced by c·ω_x. Task: J_Br u̇ = k_d(ω_des − ω) with J_Br = R_WBᵀ [I 0] (J̇_Br u = 0).
+    the skew matrix, with the sign that makes the shoulder move towards the gripper). Its own
+    ω_z is kept by default: for r_BS = (x_S, 0, z_S) it is c·ω_x with c = −x_S/z_S, the yaw that
+    moves the shoulder sideways as the roll does (the paper's "identical relation"; a fixed
+    c > 0 turns the base away from the target for a shoulder ahead of and above B). A given
+    `adaptation_yaw_ratio` c replaces it by c·ω_x. Task: J_Br u̇ = k_d(ω_des − ω) with
+    J_Br = R_WBᵀ [I 0] (J̇_Br u = 0).
     """
     t = k.t
     R = t.R_WB
@@ -212,7 +216,8 @@ def _torso_adaptation(v: View, k: Tick, c: TaskContext) -> None:
     v_des = c.kp * r_SG / max(np.sqrt(r_SG @ r_SG), 1e-9)
     # pinv(−S(r)) v = (r × v)/|r|²: the minimum-norm ω with ω × r = v (v's part ⊥ r).
     w = np.cross(r, v_des) / (r @ r)
-    w_des = np.array([w[0], w[1], k.cfg.adaptation_yaw_ratio * w[0]])
+    c_z = k.cfg.adaptation_yaw_ratio
+    w_des = w if c_z is None else np.array([w[0], w[1], c_z * w[0]])
     v.A[:, :3] = R.T
     v.b[:] = c.kd * (w_des - R.T @ t.u[:3])
 

@@ -5,6 +5,7 @@ moves a task to another level by editing YAML. Gains and weights are per task. T
 are Table I of the paper.
 """
 
+import typing
 from dataclasses import dataclass, field
 
 TASK_NAMES = (
@@ -120,7 +121,10 @@ class Wbc:
     regularization: float = 1e-8
     gripper_mode: str = "motion"  # initial mode: "motion" or "wrench"
     torso_adaptation: bool = False  # eq. (3) on (it is in `levels`; reaching scenarios enable it)
-    adaptation_yaw_ratio: float = 0.5  # ω_z = ratio · ω_x in eq. (3)
+    # Eq. (3)'s ω_z = c·ω_x. None (the default): the minimum-norm ω of ω × r_BS = v_S,des keeps
+    # its own ω_z, which is c = −x_S/z_S for a shoulder on the base's sagittal plane (the yaw
+    # that moves the shoulder as the roll does). A number replaces ω_z by c·ω_x.
+    adaptation_yaw_ratio: typing.Optional[float] = None
     # Beyond this joint speed (rad/s) on `abort_after_ticks` consecutive ticks, or beyond this
     # base tilt (rad), the robot is taken to be falling or flailing: the safe damped output
     # replaces the solution (and says so). A touchdown's one-sample velocity spike is no fall:

@@ -10,11 +10,13 @@ controller: !Wbc
   gains:
     com_xy: {weight: 20.0, kp: [80.0], kd: [18.0]}
     torso_height: {weight: 5.0, kp: [150.0], kd: [25.0]}
-    # With the adaptation task prescribing the torso's angular motion, the torso orientation
-    # task only holds it softly (the paper's reason for the task, Sec. IV-B).
-    torso_orientation: {weight: 0.02, kp: [150.0], kd: [25.0]}
+    # Table I's torso orientation task, beside the adaptation task in level 2 (as in the paper):
+    # at rest the adaptation's constant demand k_d·ω_des balances the orientation task's
+    # k_p·e, so the torso tilts by about k_d|ω_des|/150 rad towards the target.
+    torso_orientation: {weight: 1.0, kp: [150.0], kd: [25.0]}
     swing_foot: {weight: 1.0, kp: [400.0], kd: [40.0]}
-    torso_adaptation: {weight: 1.0, kp: [0.3], kd: [4.0]}
+    # k_p: the shoulder speed asked along r̂_SG (eq. 3); with k_d it sets the tilt (above).
+    torso_adaptation: {weight: 1.0, kp: [10.0], kd: [4.0]}
     gripper_motion: {weight: 1.0, kp: [300.0, 300.0, 300.0, 400.0, 400.0, 400.0], kd: [35.0, 35.0, 35.0, 40.0, 40.0, 40.0]}
     gripper_wrench: {weight: 1.0, kp: [0.0], kd: [0.0]}
     contact_wrench_min: {weight: 0.0001, kp: [0.0], kd: [0.0]}

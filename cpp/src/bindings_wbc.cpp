@@ -31,6 +31,7 @@ static WbcConfig wbc_config(const nb::dict& d) {
   c.torque_clamp = nb::cast<bool>(d["torque_clamp"]);
   c.regularization = nb::cast<double>(d["regularization"]);
   c.torso_adaptation = nb::cast<bool>(d["torso_adaptation"]);
+  c.adaptation_min_norm_yaw = nb::cast<bool>(d["adaptation_min_norm_yaw"]);
   c.adaptation_yaw_ratio = nb::cast<double>(d["adaptation_yaw_ratio"]);
   c.abort_joint_speed = nb::cast<double>(d["abort_joint_speed"]);
   c.abort_after_ticks = nb::cast<int>(d["abort_after_ticks"]);

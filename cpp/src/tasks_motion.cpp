@@ -101,7 +101,7 @@ class TorsoAdaptation : public Task {
     const Vector3d r = R.transpose() * (t.p_WS - t.p_WB);  // r_BS
     const Vector3d v_des = c.kp[0] * r_SG / std::max(std::sqrt(r_SG.dot(r_SG)), 1e-9);
     const Vector3d w = r.cross(v_des) / r.dot(r);
-    const Vector3d w_des(w[0], w[1], k.cfg.adaptation_yaw_ratio * w[0]);
+    const Vector3d w_des(w[0], w[1], k.cfg.adaptation_min_norm_yaw ? w[2] : k.cfg.adaptation_yaw_ratio * w[0]);
     v.A().leftCols(3) = R.transpose();
     const Vector3d wB = R.transpose() * t.u.head(3);
     auto b = v.b();

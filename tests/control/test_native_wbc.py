@@ -2,7 +2,7 @@
 on states of shipped scenarios in closed loop (`native_lockstep`): τ within 1e-6 relative, the
 same status and the same solve path per level. Through contact switches (trot), wrench mode
 (gripper_wrench), the payload's identification (payload_stand), the singular reach
-(reach_singular) and forced fallbacks. The default suite runs short forms; `--run-slow` the
+(reach_singular), the torso adaptation task of eq. (3) (reach_ground) and forced fallbacks. The default suite runs short forms; `--run-slow` the
 full ones (≥ 2000 ticks each). Also: the tick is a pure function of its memory."""
 
 from __future__ import annotations
@@ -11,7 +11,13 @@ import numpy as np
 import pytest
 from native_lockstep import disagreements, run_lockstep
 
-SHORT = {"trot": 240, "gripper_wrench": 120, "payload_stand": 160, "reach_singular": 80}
+SHORT = {
+    "trot": 240,
+    "gripper_wrench": 120,
+    "payload_stand": 160,
+    "reach_singular": 80,
+    "reach_ground": 120,
+}
 
 
 def check(record, min_ticks):
@@ -81,6 +87,21 @@ def test_priority_one_infeasible_falls_back_alike():
     r = check(run_lockstep("wbc_stand", 12, edit=edit), 11)
     assert all(t.python.status == 2 for t in r.ticks)
     assert sum("priority 1 infeasible" in t.native.message for t in r.ticks) >= 10
+
+
+def test_adaptation_yaw_ratio_agrees():
+    """Eq. (3) with a given ratio (ω_z = c·ω_x) instead of the minimum-norm yaw: alike, and the
+    torso's demanded yaw differs from the default's."""
+
+    def edit(s):
+        s.controller.adaptation_yaw_ratio = 0.5
+
+    r = check(run_lockstep("reach_ground", 60, edit=edit), 59)
+    d = run_lockstep("reach_ground", 60)
+    assert any(
+        not np.allclose(a.native.task_errors, b.native.task_errors)
+        for a, b in zip(r.ticks, d.ticks)
+    )
 
 
 def test_degenerate_level_qps_match_goldfarb_idnani():

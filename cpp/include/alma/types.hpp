@@ -85,7 +85,8 @@ struct WbcConfig {
   bool torque_clamp = true;
   double regularization = 1e-8;
   bool torso_adaptation = false;
-  double adaptation_yaw_ratio = 0.5;
+  bool adaptation_min_norm_yaw = true;  // eq. (3): keep the minimum-norm ω_z (else ratio·ω_x)
+  double adaptation_yaw_ratio = 0.0;
   double abort_joint_speed = 25.0;
   int abort_after_ticks = 3;
   double abort_tilt = 1.2;
