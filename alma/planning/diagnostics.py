@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from alma.planning.append_log import AppendLog
+
 
 @dataclass
 class PlannerDiagnostics:
@@ -20,7 +22,7 @@ class PlannerDiagnostics:
     last_com_solve_s: float = 0.0
     footholds: dict = field(default_factory=dict)  # leg -> (2,) planned
     polygons: list = field(default_factory=list)  # upcoming support polygons (phases)
-    com_solve_times: list = field(default_factory=list)
+    com_solve_times: AppendLog = field(default_factory=AppendLog)  # [s] each solve's wall time
     # The planned ZMP checked at every constraint sample after t_now of every plan (the sample
     # at t_now is fixed by the measured state): samples farther than ZMP_TOL outside their
     # (margin-eroded) support polygon, the number of samples checked, the worst distance.
@@ -28,10 +30,10 @@ class PlannerDiagnostics:
     zmp_violations: int = 0
     zmp_max_violation_m: float = -math.inf
     # Swings ended early by contact evidence (`touchdown.py`): `touchdown.EarlyTouchdownEvent`s.
-    early_touchdowns: list = field(default_factory=list)
+    early_touchdowns: AppendLog = field(default_factory=AppendLog)
 
     def summary(self) -> dict:
-        times = np.asarray(self.com_solve_times) * 1e3
+        times = np.fromiter(self.com_solve_times, float, len(self.com_solve_times)) * 1e3
         return {
             "com_plan_solves": self.com_solves,
             "com_plan_failures": self.com_failures,

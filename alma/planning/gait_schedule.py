@@ -30,6 +30,7 @@ import copy
 import math
 from dataclasses import dataclass
 
+from alma.planning.append_log import AppendLog
 from alma.planning.gait import TIME_TOL, Gait, _wrap, support_type
 
 
@@ -87,7 +88,7 @@ class GaitSchedule:
         self._armed = False  # A reached its cycle start while a switch is pending
         self._rec: list | None = None  # (time, stance tuple) recorder used for prediction
         self._events: list[ContactEvent] | None = None
-        self.switch_log: list[SwitchEvent] = []
+        self.switch_log: AppendLog = AppendLog()  # SwitchEvents (O(1) copies)
         self._leg: dict[str, _Leg] = {}
         for leg in gait.legs:  # nominal state at phase 0, from the last lift-off <= t_start
             t_lo = self._next_liftoff(leg, self._t, strict=True) - gait.cycle_time
@@ -336,7 +337,7 @@ class GaitSchedule:
     def _predict(self, horizon: float):
         sim = copy.copy(self)
         sim._leg = {leg: copy.copy(s) for leg, s in self._leg.items()}
-        sim.switch_log = list(self.switch_log)
+        sim.switch_log = AppendLog()  # (a prediction's switches are not the run's)
         sim._rec, sim._events = [], []
         sim.advance_to(self._t + horizon)
         return sim._rec, sim._events
