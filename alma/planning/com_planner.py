@@ -174,6 +174,8 @@ class ComPlan:
 
     def evaluate(self, t):
         """(p, v, a), each (3,) for a scalar t or (N, 3)."""
+        if np.ndim(t) == 0:
+            return self.spline.evaluate_all(t)
         return self.position(t), self.velocity(t), self.acceleration(t)
 
     def zmp(self, t):

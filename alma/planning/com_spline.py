@@ -13,6 +13,7 @@ construction, which is how :mod:`alma.planning.com_planner` parameterises the CO
 
 from __future__ import annotations
 
+import bisect
 from functools import lru_cache
 
 import numpy as np
@@ -105,6 +106,7 @@ class QuinticSpline:
         if self.breaks.ndim != 1 or len(self.breaks) != len(self.coefficients) + 1:
             raise ValueError("need len(breaks) == number of segments + 1")
         self.durations = np.diff(self.breaks)
+        self._breaks = self.breaks.tolist()  # (the scalar path's bisection)
         if np.any(self.durations <= 0.0):
             raise ValueError("breaks must be strictly increasing")
 
@@ -123,9 +125,22 @@ class QuinticSpline:
             np.searchsorted(self.breaks, t, side="right") - 1, 0, len(self.durations) - 1
         )
 
+    def _locate(self, t: float) -> tuple[int, np.ndarray, float]:
+        """Segment k, its duration (1,) and the normalised time s of a scalar t, clamped: the
+        same floating-point operations as the vectorised path, without its array overhead."""
+        b = self._breaks
+        t = min(max(float(t), b[0]), b[-1])
+        k = min(max(bisect.bisect_right(b, t) - 1, 0), len(b) - 2)
+        T = self.durations[k : k + 1]
+        return k, T, min(max((t - b[k]) / float(T[0]), 0.0), 1.0)
+
     def evaluate(self, t, order: int = 0) -> np.ndarray:
         """d^order/dt^order of the spline at t: (n_axes,) for a scalar t, else (N, n_axes)."""
         scalar = np.ndim(t) == 0
+        if scalar:
+            k, T, s = self._locate(t)
+            out = np.einsum("ni,nai->na", monomials(s, order), self.coefficients[k : k + 1])
+            return (out / (T**order)[:, None])[0]
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), self.breaks[0], self.breaks[-1])
         k = self.segment_index(t)
         T = self.durations[k]
@@ -133,6 +148,14 @@ class QuinticSpline:
         out = np.einsum("ni,nai->na", monomials(s, order), self.coefficients[k])
         out = out / (T**order)[:, None]
         return out[0] if scalar else out
+
+    def evaluate_all(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(p, v, a) at a scalar t, each (n_axes,): `evaluate(t, 0..2)` bit for bit."""
+        k, T, s = self._locate(t)
+        c = self.coefficients[k : k + 1]
+        return tuple(
+            (np.einsum("ni,nai->na", monomials(s, d), c) / (T**d)[:, None])[0] for d in range(3)
+        )
 
     def states(self, t) -> np.ndarray:
         """(p, v, a) at the (N,) times t in one pass: (N, n_axes, 3), clamped like evaluate."""

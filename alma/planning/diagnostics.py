@@ -4,6 +4,7 @@ metrics, out on the `LocomotionPlanner`'s `diagnostics` port."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -31,6 +32,13 @@ class PlannerDiagnostics:
     zmp_max_violation_m: float = -math.inf
     # Swings ended early by contact evidence (`touchdown.py`): `touchdown.EarlyTouchdownEvent`s.
     early_touchdowns: AppendLog = field(default_factory=AppendLog)
+
+    def __deepcopy__(self, memo):
+        """Counters and replaced values shared; the logs' copies are O(1) (`AppendLog`)."""
+        new = copy.copy(self)
+        new.com_solve_times = copy.copy(self.com_solve_times)
+        new.early_touchdowns = copy.copy(self.early_touchdowns)
+        return new
 
     def summary(self) -> dict:
         times = np.fromiter(self.com_solve_times, float, len(self.com_solve_times)) * 1e3

@@ -89,6 +89,9 @@ class GaitSchedule:
         self._rec: list | None = None  # (time, stance tuple) recorder used for prediction
         self._events: list[ContactEvent] | None = None
         self.switch_log: AppendLog = AppendLog()  # SwitchEvents (O(1) copies)
+        # horizon -> `_predict`'s result for the current state; a new dict at every change
+        # (`_changed`), so copies that share one agree on the state it was computed from.
+        self._memo: dict = {}
         self._leg: dict[str, _Leg] = {}
         for leg in gait.legs:  # nominal state at phase 0, from the last lift-off <= t_start
             t_lo = self._next_liftoff(leg, self._t, strict=True) - gait.cycle_time
@@ -100,6 +103,18 @@ class GaitSchedule:
                 if self._t < t_td - TIME_TOL
                 else _Leg(True, t_td, t_lo + gait.cycle_time)
             )
+
+    def __deepcopy__(self, memo):
+        """The per-leg state and the log copied; the gaits and the prediction memo shared."""
+        new = copy.copy(self)
+        new._leg = {leg: copy.copy(s) for leg, s in self._leg.items()}
+        new.switch_log = copy.copy(self.switch_log)
+        new._rec = None if self._rec is None else list(self._rec)
+        new._events = None if self._events is None else list(self._events)
+        return new
+
+    def _changed(self) -> None:
+        self._memo = {}
 
     time = property(lambda self: self._t, doc="Current time [s].")
     legs = property(lambda self: self._legs, doc="Leg names (order of the initial gait).")
@@ -131,14 +146,14 @@ class GaitSchedule:
 
     def upcoming_events(self, horizon: float) -> list[ContactEvent]:
         """Predicted lift-offs/touchdowns in (now, now + horizon], pending switch included."""
-        return self._predict(horizon)[1]
+        return list(self._predict(horizon)[1])
 
     def next_swing(self, leg: str) -> tuple[float, float] | None:
         """(lift-off, touchdown) of the current swing, else of the next predicted one."""
         s = self._leg[leg]
         if not s.stance:
             return (s.t_last, s.t_next)
-        evs = [e for e in self.upcoming_events(2.0 * self._lookahead()) if e.leg == leg]
+        evs = [e for e in self._predict(2.0 * self._lookahead())[1] if e.leg == leg]
         for e0, e1 in zip(evs, evs[1:]):
             if e0.kind == "liftoff":
                 return (e0.time, e1.time)
@@ -185,6 +200,7 @@ class GaitSchedule:
 
         ``lead_in`` [s] >= 0: full support after the switch before ``gait``'s phase 0.
         """
+        self._changed()
         if set(gait.legs) != set(self.legs):
             raise ValueError(f"gait legs {gait.legs} differ from schedule legs {self.legs}")
         if not (math.isfinite(lead_in) and lead_in >= 0.0):
@@ -202,6 +218,7 @@ class GaitSchedule:
 
     def advance_to(self, t: float) -> None:
         """Advance the schedule to absolute time ``t`` (>= current time)."""
+        self._changed()
         if t < self._t - TIME_TOL:
             raise ValueError(f"cannot go back in time ({t} < {self._t})")
         t_final = max(self._t, float(t))  # events within TIME_TOL after t are processed too
@@ -234,6 +251,7 @@ class GaitSchedule:
         False (and changes nothing) if the leg is not in swing or ``t`` precedes its lift-off.
         A ``t`` in the future first advances the schedule to ``t``.
         """
+        self._changed()
         t = self._t if t is None else float(t)
         if t > self._t:
             self.advance_to(t)
@@ -334,16 +352,21 @@ class GaitSchedule:
     def _lookahead(self) -> float:  # covers switch wait + one cycle of the next gait
         return 3.0 * self._gait.cycle_time + 2.0 * getattr(self._pending, "cycle_time", 0.0)
 
-    def _predict(self, horizon: float):
+    def _predict(self, horizon: float) -> tuple[tuple, tuple]:
+        """(stance changes, contact events) of the next `horizon` s, memoized per state."""
+        hit = self._memo.get(horizon)
+        if hit is not None:
+            return hit
         sim = copy.copy(self)
         sim._leg = {leg: copy.copy(s) for leg, s in self._leg.items()}
         sim.switch_log = AppendLog()  # (a prediction's switches are not the run's)
         sim._rec, sim._events = [], []
         sim.advance_to(self._t + horizon)
-        return sim._rec, sim._events
+        out = self._memo[horizon] = (tuple(sim._rec), tuple(sim._events))
+        return out
 
     def _time_to(self, leg: str, kind: str) -> float:
-        for ev in self.upcoming_events(self._lookahead()):
+        for ev in self._predict(self._lookahead())[1]:
             if ev.leg == leg and ev.kind == kind:
                 return ev.time - self._t
         return math.inf

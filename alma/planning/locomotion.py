@@ -51,9 +51,11 @@ REPLAN_DEFER_S = 0.01  # [s] a periodic COM re-plan this close before a support 
 
 class LocomotionCore:
     """The planner's runtime (schedule, COM plan, footholds, swings), held in the
-    `LocomotionPlanner`'s Context: `copy.deepcopy` (every update, every Context clone) shares
-    what a tick never mutates (config, gaits, parameters; the plan and swing splines, which it
-    replaces) and `ComPlanner.__deepcopy__` its structure memo."""
+    `LocomotionPlanner`'s Context: `copy.deepcopy` (twice per update, every Context clone)
+    shares what a tick never mutates (config, gaits, parameters, the nominal stance; the plan,
+    swing splines, stance points and footholds, which it replaces), and the schedule, the
+    diagnostics, the touchdown detector and `ComPlanner` copy only what they mutate (their
+    `__deepcopy__`): a copy costs the same at every tick of a run."""
 
     _SHARED = frozenset(
         {
@@ -65,9 +67,12 @@ class LocomotionCore:
             "_commands",
             "_history_span",
             "plan",
+            "nominal",
         }
     )
-    _SHALLOW = frozenset({"swings", "swing_start", "_com_history"})  # containers of shared values
+    _SHALLOW = frozenset(  # containers of shared values
+        {"swings", "swing_start", "_com_history", "stance_points", "footholds"}
+    )
 
     def __deepcopy__(self, memo):
         new = copy.copy(self)

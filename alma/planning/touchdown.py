@@ -34,6 +34,7 @@ reports to the schedule; `LocomotionPlanner` runs the observer on its inputs.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -113,6 +114,11 @@ class TouchdownDetector:
             raise ValueError(f"early_touchdown.min_phase must be in [0, 1], got {params.min_phase}")
         self.params = params
         self._count = {leg: 0 for leg in legs}
+
+    def __deepcopy__(self, memo):  # (params shared; the per-leg counts are the state)
+        new = copy.copy(self)
+        new._count = dict(self._count)
+        return new
 
     def reset(self, leg: str) -> None:
         self._count[leg] = 0
