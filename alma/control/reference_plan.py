@@ -90,16 +90,25 @@ def _ramp(x: float, duration: float) -> tuple[float, float, float]:
     return r, dr / duration, ddr / duration**2
 
 
+def _prepared(s: Sinusoid, n: int = 3) -> tuple:
+    """(s, A, φ [rad], ω): a sinusoid's per-axis arrays, computed once per planner."""
+    A = np.resize(np.asarray(s.amplitude, float), n)
+    phi = np.radians(np.resize(np.asarray(s.phase_deg, float), n))
+    return s, A, phi, 2 * np.pi * s.frequency_hz
+
+
 def sinusoids(terms: list[Sinusoid], t: float, n: int = 3) -> np.ndarray:
     """(3, n) value, first and second time derivative of the sum of the sinusoids."""
+    return _sum(t, [_prepared(s, n) for s in terms], n)
+
+
+def _sum(t: float, prepared: list[tuple], n: int = 3) -> np.ndarray:
+    """`sinusoids` of `_prepared` terms."""
     out = np.zeros((3, n))
-    for s in terms:
+    for s, A, phi, w in prepared:
         if t < s.t_start or t > s.t_end:
             continue
         tau = t - s.t_start
-        A = np.resize(np.asarray(s.amplitude, float), n)
-        phi = np.radians(np.resize(np.asarray(s.phase_deg, float), n))
-        w = 2 * np.pi * s.frequency_hz
         r, dr, ddr = _ramp(tau, s.ramp_s)
         if s.ramp_out_s > 0:
             o, do, ddo = _ramp(s.t_end - t, s.ramp_out_s)
@@ -128,8 +137,14 @@ def _rpy_offset(rpy: np.ndarray, R0: RotationMatrix) -> Orientation:
 class ReferencePlanner:
     """Evaluates a `ReferencePlan` on top of the hold references captured at t = 0."""
 
+    SINUSOIDS = ("com", "torso_height", "torso_rpy", "gripper_position", "gripper_rpy")
+
     def __init__(self, plan: ReferencePlan):
         self.plan = plan
+        self._sin = {k: [_prepared(s) for s in getattr(plan, k)] for k in self.SINUSOIDS}
+        self._phases = sorted(plan.gripper_phases, key=lambda ph: ph.t)
+        # (kind, hold quaternion) -> the constant orientation of an rpy offset with no terms
+        self._constant: dict = {}
         self._waypoints = None
         if plan.gripper_waypoints:
             wps = sorted(plan.gripper_waypoints, key=lambda w: w.t)
@@ -152,13 +167,24 @@ class ReferencePlanner:
         ]
         return pos, PiecewiseQuaternionSlerp(times, rots), times
 
+    def _offset(self, kind: str, t: float, quat: np.ndarray) -> Orientation:
+        """`_rpy_offset` of the `kind` sinusoids on R_0 = R(quat); with no terms it is a
+        function of quat alone (the hold's, fixed), computed once."""
+        if self._sin[kind]:
+            return _rpy_offset(_sum(t, self._sin[kind]), RotationMatrix(_quat(quat)))
+        key = (kind, quat.tobytes())
+        o = self._constant.get(key)
+        if o is None:
+            o = self._constant[key] = _rpy_offset(np.zeros((3, 3)), RotationMatrix(_quat(quat)))
+        return Orientation(o.quat.copy(), o.w.copy(), o.dw.copy())
+
     def evaluate(self, t: float, hold: WbcReferences) -> "WbcReferences":
-        p = self.plan
-        com = sinusoids(p.com, t)
-        h = sinusoids(p.torso_height, t)[:, 0]
-        torso = _rpy_offset(sinusoids(p.torso_rpy, t), RotationMatrix(_quat(hold.torso.quat)))
-        gp = sinusoids(p.gripper_position, t)
-        gR = _rpy_offset(sinusoids(p.gripper_rpy, t), RotationMatrix(_quat(hold.gripper_R.quat)))
+        p, sin = self.plan, self._sin
+        com = _sum(t, sin["com"])
+        h = _sum(t, sin["torso_height"])[:, 0]
+        torso = self._offset("torso_rpy", t, hold.torso.quat)
+        gp = _sum(t, sin["gripper_position"])
+        gR = self._offset("gripper_rpy", t, hold.gripper_R.quat)
         gripper_p = Trajectory3(hold.gripper_p.p + gp[0], gp[1], gp[2])
         if self._waypoints is not None:
             if not hasattr(self, "_wp_traj"):
@@ -181,7 +207,7 @@ class ReferencePlanner:
             )
         contact = hold.contact.copy()
         wrench, mode = hold.gripper_wrench.copy(), hold.gripper_mode
-        for phase in sorted(p.gripper_phases, key=lambda ph: ph.t):
+        for phase in self._phases:
             if t >= phase.t:
                 mode = 1 if phase.mode == "wrench" else 0
                 wrench = np.asarray(phase.wrench, float)

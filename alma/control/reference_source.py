@@ -2,7 +2,7 @@
 
 At initialization it captures the "hold" references from the estimated state (COM, base
 height and orientation, feet, gripper pose); every output is then hold + the plan's offsets
-at the context time, computed once per time and state in a Drake cache entry (its value lives
+at the context time, computed once per time and hold in a Drake cache entry (its value lives
 in the Context: two Contexts of one diagram never share it).
 """
 
@@ -30,24 +30,20 @@ class ScriptedReferences(LeafSystem):
         # The hold references as a vector (cheap to copy; an abstract value is deep-copied).
         self._hold = self.DeclareDiscreteState(PACKED_SIZE)
         self.DeclareInitializationDiscreteUpdateEvent(self._capture)
-        tickets = {
-            self.time_ticket(),
-            self.discrete_state_ticket(self._hold),
-            self.input_port_ticket(self._state_port.get_index()),
-        }
+        # The references depend on the time and the hold alone once it is captured: the cache
+        # is not invalidated by every plant step's new state (only the output, a copy, is).
         self._refs_cache = self.DeclareCacheEntry(
             "references",
             ValueProducer(allocate=lambda: AbstractValue.Make({}), calc=self._calc_refs),
-            tickets,
+            {self.time_ticket(), self.discrete_state_ticket(self._hold)},
         )
+        state_ticket = self.input_port_ticket(self._state_port.get_index())
         for name, size in PORT_SIZES.items():
             self.DeclareVectorOutputPort(
                 name,
                 size,
-                lambda context, out, name=name: out.SetFromVector(
-                    self._refs_cache.Eval(context)[name]
-                ),
-                prerequisites_of_calc={self._refs_cache.ticket()},
+                lambda context, out, name=name: out.SetFromVector(self._refs(context)[name]),
+                prerequisites_of_calc={self._refs_cache.ticket(), state_ticket},
             )
 
     def _capture(self, context, state):
@@ -58,10 +54,15 @@ class ScriptedReferences(LeafSystem):
         m = self._model
         return hold_references(self._terms.update(x[: m.nq], x[m.nq :]), m.legs)
 
+    def _refs(self, context) -> dict:
+        if context.get_discrete_state(self._hold).get_value()[0] < 0.5:
+            # Before (or during) initialization, e.g. evaluated by another system's
+            # initialization event: the same hold references the capture will store, from the
+            # state as it is now (not cached: the cache does not follow the state).
+            hold = self._measured_hold(context)
+            return self._planner.evaluate(context.get_time(), hold).port_vectors()
+        return self._refs_cache.Eval(context)
+
     def _calc_refs(self, context, value) -> None:
         hold = unpack(context.get_discrete_state(self._hold).get_value())
-        if hold is None:
-            # Before (or during) initialization, e.g. evaluated by another system's
-            # initialization event: the same hold references the capture will store.
-            hold = self._measured_hold(context)
         value.set_value(self._planner.evaluate(context.get_time(), hold).port_vectors())

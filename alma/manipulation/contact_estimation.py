@@ -33,7 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from alma.control.terms import DynamicsTerms
 from alma.estimation.limb_observer import momentum_observer_step
@@ -108,8 +109,13 @@ class ContactJacobians:
     def update(self, q, u) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
         """(M, h, [J_LF, J_RF, J_LH, J_RH, J_G]) at (q, u): only these (the queries of
         `DynamicsTerms.update` that give them, the same numbers; not its ~15 others)."""
+        M, h = self.dynamics(q, u)
+        return M, h, self._jacobians()
+
+    def dynamics(self, q, u) -> tuple[np.ndarray, np.ndarray]:
+        """(M, h) at (q, u)."""
         tr, plant = self.terms, self._plant
-        ctx, W = tr.context, plant.world_frame()
+        ctx = tr.context
         x = tr._x
         x[: q.shape[0]] = q
         x[q.shape[0] :] = u
@@ -118,6 +124,16 @@ class ContactJacobians:
         g = tr._gravity @ M[3:6]  # (τ_g = M[3:6]ᵀ g: gravity acts through the COM)
         g *= -1.0
         h = plant.CalcBiasTerm(ctx) + g
+        return M, h
+
+    def jacobians(self, q) -> list[np.ndarray]:
+        """[J_LF, J_RF, J_LH, J_RH, J_G] at q (kinematics only: the velocities do not enter)."""
+        self._plant.SetPositions(self.terms.context, q)
+        return self._jacobians()
+
+    def _jacobians(self) -> list[np.ndarray]:
+        tr, plant = self.terms, self._plant
+        ctx, W = tr.context, plant.world_frame()
         jacobians = []
         for frame in self._feet:
             R_WF = frame.CalcPoseInWorld(ctx).rotation()
@@ -132,7 +148,7 @@ class ContactJacobians:
                 ctx, JacobianWrtVariable.kV, tr._gripper, tr._zero3, W, W
             )
         )
-        return M, h, jacobians
+        return jacobians
 
 
 class ContactForceEstimator(LeafSystem):
@@ -178,14 +194,37 @@ class ContactForceEstimator(LeafSystem):
         self._contact = self.DeclareVectorInputPort("contact_state", n_limbs)
         # The observer's memory: [r; u_{k−1}; h_{k−1}; vec(M_{k−1})] (M is 24 × 24: cheap to copy).
         self._memory = self.DeclareDiscreteState(3 * nv + nv * nv)
-        self._forces = self.DeclareDiscreteState(n_lambda)
         self._r = self.DeclareDiscreteState(nv)
-        self._status = self.DeclareDiscreteState(3)
+        self._status = self.DeclareDiscreteState(3)  # (status[1] unused: the output's)
+        # What the last update's least squares is solved on: [solved; contact flags; q]. The
+        # observer runs at every update; λ is solved only when an output is read (a Drake cache
+        # entry: the readers sample at 100-400 Hz, the observer at the plant's 1 kHz).
+        self._n_limbs = n_limbs
+        self._solve = self.DeclareDiscreteState(1 + n_limbs + model.nq)
+        self._estimate = self.DeclareCacheEntry(
+            "estimate",
+            ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_estimate),
+            {self.discrete_state_ticket(self._solve), self.discrete_state_ticket(self._r)},
+        )
         # No initialization event: before the plant's first step its sampled torques read 0.
         self.DeclarePeriodicDiscreteUpdateEvent(self.dt, 0.0, self._update)
-        self.DeclareStateOutputPort("contact_forces", self._forces)
+        self.DeclareVectorOutputPort(
+            "contact_forces",
+            n_lambda,
+            lambda context, out: out.SetFromVector(self._estimate.Eval(context)[0]),
+            prerequisites_of_calc={self._estimate.ticket()},
+        )
         self.DeclareStateOutputPort("generalized_contact_force", self._r)
-        self.DeclareStateOutputPort("status", self._status)
+        self.DeclareVectorOutputPort(
+            "status",
+            3,
+            self._calc_status,
+            prerequisites_of_calc={
+                self._estimate.ticket(),
+                self.discrete_state_ticket(self._status),
+            },
+        )
+        self._n_lambda = n_lambda
 
     def _update(self, context, state):
         nq, nv = self.model.nq, self.model.nv
@@ -196,7 +235,7 @@ class ContactForceEstimator(LeafSystem):
             state.get_mutable_vector(self._status).SetFromVector(status)
             return
         q, u = x[:nq], x[nq:]
-        M, h, jacobians = self._jac.update(q, u)
+        M, h = self._jac.dynamics(q, u)
         memory = context.get_discrete_state(self._memory).get_value()
         if status[0] > 0.5:
             r_prev, u_prev, h_prev = memory[:nv], memory[nv : 2 * nv], memory[2 * nv : 3 * nv]
@@ -204,15 +243,31 @@ class ContactForceEstimator(LeafSystem):
             r = observer_step(
                 r_prev, M_prev, h_prev, u_prev, u, self._S_T @ tau, self._alpha, self.dt
             )
-            estimate = solve_contact_forces(r, jacobians, self._in_contact(context))
-            state.get_mutable_vector(self._forces).SetFromVector(estimate.forces)
+            flags = np.asarray(self._in_contact(context), float)
+            state.get_mutable_vector(self._solve).SetFromVector(np.concatenate([[1.0], flags, q]))
             state.get_mutable_vector(self._r).SetFromVector(r)
-            status[1] = np.linalg.norm(estimate.residual)
         else:
             r = np.zeros(nv)  # the observer starts at rest: r(0) = 0
             status[0] = 1.0
         state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([r, u, h, M.ravel()]))
         state.get_mutable_vector(self._status).SetFromVector(status)
+
+    def _calc_estimate(self, context, value) -> None:
+        """(λ, ‖r − J_cᵀλ‖) of the last update (zeros before its first solve)."""
+        v = context.get_discrete_state(self._solve).get_value()
+        if v[0] < 0.5:
+            value.set_value((np.zeros(self._n_lambda), 0.0))
+            return
+        n = self._n_limbs
+        flags = tuple(bool(f > 0.5) for f in v[1 : 1 + n])
+        r = context.get_discrete_state(self._r).get_value()
+        estimate = solve_contact_forces(r, self._jac.jacobians(v[1 + n :]), flags)
+        value.set_value((estimate.forces, float(np.linalg.norm(estimate.residual))))
+
+    def _calc_status(self, context, out) -> None:
+        status = context.get_discrete_state(self._status).get_value().copy()
+        status[1] = self._estimate.Eval(context)[1]
+        out.SetFromVector(status)
 
     def _in_contact(self, context) -> tuple[bool, ...]:
         flags = self._contacts
