@@ -179,7 +179,7 @@ class ReferencePlanner:
         return Orientation(o.quat.copy(), o.w.copy(), o.dw.copy())
 
     def evaluate(self, t: float, hold: WbcReferences) -> "WbcReferences":
-        p, sin = self.plan, self._sin
+        sin = self._sin
         com = _sum(t, sin["com"])
         h = _sum(t, sin["torso_height"])[:, 0]
         torso = self._offset("torso_rpy", t, hold.torso.quat)

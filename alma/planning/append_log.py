@@ -16,6 +16,14 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator, Sequence
 
 
+def clone(obj):
+    """A shallow copy of a plain object (its `__dict__`), without `copy.copy`'s reduce protocol:
+    the planner's runtime is copied twice per update, field by field (`__deepcopy__`s)."""
+    new = object.__new__(type(obj))
+    new.__dict__.update(obj.__dict__)
+    return new
+
+
 class AppendLog(Sequence):
     __slots__ = ("_items", "_n")
 
@@ -69,4 +77,3 @@ class AppendLog(Sequence):
     def __setstate__(self, items) -> None:
         self._items = list(items)
         self._n = len(self._items)
-

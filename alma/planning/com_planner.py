@@ -75,7 +75,6 @@ so a re-plan is mostly the state-dependent offsets, the ZMP rows and one QP.
 
 from __future__ import annotations
 
-import copy
 import math
 import time
 from collections import OrderedDict
@@ -84,6 +83,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from alma.planning.append_log import clone
 from alma.planning.com_geometry import fast_support_polygon
 from alma.planning.com_problem import ComProblem
 from alma.planning.com_spline import QuinticSpline
@@ -312,7 +312,7 @@ class ComPlanner:
     def __deepcopy__(self, memo):
         """A copy sharing the structure cache (a memo of pure functions of the segment
         durations) and the last plan (replaced by a solve, never mutated)."""
-        return copy.copy(self)
+        return clone(self)
 
     def _structure(self, segments) -> ComStructure:
         """The :class:`ComStructure` of these segment durations / flight flags (LRU cache)."""

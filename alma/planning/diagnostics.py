@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from alma.planning.append_log import AppendLog
+from alma.planning.append_log import AppendLog, clone
 
 
 @dataclass
@@ -35,7 +35,7 @@ class PlannerDiagnostics:
 
     def __deepcopy__(self, memo):
         """Counters and replaced values shared; the logs' copies are O(1) (`AppendLog`)."""
-        new = copy.copy(self)
+        new = clone(self)
         new.com_solve_times = copy.copy(self.com_solve_times)
         new.early_touchdowns = copy.copy(self.early_touchdowns)
         return new

@@ -30,7 +30,7 @@ import copy
 import math
 from dataclasses import dataclass
 
-from alma.planning.append_log import AppendLog
+from alma.planning.append_log import AppendLog, clone
 from alma.planning.gait import TIME_TOL, Gait, _wrap, support_type
 
 
@@ -106,8 +106,8 @@ class GaitSchedule:
 
     def __deepcopy__(self, memo):
         """The per-leg state and the log copied; the gaits and the prediction memo shared."""
-        new = copy.copy(self)
-        new._leg = {leg: copy.copy(s) for leg, s in self._leg.items()}
+        new = clone(self)
+        new._leg = {leg: _Leg(s.stance, s.t_last, s.t_next) for leg, s in self._leg.items()}
         new.switch_log = copy.copy(self.switch_log)
         new._rec = None if self._rec is None else list(self._rec)
         new._events = None if self._events is None else list(self._events)
@@ -357,8 +357,8 @@ class GaitSchedule:
         hit = self._memo.get(horizon)
         if hit is not None:
             return hit
-        sim = copy.copy(self)
-        sim._leg = {leg: copy.copy(s) for leg, s in self._leg.items()}
+        sim = clone(self)
+        sim._leg = {leg: _Leg(s.stance, s.t_last, s.t_next) for leg, s in self._leg.items()}
         sim.switch_log = AppendLog()  # (a prediction's switches are not the run's)
         sim._rec, sim._events = [], []
         sim.advance_to(self._t + horizon)

@@ -28,6 +28,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from alma.common.so3 import yaw_from_matrix
 from alma.control.references import Orientation, Trajectory3, WbcReferences
+from alma.planning.append_log import clone
 from alma.planning.com_planner import ComPlanner
 from alma.planning.config import Locomotion
 from alma.planning.diagnostics import PlannerDiagnostics
@@ -74,13 +75,20 @@ class LocomotionCore:
         {"swings", "swing_start", "_com_history", "stance_points", "footholds"}
     )
 
+    _OWN_COPY = frozenset({"schedule", "diag", "touchdown", "com"})  # (their __deepcopy__)
+
     def __deepcopy__(self, memo):
-        new = copy.copy(self)
+        new = clone(self)
+        d = new.__dict__
         for key, value in self.__dict__.items():
-            if key in self._SHALLOW:
-                new.__dict__[key] = copy.copy(value)
-            elif key not in self._SHARED:
-                new.__dict__[key] = copy.deepcopy(value, memo)
+            if key in self._SHARED or value is None:
+                continue
+            if key in self._OWN_COPY:
+                d[key] = value.__deepcopy__(memo)
+            elif key in self._SHALLOW:
+                d[key] = copy.copy(value)
+            else:
+                d[key] = copy.deepcopy(value, memo)
         return new
 
     def __init__(self, config: Locomotion, legs: tuple[str, ...]):

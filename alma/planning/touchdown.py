@@ -34,10 +34,10 @@ reports to the schedule; `LocomotionPlanner` runs the observer on its inputs.
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 
+from alma.planning.append_log import clone
 from alma.planning.config import EarlyTouchdown
 from alma.planning.swing import detect_touchdown
 
@@ -116,7 +116,7 @@ class TouchdownDetector:
         self._count = {leg: 0 for leg in legs}
 
     def __deepcopy__(self, memo):  # (params shared; the per-leg counts are the state)
-        new = copy.copy(self)
+        new = clone(self)
         new._count = dict(self._count)
         return new
 
