@@ -13,6 +13,7 @@ frozen dataclasses, tuples).
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterable, Iterator, Sequence
 
 
@@ -21,6 +22,24 @@ def clone(obj):
     the planner's runtime is copied twice per update, field by field (`__deepcopy__`s)."""
     new = object.__new__(type(obj))
     new.__dict__.update(obj.__dict__)
+    return new
+
+
+def copy_fields(obj, shared, shallow, own, memo):
+    """A deep copy of `obj` field by field: `shared` fields (never mutated) and None kept,
+    `shallow` ones (containers of shared values) copied one level, `own` ones by their own
+    `__deepcopy__`, the rest by `copy.deepcopy`."""
+    new = clone(obj)
+    d = new.__dict__
+    for key, value in obj.__dict__.items():
+        if key in shared or value is None:
+            continue
+        if key in own:
+            d[key] = value.__deepcopy__(memo)
+        elif key in shallow:
+            d[key] = copy.copy(value)
+        else:
+            d[key] = copy.deepcopy(value, memo)
     return new
 
 

@@ -19,7 +19,6 @@ No Drake systems: the LeafSystem adapter is `alma/planning/system.py`.
 from __future__ import annotations
 
 import collections
-import copy
 import dataclasses
 import math
 
@@ -28,7 +27,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from alma.common.so3 import yaw_from_matrix
 from alma.control.references import Orientation, Trajectory3, WbcReferences
-from alma.planning.append_log import clone
+from alma.planning.append_log import copy_fields
 from alma.planning.com_planner import ComPlanner
 from alma.planning.config import Locomotion
 from alma.planning.diagnostics import PlannerDiagnostics
@@ -39,6 +38,7 @@ from alma.planning.planner_params import (
     Nominal,
     com_planner_params,
     configured_gaits,
+    cross3,
     gait_parameters,
     rot2,
 )
@@ -58,38 +58,17 @@ class LocomotionCore:
     diagnostics, the touchdown detector and `ComPlanner` copy only what they mutate (their
     `__deepcopy__`): a copy costs the same at every tick of a run."""
 
+    # Never mutated by a tick (shared), containers of shared values (copied shallow), and the
+    # parts with their own __deepcopy__; anything else is deep-copied (`copy_fields`).
     _SHARED = frozenset(
-        {
-            "config",
-            "legs",
-            "gait_params",
-            "gaits",
-            "foothold_params",
-            "_commands",
-            "_history_span",
-            "plan",
-            "nominal",
-        }
+        {"config", "legs", "gait_params", "gaits", "foothold_params", "_commands"}
+        | {"_history_span", "plan", "nominal"}
     )
-    _SHALLOW = frozenset(  # containers of shared values
-        {"swings", "swing_start", "_com_history", "stance_points", "footholds"}
-    )
-
-    _OWN_COPY = frozenset({"schedule", "diag", "touchdown", "com"})  # (their __deepcopy__)
+    _SHALLOW = frozenset({"swings", "swing_start", "_com_history", "stance_points", "footholds"})
+    _OWN_COPY = frozenset({"schedule", "diag", "touchdown", "com"})
 
     def __deepcopy__(self, memo):
-        new = clone(self)
-        d = new.__dict__
-        for key, value in self.__dict__.items():
-            if key in self._SHARED or value is None:
-                continue
-            if key in self._OWN_COPY:
-                d[key] = value.__deepcopy__(memo)
-            elif key in self._SHALLOW:
-                d[key] = copy.copy(value)
-            else:
-                d[key] = copy.deepcopy(value, memo)
-        return new
+        return copy_fields(self, self._SHARED, self._SHALLOW, self._OWN_COPY, memo)
 
     def __init__(self, config: Locomotion, legs: tuple[str, ...]):
         self.config = config
@@ -454,7 +433,7 @@ class LocomotionCore:
             height=self._torso_height(p, v, a),
             torso=torso,
             feet=feet,
-            gripper_p=Trajectory3(X_WG.translation(), v_B + np.cross(w_B, r)),
+            gripper_p=Trajectory3(X_WG.translation(), v_B + cross3(w_B, r)),
             gripper_R=Orientation(np.array([qg.w(), qg.x(), qg.y(), qg.z()]), w_B.copy()),
             gripper_wrench=np.zeros(6),
             gripper_mode=0,

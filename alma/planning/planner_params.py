@@ -95,3 +95,11 @@ def configured_gaits(params: dict, legs) -> dict:
 def rot2(yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s], [s, c]])
+
+
+def cross3(a, b) -> np.ndarray:
+    """a × b of two 3-vectors: `np.cross`'s products and differences, bit for bit, without its
+    general-shape overhead (~20 µs a call)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])

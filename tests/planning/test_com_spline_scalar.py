@@ -26,3 +26,11 @@ def test_scalar_path_is_the_vector_path_bit_for_bit(durations, t0, seed, times):
             want = spline.evaluate(np.array([t]), order)[0]
             np.testing.assert_array_equal(spline.evaluate(t, order), want)
             np.testing.assert_array_equal(got, want)
+
+
+@given(st.lists(st.floats(-1e3, 1e3), min_size=6, max_size=6))
+def test_cross3_is_numpys_cross_bit_for_bit(v):
+    from alma.planning.planner_params import cross3
+
+    a, b = np.array(v[:3]), np.array(v[3:])
+    np.testing.assert_array_equal(cross3(a, b), np.cross(a, b))
