@@ -19,7 +19,6 @@ No Drake systems: the LeafSystem adapter is `alma/planning/system.py`.
 from __future__ import annotations
 
 import collections
-import copy
 import dataclasses
 import math
 
@@ -28,6 +27,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from alma.common.so3 import yaw_from_matrix
 from alma.control.references import Orientation, Trajectory3, WbcReferences
+from alma.planning.append_log import copy_fields
 from alma.planning.com_planner import ComPlanner
 from alma.planning.config import Locomotion
 from alma.planning.diagnostics import PlannerDiagnostics
@@ -38,6 +38,7 @@ from alma.planning.planner_params import (
     Nominal,
     com_planner_params,
     configured_gaits,
+    cross3,
     gait_parameters,
     rot2,
 )
@@ -51,32 +52,23 @@ REPLAN_DEFER_S = 0.01  # [s] a periodic COM re-plan this close before a support 
 
 class LocomotionCore:
     """The planner's runtime (schedule, COM plan, footholds, swings), held in the
-    `LocomotionPlanner`'s Context: `copy.deepcopy` (every update, every Context clone) shares
-    what a tick never mutates (config, gaits, parameters; the plan and swing splines, which it
-    replaces) and `ComPlanner.__deepcopy__` its structure memo."""
+    `LocomotionPlanner`'s Context: `copy.deepcopy` (twice per update, every Context clone)
+    shares what a tick never mutates (config, gaits, parameters, the nominal stance; the plan,
+    swing splines, stance points and footholds, which it replaces), and the schedule, the
+    diagnostics, the touchdown detector and `ComPlanner` copy only what they mutate (their
+    `__deepcopy__`): a copy costs the same at every tick of a run."""
 
+    # Never mutated by a tick (shared), containers of shared values (copied shallow), and the
+    # parts with their own __deepcopy__; anything else is deep-copied (`copy_fields`).
     _SHARED = frozenset(
-        {
-            "config",
-            "legs",
-            "gait_params",
-            "gaits",
-            "foothold_params",
-            "_commands",
-            "_history_span",
-            "plan",
-        }
+        {"config", "legs", "gait_params", "gaits", "foothold_params", "_commands"}
+        | {"_history_span", "plan", "nominal"}
     )
-    _SHALLOW = frozenset({"swings", "swing_start", "_com_history"})  # containers of shared values
+    _SHALLOW = frozenset({"swings", "swing_start", "_com_history", "stance_points", "footholds"})
+    _OWN_COPY = frozenset({"schedule", "diag", "touchdown", "com"})
 
     def __deepcopy__(self, memo):
-        new = copy.copy(self)
-        for key, value in self.__dict__.items():
-            if key in self._SHALLOW:
-                new.__dict__[key] = copy.copy(value)
-            elif key not in self._SHARED:
-                new.__dict__[key] = copy.deepcopy(value, memo)
-        return new
+        return copy_fields(self, self._SHARED, self._SHALLOW, self._OWN_COPY, memo)
 
     def __init__(self, config: Locomotion, legs: tuple[str, ...]):
         self.config = config
@@ -441,7 +433,7 @@ class LocomotionCore:
             height=self._torso_height(p, v, a),
             torso=torso,
             feet=feet,
-            gripper_p=Trajectory3(X_WG.translation(), v_B + np.cross(w_B, r)),
+            gripper_p=Trajectory3(X_WG.translation(), v_B + cross3(w_B, r)),
             gripper_R=Orientation(np.array([qg.w(), qg.x(), qg.y(), qg.z()]), w_B.copy()),
             gripper_wrench=np.zeros(6),
             gripper_mode=0,
