@@ -17,7 +17,7 @@ from alma.control.joint_pd import JointPdController
 from alma.control.reference_source import ScriptedReferences
 from alma.control.references import PORT_SIZES
 from alma.control.wbc import model_mass_scales
-from alma.control.wbc_system import WholeBodyController
+from alma.control.wbc_system import ESTIMATOR_STATUS, WholeBodyController
 from alma.estimation.estimation_config import ESTIMATOR_CONTACT, uses_filter
 from alma.estimation.estimator_wiring import log_estimator, with_estimator
 from alma.manipulation.pose_integration import frame_index
@@ -147,6 +147,11 @@ def build(
         if contact is not None:
             builder.Connect(contact, station.diagram.GetInputPort(ESTIMATOR_CONTACT))
         estimator_logs = log_estimator(builder, station.diagram, contact, period)
+        if controller.HasInputPort(ESTIMATOR_STATUS):  # a diverged filter engages its fallback
+            builder.Connect(
+                station.diagram.GetOutputPort(ESTIMATOR_STATUS),
+                controller.GetInputPort(ESTIMATOR_STATUS),
+            )
     if backend == "lcm":
         connect_controller_status(builder, station, controller)
     forces = list(manip.force_sources) if manip is not None else []  # sim only: the human's pull

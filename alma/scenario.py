@@ -160,9 +160,10 @@ class Scenario:
     sensing: Sensing = field(
         default_factory=Sensing
     )  # sim-only measurement noise and actuation latency
-    # what the controllers read: `!TrueState {}` (the station's state) or `!Filter {...}` (the
-    # state estimator on the raw IMU and encoders, `alma/estimation/estimation_config.py`)
-    estimation: Estimation = field(default_factory=TrueState)
+    # what the controllers read: `!Filter {...}` (the default: the state estimator on the raw IMU
+    # and encoders, `alma/estimation/estimation_config.py`) or `!TrueState {}` (the station's
+    # state, plus `sensing` noise: for debugging and A/B comparisons)
+    estimation: Estimation = field(default_factory=Filter)
     # Manipulation (Sec. III-A, IV-A, V): the gripper reference, contact-force estimation from the
     # joint torques, force-triggered walking, door opening; `human` is a sim-only puller.
     gripper: typing.Optional[GripperReferenceConfig] = None
@@ -325,10 +326,14 @@ def _check_values(s: Scenario, source: str) -> None:
     problems += s.lcm.problems()
     if isinstance(s.estimation, Filter):
         problems += s.estimation.problems()
-        if s.backend != "sim":
-            problems.append(
-                ("estimation", "!Filter needs the sim backend (no raw IMU over LCM yet)")
+    elif s.backend == "lcm" and not s.lcm.robot_base_estimate:
+        problems.append(
+            (
+                "estimation",
+                "!TrueState over LCM reads the robot's own base estimate: set "
+                "lcm.robot_base_estimate: true (or estimate it here: !Filter {})",
             )
+        )
     if s.locomotion is not None and not s.references.is_empty:
         problems.append(
             ("locomotion", "cannot be combined with scripted `references` (both drive the WBC)")

@@ -114,11 +114,13 @@ def record(
 ) -> tuple[Recording, dict]:
     """Runs `scenario` closed loop (true state in the loop) with the sensors; (recording, metrics)."""
     from alma.run import RunOptions, run
-    from alma.scenario import load_scenario
+    from alma.scenario import TrueState, load_scenario
 
     loggers: dict = {}
+    s = load_scenario(scenario)
+    s.estimation = TrueState()  # (the sensors are this recording's own, on the true-state loop)
     with station_sensors(imu or ImuSpec(), encoders or EncoderSpec(), seed, loggers):
-        result = run(load_scenario(scenario), RunOptions(duration=duration))
+        result = run(s, RunOptions(duration=duration))
     ctx = result.simulator.get_context()
     logs = {k: v.FindLog(ctx) for k, v in loggers.items()}
     sched = result.built.logs["contact_state"].FindLog(ctx)

@@ -77,11 +77,15 @@ def test_trot_step_up_detects_early_touchdowns():
     )  # (a foot lands on the step early)
     events = m["early_touchdown_events"]
     edge = 1.57 - 1.0  # the step's near edge (scenario: 2 m long, centred at x = 1.57)
-    assert len(events) >= 6, events  # measured: 9 (front feet climbing, then a hind foot)
+    assert len(events) >= 6, events  # measured: 10 (front feet climbing, then the hind feet)
     assert {e["leg"] for e in events} >= {"LF", "RF"} and {e["leg"] for e in events} & {"LH", "RH"}
+    radius = result.built.station.model.foot_radius
     for e in events:
         assert e["source"] == "force" and e["force"] >= 40.0
-        assert e["position"][0] > edge - 0.02 and e["height"] > 0.03  # on the step, 4 cm up
+        # on the step, 4 cm up: the foot's sphere (r = 3.1 cm) reaches past the near edge (a
+        # hind foot may land on the edge itself: with the filter, RH at x = 0.544, 0.544 on the
+        # truth too, its sphere on the corner)
+        assert e["position"][0] + radius > edge and e["height"] > 0.03
         assert e["remaining"] > 0.05  # well before the planned touchdown
     # The schedule switched: the leg's planned contact is on from the detection on.
     c = contacts(result)

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from alma.campaign.trials import Trial
 from alma.control.wbc_config import Wbc
+from alma.estimation.estimation_config import Filter
 from alma.scenario import SceneObject, load_scenario
 from alma.station.sim.disturbances import Push
 from alma.station.sim.sensing import Sensing
@@ -59,6 +61,13 @@ def trial_scenario(trial: Trial, duration: float | None = None):
         latency_ticks=int(trial.latency_ticks),
         seed=int(trial.mass_seed),
     )
+    if isinstance(s.estimation, Filter):  # the IMU the state estimator reads
+        s.estimation = replace(
+            s.estimation,
+            imu_noise_scale=float(trial.imu_noise_scale),
+            imu_bias_scale=float(trial.imu_bias_scale),
+            seed=int(trial.imu_seed),
+        )
     if isinstance(s.controller, Wbc):
         s.controller.model_mass_error = float(trial.mass_error)
         s.controller.model_mass_seed = int(trial.mass_seed)

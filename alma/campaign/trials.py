@@ -3,7 +3,9 @@
 A trial perturbs one shipped scenario with: ground friction μ, an unmodelled payload welded
 to the gripper, a push on the base (direction, magnitude, duration, time — hence gait phase),
 measurement noise on the state (base orientation and position, joint positions, velocities) and
-the joint torques, actuation latency of whole controller ticks, and per-body mass errors in the
+the joint torques, the IMU's noise and bias levels and draws (with the state estimator in the
+loop, `estimation: !Filter`, the controllers read the filter's estimate: the state noise then
+only reaches `sim_sensed_state`; the torque noise and the latency still act), actuation latency of whole controller ticks, and per-body mass errors in the
 controller side's model (the WBC, its payload identification, the planner and its touchdown
 observer, the contact-force estimator: `diagram.controller_mass_scales`). Trial i of a campaign with seed s
 is drawn from `default_rng([s, i])` alone, so any trial can be re-run from (s, i).
@@ -40,6 +42,11 @@ class Envelope:
     joint_noise: Range = field(default_factory=lambda: Range(0.0, 0.002))  # rad
     torque_noise: Range = field(default_factory=lambda: Range(0.0, 0.5))  # N·m
     base_position_noise: Range = field(default_factory=lambda: Range(0.0, 0.002))  # m
+    # the IMU (`estimation: !Filter`): × the MTi-100's noise densities and × its biases (turn-on
+    # and in-run). 3× its accelerometer noise, 180 µg/√Hz, is a consumer MEMS IMU's (Bosch
+    # BMI088: 175 µg/√Hz); 3× its turn-on gyro bias, 0.5 °/s at 1σ, a part with no calibration
+    imu_noise_scale: Range = field(default_factory=lambda: Range(0.5, 3.0))
+    imu_bias_scale: Range = field(default_factory=lambda: Range(0.5, 3.0))
     latency_ticks: list[int] = field(default_factory=lambda: [1, 2])
     mass_error: float = 0.1  # ± relative, per body of the controller's model
     # nominal: μ ≥ 0.6, payload ≤ 3.3 kg, push impulse below the locomotion margin
@@ -69,6 +76,9 @@ class Trial:
     mass_error: float
     mass_seed: int
     base_position_noise: float = 0.0  # (drawn last: the earlier draws of a (seed, i) are unchanged)
+    imu_noise_scale: float = 1.0  # (drawn after it, for the same reason)
+    imu_bias_scale: float = 1.0
+    imu_seed: int = 0  # the IMU's and encoders' noise draws
 
     @property
     def push_force_n(self) -> float:
@@ -108,6 +118,9 @@ def draw_trial(campaign_seed: int, index: int, scenarios: list[str], env: Envelo
         mass_error=float(env.mass_error),
         mass_seed=int(rng.integers(0, 2**31 - 1)),
         base_position_noise=env.base_position_noise.draw(rng),
+        imu_noise_scale=env.imu_noise_scale.draw(rng),
+        imu_bias_scale=env.imu_bias_scale.draw(rng),
+        imu_seed=int(rng.integers(0, 2**31 - 1)),
     )
 
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from alma.control.references import PORT_SIZES
+from alma.estimation.estimator_layout import DIVERGED_REASONS
 
 # the tick's status codes (the `status` port's first entry)
 STATUS_OK, STATUS_LOWER_LEVEL_FAILED, STATUS_FALLBACK = 0, 1, 2
@@ -86,7 +87,8 @@ DIAGNOSTICS_SIZE = len(DIAGNOSTICS_FIELDS)
 DIAGNOSTICS_TIMINGS = (DIAGNOSTICS["tick_s"], DIAGNOSTICS["inputs_s"], DIAGNOSTICS["update_s"])
 
 # Why the fallback engaged: the message's kind (code = index; 0: none). The detail number is the
-# port's index in `references.PORT_SIZES` for a non-finite input, the ticks for an over-speed.
+# port's index in `references.PORT_SIZES` for a non-finite input, the ticks for an over-speed,
+# the estimator's divergence reason code for a diverged estimator (`estimator_layout`).
 FALLBACK_REASONS = (
     "",
     "non-finite estimated state",
@@ -97,7 +99,9 @@ FALLBACK_REASONS = (
     "the highest level failed",
     "priority 1 infeasible",
     "non-finite torques from the solution",
+    "state estimator diverged",
 )
+FALLBACK_ESTIMATOR = 9  # (its detail: the estimator's `DIVERGED_REASONS` code)
 
 
 def fallback_reason(message: str) -> int:
@@ -114,6 +118,9 @@ def reason_text(code: float, detail: float, abort_joint_speed: float = 25.0) -> 
     code = int(code)
     if code == 2 and 0 <= int(detail) < len(PORT_SIZES):
         return f"non-finite input on port {list(PORT_SIZES)[int(detail)]!r}"
+    if code == FALLBACK_ESTIMATOR:
+        why = DIVERGED_REASONS.get(int(detail), f"reason {int(detail)}")
+        return f"{FALLBACK_REASONS[code]}: {why}"
     if code == 3:
         return f"falling: joint speed beyond {abort_joint_speed:g} rad/s for {int(detail)} ticks"
     return FALLBACK_REASONS[code] if 0 <= code < len(FALLBACK_REASONS) else f"unknown reason {code}"

@@ -11,7 +11,9 @@ outside its Context. Reference inputs that are not connected hold the configurat
 at the first tick (a WBC with no references stands still); an unconnected `contact_state` means
 all feet in contact and the gripper free.
 
-Optional input: `measured_joint_torques` (18; the payload observer's, else the last command).
+Optional inputs: `measured_joint_torques` (18; the payload observer's, else the last command)
+and `estimator_status` (the state estimator's: once it says diverged, the fallback engages with
+the reason "state estimator diverged", the estimator's reason code as its detail).
 Outputs: `actuation` (18 τ_d, clamped to the effort limits), `torque_demand` (18 τ_d as
 computed, before the clamp: the torque limits are judged on it), `contact_wrenches` (λ*: 4 × 3
 foot forces + gripper wrench), `task_errors` (one per name in `wbc_config.TASK_NAMES`), `status`
@@ -39,14 +41,20 @@ from alma.control.wbc_config import TASK_NAMES, Wbc
 from alma.control.wbc_status import (
     DIAGNOSTICS,
     DIAGNOSTICS_SIZE,
+    FALLBACK_ESTIMATOR,
+    FALLBACK_REASONS,
     STATUS_SIZE,
     count_qp_failure,
     fallback_reason,
 )
+from alma.estimation.estimator_layout import DIVERGED_REASONS
+from alma.estimation.estimator_layout import STATUS as ESTIMATOR
 from alma.estimation.payload import PayloadEstimate
 from alma.robot.model import load_robot_model
 
 _D = DIAGNOSTICS
+ESTIMATOR_STATUS = "estimator_status"  # the optional input (the estimator's status port)
+_DIVERGED = ESTIMATOR.index("diverged")
 _PORT_SLICES = []  # the reference ports' slices of the references vector (PORT_SIZES order)
 for _size in PORT_SIZES.values():
     _o = _PORT_SLICES[-1].stop if _PORT_SLICES else 0
@@ -90,6 +98,9 @@ class WholeBodyController(LeafSystem):
         # optional: the joint torques measured over the last period (the payload observer's
         # input; unconnected, the controller's own last command stands in)
         self._tau_port = self.DeclareVectorInputPort("measured_joint_torques", model.n_joints)
+        # optional: the state estimator's `estimator_status` (`estimator_layout.STATUS`); a
+        # diverged estimate engages the fallback ("state estimator diverged", its reason code)
+        self._est_port = self.DeclareVectorInputPort(ESTIMATOR_STATUS, ESTIMATOR.size)
         n = model.n_joints
         self._tau = self.DeclareDiscreteState(n)
         self._demand = self.DeclareDiscreteState(n)
@@ -192,6 +203,10 @@ class WholeBodyController(LeafSystem):
         elif bad is not None:  # a reference input with NaN/inf: stay safe, say which
             res = fallback(q, u, f"non-finite input on port {list(PORT_SIZES)[bad]!r}", memory)
             detail = float(bad)
+        elif (why := self._estimator_diverged(context)) > 0:  # the estimate is not to be trusted
+            reason = DIVERGED_REASONS.get(int(why), "?")
+            res = fallback(q, u, f"{FALLBACK_REASONS[FALLBACK_ESTIMATOR]}: {reason}", memory)
+            detail = why
         else:
             now = float(context.get_time())
             if self._payload and not has[-1] and self._tau_port.HasValue(context):
@@ -242,6 +257,12 @@ class WholeBodyController(LeafSystem):
         set_value(self._status, status)
         diag[_D["update_s"]] = time.perf_counter() - t0  # (the whole update but the last write)
         set_value(self._diag, diag)
+
+    def _estimator_diverged(self, context) -> float:
+        """The estimator's divergence reason code (0: none, or no estimator connected)."""
+        if not self._est_port.HasValue(context):
+            return 0.0
+        return float(self._est_port.Eval(context)[_DIVERGED])
 
     def _fallback_bookkeeping(self, diag, message: str, detail: float, memory, now: float) -> None:
         """The diagnostics of a fallback tick: its reason, and the engagement's count and time."""

@@ -38,6 +38,7 @@ class Filter:
     # 1.3 mm at 4 mm/s, 1.1 cm at 5 mm/s). A robot on firm ground: 0.
     ground_sink_rate: float = 0.004
     ground_compliance: float = 0.0  # m/s per N: a load-proportional sink on top (EstimatorConfig)
+    ground_settling_time: float = 0.0  # s: the sink decays as exp(−τ/T) over a stance
     foothold_walk: float = 0.02  # m/√s, a stance contact point's random walk
     kinematic_velocity_sigma: list[float] = field(default_factory=lambda: [0.05, 0.05, 0.15])  # m/s
     stance_force_threshold: float = 82.0  # N
@@ -55,7 +56,7 @@ class Filter:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 out.append((f"estimation.{name}", f"must be > 0, got {v}"))
-        for name in ("ground_sink_rate", "ground_compliance"):
+        for name in ("ground_sink_rate", "ground_compliance", "ground_settling_time"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 out.append((f"estimation.{name}", f"must be >= 0, got {v}"))
@@ -86,6 +87,7 @@ class Filter:
             imu=self.imu_spec(),
             ground_sink_rate=self.ground_sink_rate,
             ground_compliance=self.ground_compliance,
+            ground_settling_time=self.ground_settling_time,
             foothold_walk=self.foothold_walk,
             kinematic_velocity_sigma=tuple(float(x) for x in self.kinematic_velocity_sigma),
             stance_force_threshold=self.stance_force_threshold,

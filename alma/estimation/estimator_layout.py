@@ -131,11 +131,13 @@ class EstimatorConfig:
     # the foot's compliance: the contact point sinks by f_z / k under load (a rubber foot; in the
     # sim the point contact's penetration, 9.3e4 N/m fitted on a trot recording); 0: rigid
     foot_stiffness: float = 9.3e4  # N/m
-    # a stance foot's contact point sinks at ground_sink_rate + ground_compliance · f_z (soft
-    # ground; the sim's SAP point contact creeps down under load, ~2 mm per trot stance, and pops
-    # back at lift-off); 0, 0: firm ground
+    # a stance foot's contact point sinks at (ground_sink_rate + ground_compliance · f_z) ·
+    # exp(−τ/ground_settling_time), τ its time in stance (soft ground that settles; the sim's SAP
+    # point contact creeps down under load, ~2 mm per trot stance, and pops back at lift-off);
+    # 0, 0: firm ground; ground_settling_time 0: no settling (a constant rate)
     ground_sink_rate: float = 0.0  # m/s
     ground_compliance: float = 0.0  # m/s per N of normal force
+    ground_settling_time: float = 0.0  # s
     # stance: schedule AND force; one of the two alone = an uncertain foot (velocity only, 1/trust noise)
     stance_force_threshold: float = 82.0  # N, normal force (Pronto's ANYmal B `stance_threshold`)
     # ... or this fraction of the foot's share of the weight, when lower (four feet down carry

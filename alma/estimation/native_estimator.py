@@ -36,6 +36,7 @@ def native_params(est: StateEstimator) -> dict:
         "foot_stiffness": float(c.foot_stiffness),
         "ground_sink_rate": float(c.ground_sink_rate),
         "ground_compliance": float(c.ground_compliance),
+        "ground_settling_time": float(c.ground_settling_time),
         "stance_force_threshold": float(c.stance_force_threshold),
         "stance_force_fraction": float(c.stance_force_fraction),
         "robot_weight": float(c.robot_weight),

@@ -54,7 +54,8 @@ point is re-anchored each tick, c_i = p + R s_c, its covariance rows from δc_i 
 stance foot whose 3-row innovation is beyond the χ²(3) gate at full trust (a slip) is left out
 and re-anchored, its trust ramping up again: the estimate does not jump. A slower slide is taken
 up by σ_c (the feet creep in turns). On soft ground a stance contact point sinks at ṡ =
-`ground_sink_rate` + `ground_compliance`·f_z (c_i,z, velocity row; the sim's SAP creeps ∝ load).
+(`ground_sink_rate` + `ground_compliance`·f_z)·exp(−τ/`ground_settling_time`) (c_i,z, velocity
+row; τ the foot's stance time: the sim's SAP contact settles ∝ load, ~2 mm in a trot stance).
 
 **Faults and observability.** A non-finite IMU sample is replaced by the last finite one (the
 prediction goes on; counted, flagged); non-finite encoders skip the update (joints held).
@@ -262,6 +263,8 @@ class StateEstimator:
         # predict over the interval this IMU sample ends, then update with this tick's kinematics
         c = self.config
         sink = c.ground_sink_rate + c.ground_compliance * np.maximum(u.foot_force_z, 0.0)
+        if c.ground_settling_time > 0:  # (τ: the stance time the last tick stored)
+            sink = sink * np.exp(-np.maximum(book[_ST], 0.0) / c.ground_settling_time)
         x, P = (
             (x0.copy(), P0.copy())
             if book[_B["ticks"]] == 1
@@ -420,6 +423,9 @@ class StateEstimator:
         d2 = np.einsum("ki,ki->k", yb, np.linalg.solve(gate_S, yb[..., None])[..., 0])
         out = d2 > c.slip_gate  # left out this tick (an uncertain foot: just that)
         slipped = np.unique(owner[out & (st[owner] >= 0)]) if out.any() else owner[:0]
+        # every stance foot left out: no leg agrees with the prediction (beyond the gate too)
+        stance = feet[st[feet] >= 0]
+        all_out = stance.size > 0 and bool(np.isin(stance, slipped).all())
         if out.any():
             keep = ~np.repeat(out | np.isin(owner, slipped), 3)
             H, y, PHt, S = H[keep], y[keep], PHt[:, keep], S[np.ix_(keep, keep)]
@@ -436,8 +442,10 @@ class StateEstimator:
             book[_B["nis"]] = nis
             book[_B["rows"]] = float(y.size)
             book[_B["gate_streak"]] = (
-                book[_B["gate_streak"]] + 1 if nis > self._gate[y.size - 1] else 0.0
+                book[_B["gate_streak"]] + 1 if nis > self._gate[y.size - 1] or all_out else 0.0
             )
+        elif all_out:
+            book[_B["gate_streak"]] += 1
         if slipped.size:
             R = x[_XR].reshape(3, 3)
             for i in slipped:

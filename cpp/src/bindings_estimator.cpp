@@ -50,6 +50,7 @@ static EstimatorParams estimator_params(const nb::dict& d) {
   p.foot_stiffness = param<double>(d, "foot_stiffness");
   p.ground_sink_rate = param<double>(d, "ground_sink_rate");
   p.ground_compliance = param<double>(d, "ground_compliance");
+  p.ground_settling_time = param<double>(d, "ground_settling_time");
   p.stance_force_threshold = param<double>(d, "stance_force_threshold");
   p.stance_force_fraction = param<double>(d, "stance_force_fraction");
   p.robot_weight = param<double>(d, "robot_weight");

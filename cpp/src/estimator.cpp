@@ -79,10 +79,13 @@ void StateEstimatorCore::step(const double* mem_in, const EstimatorSample& u, do
   const Mat27 P0 = P_;
   // the memory holds the estimate at the previous tick's time: predict over the interval this
   // IMU sample ends (not at the first tick), then update with this tick's kinematics
-  double sink[kLegs];  // a stance contact point's sink rate: ṡ = ground_sink_rate +
-                       // ground_compliance f_z
-  for (int i = 0; i < kLegs; ++i)
+  double sink[kLegs];  // a stance contact point's sink rate: ṡ = (ground_sink_rate +
+                       // ground_compliance f_z) exp(−τ/ground_settling_time), τ its stance time
+  for (int i = 0; i < kLegs; ++i) {
     sink[i] = p_.ground_sink_rate + p_.ground_compliance * std::max(u.force_z[i], 0.0);
+    if (p_.ground_settling_time > 0)
+      sink[i] *= std::exp(-std::max(b[L.stance_time + i], 0.0) / p_.ground_settling_time);
+  }
   if (b[L.ticks] != 1.0) predict(imu, sink);
   for (int i = 0; i < kLegs; ++i) b[L.slipped_now + i] = 0.0;
   b[L.nis] = b[L.rows] = 0.0;
@@ -251,6 +254,14 @@ void StateEstimatorCore::contacts_and_update(const double* imu, const EstimatorS
     any_out = any_out || out[r];
     if (out[r] && st[i] >= 0) slipped[i] = true;
   }
+  // every stance foot left out: no leg agrees with the prediction (beyond the gate too)
+  int n_stance = 0, n_stance_out = 0;
+  for (int k = 0; k < nf; ++k) {
+    if (st[feet[k]] < 0) continue;
+    ++n_stance;
+    if (slipped[feet[k]]) ++n_stance_out;
+  }
+  const bool all_out = n_stance > 0 && n_stance_out == n_stance;
   int keep[2 * kLegs], nk = 0;
   for (int r = 0; r < nb; ++r)
     if (!(out[r] || slipped[owner[r]])) keep[nk++] = r;
@@ -282,8 +293,10 @@ void StateEstimatorCore::contacts_and_update(const double* imu, const EstimatorS
     P_ = 0.5 * (P_ + P_.transpose()).eval();
     b[L.nis] = nis;
     b[L.rows] = mk;
-    b[L.gate_streak] =
-        nis > p_.gate[static_cast<std::size_t>(mk - 1)] ? b[L.gate_streak] + 1.0 : 0.0;
+    const bool beyond = nis > p_.gate[static_cast<std::size_t>(mk - 1)] || all_out;
+    b[L.gate_streak] = beyond ? b[L.gate_streak] + 1.0 : 0.0;
+  } else if (all_out) {
+    b[L.gate_streak] += 1.0;
   }
   int n_slipped = 0;
   const Matrix3d Rn = Eigen::Map<const RowMat3>(x_.data() + kXR);

@@ -28,6 +28,8 @@ def test_trials_are_reproducible_independent_and_inside_the_ranges(seed, index):
     assert env.push_impulse_ns.lo <= t.push_impulse_ns <= env.push_impulse_ns.hi
     assert t.latency_ticks in env.latency_ticks and 0 <= t.push_direction_deg < 360
     assert env.base_position_noise.lo <= t.base_position_noise <= env.base_position_noise.hi
+    assert env.imu_noise_scale.lo <= t.imu_noise_scale <= env.imu_noise_scale.hi
+    assert env.imu_bias_scale.lo <= t.imu_bias_scale <= env.imu_bias_scale.hi
     assert t.nominal(env) == (
         t.friction >= 0.6 and t.payload_kg <= 3.3 and t.push_impulse_ns <= 22.5
     )
@@ -44,7 +46,8 @@ def test_the_base_position_noise_is_drawn_last_and_leaves_the_other_draws_as_the
         t = draw_trial(
             data["meta"]["seed"], stored["trial"]["index"], scenarios, Envelope()
         ).to_dict()
-        assert t.pop("base_position_noise") > 0 and t == stored["trial"]
+        imu = [t.pop(k) for k in ("imu_noise_scale", "imu_bias_scale", "imu_seed")]
+        assert t.pop("base_position_noise") > 0 and t == stored["trial"] and min(imu) > 0
 
 
 def test_the_nth_trial_does_not_depend_on_the_campaign_size():
@@ -76,6 +79,26 @@ def test_a_trial_scenario_carries_every_perturbation():
         and s.controller.model_mass_seed == t.mass_seed
     )
     assert not s.outputs.record
+
+
+def test_a_trial_draws_the_imu_the_filter_reads():
+    """With the state estimator in the loop, the trial's IMU noise and bias levels and its draw
+    reach the sim's IMU model (`Filter.imu_spec`); the falls are judged on the true state."""
+    from alma.estimation.estimation_config import Filter
+
+    t = draw_trial(5, 2, ["trot"], Envelope())
+    s = trial_scenario(t)
+    assert isinstance(s.estimation, Filter)
+    assert (s.estimation.imu_noise_scale, s.estimation.imu_bias_scale, s.estimation.seed) == (
+        t.imu_noise_scale,
+        t.imu_bias_scale,
+        t.imu_seed,
+    )
+    spec, base = s.estimation.imu_spec(), Filter().imu_spec()
+    assert spec.gyro_noise_density == pytest.approx(t.imu_noise_scale * base.gyro_noise_density)
+    assert spec.accel_turn_on_bias == pytest.approx(t.imu_bias_scale * base.accel_turn_on_bias)
+    draws = {(x.imu_noise_scale, x.imu_bias_scale) for x in draw_trials(5, 20, ["trot"], Envelope())}
+    assert len(draws) == 20  # every trial its own IMU
 
 
 def test_a_carried_object_takes_the_trial_payload_as_its_mass():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from pydrake.systems.analysis import Simulator
 
 from alma.control.references import PORT_SIZES
@@ -87,3 +88,39 @@ def test_diagnostics_port_tells_when_and_why_the_fallback_engaged(robot):
     assert m["fallback_first_reason"] == "non-finite estimated state"
     assert 0.01 <= m["fallback_first_s"] <= 0.0125
     assert controller.GetOutputPort("status").Eval(context)[3] == 4
+
+
+@pytest.mark.parametrize("backend", ["native", "python"])
+def test_a_diverged_estimator_engages_the_fallback_with_its_reason(robot, backend):
+    """The estimator's `estimator_status` says diverged: the fallback holds the posture, and
+    both backends name the reason the same way (the estimator's reason as the detail)."""
+    from alma.control.wbc_status import DIAGNOSTICS, FALLBACK_ESTIMATOR, diagnostics_metrics
+    from alma.estimation.estimator_layout import DIVERGED_INNOVATION, STATUS
+
+    _, _, model = robot
+    controller = WholeBodyController(Wbc(backend=backend))
+    context = controller.CreateDefaultContext()
+    controller.GetInputPort("estimated_state").FixValue(
+        context, np.concatenate([model.q_nominal, np.zeros(24)])
+    )
+    status = np.zeros(STATUS.size)
+    port = controller.GetInputPort("estimator_status")
+    port.FixValue(context, status)
+    sim = Simulator(controller, context)
+    sim.Initialize()
+    sim.AdvanceTo(0.01)
+    assert controller.GetOutputPort("status").Eval(context)[0] == STATUS_OK
+    status[STATUS.index("diverged")] = DIVERGED_INNOVATION
+    port.FixValue(context, status)
+    sim.AdvanceTo(0.02)
+    d = controller.GetOutputPort("diagnostics").Eval(context)
+    assert controller.GetOutputPort("status").Eval(context)[0] == STATUS_FALLBACK
+    assert d[DIAGNOSTICS["last_reason"]] == FALLBACK_ESTIMATOR
+    assert d[DIAGNOSTICS["last_detail"]] == DIVERGED_INNOVATION
+    m = diagnostics_metrics(d)
+    assert m["fallback_first_reason"] == (
+        "state estimator diverged: innovations beyond the chi-square gate"
+    )
+    assert 0.01 <= m["fallback_first_s"] <= 0.0125
+    tau = controller.GetOutputPort("actuation").Eval(context)
+    assert np.all(np.isfinite(tau)) and np.abs(tau).max() > 1.0  # the posture hold, not zero

@@ -21,7 +21,7 @@ ESTIMATOR_KEYS = (
 
 
 def test_scenarios_choose_the_filter_or_the_true_state():
-    assert isinstance(load_scenario_text("").estimation, TrueState)
+    assert load_scenario_text("").estimation == Filter()  # the filter is the default
     s = load_scenario_text(
         "estimation: !Filter {backend: python, seed: 3, ground_sink_rate: 0.004}\n"
     )
@@ -43,7 +43,11 @@ def test_scenarios_choose_the_filter_or_the_true_state():
             "estimation.kinematic_velocity_sigma: needs 3",
         ),
         ("estimation: !Filter {imu_noise_scale: 0}\n", "estimation.imu_noise_scale: must be > 0"),
-        ("estimation: !Filter {}\nbackend: lcm\n", "estimation: !Filter needs the sim backend"),
+        (
+            "estimation: !TrueState {}\nbackend: lcm\n",
+            "estimation: !TrueState over LCM reads the robot's own base estimate: set "
+            "lcm.robot_base_estimate: true",
+        ),
     ],
 )
 def test_a_bad_estimation_is_one_line_naming_the_file_and_field(text, where):
@@ -103,7 +107,9 @@ def test_true_state_scenarios_have_no_sensors_and_no_estimator():
     from alma.diagram import build
     from alma.station import ports
 
-    built = build(load_scenario("stand"))
+    s = load_scenario("stand")
+    s.estimation = TrueState()
+    built = build(s)
     assert not built.station.diagram.HasOutputPort(ports.MEASURED_IMU)
     assert built.estimator_logs == {}
 
@@ -196,3 +202,43 @@ def test_the_closed_loop_estimate_replays_exactly_from_its_logged_inputs(trot_cl
     assert np.array_equal(states, in_loop)
     _, python, _ = replay_closed_loop(res.built, ctx, backend="python")
     np.testing.assert_allclose(python[:400], states[:400], rtol=1e-9, atol=1e-9)
+
+
+def test_a_diverging_filter_engages_the_controllers_fallback_with_its_reason():
+    """Failure injection: 1 s into `wbc_stand` the filter's velocity is set 1 m/s off (its
+    covariance, standing, trusts it). Every leg-velocity innovation is then beyond the χ² gate; after `divergence_ticks` in a row the filter says diverged, and the WBC engages
+    its fallback (posture hold) naming the reason; the robot, judged on the truth, stands."""
+    from pydrake.systems.analysis import Simulator
+
+    from alma.control.wbc_status import DIAGNOSTICS, FALLBACK_ESTIMATOR, diagnostics_metrics
+    from alma.diagram import build
+    from alma.estimation.estimator_layout import DIVERGED_INNOVATION, MEMORY, NOMINAL
+    from alma.estimation.estimator_wiring import _estimator_of
+
+    built = build(_with_filter("wbc_stand", 2.0))
+    sim = Simulator(built.diagram)
+    sim.Initialize()
+    sim.AdvanceTo(1.0)
+    est = _estimator_of(built)
+    ctx = est.GetMyMutableContextFromRoot(sim.get_mutable_context())
+    stored = ctx.get_mutable_discrete_state(est._stored).get_mutable_value()
+    x = est.tick.slice("memory")
+    memory = stored[x]
+    memory[MEMORY.slice("x")][NOMINAL.slice("v")] += [1.0, 0.0, 0.0]
+    stored[x] = memory
+    sim.AdvanceTo(2.0)
+    wbc = built.controller
+    wctx = wbc.GetMyContextFromRoot(sim.get_context())
+    d = wbc.GetOutputPort("diagnostics").Eval(wctx)
+    status = built.station.diagram.GetOutputPort("estimator_status").Eval(
+        built.station.diagram.GetMyContextFromRoot(sim.get_context())
+    )
+    assert status[STATUS.index("diverged")] == DIVERGED_INNOVATION
+    assert d[DIAGNOSTICS["in_fallback"]] == 1 and d[DIAGNOSTICS["last_reason"]] == FALLBACK_ESTIMATOR
+    m = diagnostics_metrics(d)
+    assert m["fallback_first_reason"] == (
+        "state estimator diverged: innovations beyond the chi-square gate"
+    )
+    assert 1.0 < m["fallback_first_s"] < 1.5
+    truth = built.true_state_log.FindLog(sim.get_context()).data()
+    assert truth[6].min() > 0.8 * truth[6, 0]  # the posture hold keeps it up

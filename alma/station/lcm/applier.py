@@ -76,11 +76,11 @@ class CommandApplier(GatedReceiver):
         self._kd = np.asarray(damping_kd, float)
         self._limit = np.asarray(model.effort_limit, float)
         self._qj, self._vj = model.joint_q_indices, model.joint_v_indices
-        self._last_mode = WAITING
         n = model.n_joints
         self._state = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
         self._command = self.DeclareDiscreteState(len(_FIELDS) * n)
         self._command_mode = self.DeclareDiscreteState(1)
+        self._last_mode = self.DeclareDiscreteState([float(WAITING)])  # (the mode log's)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort("actuation", n, self._calc_actuation)
         self.DeclareVectorOutputPort(
@@ -128,7 +128,8 @@ class CommandApplier(GatedReceiver):
         if verdict is not None and verdict.accepted:
             state.get_mutable_vector(self._command).SetFromVector(rows.reshape(-1))
             state.get_mutable_vector(self._command_mode).SetFromVector([decoded.mode])
-        if mode != self._last_mode:
+        last = state.get_mutable_vector(self._last_mode)
+        if mode != last.GetAtIndex(0):
             level = logging.INFO if mode == COMMANDED else logging.WARNING
             log.log(level, "robot t=%.3f s: %s", context.get_time(), MODE_NAMES[mode])
-            self._last_mode = mode
+            last.SetAtIndex(0, float(mode))

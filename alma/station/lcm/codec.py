@@ -53,6 +53,8 @@ class RobotState:
     joint_torques: np.ndarray  # (n_joints,) in joint_names order
     foot_contacts: np.ndarray  # (n_legs,) 0/1 in model.legs order
     mode: int
+    imu: np.ndarray = None  # (6,) [f_S; ω_S], the base IMU's raw sample
+    has_base_estimate: bool = True  # x's base is the robot's own estimate (else identity, zero)
 
 
 @dataclass(frozen=True)
@@ -86,17 +88,28 @@ def state_message(
     joint_torques: np.ndarray,
     foot_contacts: np.ndarray,
     mode: int,
+    imu: np.ndarray | None = None,
+    base_estimate: bool = True,
 ) -> robot_state_t:
-    """A `robot_state_t` from the robot's vectors (joints and feet in the model's order)."""
+    """A `robot_state_t` from the robot's vectors (joints and feet in the model's order): the
+    raw sensors (`imu` [f_S; ω_S], zeros if None; the joints of `x`) and, if `base_estimate`,
+    the base pose and twist of `x` as the robot's own estimate (else identity and zeros)."""
     x = np.asarray(x, float)
     q, v = x[: model.nq], x[model.nq :]
     msg = robot_state_t()
     msg.utime = int(utime)
     msg.seq = int(seq)
-    msg.base_orientation = q[0:4].tolist()
-    msg.base_position = q[4:7].tolist()
-    msg.base_angular_velocity = v[0:3].tolist()
-    msg.base_linear_velocity = v[3:6].tolist()
+    imu = np.zeros(6) if imu is None else np.asarray(imu, float)
+    msg.imu_specific_force = imu[:3].tolist()
+    msg.imu_angular_rate = imu[3:6].tolist()
+    msg.has_base_estimate = bool(base_estimate)
+    if base_estimate:
+        msg.base_orientation = q[0:4].tolist()
+        msg.base_position = q[4:7].tolist()
+        msg.base_angular_velocity = v[0:3].tolist()
+        msg.base_linear_velocity = v[3:6].tolist()
+    else:
+        msg.base_orientation = [1.0, 0.0, 0.0, 0.0]
     msg.num_joints = model.n_joints
     msg.joint_name = list(model.joint_names)
     msg.joint_position = q[model.joint_q_indices].tolist()
@@ -132,12 +145,16 @@ def decode_state(msg: robot_state_t, model: RobotModel) -> RobotState | Rejectio
         "joint_position",
         "joint_velocity",
         "joint_torque",
+        "imu_specific_force",
+        "imu_angular_rate",
     )
     arrays = [np.asarray(getattr(msg, name), float) for name in names]
     for name, a in zip(names, arrays):
         if not np.all(np.isfinite(a)):
             return Rejection("non_finite", f"{name} has a non-finite value")
-    quat, p, w, vb, qj, vj, tau = arrays
+    quat, p, w, vb, qj, vj, tau, f_S, w_S = arrays
+    if not msg.has_base_estimate:  # raw sensors only: the controller estimates the base
+        quat, p, w, vb = np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), np.zeros(3), np.zeros(3)
     if abs(np.linalg.norm(quat) - 1.0) > QUATERNION_TOLERANCE:
         return Rejection("bad_quaternion", f"base_orientation has norm {np.linalg.norm(quat):.6g}")
     if msg.mode not in STATE_MODES:
@@ -159,6 +176,8 @@ def decode_state(msg: robot_state_t, model: RobotModel) -> RobotState | Rejectio
         joint_torques=tau[order],
         foot_contacts=contacts,
         mode=int(msg.mode),
+        imu=np.concatenate([f_S, w_S]),
+        has_base_estimate=bool(msg.has_base_estimate),
     )
 
 

@@ -29,6 +29,10 @@ class LcmConfig:
     damping_kd_arm: float = 1.0
     # The controller waits this long (wall-clock s) for the robot's first valid state.
     first_state_timeout_s: float = 60.0
+    # The robot has its own state estimator and sends its base pose and twist with the raw
+    # sensors (robot-sim: the simulated truth). Needed by `estimation: !TrueState {}`; with
+    # `!Filter` the controller side estimates the base from the raw IMU and encoders.
+    robot_base_estimate: bool = False
 
     def problems(self) -> "list[tuple[str, str]]":
         """(field, problem) pairs for values that cannot work; empty when all is well."""

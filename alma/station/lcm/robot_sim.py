@@ -119,16 +119,13 @@ def make_robot_sim_diagram(
     )
 
     encoder = builder.AddSystem(
-        StateEncoder(model, station.plant, station.robot, config.state_rate_hz)
+        StateEncoder(
+            model, station.plant, station.robot, config.state_rate_hz, config.robot_base_estimate
+        )
     )
-    builder.Connect(
-        station.diagram.GetOutputPort(ports.ESTIMATED_STATE),
-        encoder.GetInputPort("estimated_state"),
-    )
-    builder.Connect(
-        station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES),
-        encoder.GetInputPort("measured_joint_torques"),
-    )
+    for name in (ports.ESTIMATED_STATE, ports.MEASURED_JOINT_TORQUES) + ports.SENSOR_OUTPUTS:
+        if station.diagram.HasOutputPort(name):  # (the IMU and encoders: with `!Filter`)
+            builder.Connect(station.diagram.GetOutputPort(name), encoder.GetInputPort(name))
     builder.Connect(
         station.diagram.GetOutputPort(ports.SIM_CONTACT_RESULTS),
         encoder.GetInputPort("contact_results"),

@@ -30,6 +30,7 @@ REJECT_KINDS = (
     "bad_quaternion",
     "bad_mode",
     "out_of_sequence",
+    "no_base_estimate",
 )
 OUT_OF_SEQUENCE = "out_of_sequence"
 NO_TAG = -1.0

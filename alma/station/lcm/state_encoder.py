@@ -1,6 +1,9 @@
 """`StateEncoder`: the simulated robot's state as a `robot_state_t` message (robot side).
 
-Inputs: the sim station's `estimated_state` and `measured_joint_torques`, its contact results
+Inputs: the sim station's raw sensors (`measured_imu`, `measured_joint_positions`,
+`measured_joint_velocities`: optional, the sim station has them with `!Filter`;
+`measured_joint_torques`), its `estimated_state` (sent as the robot's own base estimate when
+`base_estimate`, `lcm.robot_base_estimate`), its contact results
 (foot contact flags: a foot is in contact when any contact pair involves its body — the
 simulated robot's "contact estimator") and the `CommandApplier`'s mode. The message is stamped
 from the robot's clock, t + `clock_offset` (a numeric parameter, s): `utime` in µs and
@@ -22,11 +25,14 @@ from alma.station.lcm.lcmtypes import robot_state_t
 
 
 class StateEncoder(LeafSystem):
-    def __init__(self, model: RobotModel, plant, robot_instance, rate_hz: float):
+    def __init__(
+        self, model: RobotModel, plant, robot_instance, rate_hz: float, base_estimate: bool = False
+    ):
         super().__init__()
         self.set_name("state_encoder")
         self._model = model
         self._rate = float(rate_hz)
+        self._base_estimate = bool(base_estimate)
         self._foot_body = {
             int(plant.GetFrameByName(frame, robot_instance).body().index()): i
             for i, frame in enumerate(model.foot_frames[leg] for leg in model.legs)
@@ -34,6 +40,9 @@ class StateEncoder(LeafSystem):
         self._offset = self.DeclareNumericParameter(BasicVector([0.0]))
         self._state = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
         self._tau = self.DeclareVectorInputPort("measured_joint_torques", model.n_joints)
+        self._imu = self.DeclareVectorInputPort("measured_imu", 6)
+        self._q_j = self.DeclareVectorInputPort("measured_joint_positions", model.n_joints)
+        self._qd_j = self.DeclareVectorInputPort("measured_joint_velocities", model.n_joints)
         self._contacts = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults())
         )
@@ -60,14 +69,22 @@ class StateEncoder(LeafSystem):
 
     def message(self, context) -> robot_state_t:
         t = self.clock(context)
+        x = self._state.Eval(context)
+        raw = self._q_j.HasValue(context)  # (the sim station has raw sensors with `!Filter`)
+        if raw and not self._base_estimate:  # the joints as the encoders read them
+            m, x = self._model, x.copy()
+            x[m.joint_q_indices] = self._q_j.Eval(context)
+            x[m.nq + np.asarray(m.joint_v_indices)] = self._qd_j.Eval(context)
         return state_message(
             self._model,
             utime=int(round(t * 1e6)),
             seq=int(round(t * self._rate)),
-            x=self._state.Eval(context),
+            x=x,
             joint_torques=self._tau.Eval(context),
             foot_contacts=self.foot_contacts(self._contacts.Eval(context)),
             mode=int(self._mode.Eval(context)[0]),
+            imu=self._imu.Eval(context) if raw else None,
+            base_estimate=self._base_estimate,
         )
 
     def _calc(self, context, output):

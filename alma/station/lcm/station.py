@@ -1,6 +1,7 @@
 """The LCM station: the robot over LCM, exporting the same controller-facing ports as the sim.
 
-    state channel ─► LcmSubscriberSystem ─► StateReceiver ─► estimated_state, measured_joint_torques
+    state channel ─► LcmSubscriberSystem ─► StateReceiver ─► estimated_state, measured_joint_torques,
+                                                             measured_imu, measured_joint_*
     actuation ─► CommandSender ─► LcmPublisherSystem ─► command channel
                  StatusSender ─► LcmPublisherSystem ─► status channel
 
@@ -25,6 +26,7 @@ from pydrake.systems.framework import DiagramBuilder, TriggerType
 from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem, PySerializer
 
 from alma.control.wbc_config import TASK_NAMES
+from alma.estimation.estimation_config import uses_filter
 from alma.robot.model import RobotModel, load_robot_model
 from alma.scenario import Scenario
 from alma.station import ports
@@ -75,8 +77,10 @@ def make_lcm_station(scenario: Scenario, lcm=None) -> LcmStation:
         "state_subscriber",
         LcmSubscriberSystem(channels.state, TaggedSerializer(robot_state_t), lcm),
     )
-    receiver = builder.AddSystem(
-        StateReceiver(model, period, config.max_state_age_s, channels.state)
+    receiver = builder.AddSystem(  # (with the filter on this side, the raw sensors suffice)
+        StateReceiver(
+            model, period, config.max_state_age_s, channels.state, not uses_filter(scenario)
+        )
     )
     builder.Connect(subscriber.get_output_port(), receiver.GetInputPort("lcm_message"))
 
@@ -104,9 +108,8 @@ def make_lcm_station(scenario: Scenario, lcm=None) -> LcmStation:
 
     builder.ExportInput(sender.GetInputPort("actuation"), ports.ACTUATION)
     builder.ExportOutput(receiver.GetOutputPort("estimated_state"), ports.ESTIMATED_STATE)
-    builder.ExportOutput(
-        receiver.GetOutputPort("measured_joint_torques"), ports.MEASURED_JOINT_TORQUES
-    )
+    for name in (ports.MEASURED_JOINT_TORQUES,) + ports.SENSOR_OUTPUTS:
+        builder.ExportOutput(receiver.GetOutputPort(name), name)
     builder.ExportOutput(receiver.GetOutputPort("foot_contacts"), LCM_FOOT_CONTACTS)
     builder.ExportOutput(receiver.GetOutputPort("safety"), LCM_SAFETY)
     builder.ExportInput(status.GetInputPort("controller_status"), LCM_CONTROLLER_STATUS)

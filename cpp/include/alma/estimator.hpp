@@ -43,6 +43,7 @@ struct EstimatorParams {
   std::vector<double> gate;                  // χ²(m) at divergence_probability, m = 1..24
   Eigen::Matrix<double, kEstNe, 1> p0_diag;  // the initial covariance's diagonal
   double radius = 0.0, foot_stiffness = 0.0, ground_sink_rate = 0.0, ground_compliance = 0.0;
+  double ground_settling_time = 0.0;  // s: the sink rate decays as exp(−τ/T) over the stance
   double stance_force_threshold = 82.0, stance_force_fraction = 0.5, robot_weight = 0.0;
   double uncertain_trust = 0.01, trust_ramp_s = 0.02, slip_gate = 16.27;
   int divergence_ticks = 40;

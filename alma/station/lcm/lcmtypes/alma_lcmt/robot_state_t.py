@@ -12,15 +12,17 @@ class robot_state_t(object):
     The robot's state, published by the robot (or `alma robot-sim`) at its state rate.
     
     Named arrays: the receiver maps every joint and foot by name, so the sender's order never
-    silently matters. Base quantities come from the robot's state estimator; the twist is in
-    the world frame W (Drake's floating-base convention). Units: SI (m, rad, s, N·m).
+    silently matters. The raw sensors (the base IMU, the joint encoders and torques) are what a
+    robot measures; the controller's own state estimator runs on them. A robot that has its own
+    estimator sets has_base_estimate and fills the base quantities; the twist is in the world
+    frame W (Drake's floating-base convention). Units: SI (m, rad, s, N·m).
     """
 
-    __slots__ = ["utime", "seq", "base_position", "base_orientation", "base_angular_velocity", "base_linear_velocity", "num_joints", "joint_name", "joint_position", "joint_velocity", "joint_torque", "num_feet", "foot_name", "foot_contact", "mode"]
+    __slots__ = ["utime", "seq", "imu_specific_force", "imu_angular_rate", "has_base_estimate", "base_position", "base_orientation", "base_angular_velocity", "base_linear_velocity", "num_joints", "joint_name", "joint_position", "joint_velocity", "joint_torque", "num_feet", "foot_name", "foot_contact", "mode"]
 
-    __typenames__ = ["int64_t", "int64_t", "double", "double", "double", "double", "int32_t", "string", "double", "double", "double", "int32_t", "string", "boolean", "int8_t"]
+    __typenames__ = ["int64_t", "int64_t", "double", "double", "boolean", "double", "double", "double", "double", "int32_t", "string", "double", "double", "double", "int32_t", "string", "boolean", "int8_t"]
 
-    __dimensions__ = [None, None, [3], [4], [3], [3], None, ["num_joints"], ["num_joints"], ["num_joints"], ["num_joints"], None, ["num_feet"], ["num_feet"], None]
+    __dimensions__ = [None, None, [3], [3], None, [3], [4], [3], [3], None, ["num_joints"], ["num_joints"], ["num_joints"], ["num_joints"], None, ["num_feet"], ["num_feet"], None]
 
     MODE_WAITING = 0
     """ No command received yet (robot-sim: physics paused). """
@@ -42,6 +44,22 @@ class robot_state_t(object):
         """
         Strictly increasing per message; gaps are dropped messages.
         LCM Type: int64_t
+        """
+
+        self.imu_specific_force = [ 0.0 for dim0 in range(3) ]
+        """
+        The base IMU's sample at utime, in the IMU frame S (the robot description's imu_link):
+        specific force f_S, m/s², and angular rate ω_S, rad/s.
+        LCM Type: double[3]
+        """
+
+        self.imu_angular_rate = [ 0.0 for dim0 in range(3) ]
+        """ LCM Type: double[3] """
+        self.has_base_estimate = False
+        """
+        The base pose and twist below are the robot's own estimate (else: unset, zeros and the
+        identity orientation; the controller estimates them from the raw sensors).
+        LCM Type: boolean
         """
 
         self.base_position = [ 0.0 for dim0 in range(3) ]
@@ -119,6 +137,9 @@ class robot_state_t(object):
 
     def _encode_one(self, buf):
         buf.write(struct.pack(">qq", self.utime, self.seq))
+        buf.write(struct.pack('>3d', *self.imu_specific_force[:3]))
+        buf.write(struct.pack('>3d', *self.imu_angular_rate[:3]))
+        buf.write(struct.pack(">b", self.has_base_estimate))
         buf.write(struct.pack('>3d', *self.base_position[:3]))
         buf.write(struct.pack('>4d', *self.base_orientation[:4]))
         buf.write(struct.pack('>3d', *self.base_angular_velocity[:3]))
@@ -155,6 +176,9 @@ class robot_state_t(object):
     def _decode_one(buf):
         self = robot_state_t()
         self.utime, self.seq = struct.unpack(">qq", buf.read(16))
+        self.imu_specific_force = struct.unpack('>3d', buf.read(24))
+        self.imu_angular_rate = struct.unpack('>3d', buf.read(24))
+        self.has_base_estimate = bool(struct.unpack('b', buf.read(1))[0])
         self.base_position = struct.unpack('>3d', buf.read(24))
         self.base_orientation = struct.unpack('>4d', buf.read(32))
         self.base_angular_velocity = struct.unpack('>3d', buf.read(24))
@@ -179,7 +203,7 @@ class robot_state_t(object):
     @staticmethod
     def _get_hash_recursive(parents):
         if robot_state_t in parents: return 0
-        tmphash = (0x18d7fa5153bc1fe) & 0xffffffffffffffff
+        tmphash = (0x9247e8371fd8f4cf) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None
