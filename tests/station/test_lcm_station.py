@@ -17,13 +17,14 @@ from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import Simulator
 
 from alma.diagram import build
+from alma.estimation.estimation_config import TrueState
 from alma.metrics.wbc import compute_wbc_metrics
 from alma.run import RunOptions, run
 from alma.scenario import load_scenario
 from alma.station import ports
 from alma.station.lcm import station as lcm_station
 from alma.station.lcm.applier import COMMANDED, DAMPING, TIMEOUT_DAMPING, WAITING, CommandApplier
-from alma.station.lcm.codec import command_message, damping_gains, state_message
+from alma.station.lcm.codec import command_message, damping_gains, decode_state, state_message
 from alma.station.lcm.lcmtypes import controller_status_t, joint_command_t, robot_state_t
 from alma.station.lcm.loop import ControllerLoop
 from alma.station.lcm.receiver import (
@@ -34,6 +35,7 @@ from alma.station.lcm.receiver import (
     SAFETY_MODE,
     SAFETY_REJECTS,
     StateReceiver,
+    decode_state_needing_base,
 )
 from alma.station.lcm.relay import LossyRelay
 from alma.station.lcm.robot_sim import RobotSim
@@ -44,7 +46,7 @@ from alma.station.lcm.serializer import Received, message_tag
 class Lockstep:
     """robot-sim (prefix R_) ↔ relay ↔ controller (prefix C_), stepped together."""
 
-    def __init__(self, scenario_name: str = "gripper_circle", **lcm_overrides):
+    def __init__(self, scenario_name: str = "gripper_circle", estimation=None, **lcm_overrides):
         self.lcm = DrakeLcm("memq://")
         robot_scenario, controller_scenario = (
             load_scenario(scenario_name),
@@ -52,6 +54,7 @@ class Lockstep:
         )
         for s, prefix in ((robot_scenario, "R_"), (controller_scenario, "C_")):
             s.lcm.channel_prefix = prefix
+            s.estimation = estimation or s.estimation
             for key, value in lcm_overrides.items():
                 setattr(s.lcm, key, value)
         self.relay = LossyRelay(self.lcm, "R_", "C_")
@@ -101,19 +104,18 @@ def test_lcm_station_exports_exactly_the_sim_contract(model):
     station = lcm_station.make_lcm_station(
         load_scenario("gripper_circle"), DrakeLcm("memq://")
     ).diagram
-    ports.check_station(station, ports.PortSizes(model.nq, model.nv, model.n_joints))
+    sizes = ports.PortSizes(model.nq, model.nv, model.n_joints)
+    ports.check_station(station, sizes, sensors=True)  # the raw sensors too (issue 15)
     for name in ports.CONTROLLER_INPUTS:
         assert station.GetInputPort(name).size() == sim.GetInputPort(name).size()
-    for name in ports.CONTROLLER_OUTPUTS:
+    for name in ports.CONTROLLER_OUTPUTS + ports.SENSOR_OUTPUTS:
         assert station.GetOutputPort(name).size() == sim.GetOutputPort(name).size()
     inputs = {station.get_input_port(i).get_name() for i in range(station.num_input_ports())}
     outputs = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
+    contract = set(ports.CONTROLLER_OUTPUTS + ports.SENSOR_OUTPUTS)
     assert inputs == set(ports.CONTROLLER_INPUTS) | set(lcm_station.LCM_ONLY_INPUTS)
-    assert outputs == set(ports.CONTROLLER_OUTPUTS) | set(lcm_station.LCM_ONLY_OUTPUTS)
-    assert all(
-        n.startswith("lcm_")
-        for n in (inputs | outputs) - set(ports.CONTROLLER_INPUTS + ports.CONTROLLER_OUTPUTS)
-    )
+    assert outputs == contract | set(lcm_station.LCM_ONLY_OUTPUTS)
+    assert all(n.startswith("lcm_") for n in (inputs | outputs) - contract - set(ports.CONTROLLER_INPUTS))
 
 
 def _received(msg) -> Received:
@@ -225,9 +227,15 @@ def clean_lockstep():
 
 
 def test_lockstep_tracks_like_the_direct_simulation(clean_lockstep):
+    """The robot sends its raw sensors (no base estimate); the controller side runs the state
+    estimator on them (`estimation: !Filter`, the default) and tracks as the direct run does."""
     direct = run(load_scenario("gripper_circle"), RunOptions(duration=1.5)).metrics
     lcm = clean_lockstep.metrics()
     assert lcm["gripper_rms_error_m"] < 1.5 * direct["gripper_rms_error_m"], (lcm, direct)
+    assert clean_lockstep.built.estimator_logs  # the estimator on the controller side
+    log = clean_lockstep.built.estimator_logs["imu"].FindLog(clean_lockstep.simulator.get_context())
+    f = np.linalg.norm(log.data()[:3, 10:], axis=0)  # the robot's IMU (upside down), standing
+    assert np.abs(f - 9.81).max() < 0.5
     stats = clean_lockstep.loop.stats
     assert stats.damping_ticks == 0 and stats.fallback_ticks == 0 and stats.resyncs == 0
     assert (
@@ -308,3 +316,26 @@ def test_a_controller_without_status_ports_runs_on_the_lcm_station_too():
     for _ in range(5):
         rig.robot.step()
     assert rig.robot.mode() == DAMPING
+
+
+
+def test_a_robot_with_its_own_estimator_sends_its_base_pose_and_twist(model):
+    """`lcm.robot_base_estimate`: the robot sends its base pose and twist with the raw sensors
+    and `estimation: !TrueState` reads them; a message without them is rejected by name when
+    the controller needs them, and read for its raw sensors when it estimates (`!Filter`)."""
+    x = np.concatenate([model.q_nominal, np.zeros(model.nv)])
+    x[4] = 0.3
+    imu = np.array([0.0, 0.0, 9.81, 0.0, 0.0, 0.01])
+    args = (model, 1, 1, x, np.zeros(model.n_joints), np.ones(4), robot_state_t.MODE_COMMANDED)
+    raw = state_message(*args, imu=imu, base_estimate=False)
+    assert not raw.has_base_estimate and list(raw.imu_angular_rate) == [0.0, 0.0, 0.01]
+    decoded = decode_state(raw, model)
+    assert np.array_equal(decoded.imu, imu) and not decoded.has_base_estimate
+    assert decoded.x[4] == 0.0 and np.array_equal(decoded.x[7 : model.nq], x[7 : model.nq])
+    assert decode_state_needing_base(raw, model).kind == "no_base_estimate"
+    assert decode_state_needing_base(state_message(*args, imu=imu), model).x[4] == 0.3
+    rig = Lockstep(estimation=TrueState(), robot_base_estimate=True)
+    rig.advance(0.5)
+    assert rig.robot.parts.encoder._base_estimate and not rig.built.estimator_logs
+    stats = rig.loop.stats
+    assert stats.damping_ticks == 0 and stats.fallback_ticks == 0 and stats.ticks > 200
