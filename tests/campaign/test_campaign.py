@@ -97,7 +97,9 @@ def test_a_trial_draws_the_imu_the_filter_reads():
     spec, base = s.estimation.imu_spec(), Filter().imu_spec()
     assert spec.gyro_noise_density == pytest.approx(t.imu_noise_scale * base.gyro_noise_density)
     assert spec.accel_turn_on_bias == pytest.approx(t.imu_bias_scale * base.accel_turn_on_bias)
-    draws = {(x.imu_noise_scale, x.imu_bias_scale) for x in draw_trials(5, 20, ["trot"], Envelope())}
+    draws = {
+        (x.imu_noise_scale, x.imu_bias_scale) for x in draw_trials(5, 20, ["trot"], Envelope())
+    }
     assert len(draws) == 20  # every trial its own IMU
 
 

@@ -234,7 +234,9 @@ def test_a_diverging_filter_engages_the_controllers_fallback_with_its_reason():
         built.station.diagram.GetMyContextFromRoot(sim.get_context())
     )
     assert status[STATUS.index("diverged")] == DIVERGED_INNOVATION
-    assert d[DIAGNOSTICS["in_fallback"]] == 1 and d[DIAGNOSTICS["last_reason"]] == FALLBACK_ESTIMATOR
+    assert (
+        d[DIAGNOSTICS["in_fallback"]] == 1 and d[DIAGNOSTICS["last_reason"]] == FALLBACK_ESTIMATOR
+    )
     m = diagnostics_metrics(d)
     assert m["fallback_first_reason"] == (
         "state estimator diverged: innovations beyond the chi-square gate"

@@ -149,6 +149,29 @@ def test_ground_sink_and_no_compliance_agree():
     compare(run.est, NativeStateEstimator(run.est), memory0, inputs)
 
 
+def test_a_settling_ground_sink_agrees():
+    run, memory0, inputs = synthetic_walk(
+        2.0, 9, EstimatorConfig(ground_compliance=4e-5, ground_settling_time=0.25)
+    )
+    compare(run.est, NativeStateEstimator(run.est), memory0, inputs)
+
+
+def test_every_stance_foot_gated_out_sets_the_innovation_flag_on_both(walk):
+    """Every leg's first joint reads 1 rad/s too fast for 0.15 s: every stance foot's velocity
+    disagrees with the prediction and is gated out as a slip, tick after tick; no leg agreeing
+    counts as beyond the gate, and after `divergence_ticks` in a row the filter says diverged."""
+    from alma.estimation.estimator_layout import DIVERGED_INNOVATION
+
+    run, memory0, inputs = walk
+    bad = list(inputs[:1060])
+    for k in range(1000, 1060):
+        legs = np.tile([1.0, 0.0, 0.0], 4)
+        qd = bad[k].joint_velocities + np.r_[legs, np.zeros(6)]
+        bad[k] = _replace(bad[k], joint_velocities=qd)
+    status = compare(run.est, NativeStateEstimator(run.est), memory0, bad)
+    assert status["diverged"] == DIVERGED_INNOVATION
+
+
 def test_divergence_flags_agree():
     config = EstimatorConfig(
         kinematic_velocity_sigma=(1e-4, 1e-4, 1e-4),

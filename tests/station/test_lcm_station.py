@@ -115,7 +115,9 @@ def test_lcm_station_exports_exactly_the_sim_contract(model):
     contract = set(ports.CONTROLLER_OUTPUTS + ports.SENSOR_OUTPUTS)
     assert inputs == set(ports.CONTROLLER_INPUTS) | set(lcm_station.LCM_ONLY_INPUTS)
     assert outputs == contract | set(lcm_station.LCM_ONLY_OUTPUTS)
-    assert all(n.startswith("lcm_") for n in (inputs | outputs) - contract - set(ports.CONTROLLER_INPUTS))
+    assert all(
+        n.startswith("lcm_") for n in (inputs | outputs) - contract - set(ports.CONTROLLER_INPUTS)
+    )
 
 
 def _received(msg) -> Received:
@@ -316,7 +318,6 @@ def test_a_controller_without_status_ports_runs_on_the_lcm_station_too():
     for _ in range(5):
         rig.robot.step()
     assert rig.robot.mode() == DAMPING
-
 
 
 def test_a_robot_with_its_own_estimator_sends_its_base_pose_and_twist(model):
