@@ -2,6 +2,7 @@
 
     python -m experiments.estimator_replay [--scenario trot] [--duration 20] [--seed 0] [--out out/estimator]
                                            [--reuse] [--ground-sink-rate 0.004]
+                                           [--ground-compliance 6.2e-5 --ground-settling-time 0.25]
 
 1. **Record.** The scenario runs closed loop with the true state in the loop (the controllers
    still read the plant's state in this phase). The sim station gets the IMU and encoders of
@@ -265,6 +266,8 @@ def main(argv=None) -> dict:
         default=0.0,
         help="m/s: the estimator's soft-ground model (the sim's SAP contact creeps ~4 mm/s in stance)",
     )
+    ap.add_argument("--ground-compliance", type=float, default=0.0, help="m/s per N")
+    ap.add_argument("--ground-settling-time", type=float, default=0.0, help="s")
     args = ap.parse_args(argv)
     path = args.out / f"{args.scenario}_recording.npz"
     if args.reuse and path.exists():
@@ -276,7 +279,14 @@ def main(argv=None) -> dict:
         print(
             f"recorded {rec.t[-1]:.1f} s of {args.scenario} in {time.perf_counter() - start:.0f} s -> {path}"
         )
-    res = replay(rec, EstimatorConfig(ground_sink_rate=args.ground_sink_rate))
+    res = replay(
+        rec,
+        EstimatorConfig(
+            ground_sink_rate=args.ground_sink_rate,
+            ground_compliance=args.ground_compliance,
+            ground_settling_time=args.ground_settling_time,
+        ),
+    )
     metrics = accuracy(rec, res["state"])
     c = res["cost_s"] * 1e6
     metrics.update(

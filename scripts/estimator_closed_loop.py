@@ -1,12 +1,13 @@
 """Shipped scenarios closed loop with the state estimator in the loop (issue 15): the README's
 state-estimation table.
 
-    python scripts/estimator_closed_loop.py OUT_DIR SCENARIO [SCENARIO ...] [--sink-rate 0.004]
-                                            [--compliance 0] [--duration S]
+    python scripts/estimator_closed_loop.py OUT_DIR SCENARIO [SCENARIO ...] [--sink-rate R]
+                                            [--compliance C] [--settling-time T] [--duration S]
 
-Each scenario runs with `estimation: !Filter {ground_sink_rate, ground_compliance}` (everything
-else as shipped); its metrics go to OUT_DIR/SCENARIO.json and the `estimator_*` figures are
-printed (against the true state).
+Each scenario runs with `estimation: !Filter {}` (the default; the options override its ground
+model: `ground_sink_rate`, `ground_compliance`, `ground_settling_time`; everything else as
+shipped); its metrics go to OUT_DIR/SCENARIO.json and the `estimator_*` figures are printed
+(against the true state).
 """
 
 from __future__ import annotations
@@ -32,14 +33,20 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("out", type=Path)
     ap.add_argument("scenarios", nargs="+")
-    ap.add_argument("--sink-rate", type=float, default=Filter().ground_sink_rate)
-    ap.add_argument("--compliance", type=float, default=0.0)
+    f = Filter()
+    ap.add_argument("--sink-rate", type=float, default=f.ground_sink_rate)
+    ap.add_argument("--compliance", type=float, default=f.ground_compliance)
+    ap.add_argument("--settling-time", type=float, default=f.ground_settling_time)
     ap.add_argument("--duration", type=float, default=None)
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     for name in args.scenarios:
         s = load_scenario(name)
-        s.estimation = Filter(ground_sink_rate=args.sink_rate, ground_compliance=args.compliance)
+        s.estimation = Filter(
+            ground_sink_rate=args.sink_rate,
+            ground_compliance=args.compliance,
+            ground_settling_time=args.settling_time,
+        )
         m = run(s, RunOptions(duration=args.duration)).metrics
         (args.out / f"{name}.json").write_text(json.dumps(m, indent=1, default=str) + "\n")
         print(

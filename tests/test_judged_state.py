@@ -6,6 +6,7 @@ from __future__ import annotations
 from alma.campaign.apply import trial_scenario
 from alma.campaign.runner import judge
 from alma.campaign.trials import Envelope, Trial
+from alma.estimation.estimation_config import TrueState
 from alma.metrics.manipulation import gripper_hold_metrics
 from alma.run import RunOptions, run
 
@@ -40,9 +41,9 @@ def test_a_held_gripper_under_the_largest_noise_is_judged_on_the_truth():
     the estimate is 2.4 cm off the true gripper at worst (`estimate_gripper_position_error_max_m`)
     and reads as a 2.5 cm deviation; the true gripper moves 5.6 mm (the WBC answers the noise: the
     velocity noise alone moves it 4 mm), against 1.2 mm without any perturbation."""
-    result = run(
-        trial_scenario(largest_noise_trial("fixed_gripper_trot"), duration=1.5), RunOptions()
-    )
+    scenario = trial_scenario(largest_noise_trial("fixed_gripper_trot"), duration=1.5)
+    scenario.estimation = TrueState()  # (the `sensing` noise reaches the controllers only so)
+    result = run(scenario, RunOptions())
     m = result.metrics
     assert m["metrics_state"] == "true" and judge("fixed_gripper_trot", m) == []
     assert m["gripper_max_deviation_m"] < 0.015

@@ -32,13 +32,16 @@ class Filter:
     seed: int = 0  # the sensors' noise draws (IMU stream 0, encoders stream 1)
     imu_noise_scale: float = 1.0  # × the MTi-100's noise densities
     imu_bias_scale: float = 1.0  # × its turn-on biases and bias instabilities
-    # m/s, a stance contact point's sink (EstimatorConfig): the sim's SAP point contact lets a
-    # loaded foot creep down (measured on the 20 s trot: 5.1 mm/s median over the settled stance,
-    # 1.9 mm per stance); 4 mm/s minimises the replayed trot's height error (4.7 cm RMS at 0,
-    # 1.3 mm at 4 mm/s, 1.1 cm at 5 mm/s). A robot on firm ground: 0.
-    ground_sink_rate: float = 0.004
-    ground_compliance: float = 0.0  # m/s per N: a load-proportional sink on top (EstimatorConfig)
-    ground_settling_time: float = 0.0  # s: the sink decays as exp(−τ/T) over a stance
+    # A stance contact point's sink (EstimatorConfig): (ground_sink_rate + ground_compliance·f_z)
+    # · exp(−τ/ground_settling_time), τ its time in stance. The sim's SAP point contact lets a
+    # loaded foot settle into the ground: ∝ load, fast at touchdown, then slower (measured on the
+    # true state: 2.3 mm in a 0.4 s trot stance, 1.3 mm after 0.4 s and 1–2 mm in all of a 1.6 s
+    # static-walk stance). Fitted on replayed recordings (`experiments/estimator_replay`): height
+    # RMS 1.9 mm on the 20 s trot and 1.5 mm on the 12 s static walk, against 1.3 and 14 mm at a
+    # constant 4 mm/s. A robot on firm ground: 0, 0.
+    ground_sink_rate: float = 0.0  # m/s
+    ground_compliance: float = 6.2e-5  # m/s per N of normal force
+    ground_settling_time: float = 0.25  # s
     foothold_walk: float = 0.02  # m/√s, a stance contact point's random walk
     kinematic_velocity_sigma: list[float] = field(default_factory=lambda: [0.05, 0.05, 0.15])  # m/s
     stance_force_threshold: float = 82.0  # N
