@@ -41,6 +41,7 @@ SIGNED = {
     ("VelocityCommand", "vy"),
     ("VelocityCommand", "yaw_rate"),
     ("DoorModel", "spring_reference"),
+    ("DoorModel", "handle_spring_reference"),
     ("DoorOpeningConfig", "walk_lateral_speed"),
     ("Wbc", "model_mass_error"),
 }

@@ -1,14 +1,18 @@
-"""Door opening (Sec. V-C, Figs. 7 and 9): the robot takes the handle of a spring-loaded door,
-pushes it open with a commanded contact force whose direction and magnitude come from the
-estimated door angle and the handle's speed error, and trots through the doorway.
+"""Door opening (Sec. V-C, Figs. 7 and 9): the robot takes the lever handle of a latched
+spring-loaded door, unlocks it with a wrench planned offline (the handle pushed down and towards
+the door) until its own estimates show the unlock, pushes the door open with a commanded contact
+force whose direction and magnitude come from the estimated door angle and the handle's speed
+error, and trots through the doorway.
 
-    python -m experiments.door [--out out/door] [--short] [--scenario my.yaml]
+    python -m experiments.door [--out out/door] [--short] [--scenario my.yaml | door_stuck]
 
-Writes metrics.json (`door_angle_max_deg` ≥ 70, `base_passed_door`, `gripper_force_rel_error`:
-estimated vs commanded gripper force while pushing, …), the plot door.png (like Fig. 9: the
-commanded and estimated forces on the gripper and on the left and right front feet, plus the
-door's angle and the base's distance to the door plane) and replay.html. The short form
-(`--short`) is the same run (the experiment is one push through the door).
+Writes metrics.json (`door_unlocked_s`, `door_angle_max_deg` ≥ 70, `base_passed_door`,
+`gripper_force_rel_error`: estimated vs commanded gripper force while pushing, …), the plot
+door.png (like Fig. 9: the commanded and estimated forces on the gripper and on the left and
+right front feet through the unlock phase, then the push, plus the door's and the handle's
+angles and the base's distance to the door plane) and replay.html. The short form (`--short`) is
+the same run (the experiment is one push through the door). `--scenario door_stuck`: a handle too
+stiff for the planned wrench, which ends in DOOR_STUCK.
 """
 
 from __future__ import annotations
@@ -18,13 +22,18 @@ from pathlib import Path
 import numpy as np
 
 from alma.common.layouts import LAMBDA, POSE, WRENCH
-from alma.manipulation.door import STATUS
+from alma.manipulation.door import PUSH, STATUS
 from alma.scenario import load_scenario
 from experiments.common import experiment_main, figure, run_scenario, save, write_metrics
 
 NAME = "door"
 PAPER = {"door_angle_max_deg": 70.0, "base_passed_door": True}
 KEYS = (
+    "unlock_start_s",
+    "door_unlocked_s",
+    "door_latch_released_s",
+    "handle_angle_max_deg",
+    "door_stuck",
     "door_angle_max_deg",
     "door_angle_final_deg",
     "door_angle_estimate_max_error_deg",
@@ -74,7 +83,8 @@ def plot(scenario, result, path: Path) -> Path:
     past = np.array([X_DW.multiply(X[4:7, k])[0] for k in range(n)])
     fig, axes = figure(
         4,
-        "Opening a spring-loaded door while trotting: commanded (dashed) vs estimated (solid) forces",
+        "Unlatching a spring-loaded door, then pushing it open while trotting: commanded (dashed) "
+        "vs estimated (solid) forces",
         height=2.0,
     )
     colours = ("tab:red", "tab:green", "tab:blue")
@@ -105,14 +115,25 @@ def plot(scenario, result, path: Path) -> Path:
     ]
     ax.plot(t[: len(true)], np.degrees(true), color="0.6", lw=3, label="door angle [deg]")
     ax.plot(t, np.degrees(np.abs(status["door_angle_rad"][:n])), "k", lw=1, label="estimated")
+    unlocking = status["unlock_start_s"][:n] > 0
+    turn = np.where(unlocking, np.degrees(status["handle_angle_rad"][:n]), np.nan)
+    ax.plot(t, turn, "tab:orange", lw=1, label="handle turn, estimated [deg]")
     ax.plot(t, 100 * past, "tab:purple", label="base past the door plane [cm]")
     ax.axhline(70, color="0.5", ls=":", lw=1, label="70°")
     ax.axhline(0, color="0.3", lw=0.6)
-    push = t[np.argmax(status["phase"][:n] > 2.5)] if np.any(status["phase"][:n] > 2.5) else None
+    pushing = np.abs(status["phase"][:n] - PUSH) < 0.5
+    push = t[np.argmax(pushing)] if pushing.any() else None
+    start = t[np.argmax(unlocking)] if unlocking.any() else None
+    end = push if push is not None else t[-1]
     for a in axes:
+        if start is not None:
+            a.axvspan(start, end, color="tab:orange", alpha=0.12, lw=0)  # the unlock phase
         if push is not None:
-            a.axvline(push, color="0.6", lw=0.8)  # force control starts
-    axes[0].text(push if push is not None else 0, 32, " pushing", fontsize=7, color="0.4")
+            a.axvline(push, color="0.6", lw=0.8)  # the push starts
+    if start is not None:
+        axes[0].text(start, 32, " unlock", fontsize=7, color="0.4")
+    if push is not None:
+        axes[0].text(push, 32, " pushing", fontsize=7, color="0.4")
     ax.legend(fontsize=7, ncol=3)
     ax.set_xlabel("time [s]", fontsize=9)
     return save(fig, path)

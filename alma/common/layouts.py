@@ -112,7 +112,8 @@ DOOR_COMMANDS = Layout(
     ],
 )
 
-#: `DoorState`'s scalars, then its walking origin, R_WG0, the servo offset and the last error.
+#: `DoorState`'s scalars, then its walking origin, R_WG0, the servo offset, the last error and the
+#: gripper's position at the unlock's start.
 DOOR_SCALARS = (
     "phase",
     "t_phase",
@@ -126,6 +127,10 @@ DOOR_SCALARS = (
     "t_push",
     "line_integral",
     "t_approach",
+    "t_unlock",
+    "t_unlocked",
+    "handle_turn",
+    "travel",
 )
 DOOR_STATE = Layout(
     "door_state",
@@ -136,6 +141,7 @@ DOOR_STATE = Layout(
         ("offset", 6),
         ("has_error", 1),
         ("error", 6),
+        ("p_WG0", 3),
     ],
     groups={"scalars": DOOR_SCALARS},
 )

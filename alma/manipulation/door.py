@@ -1,7 +1,8 @@
-"""Opening a spring-loaded door by a commanded gripper force while trotting through (Sec. V-C).
+"""Opening a latched spring-loaded door by commanded gripper forces while trotting through
+(Sec. V-C, Figs. 7 and 9).
 
 The behaviour knows the handle's pose X_WH and nothing else of the door — not its width, hinge
-side, stiffness or damping. Phases (`DoorOpeningCore.step`):
+side, stiffness, damping, latch or handle spring. Phases (`DoorOpeningCore.step`):
 
 - WAIT until `approach_start`;
 - APPROACH: a twist command drives the gripper reference to a target X_T,
@@ -14,18 +15,25 @@ side, stiffness or damping. Phases (`DoorOpeningCore.step`):
 - CLOSING: the measured gripper pose, low-passed (`measurement_time_constant`, the estimate is
   noisy), is within `grasp_tolerance` / `grasp_angle_tolerance` of the handle; after
   `grasp_dwell` s there (the gripper has closed) the gripper goes to wrench mode;
+- UNLOCK (`door_unlock.py`): a wrench planned offline pushes the handle down and towards the door
+  until the measured gripper shows the unlock (the handle turned, or the door moving), then PUSH;
+- DOOR_STUCK: not unlocked within `unlock_timeout` s (a handle too stiff for the planned
+  wrench). Back to motion mode, the reference returns to the handle's rest pose (the handle
+  springs back), and the robot stands;
 - GAVE_UP: not pushing `approach_timeout` s after the approach started — the handle is out of
   reach. The gripper holds its reference in motion mode and the robot stands;
 - PUSH: the door angle is estimated from the measured gripper orientation — the gripper is rigid
-  on the handle, so it turns with the door about the vertical: R_WG R_WG0ᵀ = R_z(θ̂), θ̂ =
-  atan2(M₁₀, M₀₀) (signed: either hinge side). The push direction is the handle's initial x axis
+  on the handle, so its x axis (the leaf's normal, about which the lever turns) turns with the
+  door about the vertical: θ̂ = the heading of R_WG e_x minus that of R_WG0 e_x (signed: either
+  hinge side; the lever's own turn does not enter). The push direction is the handle's initial x axis
   turned by θ̂, d = R_z(θ̂) d₀ (the door's normal: tangent to the handle's arc up to its stand-off).
   The magnitude comes from the error between a desired handle speed v_des along d and the
   measured one (J_G u · d), through a PI with anti-windup:
       f = clamp(f_ff + K_p e + K_i ∫e, f_min, f_max),   e = v_des − v·d,
   rate-limited. v_des ramps up to `open_speed`, tapers to 0 over the last 15° before
   `target_angle_deg` (the integral then holds the door against its unknown spring). The command to
-  the WBC's contact wrench task is λ_G = [0; −f d] (the door's wrench on the gripper).
+  the WBC's contact wrench task is λ_G = [0; −f d + f_down(t) e_z] (the door's wrench on the
+  gripper; f_down the unlock's downward push, released over `unlock_release`).
 - Walking: once |θ̂| ≥ `walk_start_angle_deg`, a forward base velocity (base-yaw frame) in the
   walking gait until the base has travelled `walk_distance` along its heading at the start;
   then stand. The door pushes the robot sideways (its reaction on the gripper): the lateral drift
@@ -35,29 +43,48 @@ side, stiffness or damping. Phases (`DoorOpeningCore.step`):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from alma.common.layouts import DOOR_COMMANDS, DOOR_SCALARS, DOOR_STATE
-from alma.common.so3 import log_so3, yaw_from_matrix, yaw_from_wxyz
+from alma.common.layouts import DOOR_COMMANDS
+from alma.common.so3 import log_so3, yaw_from_wxyz
 from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
+from alma.manipulation import door_unlock as unlock
+from alma.manipulation.door_state import (  # noqa: F401 (the behaviour's names, re-exported)
+    _OUT,
+    _STATUS_ROWS,
+    APPROACH,
+    CLOSING,
+    DOOR_STUCK,
+    GAVE_UP,
+    PUSH,
+    STATUS,
+    UNLOCK,
+    WAIT,
+    WALK_NOT_YET,
+    WALKED,
+    WALKING,
+    WRENCH_PHASES,
+    DoorState,
+    pack_state,
+    unpack_state,
+)
 from alma.manipulation.pose_integration import pose_exp, pose_from_vector, pose_log
 from alma.planning.gait import stand_walk_indices
 from alma.robot.model import load_robot_model
 
-WAIT, APPROACH, CLOSING, PUSH, GAVE_UP = 0, 1, 2, 3, 4
-WALK_NOT_YET, WALKING, WALKED = 0, 1, 2
 TAPER_RAD = math.radians(15.0)
 SERVO_NEAR_M = 0.02  # the tracking offset is learnt once the reference is this close to its target
 
 
 def door_angle(R_WG: np.ndarray, R_WG0: np.ndarray) -> float:
-    """θ̂: the gripper's rotation about the world vertical since the grasp."""
-    M = np.asarray(R_WG) @ np.asarray(R_WG0).T
-    return yaw_from_matrix(M)
+    """θ̂: the turn of the gripper's x axis about the world vertical since the grasp."""
+    x, x0 = np.asarray(R_WG)[:, 0], np.asarray(R_WG0)[:, 0]
+    d = math.atan2(x[1], x[0]) - math.atan2(x0[1], x0[0])
+    return math.atan2(math.sin(d), math.cos(d))
 
 
 def push_direction(d0: np.ndarray, theta: float) -> np.ndarray:
@@ -74,30 +101,6 @@ def low_pass(x: np.ndarray, target: np.ndarray, dt: float, tau: float) -> np.nda
     """One first-order low-pass step (τ <= 0: no filtering)."""
     a = 1.0 if tau <= 0 else min(1.0, dt / tau)
     return x + a * (np.asarray(target, float) - x)
-
-
-@dataclass
-class DoorState:
-    phase: int = WAIT
-    t_phase: float = 0.0  # when the phase (or the dwell) started
-    theta: float = 0.0
-    force: float = 0.0
-    integral: float = 0.0
-    v_des: float = 0.0
-    v_along: float = 0.0
-    walk: int = WALK_NOT_YET
-    walk_origin: tuple = (0.0, 0.0, 0.0)  # base x, y, heading at the walk's start
-    walked: float = 0.0
-    R_WG0: np.ndarray | None = None  # measured at the grasp
-    t_push: float = 0.0
-    line_integral: float = 0.0  # ∫ lateral drift dt (m·s)
-    offset: np.ndarray = field(
-        default_factory=lambda: np.zeros(6)
-    )  # δ̄ (pose_log): the reference in the measured gripper frame
-    error: np.ndarray | None = (
-        None  # (6, pose_log of X_WHᵀ X_WG) low-passed: the measured gripper at the handle
-    )
-    t_approach: float = 0.0  # when the approach started
 
 
 @dataclass
@@ -135,6 +138,7 @@ class DoorOpeningCore:
             raise ValueError(
                 f"door_opening: need 0 <= force_min <= force_max, got {c.force_min}, {c.force_max}"
             )
+        unlock.check_unlock_config(c)
         self.config = c
         self.dt = 1.0 / c.rate_hz
         self.X_WH = X_WH
@@ -172,10 +176,9 @@ class DoorOpeningCore:
         """X_T = X_WH δ̄: where the reference goes for the measured gripper to reach the handle."""
         return self.X_WH @ pose_exp(s.offset)
 
-    def _approach(self, s: DoorState, t: float, X_ref: RigidTransform, X_WG: RigidTransform):
-        """The approach twist and the grasp check (APPROACH ⇄ CLOSING → PUSH); `s` is updated."""
+    def twist_to(self, X_T: RigidTransform, X_ref: RigidTransform) -> tuple[np.ndarray, float]:
+        """w = sat(k [log(R_T R_refᵀ); p_T − p_ref]), and |p_T − p_ref|."""
         c = self.config
-        X_T = self.approach_target(s)
         e_R = log_so3(X_T.rotation().matrix() @ X_ref.rotation().matrix().T)
         e_p = X_T.translation() - X_ref.translation()
         twist = np.concatenate(
@@ -184,7 +187,13 @@ class DoorOpeningCore:
                 saturate(c.approach_gain * e_p, c.approach_speed),
             ]
         )
-        if c.servo_time_constant > 0 and np.linalg.norm(e_p) <= SERVO_NEAR_M:
+        return twist, float(np.linalg.norm(e_p))
+
+    def _approach(self, s: DoorState, t: float, X_ref: RigidTransform, X_WG: RigidTransform):
+        """The approach twist and the grasp check (APPROACH ⇄ CLOSING → UNLOCK); `s` is updated."""
+        c = self.config
+        twist, e_p = self.twist_to(self.approach_target(s), X_ref)
+        if c.servo_time_constant > 0 and e_p <= SERVO_NEAR_M:
             delta = pose_log(X_WG.inverse() @ X_ref)
             offset = low_pass(s.offset, delta, self.dt, c.servo_time_constant)
             s.offset = np.concatenate(
@@ -206,11 +215,25 @@ class DoorOpeningCore:
         elif s.phase == CLOSING and not close:
             s.phase, s.t_phase = APPROACH, t
         elif s.phase == CLOSING and t - s.t_phase >= c.grasp_dwell:
-            s.phase, s.t_phase, s.t_push = PUSH, t, t
+            s.phase, s.t_phase, s.t_unlock = UNLOCK, t, t
             s.R_WG0 = X_WG.rotation().matrix().copy()
-            s.force = c.force_feedforward
+            s.p_WG0 = tuple(float(v) for v in X_WG.translation())
             twist = np.zeros(6)
         return twist, s
+
+    def _unlock(self, s: DoorState, t: float, X_WG: RigidTransform) -> np.ndarray:
+        """The planned unlock wrench λ_G, and the unlock check (UNLOCK → PUSH | DOOR_STUCK)."""
+        c = self.config
+        s.handle_turn = unlock.handle_turn(X_WG.rotation().matrix(), s.R_WG0)
+        s.travel = unlock.unlock_travel(X_WG.translation(), s.p_WG0, self.d0)
+        F = unlock.unlock_force(c, self.d0, t, s.t_unlock)
+        if unlock.unlocked(c, s.handle_turn, s.travel):
+            s.phase, s.t_phase, s.t_push, s.t_unlocked = PUSH, t, t, t
+            s.force = float(np.dot(F[:2], self.d0))  # PUSH goes on from the lateral push
+            s.integral = max(0.0, s.force - c.force_feedforward) / c.force_ki if c.force_ki else 0.0
+        elif t - s.t_unlock >= c.unlock_timeout:
+            s.phase, s.t_phase = DOOR_STUCK, t
+        return np.concatenate([np.zeros(3), -F])
 
     def step(
         self,
@@ -236,6 +259,11 @@ class DoorOpeningCore:
             s.phase, s.t_phase = GAVE_UP, t  # the handle is out of reach: hold the reference, stand
         if s.phase in (APPROACH, CLOSING):
             twist, s = self._approach(s, t, X_ref, X_WG)
+        if s.phase == UNLOCK:
+            wrench = self._unlock(s, t, X_WG)
+        if s.phase == DOOR_STUCK:  # let the handle spring back to its rest pose, and stand
+            twist, _ = self.twist_to(self.approach_target(s), X_ref)
+            wrench = np.zeros(6)
         if s.phase == PUSH:
             s.theta = door_angle(X_WG.rotation().matrix(), s.R_WG0)
             d = push_direction(self.d0, s.theta)
@@ -250,6 +278,7 @@ class DoorOpeningCore:
             step = c.force_rate_limit * self.dt if c.force_rate_limit > 0 else math.inf
             s.force = float(s.force + np.clip(target - s.force, -step, step))
             wrench[3:] = -s.force * d
+            wrench[5] = unlock.release_force_down(c, t, s.t_unlocked)
         velocity, walk_gait = np.zeros(3), False
         if (
             s.walk == WALK_NOT_YET
@@ -271,53 +300,9 @@ class DoorOpeningCore:
                     s.walked, lateral, base_xy_yaw[2] - h0, s.line_integral
                 )
                 walk_gait = True
-        mode = GRIPPER_WRENCH if s.phase == PUSH else GRIPPER_MOTION
+        mode = GRIPPER_WRENCH if s.phase in WRENCH_PHASES else GRIPPER_MOTION
         return s, DoorCommand(twist, mode, wrench, velocity, walk_gait)
 
-
-STATUS = (
-    "phase",
-    "door_angle_rad",
-    "force_N",
-    "desired_speed",
-    "measured_speed",
-    "walk",
-    "walked_m",
-    "push_start_s",
-)
-_SCALARS = DOOR_SCALARS
-_STATUS_ROWS = [
-    DOOR_STATE.index(n)
-    for n in ("phase", "theta", "force", "v_des", "v_along", "walk", "walked", "t_push")
-]
-_OUT = DOOR_STATE.size  # the commands (`DOOR_COMMANDS`) follow the DoorState in the state vector
-
-
-def pack_state(s: DoorState) -> np.ndarray:
-    """The DoorState as the LeafSystem's discrete state (before the commands)."""
-    R0 = s.R_WG0 if s.R_WG0 is not None else np.eye(3)
-    has_error = s.error is not None
-    return DOOR_STATE.pack(
-        **{n: float(getattr(s, n)) for n in _SCALARS},
-        walk_origin=s.walk_origin,
-        R_WG0=np.ravel(R0),
-        offset=s.offset,
-        has_error=float(has_error),
-        error=s.error if has_error else np.zeros(6),
-    )
-
-
-def unpack_state(x: np.ndarray) -> DoorState:
-    v = dict(zip(_SCALARS, (float(a) for a in x[DOOR_STATE["scalars"]])))
-    v["phase"], v["walk"] = int(v["phase"]), int(v["walk"])
-    L = DOOR_STATE
-    return DoorState(
-        **v,
-        walk_origin=tuple(float(a) for a in x[L["walk_origin"]]),
-        R_WG0=x[L["R_WG0"]].reshape(3, 3).copy(),
-        offset=x[L["offset"]].copy(),
-        error=x[L["error"]].copy() if x[L.index("has_error")] > 0.5 else None,
-    )
 
 
 class DoorOpening(LeafSystem):

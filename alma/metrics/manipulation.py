@@ -19,7 +19,10 @@ simulator's truth is used here, never by the controller). Robot poses come from 
   (mean ‖f̂ − f_cmd‖ / mean ‖f_cmd‖ of the estimated vs the commanded gripper force while pushing,
   skipping the first `settle_s`), `door_torque_rel_error` (the simulator's truth: the hinge torque
   the door felt, from its motion and parameters, vs the commanded force's torque about the hinge),
-  `push_start_s`, `grasp_engaged_s`.
+  `push_start_s`, `grasp_engaged_s`; the unlock phase: `unlock_start_s`, `door_unlocked_s` (when
+  the behaviour saw the unlock, from its own estimates), `door_latch_released_s` (the simulator's
+  truth: the handle past the door's unlock angle), `handle_angle_max_deg` (the true lever angle),
+  `door_stuck` (the behaviour ended in DOOR_STUCK), `door_stuck_s`.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from alma.common.layouts import FORCE_WALKING_STATUS, LAMBDA, POSE, WRENCH
 from alma.common.so3 import unit_quaternion, yaw_from_matrix
-from alma.manipulation.door import GAVE_UP, PUSH, STATUS
+from alma.manipulation.door import DOOR_STUCK, GAVE_UP, PUSH, STATUS
 from alma.robot.model import load_robot_model
 from alma.station.sim.door_model import DoorModel
 from alma.station.sim.human import hand_offset
@@ -187,6 +190,7 @@ def door_metrics(scenario, built, context, settle_s: float = 0.25) -> dict:
     pushing = np.abs(st["phase"] - PUSH) < 0.5
     gave_up = np.abs(st["phase"] - GAVE_UP) < 0.5
     out["door_gave_up_s"] = float(ts[np.argmax(gave_up)]) if gave_up.any() else None
+    out.update(_unlock_metrics(model, t, poses, ts, st))
     events = _grasp_events(built, c.door)
     if events is not None and events.engaged_at is not None:
         out["grasp_engaged_s"] = float(events.engaged_at)
@@ -218,6 +222,40 @@ def door_metrics(scenario, built, context, settle_s: float = 0.25) -> dict:
     return out
 
 
+def _first_positive(x: np.ndarray) -> float | None:
+    return float(x[x > 0][0]) if np.any(x > 0) else None
+
+
+def _unlock_metrics(model: DoorModel, t, poses, ts, st) -> dict:
+    """The unlock phase: the behaviour's times (status) and the true lever angle (poses: frame,
+    leaf, lever), which released the latch once past `unlock_angle_deg`."""
+    stuck = np.abs(st["phase"] - DOOR_STUCK) < 0.5
+    out = {
+        "unlock_start_s": _first_positive(st["unlock_start_s"]),
+        "door_unlocked_s": _first_positive(st["unlocked_s"]),
+        "door_stuck": bool(stuck.any()),
+        "door_stuck_s": float(ts[np.argmax(stuck)]) if stuck.any() else None,
+    }
+    if poses.shape[0] >= 3 * POSE.size:
+        q = POSE["quaternion"]
+        leaf, lever = poses[POSE.size : 2 * POSE.size][q], poses[2 * POSE.size :][q]
+        phi = np.array(
+            [
+                RotationMatrix(unit_quaternion(leaf[:, k]))
+                .inverse()
+                .multiply(RotationMatrix(unit_quaternion(lever[:, k])))
+                .ToAngleAxis()
+                .angle()
+                for k in range(leaf.shape[1])
+            ]
+        )
+        past = phi >= math.radians(model.unlock_angle_deg)
+        out["handle_angle_max_deg"] = float(np.degrees(phi.max()))
+        latched = model.latched and bool(past.any())
+        out["door_latch_released_s"] = float(t[np.argmax(past)]) if latched else None
+    return out
+
+
 def _door_torque_error(
     model, X_WD, angle, t, f_cmd, built, context, sel, smooth_s: float = 0.05
 ) -> float:
@@ -233,6 +271,7 @@ def _door_torque_error(
     thdd = np.gradient(thd, dt)
     m, w, d = model.leaf_mass, model.width, model.thickness
     inertia = m * (w * w + d * d) / 12 + m * (w / 2) ** 2
+    inertia += model.handle_mass * (w - model.handle_inset) ** 2  # the lever, about the hinge
     tau_true = (
         inertia * thdd
         + model.hinge_damping * thd

@@ -18,8 +18,10 @@ from alma.manipulation.config import DoorOpeningConfig
 from alma.manipulation.door import (
     APPROACH,
     CLOSING,
+    DOOR_STUCK,
     GAVE_UP,
     PUSH,
+    UNLOCK,
     WAIT,
     WALKED,
     WALKING,
@@ -53,6 +55,8 @@ def test_door_angle_is_the_gripper_yaw_since_the_grasp(theta):
     R0 = RollPitchYaw(0.2, -0.4, 1.0).ToRotationMatrix().matrix()
     R = RotationMatrix.MakeZRotation(theta).matrix() @ R0
     assert door_angle(R, R0) == pytest.approx(theta)
+    lever = RotationMatrix.MakeXRotation(0.5).matrix()  # the handle turned in the grip
+    assert door_angle(R @ lever, R0) == pytest.approx(theta)
     d = push_direction(np.array([1.0, 0.0]), theta)
     np.testing.assert_allclose(d, [math.cos(theta), math.sin(theta), 0.0])
 
@@ -79,7 +83,7 @@ def test_waits_then_approaches_the_handle_at_limited_speed():
     assert cmd.twist[2] > 0
 
 
-def test_grasps_after_the_dwell_at_the_handle_and_starts_pushing():
+def test_grasps_after_the_dwell_at_the_handle_and_starts_the_unlock():
     core = DoorOpeningCore(CFG, X_WH)
     s = DoorState(phase=APPROACH)
     s, _ = step(core, s, 1.0, X_WG=X_WH)
@@ -92,8 +96,9 @@ def test_grasps_after_the_dwell_at_the_handle_and_starts_pushing():
     s, cmd = step(core, s, 1.3, X_WG=X_WH)
     assert s.phase == CLOSING and cmd.mode == GRIPPER_MOTION
     s, cmd = step(core, s, 1.41, X_WG=X_WH)
-    assert s.phase == PUSH and cmd.mode == GRIPPER_WRENCH
+    assert s.phase == UNLOCK and cmd.mode == GRIPPER_WRENCH and s.t_unlock == 1.41
     np.testing.assert_allclose(s.R_WG0, X_WH.rotation().matrix())
+    np.testing.assert_allclose(s.p_WG0, X_WH.translation())
 
 
 def test_the_approach_servoes_the_measured_gripper_onto_the_handle():
@@ -108,10 +113,10 @@ def test_the_approach_servoes_the_measured_gripper_onto_the_handle():
     for _ in range(800):
         t += core.dt
         s, cmd = step(core, s, t, X_ref=X_ref, X_WG=X_ref @ offset)
-        if s.phase == PUSH:
+        if s.phase == UNLOCK:
             break
         X_ref = box_plus(X_ref, cmd.twist, core.dt)
-    assert s.phase == PUSH
+    assert s.phase == UNLOCK
     e = pose_log(X_WH.inverse() @ X_ref @ offset)  # the measured gripper at the handle
     assert (
         np.linalg.norm(e[3:]) < CFG.grasp_tolerance
@@ -142,6 +147,11 @@ def test_the_state_vector_round_trips():
         error=-np.arange(6.0),
         t_approach=0.5,
         line_integral=0.1,
+        t_unlock=1.0,
+        t_unlocked=2.5,
+        handle_turn=0.3,
+        travel=0.02,
+        p_WG0=(1.0, -0.2, 0.85),
     )
     back = unpack_state(pack_state(s))
     for k, v in s.__dict__.items():
@@ -245,8 +255,10 @@ def test_door_opens_away_from_the_robot_on_a_spring(hinge):
     elements = [
         plant.get_force_element(ForceElementIndex(i)) for i in range(plant.num_force_elements())
     ]
-    springs = [e for e in elements if isinstance(e, RevoluteSpring)]
-    assert len(springs) == 1 and springs[0].default_stiffness() == pytest.approx(7.0)
+    springs = {e.joint().name(): e for e in elements if isinstance(e, RevoluteSpring)}
+    assert sorted(springs) == ["handle_hinge", "hinge"]  # the door's and the handle's
+    assert springs["hinge"].default_stiffness() == pytest.approx(7.0)
+    assert springs["handle_hinge"].default_stiffness() == pytest.approx(d.handle_stiffness)
     ctx = plant.CreateDefaultContext()
     handle = plant.GetFrameByName("handle")
     p0 = handle.CalcPoseInWorld(ctx).translation()

@@ -26,6 +26,7 @@ from alma.estimation.estimation_config import uses_filter
 from alma.robot.model import RobotModel, add_robot, load_robot_model
 from alma.scenario import Scenario, ScenarioError, resolve_model_file
 from alma.station import ports
+from alma.station.sim.door_latch import add_door_latches
 from alma.station.sim.grasp import CAPTURE, GraspSpec
 from alma.station.sim.grasp_capture import GraspCapture
 from alma.station.sim.imu_sensors import add_imu_sensors
@@ -67,6 +68,7 @@ def make_sim_station(
     model = RobotModel.from_plant(plant, robot, urdf)
     _set_robot_contact(plant, scene_graph, robot, scenario.ground_friction, attached)
     _set_default_robot_pose(plant, robot, model, q0)
+    add_door_latches(builder, plant, scenario.scene_objects)  # a latched door's latch
 
     # measurement noise and actuation latency (scenario.sensing; none by default)
     actuation, state, torques = add_sensing(
