@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from alma.common.layouts import LAMBDA, POSE, WRENCH
-from alma.manipulation.door import PUSH, STATUS
+from alma.manipulation.door import DOOR_STUCK, PUSH, STATUS, UNLOCK
 from alma.scenario import load_scenario
 from experiments.common import experiment_main, figure, run_scenario, save, write_metrics
 
@@ -34,6 +34,7 @@ KEYS = (
     "door_latch_released_s",
     "handle_angle_max_deg",
     "door_stuck",
+    "door_stuck_s",
     "door_angle_max_deg",
     "door_angle_final_deg",
     "door_angle_estimate_max_error_deg",
@@ -83,8 +84,7 @@ def plot(scenario, result, path: Path) -> Path:
     past = np.array([X_DW.multiply(X[4:7, k])[0] for k in range(n)])
     fig, axes = figure(
         4,
-        "Unlatching a spring-loaded door, then pushing it open while trotting: commanded (dashed) "
-        "vs estimated (solid) forces",
+        "Unlatching a door, then pushing it open while trotting: commanded (dashed) vs estimated",
         height=2.0,
     )
     colours = ("tab:red", "tab:green", "tab:blue")
@@ -116,6 +116,8 @@ def plot(scenario, result, path: Path) -> Path:
     ax.plot(t[: len(true)], np.degrees(true), color="0.6", lw=3, label="door angle [deg]")
     ax.plot(t, np.degrees(np.abs(status["door_angle_rad"][:n])), "k", lw=1, label="estimated")
     unlocking = status["unlock_start_s"][:n] > 0
+    unlocked = status["unlocked_s"][:n]
+    unlocking &= (unlocked <= 0) | (t <= unlocked)  # φ̂ is the unlock phase's estimate
     turn = np.where(unlocking, np.degrees(status["handle_angle_rad"][:n]), np.nan)
     ax.plot(t, turn, "tab:orange", lw=1, label="handle turn, estimated [deg]")
     ax.plot(t, 100 * past, "tab:purple", label="base past the door plane [cm]")
@@ -123,17 +125,20 @@ def plot(scenario, result, path: Path) -> Path:
     ax.axhline(0, color="0.3", lw=0.6)
     pushing = np.abs(status["phase"][:n] - PUSH) < 0.5
     push = t[np.argmax(pushing)] if pushing.any() else None
-    start = t[np.argmax(unlocking)] if unlocking.any() else None
-    end = push if push is not None else t[-1]
+    phase_unlock = np.flatnonzero(np.abs(status["phase"][:n] - UNLOCK) < 0.5)
+    start = t[phase_unlock[0]] if phase_unlock.size else None
     for a in axes:
-        if start is not None:
-            a.axvspan(start, end, color="tab:orange", alpha=0.12, lw=0)  # the unlock phase
+        if start is not None:  # the unlock phase
+            a.axvspan(start, t[phase_unlock[-1]], color="tab:orange", alpha=0.12, lw=0)
         if push is not None:
             a.axvline(push, color="0.6", lw=0.8)  # the push starts
     if start is not None:
         axes[0].text(start, 32, " unlock", fontsize=7, color="0.4")
     if push is not None:
-        axes[0].text(push, 32, " pushing", fontsize=7, color="0.4")
+        axes[0].text(push, 24, " pushing", fontsize=7, color="0.4")
+    stuck = np.flatnonzero(np.abs(status["phase"][:n] - DOOR_STUCK) < 0.5)
+    if stuck.size:
+        axes[0].text(t[stuck[0]], 32, " DOOR_STUCK: let go, stand", fontsize=7, color="0.4")
     ax.legend(fontsize=7, ncol=3)
     ax.set_xlabel("time [s]", fontsize=9)
     return save(fig, path)

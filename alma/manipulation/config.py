@@ -105,10 +105,10 @@ class DoorOpeningConfig:
     # down and towards the door until the measured gripper shows the unlock, else DOOR_STUCK.
     unlock_force_lateral: float = 8.0  # N along the push direction ...
     unlock_force_down: float = 25.0  # N ... and down, ...
-    unlock_ramp: float = 1.0  # s ... reached over this ramp, then held
+    unlock_ramp: float = 2.0  # s ... reached over this ramp, then held
     unlock_turn_deg: float = 30.0  # unlocked: the handle turned this far, ...
     unlock_travel_m: float = 0.01  # ... or the gripper moved this far along the push direction
-    unlock_timeout: float = 4.0  # s without the unlock: DOOR_STUCK
+    unlock_timeout: float = 5.0  # s without the unlock: DOOR_STUCK
     unlock_release: float = 0.5  # s: the downward force released after the unlock
     open_speed: float = 0.2  # m/s: desired handle speed along the push direction
     speed_ramp: float = 1.0  # s to ramp the desired speed up

@@ -25,8 +25,9 @@ side, stiffness, damping, latch or handle spring. Phases (`DoorOpeningCore.step`
 - PUSH: the door angle is estimated from the measured gripper orientation — the gripper is rigid
   on the handle, so its x axis (the leaf's normal, about which the lever turns) turns with the
   door about the vertical: θ̂ = the heading of R_WG e_x minus that of R_WG0 e_x (signed: either
-  hinge side; the lever's own turn does not enter). The push direction is the handle's initial x axis
-  turned by θ̂, d = R_z(θ̂) d₀ (the door's normal: tangent to the handle's arc up to its stand-off).
+  hinge side; the lever's own turn does not enter). The push direction is the handle's initial
+  x axis turned by θ̂, d = R_z(θ̂) d₀ (the door's normal: tangent to the handle's arc up to its
+  stand-off).
   The magnitude comes from the error between a desired handle speed v_des along d and the
   measured one (J_G u · d), through a PI with anti-windup:
       f = clamp(f_ff + K_p e + K_i ∫e, f_min, f_max),   e = v_des − v·d,
@@ -278,7 +279,7 @@ class DoorOpeningCore:
             step = c.force_rate_limit * self.dt if c.force_rate_limit > 0 else math.inf
             s.force = float(s.force + np.clip(target - s.force, -step, step))
             wrench[3:] = -s.force * d
-            wrench[5] = unlock.release_force_down(c, t, s.t_unlocked)
+            wrench[5] = unlock.release_force_down(c, t, s.t_unlock, s.t_unlocked)
         velocity, walk_gait = np.zeros(3), False
         if (
             s.walk == WALK_NOT_YET
@@ -302,7 +303,6 @@ class DoorOpeningCore:
                 walk_gait = True
         mode = GRIPPER_WRENCH if s.phase in WRENCH_PHASES else GRIPPER_MOTION
         return s, DoorCommand(twist, mode, wrench, velocity, walk_gait)
-
 
 
 class DoorOpening(LeafSystem):

@@ -15,8 +15,9 @@ its own estimates; only then does `door.py`'s PUSH start.
 - Not unlocked within `unlock_timeout` s: DOOR_STUCK (`door.py`): back to motion mode, the
   reference returns to the handle's rest pose (the gripper lets the handle spring back) and the
   robot stands.
-- After the unlock the downward force is released over `unlock_release` s (the handle springs
-  back) while PUSH takes over the horizontal force, starting from f_lat.
+- After the unlock the downward force is released from its value then to 0 over
+  `unlock_release` s (the handle springs back), while PUSH takes over the horizontal force,
+  starting from its value then.
 """
 
 from __future__ import annotations
@@ -45,9 +46,11 @@ def unlock_force(c, d0: np.ndarray, t: float, t0: float) -> np.ndarray:
     )
 
 
-def release_force_down(c, t: float, t_unlocked: float) -> float:
-    """The downward force after the unlock, ramped from f_down to 0 over `unlock_release`."""
-    return c.unlock_force_down * (1.0 - ramp(t, t_unlocked, c.unlock_release))
+def release_force_down(c, t: float, t_unlock: float, t_unlocked: float) -> float:
+    """The downward force after the unlock: from the planned one at the unlock, a(t_unlocked)
+    f_down, ramped to 0 over `unlock_release`."""
+    a = ramp(t_unlocked, t_unlock, c.unlock_ramp)
+    return a * c.unlock_force_down * (1.0 - ramp(t, t_unlocked, c.unlock_release))
 
 
 def unlock_travel(p_WG: np.ndarray, p_WG0: np.ndarray, d0: np.ndarray) -> float:

@@ -11,7 +11,7 @@
 # commanded vs estimated gripper force and the front feet's forces (Fig. 9). `door_stuck` is
 # the same door with a handle too stiff for the planned wrench.
 name: door
-description: Unlatch a spring-loaded door, push it open by a commanded gripper force, trot through (Figs. 7/9)
+description: Unlatch a spring-loaded door, push it open by a gripper force, trot through (Figs. 7/9)
 duration: 14.0
 controller: !Wbc {}
 gripper: {frame: I}

@@ -18,7 +18,6 @@ from alma.manipulation.config import DoorOpeningConfig
 from alma.manipulation.door import (
     APPROACH,
     CLOSING,
-    DOOR_STUCK,
     GAVE_UP,
     PUSH,
     UNLOCK,

@@ -8,10 +8,10 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.parsing import Parser
-from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import (
     AddMultibodyPlantSceneGraph,
     ExternallyAppliedSpatialForce,
@@ -59,7 +59,13 @@ def test_the_planned_wrench_ramps_to_down_and_towards_the_door():
 
 @pytest.mark.parametrize(
     "turn_deg, travel, seen",
-    [(0.0, 0.0, False), (29.0, 0.009, False), (31.0, 0.0, True), (-31.0, 0.0, True), (2, 0.011, True)],
+    [
+        (0.0, 0.0, False),
+        (29.0, 0.009, False),
+        (31.0, 0.0, True),
+        (-31.0, 0.0, True),
+        (2, 0.011, True),
+    ],
 )
 def test_the_unlock_is_seen_in_the_measured_gripper(turn_deg, travel, seen):
     core, s = unlocking()
@@ -76,6 +82,15 @@ def test_the_unlock_is_seen_in_the_measured_gripper(turn_deg, travel, seen):
         assert cmd.wrench[5] == pytest.approx(CFG.unlock_force_down / 2)
         s, cmd = core.step(s, 2.3 + CFG.unlock_release, X_WH, at(), np.zeros(3), (0, 0, 0))
         assert cmd.wrench[5] == 0.0 and s.phase == PUSH
+
+
+def test_push_goes_on_from_the_planned_wrench_at_the_unlock():
+    core, s = unlocking()
+    s, cmd = core.step(s, 1.5, X_WH, at(travel=0.02), np.zeros(3), (0, 0, 0))  # half-way up
+    # the PI is seeded with the lateral push then (its integral at (f − f_ff)/K_i, ≥ 0)
+    assert s.phase == PUSH
+    assert s.force == pytest.approx(max(CFG.unlock_force_lateral / 2, CFG.force_feedforward))
+    assert cmd.wrench[5] == pytest.approx(CFG.unlock_force_down / 2)
 
 
 def test_a_handle_that_does_not_turn_ends_in_door_stuck_and_lets_go():
@@ -125,7 +140,8 @@ def test_the_latch_law():
 
 def door_sim(model: DoorModel, hinge_torque: float, handle_torque: float, t: float = 1.0):
     """The door alone with its latch, constant moments on the leaf (about the hinge, opening) and
-    on the lever (turning it down); returns the hinge and handle angles after `t` s and the latch."""
+    on the lever (turning it down); returns the hinge and handle angles after `t` s, and whether
+    the latch holds."""
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, 0.001)
     (instance,) = Parser(plant).AddModelsFromString(door_sdf(model), "sdf")
@@ -138,7 +154,10 @@ def door_sim(model: DoorModel, hinge_torque: float, handle_torque: float, t: flo
         latch.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port()
     )
     forces = []
-    for body, axis, tau in (("leaf", [0, 0, 1.0], hinge_torque), ("lever", [-1, 0, 0], handle_torque)):
+    for body, axis, tau in (
+        ("leaf", [0, 0, 1.0], hinge_torque),
+        ("lever", [-1, 0, 0], handle_torque),
+    ):
         F = ExternallyAppliedSpatialForce()
         F.body_index = plant.GetBodyByName(body).index()
         F.p_BoBq_B = np.zeros(3)
