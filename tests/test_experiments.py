@@ -126,4 +126,24 @@ def test_door(tmp_path):
     assert m["door_torque_rel_error"] <= 0.045  # the door's truth vs the command (measured 1.6 %)
     assert m["door_angle_estimate_max_error_deg"] < 0.08  # measured 0.026°
     assert m["grasp_engaged_s"] < m["push_start_s"]  # the weld closed before force control started
+    # the unlock: the planned wrench turned the handle past the latch, and the behaviour saw it
+    # in its own estimates after the latch let go (measured 0.14 s after), then pushed
+    assert m["unlock_start_s"] < m["door_latch_released_s"] < m["door_unlocked_s"]
+    assert m["door_unlocked_s"] - m["door_latch_released_s"] < 0.5
+    assert m["push_start_s"] == pytest.approx(m["door_unlocked_s"], abs=0.01)
+    assert m["door_stuck"] is False
+    outputs_written(tmp_path, "door")
+
+
+def test_door_stuck(tmp_path):
+    """A handle too stiff for the planned unlock wrench: DOOR_STUCK, the robot standing."""
+    from experiments.door import run_experiment
+
+    m = run_experiment(tmp_path, scenario_path="door_stuck")
+    healthy(m)
+    assert m["door_stuck"] is True and m["door_unlocked_s"] is None
+    assert m["door_latch_released_s"] is None and m["handle_angle_max_deg"] < 10.0
+    assert m["door_stuck_s"] == pytest.approx(m["unlock_start_s"] + 3.0, abs=0.01)
+    assert m["push_start_s"] is None and m["door_angle_max_deg"] < 0.5
+    assert m["base_past_door_plane_m"] < -1.0  # stood where it started (1.05 m before the door)
     outputs_written(tmp_path, "door")

@@ -1,11 +1,12 @@
 # The door of `door` with a handle too stiff for the planned unlock wrench (Sec. V-C's unlock,
-# Fig. 9): 8 N·m/rad instead of 1.5, so the planned 25 N down turns it by 4° of the 25° the latch
-# needs. The behaviour sees no unlock in its measured gripper within `unlock_timeout` (4 s) and
-# ends in DOOR_STUCK: the gripper goes back to motion mode and lets the handle spring back to its
-# rest pose, and the robot stands (never falls). `python -m experiments.door --scenario door_stuck`.
+# Fig. 9): 4 N·m/rad instead of 1.5 (preloaded at rest by 1.6 N·m), so the planned 25 N down
+# turns it by 2° of the 25° the latch needs. The behaviour sees no unlock in its measured gripper
+# within `unlock_timeout` (3 s here, 5 s by default: a shorter run for the test suite) and ends
+# in DOOR_STUCK: the gripper goes back to motion mode and lets the handle spring back to its rest
+# pose, and the robot stands (never falls). `python -m experiments.door --scenario door_stuck`.
 name: door_stuck
 description: A door whose handle is too stiff to unlock ends in DOOR_STUCK, the robot standing
-duration: 10.0
+duration: 8.0
 controller: !Wbc {}
 gripper: {frame: I}
 contact_estimation: {}
@@ -22,6 +23,7 @@ door_opening:
   walk_start_angle_deg: 3.0
   walk_speed: 0.2
   walk_distance: 1.5
+  unlock_timeout: 3.0
 scene_objects:
   - name: door
     file: door.sdf
@@ -32,7 +34,7 @@ scene_objects:
     grasp_engage_distance: 0.01
     grasp_engage_angle: 0.1
     door: {width: 1.0, hinge: left, hinge_stiffness: 12.0, hinge_damping: 3.0, handle_height: 0.85,
-           handle_stiffness: 8.0, unlock_angle_deg: 25.0}
+           handle_stiffness: 4.0, unlock_angle_deg: 25.0}
 outputs:
   camera_position: [-0.6, -2.4, 1.9]
   camera_target: [0.9, 0.1, 0.5]

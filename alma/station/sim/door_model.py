@@ -53,7 +53,7 @@ class DoorModel:
     handle_length: float = 0.07  # m: spindle to grasp point (the spindle towards the free edge)
     handle_mass: float = 0.3  # kg
     handle_stiffness: float = 1.5  # N·m/rad: the handle's return spring ...
-    handle_spring_reference: float = -0.15  # rad: ... about this angle (< 0: preloaded at rest)
+    handle_spring_reference: float = -0.4  # rad: ... about this angle (< 0: preloaded at rest)
     handle_damping: float = 0.05  # N·m·s/rad
     handle_max_angle_deg: float = 40.0  # the lever's lower stop
     latched: bool = True  # the leaf is held closed until the handle turns past the unlock angle
