@@ -177,7 +177,7 @@ def test_the_latched_door_holds_until_the_handle_turns_past_the_unlock_angle():
     theta, phi, latched = door_sim(m, hinge_torque=30.0, handle_torque=0.8)
     assert latched and 0 <= theta < math.radians(0.1)  # 30 N·m: the latch yields 0.09°
     assert 0 < phi < math.radians(m.unlock_angle_deg)
-    theta, phi, latched = door_sim(m, hinge_torque=30.0, handle_torque=1.6, t=0.3)
+    theta, phi, latched = door_sim(m, hinge_torque=30.0, handle_torque=1.6, t=0.8)
     assert phi > math.radians(m.unlock_angle_deg)  # turned past the unlock angle: free
     assert not latched and theta > math.radians(5)
     theta, _, latched = door_sim(DoorModel(latched=False), hinge_torque=30.0, handle_torque=0.0)

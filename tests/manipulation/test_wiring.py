@@ -166,7 +166,8 @@ def test_grasp_captures_the_handle_then_welds_without_a_snap():
     assert not start and active
     assert [e[1] for e in events.log] == ["capturing", "engaged"]
     assert events.log[0][0] == 0.0 and 0.2 <= events.engaged_at <= 0.6
-    # rad/s: 2.5 measured; the weld switched on 6 mm off gives 4.6 (and tens at a few degrees off)
+    # rad/s: 2.9 measured (2.5 on a rigid handle, 4.0 with the lever's damping at 0.05 N·m·s/rad);
+    # the weld switched on 6 mm off gives 4.6 (and tens at a few degrees off)
     assert speed[0] < 3.5
 
 

@@ -54,7 +54,9 @@ class DoorModel:
     handle_mass: float = 0.3  # kg
     handle_stiffness: float = 1.5  # N·m/rad: the handle's return spring ...
     handle_spring_reference: float = -0.4  # rad: ... about this angle (< 0: preloaded at rest)
-    handle_damping: float = 0.05  # N·m·s/rad
+    # N·m·s/rad: the handle's friction; it also keeps the closing gripper's capture spring
+    # (1.6 N·m at its last 0.008 rad) from swinging the light lever off its stop before the weld
+    handle_damping: float = 1.0
     handle_max_angle_deg: float = 40.0  # the lever's lower stop
     latched: bool = True  # the leaf is held closed until the handle turns past the unlock angle
     unlock_angle_deg: float = 25.0
