@@ -3,8 +3,9 @@ each one's short form; `--run-slow` (make test-all) the full form.
 
 Measured (full forms, see README; `make check-readme` reruns them): fixed_gripper_trot torso
 0.61 m / gripper 1.6 mm; reach: the adaptation task −4.7 cm, the soft torso orientation weight
-+19.8 cm; payload_human 2.34 m walked, 4.2 cm path error, box kept (3.3 and 5 kg); door 84°,
-base 0.49 m past the door plane, force estimate 8 %, door torque 1.6 %, angle estimate 0.03°.
++19.8 cm; payload_human 2.34 m walked, 4.2 cm path error, box kept (3.3 and 5 kg); door unlocked
+2.0 s after the unlock began, 83° open, base 0.49 m past the door plane, force estimate 11 %, door
+torque 2.0 %, angle estimate 0.03°; door_stuck in DOOR_STUCK, standing.
 The tests' bounds are within 3× of these."""
 
 from __future__ import annotations
@@ -122,12 +123,12 @@ def test_door(tmp_path):
     healthy(m)
     assert m["door_angle_max_deg"] >= 70.0
     assert m["base_passed_door"] is True and m["base_past_door_plane_m"] >= 0.3
-    assert m["gripper_force_rel_error"] <= 0.2  # the estimate (measured 8 %)
-    assert m["door_torque_rel_error"] <= 0.045  # the door's truth vs the command (measured 1.6 %)
+    assert m["gripper_force_rel_error"] <= 0.2  # the estimate (measured 11 %)
+    assert m["door_torque_rel_error"] <= 0.045  # the door's truth vs the command (measured 2.0 %)
     assert m["door_angle_estimate_max_error_deg"] < 0.08  # measured 0.026°
     assert m["grasp_engaged_s"] < m["push_start_s"]  # the weld closed before force control started
     # the unlock: the planned wrench turned the handle past the latch, and the behaviour saw it
-    # in its own estimates after the latch let go (measured 0.14 s after), then pushed
+    # in its own estimates after the latch let go (measured 0.12 s after), then pushed
     assert m["unlock_start_s"] < m["door_latch_released_s"] < m["door_unlocked_s"]
     assert m["door_unlocked_s"] - m["door_latch_released_s"] < 0.5
     assert m["push_start_s"] == pytest.approx(m["door_unlocked_s"], abs=0.01)

@@ -1,9 +1,10 @@
 # The door of `door` with a handle too stiff for the planned unlock wrench (Sec. V-C's unlock,
 # Fig. 9): 4 N·m/rad instead of 1.5 (preloaded at rest by 1.6 N·m), so the planned 25 N down
-# turns it by 2° of the 25° the latch needs. The behaviour sees no unlock in its measured gripper
-# within `unlock_timeout` (3 s here, 5 s by default: a shorter run for the test suite) and ends
-# in DOOR_STUCK: the gripper goes back to motion mode and lets the handle spring back to its rest
-# pose, and the robot stands (never falls). `python -m experiments.door --scenario door_stuck`.
+# (1.75 N·m) turns it by a few degrees (4° at most) of the 25° the latch needs (48 N would).
+# The behaviour sees no unlock in its measured gripper within `unlock_timeout` (3 s here, 5 s by
+# default: a shorter run for the test suite) and ends in DOOR_STUCK: the gripper goes back to
+# motion mode and lets the handle spring back to its rest pose, and the robot stands (never
+# falls). `python -m experiments.door --scenario door_stuck`.
 name: door_stuck
 description: A door whose handle is too stiff to unlock ends in DOOR_STUCK, the robot standing
 duration: 8.0
