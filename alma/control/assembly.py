@@ -101,6 +101,15 @@ class LevelAssembly:
                     raise ValueError(f"task {name!r}: {label} contains non-finite values")
         raise ValueError(f"level {self.name!r}: values too large for float64 arithmetic")
 
+    def row_owner(self, row: int, equality: bool) -> tuple[str, int]:
+        """The task that owns the level's equality (or inequality) row, and its row in it."""
+        k = 0 if equality else 1
+        for name, spans in self.spans.items():
+            s = spans[k]
+            if s.start <= row < s.stop:
+                return name, row - s.start
+        raise IndexError(f"level {self.name!r} has no row {row}")
+
     def errors(self, xi: np.ndarray, out: np.ndarray) -> None:
         """Per task into `out` (indexed like TASK_NAMES): ‖A ξ − b‖ over its rows, or its worst
         inequality violation max(C ξ − d, 0) when larger."""

@@ -92,10 +92,17 @@ def build_problem(
             [0, 0, -1],
         ]
     d_fc = np.tile([0.0, 0.0, 0.0, 0.0, -f_min], n_feet)
+    # joint_speed_limits: ±q̈_j ≤ (v_max ∓ q̇_j)/Δt, bounds about ξ0's q̈ (some active)
+    C_v = np.zeros((2 * N_JOINTS, n))
+    C_v[np.arange(N_JOINTS), 6 + np.arange(N_JOINTS)] = 1.0
+    C_v[N_JOINTS + np.arange(N_JOINTS), 6 + np.arange(N_JOINTS)] = -1.0
+    margin = rng.uniform(0.0, 2.0, 2 * N_JOINTS)
+    d_v = np.r_[u0[6:], -u0[6:]] + margin
     level0 = [
         Task("equations_of_motion", A=A_eom, b=A_eom @ xi0),
         Task("no_contact_motion", A=A_ncm, b=A_ncm @ xi0),
         Task("torque_limits", C=C_tau, d=d_tau),
+        Task("joint_speed_limits", C=C_v, d=d_v),
         Task("friction_cone", C=C_fc, d=d_fc),
     ]
     # level 1: motion tasks on u̇ (plus gripper wrench on λ when in contact)

@@ -40,6 +40,7 @@ def robot_index(model: RobotModel) -> dict:
         "base_body": model.base_body,
         "limb_cols": limb_cols,
         "effort_limit": [float(x) for x in model.effort_limit],
+        "velocity_limit": [float(x) for x in model.v_limit],
         "q_nominal_joints": [float(x) for x in model.nominal_joint_positions],
         "nq": int(model.nq),
         "nv": int(model.nv),

@@ -141,6 +141,24 @@ def _torque_limits(v: View, k: Tick, c: TaskContext) -> None:
     np.add(k.tau_max, h_j, out=v.d[nj:])
 
 
+def _joint_speed_init(v: View, S: Structure, c: TaskContext) -> None:
+    """The rows ±e_jᵀ over the joints' accelerations (upper rows, then lower rows)."""
+    nj = c.n_u - 6
+    v.C[np.arange(nj), 6 + np.arange(nj)] = 1.0
+    v.C[nj + np.arange(nj), 6 + np.arange(nj)] = -1.0
+
+
+def _joint_speed_limits(v: View, k: Tick, c: TaskContext) -> None:
+    """|q̇_j + q̈_j Δt| ≤ v_max,j (Δt the control period), as ±q̈_j ≤ (v_max,j ∓ q̇_j)/Δt: the
+    speed one period ahead within the bound (a joint already beyond it is braked back)."""
+    nj = c.n_u - 6
+    rate = k.cfg.rate_hz
+    u_j = k.t.u[6:]
+    np.subtract(k.v_max, u_j, out=v.d[:nj])
+    np.add(k.v_max, u_j, out=v.d[nj:])
+    np.multiply(v.d, rate, out=v.d)
+
+
 def _friction_init(v: View, S: Structure, c: TaskContext) -> None:
     """Per stance foot, with normal z: |f_x|, |f_y| ≤ μ' f_z (pyramid), f_z ≥ f_min."""
     mu = c.mu
@@ -227,6 +245,10 @@ def _gripper_motion(v: View, k: Tick, c: TaskContext) -> None:
     # The velocity through the floored Jacobian: damping also acts along singular directions.
     de = np.concatenate([r.gripper_R.w, r.gripper_p.v]) - J @ t.u
     a = np.concatenate([r.gripper_R.dw, r.gripper_p.a]) + c.kd * de + c.kp * e
+    y = k.arm_yield
+    if y > 0.0:  # rung b: (x_des, ẋ_des, ẍ_des) → (x + (1−y)(x_des − x), (1−y)ẋ_des, (1−y)ẍ_des)
+        a -= y * (np.concatenate([r.gripper_R.dw, r.gripper_p.a]) + c.kd * np.concatenate(
+            [r.gripper_R.w, r.gripper_p.v]) + c.kp * e)
     v.A[:, : c.n_u] = J
     v.b[:] = _scaled(P, a) - t.Jdu_G
 
@@ -303,6 +325,12 @@ SPECS: dict[str, TaskSpec] = {
     for s in (
         TaskSpec("eom", lambda S, lc: (6, 0), _eom),
         TaskSpec("torque_limits", lambda S, lc: (0, 2 * _n_joints(lc)), _torque_limits),
+        TaskSpec(
+            "joint_speed_limits",
+            lambda S, lc: (0, 2 * _n_joints(lc)),
+            _joint_speed_limits,
+            _joint_speed_init,
+        ),
         TaskSpec(
             "friction_cone",
             lambda S, lc: _rows_if(bool(S.L.stance), 0, 5 * len(S.L.stance)),

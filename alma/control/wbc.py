@@ -44,6 +44,8 @@ from alma.control.wbc_status import (  # noqa: F401 - the status codes, re-expor
     STATUS_FALLBACK,
     STATUS_LOWER_LEVEL_FAILED,
     STATUS_OK,
+    STATUS_PRIORITY1_RELAXED,
+    STATUS_SOLVER_HOLD,
     memory_layout,
 )
 from alma.estimation.limb_observer import observer_force, observer_update
@@ -78,21 +80,32 @@ class WbcOutput:
     timing: dict = field(default_factory=dict)  # seconds: terms, tasks, levels (list), total
 
 
-def _priority_one_violation(report, task, tol: float = 1e-6) -> str:
-    """Why the top level's optimum is not an exact solution (empty: it is). Its equalities are
-    the equations of motion and contact constraints, its inequalities torque limits and
-    friction cones: a residual or slack beyond round-off means they conflict (e.g. a minimum
-    normal force the robot's weight cannot provide), and the minimum-violation compromise is
-    not a physically consistent command."""
+_GRIPPER_MOTION = TASK_NAMES.index("gripper_motion")
+
+
+def _priority_one_violation(report, task, level, tol: float = 1e-6):
+    """Why the top level's optimum is not an exact solution (None: it is), as (message, task
+    index in TASK_NAMES, row in that task) of its worst row. Its equalities are the equations
+    of motion and contact constraints, its inequalities torque and speed limits and friction
+    cones: a residual or slack beyond round-off means they conflict (e.g. a minimum normal
+    force the robot's weight cannot provide). The cascade's answer is then the minimum-violation
+    solution, the lower levels solved in its nullspace (`hqp`), and τ is clamped (rung a)."""
     if report.status != "optimal":
-        return ""
+        return None
     e = report.eq_error
     if e.size and float(np.abs(e).max()) > tol * (1.0 + float(np.abs(task.b).max())):
-        return f"equality residual {float(np.abs(e).max()):.3g} (tasks {task.name})"
-    w = report.slacks
-    if w.size and float((w / (1.0 + np.abs(task.d))).max()) > tol:
-        return f"inequality violation {float(w.max()):.3g} (tasks {task.name})"
-    return ""
+        i = int(np.argmax(np.abs(e)))
+        name, row = level.row_owner(i, equality=True)
+        why = f"equality residual {float(abs(e[i])):.3g} at {name}[{row}]"
+    else:
+        w = report.slacks
+        if not (w.size and float((w / (1.0 + np.abs(task.d))).max()) > tol):
+            return None
+        i = int(np.argmax(w))
+        name, row = level.row_owner(i, equality=False)
+        n = int(np.count_nonzero(w / (1.0 + np.abs(task.d)) > tol))
+        why = f"inequality violation {float(w[i]):.3g} at {name}[{row}] ({n} rows)"
+    return f"priority 1 relaxed: {why}", TASK_NAMES.index(name), row
 
 
 def model_mass_scales(plant, config: Wbc) -> dict | None:
@@ -120,6 +133,8 @@ class WholeBodyControl:
         self.terms = DynamicsTerms(plant, model, model_mass_scales(plant, config))
         self._solvers: dict[int, HierarchicalQP] = {}
         self._tau_max = np.asarray(model.effort_limit, float)
+        self._v_max = config.joint_speed_limit_fraction * np.asarray(model.v_limit, float)
+        self._arm_joints = np.array([model.joint_names.index(j) for j in model.arm_joints])
         v = model.v_start
         self._limb_cols = {
             leg: np.array([v[j] for j in js]) for leg, js in model.leg_joints.items()
@@ -301,19 +316,10 @@ class WholeBodyControl:
         t = self.terms.update(q, u)
         self.last_terms = t  # (for inspection only: nothing reads it back)
         cfg = self.config
-        if np.abs(u[6:]).max() > cfg.abort_joint_speed:
+        if np.abs(u[6:]).max() > cfg.abort_joint_speed:  # (counted, not acted on: rung c)
             m["over_speed"][0] += 1.0
-            if m["over_speed"][0] >= cfg.abort_after_ticks:
-                return self._fallback(
-                    t,
-                    f"falling: joint speed beyond {cfg.abort_joint_speed:g} rad/s for "
-                    f"{int(m['over_speed'][0])} ticks",
-                    t0,
-                    m,
-                )
-        elif m["over_speed"][0]:  # a spike that did not last
-            over = m["over_speed"][0]
-            m["abort_speed_spikes"][0] += over if over < cfg.abort_after_ticks else 0.0
+        elif m["over_speed"][0]:
+            m["abort_speed_spikes"][0] += m["over_speed"][0]
             m["over_speed"][0] = 0.0
         if t.R_WB[2, 2] < self._cos_abort_tilt:
             return self._fallback(t, "falling: base tilt beyond the abort limit", t0, m)
@@ -334,7 +340,8 @@ class WholeBodyControl:
         floored = tuple(0 if limb.S is None else len(limb.S[1]) for limb in limbs)
         S = Structure(L, self.model.legs, wm, bool(cfg.torso_adaptation), floored)
         J_s = support_jacobian(t, L)
-        tick = Tick(t, refs, J_s, limbs, self._tau_max, self._q_nominal, cfg)
+        tick = Tick(t, refs, J_s, limbs, self._tau_max, self._q_nominal, cfg, self._v_max)
+        tick.arm_yield = float(m["arm_yield"][0])
         try:
             assembled = self._structure(S)
             tasks = [level.fill(tick) for level in assembled]
@@ -343,11 +350,20 @@ class WholeBodyControl:
         t2 = time.perf_counter()
         result = self._solver(L.n).solve([[task] for task in tasks])
         t3 = time.perf_counter()
-        if not result.ok and result.failed_level == 0:
-            return self._fallback(t, result.message, t0, m)
-        infeasible = _priority_one_violation(result.levels[0], tasks[0]) if result.levels else ""
-        if infeasible:  # the physics level cannot hold: no solution is consistent with it
-            return self._fallback(t, f"priority 1 infeasible: {infeasible}", t0, m)
+        if not result.ok and result.failed_level == 0:  # rung c: hold, then the fallback
+            m["solver_errors"][0] += 1.0
+            if m["solver_errors"][0] > cfg.solver_error_ticks:
+                return self._fallback(t, result.message, t0, m)
+            return self._hold_last(result.message, t0, m)
+        m["solver_errors"][0] = 0.0
+        relaxed = (
+            _priority_one_violation(result.levels[0], tasks[0], assembled[0])
+            if result.levels
+            else None
+        )
+        if relaxed is not None:  # rung a: its minimum-violation solution, the rows named
+            m["relaxed_ticks"][0] += 1.0
+            m["relaxed_task"][0], m["relaxed_row"][0] = relaxed[1], relaxed[2]
         xi = result.xi
         n_u = L.n_u
         udot, lam = xi[:n_u], xi[n_u:]
@@ -364,16 +380,22 @@ class WholeBodyControl:
         errors = np.zeros(len(TASK_NAMES))
         for level in assembled[: len(result.levels)]:
             level.errors(xi, errors)
+        self._arm_yield(t.u, udot, tau_demand, errors, S, m)
         m["q_hold"][:] = q[7:]
         m["tau_last"][:] = tau
         t4 = time.perf_counter()
+        status = STATUS_OK if result.ok else STATUS_LOWER_LEVEL_FAILED
+        message = result.message if not result.ok else ""
+        if relaxed is not None:
+            status = STATUS_PRIORITY1_RELAXED
+            message = relaxed[0] + (f"; {message}" if message else "")
         return WbcOutput(
             tau=tau,
             tau_demand=tau_demand,
             wrenches=self._wrenches(L, lam),
             udot=udot,
-            status=STATUS_OK if result.ok else STATUS_LOWER_LEVEL_FAILED,
-            message=result.message if not result.ok else "",
+            status=status,
+            message=message,
             solve_time_s=t3 - t2,
             task_errors=errors,
             clamped=clamped,
@@ -385,6 +407,44 @@ class WholeBodyControl:
                 "solve": t3 - t2,
                 "total": t4 - t0,
             },
+        )
+
+    def _arm_yield(self, u, udot, tau_demand, errors, S: Structure, m: dict) -> None:
+        """Rung b: y rises while an arm joint is on its speed or torque limit and the gripper
+        task's residual exceeds `arm_yield_residual`; it falls back to 0 otherwise."""
+        cfg = self.config
+        y = float(m["arm_yield"][0])
+        saturated = False
+        if not S.wrench_mode and errors[_GRIPPER_MOTION] > cfg.arm_yield_residual:
+            a = self._arm_joints
+            speed = np.abs(u[6:][a] + udot[6:][a] / cfg.rate_hz)
+            saturated = bool(
+                np.any(speed >= self._v_max[a] * (1.0 - 1e-3))
+                or np.any(np.abs(tau_demand[a]) >= self._tau_max[a] * (1.0 - 1e-3))
+            )
+        if saturated:
+            y = min(1.0, y + cfg.arm_yield_rate / cfg.rate_hz)
+        elif y > 0.0:
+            y = max(0.0, y - cfg.arm_yield_recovery / cfg.rate_hz)
+        m["arm_yield"][0] = y
+        if y > 0.0:
+            m["arm_yield_ticks"][0] += 1.0
+
+    def _hold_last(self, message: str, t0: float, m: dict) -> WbcOutput:
+        """Rung c: the highest level's solver failed; the last command, held (and said so)."""
+        m["solver_hold_ticks"][0] += 1.0
+        tau = m["tau_last"].copy()
+        return WbcOutput(
+            tau=tau,
+            tau_demand=tau.copy(),
+            wrenches=np.zeros(3 * len(self.model.legs) + 6),
+            udot=np.zeros(self.model.nv),
+            status=STATUS_SOLVER_HOLD,
+            message=f"last command held: {message}",
+            solve_time_s=0.0,
+            task_errors=np.zeros(len(TASK_NAMES)),
+            clamped=0,
+            timing={"total": time.perf_counter() - t0},
         )
 
     def _wrenches(self, L: Layout, lam: np.ndarray) -> np.ndarray:

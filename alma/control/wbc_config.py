@@ -22,6 +22,7 @@ TASK_NAMES = (
     "singularity_damping",  # damp singular limbs along their floored directions (IV-C)
     "joint_damping",  # free limbs: u̇_j = K_p(q_j,0 − q_j) − K_d q̇_j, weak (not in Table I)
     "contact_wrench_min",  # ‖λ‖ → min
+    "joint_speed_limits",  # |q̇_j + q̈_j Δt| ≤ f·v_lim (the description's speed limits)
 )
 
 
@@ -60,7 +61,7 @@ def _default_gains() -> dict[str, TaskGains]:
 
 def _default_levels() -> list[list[str]]:
     return [
-        ["eom", "torque_limits", "friction_cone", "no_contact_motion"],
+        ["eom", "torque_limits", "joint_speed_limits", "friction_cone", "no_contact_motion"],
         [
             "com_xy",
             "torso_height",
@@ -117,17 +118,30 @@ class Wbc:
     min_normal_force: float = 5.0  # N, per stance foot
     sigma_min: float = 0.05  # singular value floor of limb Jacobians (Sec. IV-C)
     torque_clamp: bool = True  # last resort: clamp τ_d to the limits (counted)
+    # The `joint_speed_limits` task keeps |q̇_j + q̈_j Δt| ≤ this fraction of the description's
+    # v_lim (Δt = 1/rate_hz): the margin covers the plant's motion between ticks and noise.
+    joint_speed_limit_fraction: float = 0.9
     regularization: float = 1e-8
     gripper_mode: str = "motion"  # initial mode: "motion" or "wrench"
     torso_adaptation: bool = False  # eq. (3) on (it is in `levels`; reaching scenarios enable it)
     adaptation_yaw_ratio: float = 0.5  # ω_z = ratio · ω_x in eq. (3)
-    # Beyond this joint speed (rad/s) on `abort_after_ticks` consecutive ticks, or beyond this
-    # base tilt (rad), the robot is taken to be falling or flailing: the safe damped output
-    # replaces the solution (and says so). A touchdown's one-sample velocity spike is no fall:
-    # it is counted (`abort_speed_spikes`), not acted on.
+    # The degradation ladder (wbc.py). Beyond this base tilt (rad) the robot is falling: the
+    # safe damped output (the fallback) replaces the solution, and says so. A joint beyond
+    # `abort_joint_speed` (rad/s) is counted (`abort_speed_spikes`: its ticks, once it is back
+    # under), never acted on alone; `abort_after_ticks` is kept for old scenarios (unused).
     abort_joint_speed: float = 25.0
     abort_after_ticks: int = 3
     abort_tilt: float = 1.2
+    # A highest-level solver error holds the last command; lasting more ticks than this, the
+    # fallback engages.
+    solver_error_ticks: int = 3
+    # The arm yields (rung b): while an arm joint sits on its speed or torque limit and the
+    # gripper task's residual exceeds `arm_yield_residual` (its ‖A ξ − b‖, m/s² and rad/s²),
+    # the gripper's reference is relaxed toward where the gripper is by y, rising at
+    # `arm_yield_rate` (1/s) up to 1, and back at `arm_yield_recovery` (1/s) once it is not.
+    arm_yield_residual: float = 1.0
+    arm_yield_rate: float = 10.0
+    arm_yield_recovery: float = 2.0
     # A wrong model (robustness studies): every body's mass in the controller's model is
     # scaled by 1 + U(−e, e), drawn from `model_mass_seed`. The simulated robot is unchanged.
     model_mass_error: float = 0.0
@@ -140,6 +154,10 @@ class Wbc:
         if self.backend not in BACKENDS:
             why = f"must be one of {', '.join(BACKENDS)}, got {self.backend!r}"
             out.append((f"{prefix}.backend", why))
+        f = self.joint_speed_limit_fraction
+        if not 0.0 < f <= 1.0:
+            why = f"must be in (0, 1], got {f}"
+            out.append((f"{prefix}.joint_speed_limit_fraction", why))
         return out + self.payload.problems(f"{prefix}.payload")
 
 

@@ -10,6 +10,12 @@ names at the same offsets; a test checks the two layouts are equal):
     observer_running, observer_t, observer_M (n_arm × nv, row-major), observer_h (nv),
     observer_u (nv), observer_r (n_arm)           the arm's momentum observer
     payload_started, payload_t, payload_mass, payload_c_G (3), payload_N (3 × 3), payload_b (3)
+    solver_errors         consecutive ticks the highest level's solver failed (rung c)
+    relaxed_ticks, relaxed_task, relaxed_row      priority 1 relaxed (rung a): how often, and
+                          the worst violated row of the last time (TASK_NAMES index, its row)
+    solver_hold_ticks     ticks the last command was held for a solver error (rung c)
+    arm_yield, arm_yield_ticks                    the gripper reference's relaxation y ∈ [0, 1]
+                          toward where the gripper is (rung b), and the ticks with y > 0
 
 `STATUS` is the `status` output port ([code, solve time s, QP failures, fallback ticks, clamp
 ticks]; the LCM status channel carries it), `DIAGNOSTICS` the `diagnostics` port: the fallback
@@ -25,8 +31,12 @@ import numpy as np
 
 from alma.control.references import PORT_SIZES
 
-# the tick's status codes (the `status` port's first entry)
+# the tick's status codes (the `status` port's first entry); the degradation ladder's rungs:
+# 3, priority 1 has no exact solution and its minimum-violation one is used (rung a); 4, the
+# highest level's solver failed and the last command is held, for at most
+# `Wbc.solver_error_ticks` ticks before the fallback (rung c)
 STATUS_OK, STATUS_LOWER_LEVEL_FAILED, STATUS_FALLBACK = 0, 1, 2
+STATUS_PRIORITY1_RELAXED, STATUS_SOLVER_HOLD = 3, 4
 
 
 def _slices(fields) -> dict[str, slice]:
@@ -55,6 +65,13 @@ def memory_fields(n_joints: int, nv: int, n_arm: int) -> tuple[tuple[str, int], 
         ("payload_c_G", 3),
         ("payload_N", 9),
         ("payload_b", 3),
+        ("solver_errors", 1),
+        ("relaxed_ticks", 1),
+        ("relaxed_task", 1),
+        ("relaxed_row", 1),
+        ("solver_hold_ticks", 1),
+        ("arm_yield", 1),
+        ("arm_yield_ticks", 1),
     )
 
 
@@ -80,6 +97,26 @@ DIAGNOSTICS_FIELDS = (
     "inputs_s",
     "update_s",
 )
+# The degradation ladder's counters (copied from the memory each tick): priority 1 relaxed (the
+# ticks, and the last worst row: its task's index in TASK_NAMES and its row in the task), the
+# ticks the last command was held for a solver error, the arm's yield y and its ticks with y > 0.
+LADDER_FIELDS = (
+    "priority1_relaxed_ticks",
+    "priority1_relaxed_task",
+    "priority1_relaxed_row",
+    "solver_hold_ticks",
+    "arm_yield",
+    "arm_yield_ticks",
+)
+LADDER_MEMORY = (
+    "relaxed_ticks",
+    "relaxed_task",
+    "relaxed_row",
+    "solver_hold_ticks",
+    "arm_yield",
+    "arm_yield_ticks",
+)
+DIAGNOSTICS_FIELDS = DIAGNOSTICS_FIELDS + LADDER_FIELDS
 DIAGNOSTICS = {name: i for i, name in enumerate(DIAGNOSTICS_FIELDS)}
 DIAGNOSTICS_SIZE = len(DIAGNOSTICS_FIELDS)
 # (the fields that are timings: the only ones that differ between two runs of one scenario)
@@ -122,13 +159,15 @@ def reason_text(code: float, detail: float, abort_joint_speed: float = 25.0) -> 
 def count_qp_failure(status: int, message: str) -> bool:
     """Whether a tick counts as a QP failure (a lower level failed, or the fallback because the
     highest did)."""
-    failed = status == STATUS_FALLBACK and "failed" in message
+    failed = status in (STATUS_FALLBACK, STATUS_SOLVER_HOLD) and "failed" in message
     return status == STATUS_LOWER_LEVEL_FAILED or failed
 
 
 def diagnostics_metrics(d: np.ndarray, abort_joint_speed: float = 25.0) -> dict:
     """The metrics of the last `diagnostics` sample: speed spikes and the first fallback."""
     out = {"abort_speed_spikes": int(d[DIAGNOSTICS["abort_speed_spikes"]])}
+    for name in ("priority1_relaxed_ticks", "solver_hold_ticks", "arm_yield_ticks"):
+        out[name] = int(d[DIAGNOSTICS[name]])
     n = int(d[DIAGNOSTICS["fallback_engagements"]])
     if n:
         out["fallback_engagements"] = n

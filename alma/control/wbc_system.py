@@ -39,6 +39,8 @@ from alma.control.wbc_config import TASK_NAMES, Wbc
 from alma.control.wbc_status import (
     DIAGNOSTICS,
     DIAGNOSTICS_SIZE,
+    LADDER_FIELDS,
+    LADDER_MEMORY,
     STATUS_SIZE,
     count_qp_failure,
     fallback_reason,
@@ -81,6 +83,9 @@ class WholeBodyController(LeafSystem):
         assert self._pay.stop - self._pay.start == PayloadEstimate.SIZE
         self._spikes = layout["abort_speed_spikes"].start
         self._over = layout["over_speed"].start
+        # the degradation ladder's counters: from the memory to the diagnostics port
+        self._ladder_mem = np.array([layout[name].start for name in LADDER_MEMORY])
+        self._ladder_diag = np.array([_D[name] for name in LADDER_FIELDS])
         self._nq, self._nj, self._nv = model.nq, model.n_joints, model.nv
         self._payload = config.payload.enabled
         self._state_port = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
@@ -230,6 +235,7 @@ class WholeBodyController(LeafSystem):
         elif diag[_D["in_fallback"]] or diag[_D["last_reason"]]:
             diag[_D["in_fallback"]] = diag[_D["last_reason"]] = diag[_D["last_detail"]] = 0.0
         diag[_D["abort_speed_spikes"]] = memory[self._spikes]
+        diag[self._ladder_diag] = memory[self._ladder_mem]
         diag[_D["tick_s"]] = tick_s
         diag[_D["inputs_s"]] = t_in - t0
         set_value = state.set_value

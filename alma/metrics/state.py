@@ -2,7 +2,8 @@
 
 `metrics.json` is one flat JSON object. Keys every run writes:
 sim_time_s, wall_time_s, real_time_factor, base_position_final, max_base_height_drift_m,
-max_roll_rad, max_pitch_rad, joint_limit_violations, max_joint_limit_excess_rad, nan_count, fell,
+max_roll_rad, max_pitch_rad, joint_limit_violations, max_joint_limit_excess_rad, joint_speed_limit_violations,
+max_joint_speed_ratio, nan_count, fell,
 and the torques (`torque_metrics`): max_torque_demand_ratio, clamp_ticks, clamped_joint_ticks,
 clamp_longest_ticks (the controller's τ_d before its clamp, from its `torque_demand` port), and
 max_applied_torque_ratio, applied_torque_limit_violations (the clamped τ the station got).
@@ -84,6 +85,19 @@ def torque_metrics(
     }
 
 
+def joint_speed_metrics(model: RobotModel, states: np.ndarray) -> dict:
+    """The description's joint velocity limits v_lim on the state samples (nq+nv, T):
+    joint_speed_limit_violations, the (sample, joint) pairs with |q̇_j| > v_lim,j, and
+    max_joint_speed_ratio, max |q̇_j| / v_lim,j (non-finite samples left out)."""
+    qd = states[model.nq + model.joint_v_indices]
+    ratio = np.abs(qd) / np.asarray(model.v_limit, float)[:, None]
+    ratio = np.where(np.isfinite(ratio), ratio, 0.0)
+    return {
+        "joint_speed_limit_violations": int((ratio > 1.0).sum()),
+        "max_joint_speed_ratio": float(ratio.max(initial=0.0)),
+    }
+
+
 def compute_metrics(
     model: RobotModel,
     times: np.ndarray,
@@ -121,6 +135,7 @@ def compute_metrics(
         "max_pitch_rad": float(np.nanmax(np.abs(rp[:, 1]))),
         "joint_limit_violations": int((excess > 1e-3).sum()),
         "max_joint_limit_excess_rad": float(max(excess.max(initial=0.0), 0.0)),
+        **joint_speed_metrics(model, states),
         "nan_count": nan_count,
         "fell": fell,
     }

@@ -112,6 +112,15 @@ void LevelAssembly::errors(const VectorXd& xi, VectorXd& out) const {
   }
 }
 
+std::pair<int, int> LevelAssembly::row_owner(int row, bool equality) const {
+  for (const auto& en : tasks_) {
+    const View& v = en.view;
+    const int r0 = equality ? v.e0 : v.i0, m = equality ? v.me : v.mi;
+    if (row >= r0 && row < r0 + m) return {en.index, row - r0};
+  }
+  throw std::out_of_range("level " + name_ + ": no such row");
+}
+
 void LevelAssembly::errors(const LevelReport& rep, VectorXd& out) const {
   for (const auto& en : tasks_) {
     const View& v = en.view;

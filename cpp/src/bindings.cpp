@@ -4,6 +4,8 @@
 #include <nanobind/stl/vector.h>
 #include <nanobind/stl/pair.h>
 
+#include <limits>
+
 #include "alma/arrays.hpp"
 #include "alma/robot_model.hpp"
 #include "alma/wbc_bindings.hpp"
@@ -36,13 +38,20 @@ RobotIndex robot_index(const nb::dict& d) {
   ix.limb_cols = item<std::vector<std::vector<int>>>(d, "limb_cols");
   auto e = item<std::vector<double>>(d, "effort_limit");
   ix.effort_limit = Eigen::Map<VectorXd>(e.data(), static_cast<Eigen::Index>(e.size()));
+  if (d.contains("velocity_limit")) {  // (optional: no speed bound without it)
+    auto vl = item<std::vector<double>>(d, "velocity_limit");
+    ix.velocity_limit = Eigen::Map<VectorXd>(vl.data(), static_cast<Eigen::Index>(vl.size()));
+  } else {
+    ix.velocity_limit.setConstant(ix.effort_limit.size(), std::numeric_limits<double>::infinity());
+  }
   auto qn = item<std::vector<double>>(d, "q_nominal_joints");
   ix.q_nominal_joints = Eigen::Map<VectorXd>(qn.data(), static_cast<Eigen::Index>(qn.size()));
   ix.nq = item<int>(d, "nq");
   ix.nv = item<int>(d, "nv");
   const std::size_t nj = ix.joint_names.size();
   if (ix.drake_q.size() != nj || ix.drake_v.size() != nj || ix.actuator.size() != nj ||
-      static_cast<std::size_t>(ix.effort_limit.size()) != nj || static_cast<std::size_t>(ix.q_nominal_joints.size()) != nj)
+      static_cast<std::size_t>(ix.effort_limit.size()) != nj || static_cast<std::size_t>(ix.q_nominal_joints.size()) != nj ||
+      static_cast<std::size_t>(ix.velocity_limit.size()) != nj)
     throw nb::value_error("robot index: per-joint lists must all have one entry per joint");
   if (ix.legs.size() != static_cast<std::size_t>(kLegs) || ix.foot_frames.size() != ix.legs.size() ||
       ix.limb_cols.size() != static_cast<std::size_t>(kLimbs))

@@ -29,12 +29,17 @@ static WbcConfig wbc_config(const nb::dict& d) {
   c.min_normal_force = nb::cast<double>(d["min_normal_force"]);
   c.sigma_min = nb::cast<double>(d["sigma_min"]);
   c.torque_clamp = nb::cast<bool>(d["torque_clamp"]);
+  c.joint_speed_limit_fraction = nb::cast<double>(d["joint_speed_limit_fraction"]);
   c.regularization = nb::cast<double>(d["regularization"]);
   c.torso_adaptation = nb::cast<bool>(d["torso_adaptation"]);
   c.adaptation_yaw_ratio = nb::cast<double>(d["adaptation_yaw_ratio"]);
   c.abort_joint_speed = nb::cast<double>(d["abort_joint_speed"]);
   c.abort_after_ticks = nb::cast<int>(d["abort_after_ticks"]);
   c.abort_tilt = nb::cast<double>(d["abort_tilt"]);
+  c.solver_error_ticks = nb::cast<int>(d["solver_error_ticks"]);
+  c.arm_yield_residual = nb::cast<double>(d["arm_yield_residual"]);
+  c.arm_yield_rate = nb::cast<double>(d["arm_yield_rate"]);
+  c.arm_yield_recovery = nb::cast<double>(d["arm_yield_recovery"]);
   nb::dict p = nb::borrow<nb::dict>(d["payload"]);
   c.payload.enabled = nb::cast<bool>(p["enabled"]);
   c.payload.until_s = nb::cast<double>(p["until_s"]);

@@ -27,6 +27,13 @@ MemoryLayout::MemoryLayout(int n_joints, int nv, int n_arm) {
   pay_c = add("payload_c_G", 3);
   pay_N = add("payload_N", 9);
   pay_b = add("payload_b", 3);
+  solver_errors = add("solver_errors", 1);
+  relaxed_ticks = add("relaxed_ticks", 1);
+  relaxed_task = add("relaxed_task", 1);
+  relaxed_row = add("relaxed_row", 1);
+  solver_hold_ticks = add("solver_hold_ticks", 1);
+  arm_yield = add("arm_yield", 1);
+  arm_yield_ticks = add("arm_yield_ticks", 1);
 }
 
 int MemoryLayout::add(const std::string& name, int n) {

@@ -8,6 +8,7 @@ namespace alma {
 
 const Task* make_eom();
 const Task* make_torque_limits();
+const Task* make_joint_speed_limits();
 const Task* make_friction_cone();
 const Task* make_no_contact_motion();
 
@@ -124,6 +125,13 @@ class GripperMotion : public Task {
     de.tail(3) = k.r.grip_v;
     de.noalias() -= limb.J * t.u;
     for (int i = 0; i < 6; ++i) a[i] = (i < 3 ? k.r.grip_dw[i] : k.r.grip_a[i - 3]) + c.kd_(i) * de[i] + c.kp_(i) * e[i];
+    const double y = k.arm_yield;
+    if (y > 0.0)  // rung b: (x_des, ẋ_des, ẍ_des) → (x + (1−y)(x_des − x), (1−y)ẋ_des, (1−y)ẍ_des)
+      for (int i = 0; i < 6; ++i) {
+        const double ff = i < 3 ? k.r.grip_dw[i] : k.r.grip_a[i - 3];
+        const double vr = i < 3 ? k.r.grip_w[i] : k.r.grip_v[i - 3];
+        a[i] -= y * (ff + c.kd_(i) * vr + c.kp_(i) * e[i]);
+      }
     v.A().leftCols(c.n_u) = limb.J;
     v.b() = scaled(limb, a) - t.Jdu_G;
   }
@@ -218,6 +226,7 @@ const std::vector<const Task*>& task_registry() {
       make_eom(), make_torque_limits(), make_friction_cone(), make_no_contact_motion(),
       &com_xy, &torso_height, &torso_orientation, &swing_foot, &torso_adaptation,
       &gripper_motion, &gripper_wrench, &singularity_damping, &joint_damping, &contact_wrench_min,
+      make_joint_speed_limits(),
   };
   return tasks;
 }

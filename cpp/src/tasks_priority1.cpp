@@ -124,6 +124,30 @@ class TorqueLimits : public Task {
   }
 };
 
+// |q̇_j + q̈_j Δt| ≤ v_max,j as ±q̈_j ≤ (v_max,j ∓ q̇_j)/Δt (upper rows, then lower rows).
+class JointSpeedLimits : public Task {
+ public:
+  const char* name() const override { return "joint_speed_limits"; }
+  std::pair<int, int> rows(const Structure&, const std::vector<std::vector<int>>& lc) const override {
+    return {0, 2 * n_joints(lc)};
+  }
+  void init(View& v, const Structure&, const TaskContext& c) const override {
+    const int nj = c.n_u - 6;
+    auto C = v.C();
+    for (int j = 0; j < nj; ++j) {
+      C(j, 6 + j) = 1.0;
+      C(nj + j, 6 + j) = -1.0;
+    }
+  }
+  void fill(View& v, const Tick& k, const TaskContext& c) const override {
+    const int nj = c.n_u - 6;
+    auto d = v.d();
+    const auto u_j = k.t.u.tail(nj);
+    d.head(nj) = (k.v_max - u_j) * k.cfg.rate_hz;
+    d.tail(nj) = (k.v_max + u_j) * k.cfg.rate_hz;
+  }
+};
+
 // Per stance foot, normal z: |f_x|, |f_y| ≤ μ' f_z (pyramid), f_z ≥ f_min (constant rows).
 class FrictionCone : public Task {
  public:
@@ -177,5 +201,6 @@ const Task* make_eom() { static Eom t; return &t; }
 const Task* make_torque_limits() { static TorqueLimits t; return &t; }
 const Task* make_friction_cone() { static FrictionCone t; return &t; }
 const Task* make_no_contact_motion() { static NoContactMotion t; return &t; }
+const Task* make_joint_speed_limits() { static JointSpeedLimits t; return &t; }
 
 }  // namespace alma

@@ -1,6 +1,7 @@
 // WholeBodyControl.step (alma/control/wbc.py) as a pure step over the memory vector.
 #include "alma/wbc.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -19,11 +20,6 @@ static std::string g3(double x) {
   std::snprintf(buf, sizeof buf, "%.3g", x);
   return buf;
 }
-static std::string gfmt(double x) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%g", x);
-  return buf;
-}
 
 WholeBodyCore::WholeBodyCore(const std::string& urdf_xml, const RobotIndex& index, const WbcConfig& cfg)
     : index_(index), cfg_(cfg), layout_(index.n_joints(), index.nv, static_cast<int>(index.limb_cols.at(kLegs).size())) {
@@ -36,13 +32,17 @@ WholeBodyCore::WholeBodyCore(const std::string& urdf_xml, const RobotIndex& inde
   resize_terms(t_, index_.nq, index_.nv, kLegs);
   limbs_.resize(kLimbs);
   tau_max_ = index_.effort_limit;
+  v_max_ = cfg_.joint_speed_limit_fraction * index_.velocity_limit;
   tau_tol_ = tau_max_ * (1 + 1e-6);
   tau_tol_.array() += 1e-6;
   tau_u_.setZero(index_.nv);
   // the arm's joints: their columns in u and their entries in τ
   for (int col : index_.limb_cols[kLegs])
     for (int k = 0; k < index_.n_joints(); ++k)
-      if (index_.drake_v[k] == col) arm_act_.push_back(index_.actuator[k]);
+      if (index_.drake_v[k] == col) {
+        arm_act_.push_back(index_.actuator[k]);
+        arm_joints_.push_back(k);
+      }
   cos_abort_tilt_ = std::cos(cfg_.abort_tilt);
   const PayloadConfig& pc = cfg_.payload;
   if (pc.enabled && !(pc.observer_gain > 0 && pc.time_constant_s > 0 && pc.max_mass_kg > 0 && pc.max_offset_m > 0 &&
@@ -82,19 +82,51 @@ void WholeBodyCore::carry_payload(const References& r, const double* tau_measure
   if (*ps.mass > 0.0) add_payload_point_mass(t_, *ps.mass, Eigen::Map<const Vector3d>(ps.c_G));
 }
 
-std::string WholeBodyCore::priority_one_violation(const LevelReport& rep, const LevelInput& task) const {
+// Rung a: why the top level's optimum is not exact (empty: it is), naming its worst row; the
+// task's registry index and row in `task_row` (wbc.py's _priority_one_violation).
+std::string WholeBodyCore::priority_one_violation(const LevelReport& rep, const LevelInput& task,
+                                                  const LevelAssembly& level, std::pair<int, int>& task_row) const {
   const double tol = 1e-6;
   if (rep.status != LevelStatus::Optimal) return "";
+  auto owner = [&](int row, bool eq) {
+    task_row = level.row_owner(row, eq);
+    return std::string(task_registry()[task_row.first]->name()) + "[" + std::to_string(task_row.second) + "]";
+  };
   if (rep.eq_error.size()) {
-    const double e = rep.eq_error.cwiseAbs().maxCoeff();
+    Eigen::Index i;
+    const double e = rep.eq_error.cwiseAbs().maxCoeff(&i);
     if (e > tol * (1.0 + task.b->cwiseAbs().maxCoeff()))
-      return "equality residual " + g3(e) + " (tasks " + task.name + ")";
+      return "priority 1 relaxed: equality residual " + g3(e) + " at " + owner(static_cast<int>(i), true);
   }
   if (rep.slacks.size()) {
-    const double w = (rep.slacks.array() / (1.0 + task.d->array().abs())).maxCoeff();
-    if (w > tol) return "inequality violation " + g3(rep.slacks.maxCoeff()) + " (tasks " + task.name + ")";
+    const Eigen::ArrayXd rel = rep.slacks.array() / (1.0 + task.d->array().abs());
+    if (rel.maxCoeff() > tol) {
+      Eigen::Index i;
+      const double w = rep.slacks.maxCoeff(&i);
+      const long n = (rel > tol).count();
+      return "priority 1 relaxed: inequality violation " + g3(w) + " at " + owner(static_cast<int>(i), false) + " (" +
+             std::to_string(n) + " rows)";
+    }
   }
   return "";
+}
+
+// Rung b: y rises while an arm joint is on its speed or torque limit and the gripper task's
+// residual exceeds arm_yield_residual; it falls back to 0 otherwise (wbc.py's _arm_yield).
+void WholeBodyCore::arm_yield(const VectorXd& udot, const VectorXd& tau_demand, const VectorXd& errors, bool wrench_mode,
+                              double* mem) const {
+  static const int gripper_motion = task_index("gripper_motion");
+  double y = mem[layout_.arm_yield];
+  bool saturated = false;
+  if (!wrench_mode && errors[gripper_motion] > cfg_.arm_yield_residual)
+    for (int j : arm_joints_) {
+      const double speed = std::abs(t_.u[6 + j] + udot[6 + j] / cfg_.rate_hz);
+      if (speed >= v_max_[j] * (1.0 - 1e-3) || std::abs(tau_demand[j]) >= tau_max_[j] * (1.0 - 1e-3)) saturated = true;
+    }
+  if (saturated) y = std::min(1.0, y + cfg_.arm_yield_rate / cfg_.rate_hz);
+  else if (y > 0.0) y = std::max(0.0, y - cfg_.arm_yield_recovery / cfg_.rate_hz);
+  mem[layout_.arm_yield] = y;
+  if (y > 0.0) mem[layout_.arm_yield_ticks] += 1.0;
 }
 
 void WholeBodyCore::fallback(const VectorXd* q, const VectorXd* u, const std::string& message, const double* mem_in,
@@ -104,6 +136,24 @@ void WholeBodyCore::fallback(const VectorXd* q, const VectorXd* u, const std::st
   if (q && u) model_->update(*q, *u, t_);
   fallback_terms(q && u, message, mem_out, out);
   out.t_total = now_s() - t0;
+}
+
+// Rung c: the highest level's solver failed; the last command, held (and said so).
+void WholeBodyCore::hold_last(const std::string& message, double* mem, WbcOutput& out) const {
+  const int nj = index_.n_joints();
+  mem[layout_.solver_hold_ticks] += 1.0;
+  out.tau = Eigen::Map<const VectorXd>(mem + layout_.tau_last, nj);
+  out.tau_demand = out.tau;
+  out.wrenches.setZero(3 * kLegs + 6);
+  out.udot.setZero(index_.nv);
+  out.task_errors.setZero(static_cast<Eigen::Index>(task_registry().size()));
+  out.status = kStatusSolverHold;
+  out.message = "last command held: " + message;
+  out.solve_time_s = 0.0;
+  out.clamped = 0;
+  out.level_times.clear();
+  out.paths.clear();
+  out.t_terms = out.t_tasks = out.t_solve = 0.0;
 }
 
 void WholeBodyCore::step(const VectorXd& q, const VectorXd& u, const double* refs, const double* tau_measured,
@@ -119,13 +169,10 @@ void WholeBodyCore::step(const VectorXd& q, const VectorXd& u, const double* ref
   if (!std::isfinite(q.sum()) || !std::isfinite(u.sum())) return finish(false, "non-finite estimated state");
   model_->update(q, u, t_);
   const int nj = index_.n_joints();
-  if (u.tail(nj).cwiseAbs().maxCoeff() > cfg_.abort_joint_speed) {
+  if (u.tail(nj).cwiseAbs().maxCoeff() > cfg_.abort_joint_speed) {  // (counted, not acted on: rung c)
     mem[L.over_speed] += 1.0;
-    if (mem[L.over_speed] >= cfg_.abort_after_ticks)
-      return finish(true, "falling: joint speed beyond " + gfmt(cfg_.abort_joint_speed) + " rad/s for " +
-                              std::to_string(static_cast<long>(mem[L.over_speed])) + " ticks");
-  } else if (mem[L.over_speed] != 0.0) {  // a spike that did not last
-    if (mem[L.over_speed] < cfg_.abort_after_ticks) mem[L.spikes] += mem[L.over_speed];
+  } else if (mem[L.over_speed] != 0.0) {
+    mem[L.spikes] += mem[L.over_speed];
     mem[L.over_speed] = 0.0;
   }
   if (t_.R_WB(2, 2) < cos_abort_tilt_) return finish(true, "falling: base tilt beyond the abort limit");
@@ -146,7 +193,7 @@ void WholeBodyCore::step(const VectorXd& q, const VectorXd& u, const double* ref
   for (std::size_t k = 0; k < S.L.stance.size(); ++k)
     J_s_.middleRows(3 * static_cast<Eigen::Index>(k), 3) = t_.J_feet.middleRows(3 * S.L.stance[k], 3);
   if (S.L.gripper_contact) J_s_.bottomRows(6) = t_.J_G;
-  const Tick tick{t_, refs_, J_s_, limbs_, tau_max_, index_.q_nominal_joints, cfg_};
+  const Tick tick{t_, refs_, J_s_, limbs_, tau_max_, index_.q_nominal_joints, cfg_, v_max_, mem[L.arm_yield]};
   std::vector<std::unique_ptr<LevelAssembly>>* assembled = nullptr;
   try {
     const auto key = S.key();
@@ -172,9 +219,22 @@ void WholeBodyCore::step(const VectorXd& q, const VectorXd& u, const double* ref
   }
   solver->solve(inputs_, result_);
   const double t3 = now_s();
-  if (!result_.ok && result_.failed_level == 0) return finish(true, result_.message);
-  const std::string infeasible = result_.levels.empty() ? "" : priority_one_violation(result_.levels[0], inputs_[0]);
-  if (!infeasible.empty()) return finish(true, "priority 1 infeasible: " + infeasible);
+  if (!result_.ok && result_.failed_level == 0) {  // rung c: hold, then the fallback
+    mem[L.solver_errors] += 1.0;
+    if (mem[L.solver_errors] > cfg_.solver_error_ticks) return finish(true, result_.message);
+    hold_last(result_.message, mem, out);
+    out.t_total = now_s() - t0;
+    return;
+  }
+  mem[L.solver_errors] = 0.0;
+  std::pair<int, int> task_row{0, 0};
+  const std::string relaxed =
+      result_.levels.empty() ? "" : priority_one_violation(result_.levels[0], inputs_[0], *(*assembled)[0], task_row);
+  if (!relaxed.empty()) {  // rung a: its minimum-violation solution, the rows named
+    mem[L.relaxed_ticks] += 1.0;
+    mem[L.relaxed_task] = task_row.first;
+    mem[L.relaxed_row] = task_row.second;
+  }
   const VectorXd& xi = result_.xi;
   const int n_u = S.L.n_u;
   const auto udot = xi.head(n_u);
@@ -193,6 +253,7 @@ void WholeBodyCore::step(const VectorXd& q, const VectorXd& u, const double* ref
   for (std::size_t k = 0; k < result_.levels.size() && k < assembled->size(); ++k)
     if (result_.reports_at_xi) (*assembled)[k]->errors(result_.levels[k], out.task_errors);
     else (*assembled)[k]->errors(xi, out.task_errors);
+  arm_yield(udot, out.tau_demand, out.task_errors, S.wrench_mode, mem);
   Eigen::Map<VectorXd>(mem + L.q_hold, nj) = q.tail(nj);
   Eigen::Map<VectorXd>(mem + L.tau_last, nj) = tau;
   out.tau = tau;
@@ -203,6 +264,10 @@ void WholeBodyCore::step(const VectorXd& q, const VectorXd& u, const double* ref
   out.udot = udot;
   out.status = result_.ok ? kStatusOk : kStatusLowerLevelFailed;
   out.message = result_.ok ? "" : result_.message;
+  if (!relaxed.empty()) {
+    out.status = kStatusPriority1Relaxed;
+    out.message = relaxed + (out.message.empty() ? "" : "; " + out.message);
+  }
   out.solve_time_s = t3 - t2;
   out.clamped = clamped;
   out.level_times.clear();

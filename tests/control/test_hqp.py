@@ -263,13 +263,35 @@ def test_alma_shaped_problem(seed, feet, grip):
     results = {s: solve(levels, n, solver=s) for s in SOLVERS}
     for res in results.values():
         assert_lexicographic(levels, n, res, fref, rtol=1e-7, atol=1e-6)
-        eom, ncm, tau, fc = levels[0]
+        eom, ncm, tau, speed, fc = levels[0]
         assert np.abs(eom.A @ res.xi - eom.b).max() < 1e-7
         assert np.abs(ncm.A @ res.xi - ncm.b).max() < 1e-7
-        for t in (tau, fc):  # feasible up to the documented τ·(1 + |d|) per level below
+        for t in (tau, speed, fc):  # feasible up to the documented τ·(1 + |d|) per level below
             assert np.all(t.C @ res.xi - t.d <= 3 * TAU * (1 + np.abs(t.d)))
     np.testing.assert_allclose(results["quadprog"].xi, results["daqp"].xi, atol=1e-6)
     np.testing.assert_allclose(results["native"].xi, results["quadprog"].xi, atol=1e-6)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**31 - 1), st.sampled_from([(4, False), (2, False), (4, True)]))
+def test_alma_shaped_with_speed_rows_binding(seed, shape):
+    """The joint_speed_limits rows of priority 1, some of them made to bind (a bound at ξ*'s
+    own q̈ minus a little): every backend stays lexicographically optimal against the
+    reference, and the binding speed rows hold up to the tolerance."""
+    rng = np.random.default_rng(seed)
+    levels, n = build_problem(rng, *shape)
+    speed = levels[0][3]
+    assert speed.name == "joint_speed_limits"
+    free = solve(levels, n, solver="quadprog").xi
+    pick = rng.random(speed.C.shape[0]) < 0.3  # these rows now cut into the free optimum
+    d = speed.d.copy()
+    d[pick] = np.minimum(d[pick], speed.C[pick] @ free - rng.uniform(0.0, 0.5, pick.sum()))
+    levels[0][3] = Task("joint_speed_limits", C=speed.C, d=d)
+    fref, _ = reference_cascade(levels, n)
+    for solver in SOLVERS:
+        res = solve(levels, n, solver=solver)
+        assert res.ok, (solver, res.message)
+        assert_lexicographic(levels, n, res, fref, rtol=1e-6, atol=1e-5)
 
 
 # ----------------------------------------------------------------------------- failures

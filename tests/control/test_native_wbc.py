@@ -22,7 +22,7 @@ def check(record, min_ticks):
         + "\n".join(bad[:5])
     )
     for t in record.ticks:
-        if t.python.status == 2:  # the same reason, word for word
+        if t.python.status >= 2:  # the same reason (fallback, ladder rungs), word for word
             assert t.native.message == t.python.message
         e = t.python.task_errors
         assert np.abs(e - t.native.task_errors).max() <= 1e-6 * max(1.0, float(np.abs(e).max()))
@@ -52,7 +52,8 @@ def test_long_closed_loop_agreement(name):
 
 
 def _forced(k, q, u, refs):
-    """Over-speed for 3 ticks (a fall), a one-tick spike, a NaN state, a tilted base, a NaN reference."""
+    """Over-speed for 3 ticks and a one-tick spike (counted, no fallback: rung c), a NaN state,
+    a tilted base, a NaN reference."""
     if 20 <= k < 23 or k == 40:
         u[10] = 30.0
     if k == 50:
@@ -67,20 +68,62 @@ def _forced(k, q, u, refs):
 def test_forced_fallbacks_agree():
     r = check(run_lockstep("wbc_stand", 90, perturb=_forced), 89)
     why = {k: t.python.message for k, t in enumerate(r.ticks) if t.python.status == 2}
-    assert why[22].startswith("falling: joint speed") and 21 not in why
+    assert not any(20 <= k <= 41 for k in why)  # a fast joint alone: no fallback
     assert why[50] == "non-finite estimated state"
     assert why[60] == "falling: base tilt beyond the abort limit"
     assert why[70].startswith("bad reference: task 'com_xy'")
-    assert r.native.abort_speed_spikes == r.python.abort_speed_spikes >= 1
+    assert r.native.abort_speed_spikes == r.python.abort_speed_spikes == 4
 
 
-def test_priority_one_infeasible_falls_back_alike():
+def test_priority_one_infeasible_is_relaxed_alike():
+    """Rung a: f_min beyond what the joint torques can hold; both take the minimum-violation
+    solution, name the same worst row, clamp τ and count it."""
+
     def edit(s):
         s.controller.min_normal_force = 5000.0  # per foot: beyond what the joint torques can hold
 
     r = check(run_lockstep("wbc_stand", 12, edit=edit), 11)
-    assert all(t.python.status == 2 for t in r.ticks)
-    assert sum("priority 1 infeasible" in t.native.message for t in r.ticks) >= 10
+    assert all(t.python.status == 3 for t in r.ticks)
+    assert all(t.native.message.startswith("priority 1 relaxed: ") for t in r.ticks)
+    assert all(np.all(np.abs(t.native.tau) <= r.native.model.effort_limit) for t in r.ticks)
+    for key in ("relaxed_ticks", "relaxed_task", "relaxed_row"):
+        assert r.native.memory_view()[key][0] == r.python.memory_view()[key][0]
+    assert r.native.memory_view()["relaxed_ticks"][0] >= 11
+
+
+def _over_limit(k, q, u, refs):
+    """An arm joint 3x beyond its speed limit (a push): the speed rows cannot hold in one tick."""
+    if k >= 5:
+        u[18 + 2] = 3 * 0.63
+    return q, u, refs
+
+
+def test_speed_limit_rows_relax_alike():
+    """The joint_speed_limits rows at priority 1, with a joint already far beyond its limit:
+    the same τ, status and worst row from both backends."""
+    r = check(run_lockstep("wbc_stand", 20, perturb=_over_limit), 19)
+    relaxed = [t for t in r.ticks if t.python.status == 3]
+    assert relaxed, "the speed rows never relaxed"
+    import re
+
+    assert all(re.search(r" at [a-z_]+\[\d+\]", t.native.message) for t in relaxed)
+    for t in relaxed:  # braked toward its limit, as hard as priority 1 allows
+        assert t.python.udot[18 + 2] < 0.0 and t.native.udot[18 + 2] < 0.0
+
+
+def _reach_away(k, q, u, refs):
+    """The gripper's reference 0.5 m away (beyond what the arm can follow within its limits)."""
+    if k >= 5:
+        refs.gripper_p.p = refs.gripper_p.p + np.array([0.0, 0.5, 0.3])
+    return q, u, refs
+
+
+def test_the_arm_yields_alike():
+    """Rung b: the arm on its speed limits with a large gripper residual: y rises in both."""
+    r = check(run_lockstep("wbc_stand", 60, perturb=_reach_away), 59)
+    for key in ("arm_yield", "arm_yield_ticks"):
+        assert r.native.memory_view()[key][0] == pytest.approx(r.python.memory_view()[key][0])
+    assert r.native.memory_view()["arm_yield_ticks"][0] > 10
 
 
 def test_degenerate_level_qps_match_goldfarb_idnani():

@@ -18,8 +18,10 @@ from alma.control.wbc import (
     STATUS_FALLBACK,
     STATUS_LOWER_LEVEL_FAILED,
     STATUS_OK,
+    STATUS_PRIORITY1_RELAXED,
+    STATUS_SOLVER_HOLD,
 )
-from alma.control.wbc_config import Wbc
+from alma.control.wbc_config import TASK_NAMES, Wbc
 from alma.control.wbc_stateful import StatefulWholeBodyControl
 
 
@@ -147,10 +149,20 @@ def test_injected_solver_failures_are_reported(robot, monkeypatch):
     assert out.status == STATUS_LOWER_LEVEL_FAILED and "com_xy" in out.message
     assert np.all(np.isfinite(out.tau)) and np.all(np.abs(out.tau) <= model.effort_limit + 1e-6)
     monkeypatch.setattr(hqp.HierarchicalQP, "solve", fail_level(0))
+    # rung c: the last command is held for `solver_error_ticks` ticks, then the fallback
+    held = [core.step(q, u, refs) for _ in range(core.config.solver_error_ticks)]
+    last = core.memory_view()["tau_last"].copy()
+    for h in held:
+        assert h.status == STATUS_SOLVER_HOLD and h.message.startswith("last command held")
+        np.testing.assert_array_equal(h.tau, last)
+    assert core.memory_view()["solver_hold_ticks"][0] == len(held)
     out = core.step(q, u, refs)
     assert out.status == STATUS_FALLBACK and "eom" in out.message
     # The fallback holds the robot against gravity like the solved controller, roughly.
     assert np.allclose(out.tau[:12], ok.tau[:12], atol=8.0)
+    monkeypatch.setattr(hqp.HierarchicalQP, "solve", real_solve)
+    assert core.step(q, u, refs).status == STATUS_OK  # solved again: the count starts over
+    assert core.memory_view()["solver_errors"][0] == 0
 
 
 def test_hierarchy_is_data(robot):
@@ -231,32 +243,32 @@ def test_wrong_model_masses_change_the_model_only(robot):
         StatefulWholeBodyControl(plant, model, Wbc(model_mass_error=1.5))
 
 
-def test_an_infeasible_top_level_engages_the_fallback_and_says_why(robot):
+def test_an_infeasible_top_level_takes_its_minimum_violation_solution_and_says_why(robot):
     """A minimum normal force the robot's weight cannot provide (4 × 3000 N): priority 1 has no
-    exact solution; the minimum-violation compromise is not sent, the safe output is."""
+    exact solution; its minimum-violation solution goes out (rung a), τ clamped, the worst row
+    named, no fallback."""
     plant, _, model = robot
     core = StatefulWholeBodyControl(plant, model, Wbc(min_normal_force=3000.0))
     q, u = model.q_nominal.copy(), np.zeros(24)
     out = core.step(q, u, hold_references(core.terms.update(q, u), model.legs))
-    assert out.status == STATUS_FALLBACK and "priority 1 infeasible" in out.message
+    assert out.status == STATUS_PRIORITY1_RELAXED and "priority 1 relaxed" in out.message
     assert np.all(np.isfinite(out.tau)) and np.all(np.abs(out.tau) <= model.effort_limit)
+    m = core.memory_view()
+    assert m["relaxed_ticks"][0] == 1
+    assert f"at {TASK_NAMES[int(m['relaxed_task'][0])]}[{int(m['relaxed_row'][0])}]" in out.message
 
 
-def test_a_joint_speed_spike_is_counted_but_a_lasting_one_aborts(robot):
-    """A touchdown's one-tick velocity spike beyond `abort_joint_speed` is no fall: the solution
-    goes out and the spike is counted; beyond it for `abort_after_ticks` ticks, the fallback."""
+def test_a_fast_joint_alone_never_engages_the_fallback(robot):
+    """A joint beyond `abort_joint_speed`, for one tick or for many, is counted (its ticks,
+    once back under), not acted on: only a tilt beyond `abort_tilt` is a fall (rung c)."""
     plant, _, model = robot
-    core = StatefulWholeBodyControl(plant, model, Wbc(abort_after_ticks=3))
+    core = StatefulWholeBodyControl(plant, model, Wbc())
     q, u = model.q_nominal.copy(), np.zeros(24)
     refs = hold_references(core.terms.update(q, u), model.legs)
     fast = u.copy()
     fast[8] = 30.0  # a knee
-    assert core.step(q, fast, refs).status == STATUS_OK
-    assert core.step(q, u, refs).status == STATUS_OK and core.abort_speed_spikes == 1
-    statuses = [core.step(q, fast, refs) for _ in range(3)]
-    assert [o.status for o in statuses[:2]] == [STATUS_OK, STATUS_OK]
-    assert (
-        statuses[2].status == STATUS_FALLBACK
-        and "joint speed beyond 25 rad/s for 3 ticks" in statuses[2].message
-    )
-    assert core.abort_speed_spikes == 1  # the lasting one is not a spike
+    assert core.step(q, fast, refs).status != STATUS_FALLBACK
+    assert core.step(q, u, refs).status != STATUS_FALLBACK and core.abort_speed_spikes == 1
+    assert all(core.step(q, fast, refs).status != STATUS_FALLBACK for _ in range(10))
+    core.step(q, u, refs)
+    assert core.abort_speed_spikes == 11

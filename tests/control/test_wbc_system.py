@@ -73,7 +73,12 @@ def test_diagnostics_port_tells_when_and_why_the_fallback_engaged(robot):
     sim.AdvanceTo(0.01)
     d = controller.GetOutputPort("diagnostics").Eval(context)
     assert d[DIAGNOSTICS["fallback_engagements"]] == 0 and d[DIAGNOSTICS["tick_s"]] > 0
-    assert diagnostics_metrics(d) == {"abort_speed_spikes": 0}
+    assert diagnostics_metrics(d) == {
+        "abort_speed_spikes": 0,
+        "priority1_relaxed_ticks": 0,
+        "solver_hold_ticks": 0,
+        "arm_yield_ticks": 0,
+    }
     bad = good.copy()
     bad[30] = np.nan
     controller.GetInputPort("estimated_state").FixValue(context, bad)

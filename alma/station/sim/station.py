@@ -68,9 +68,10 @@ def make_sim_station(
     _set_robot_contact(plant, scene_graph, robot, scenario.ground_friction, attached)
     _set_default_robot_pose(plant, robot, model, q0)
 
-    # measurement noise and actuation latency (scenario.sensing; none by default)
+    # measurement noise and actuation latency (scenario.sensing; none by default), and the
+    # drives' speed limit (`drives`)
     actuation, state, torques = add_sensing(
-        builder, plant, robot, scenario.sensing, scenario.controller.rate_hz
+        builder, plant, robot, scenario.sensing, scenario.controller.rate_hz, model
     )
     builder.ExportInput(actuation, ports.ACTUATION)
     builder.ExportOutput(state, ports.ESTIMATED_STATE)

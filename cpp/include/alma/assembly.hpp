@@ -25,6 +25,8 @@ class LevelAssembly {
   void errors(const LevelReport& rep, VectorXd& out) const;  // (a report at the final ξ*)
   void errors(const VectorXd& xi, VectorXd& out) const;
   const std::string& name() const { return name_; }
+  // The task owning the level's equality (or inequality) row: (registry index, its row in it).
+  std::pair<int, int> row_owner(int row, bool equality) const;
   MatrixXd A, C;
   VectorXd b, d;
 

@@ -72,6 +72,8 @@ struct Tick {
   const VectorXd& tau_max;
   const VectorXd& q_nominal;       // joint order
   const WbcConfig& cfg;
+  const VectorXd& v_max;           // joint_speed_limits' bound, joint order
+  double arm_yield = 0.0;          // y: the gripper reference relaxed toward the gripper (rung b)
 };
 
 // A task's rows inside its level's arrays.

@@ -40,6 +40,7 @@ struct RobotIndex {
   std::string gripper_frame, shoulder_frame, base_body;
   std::vector<std::vector<int>> limb_cols;  // per limb (legs, arm): columns in u
   VectorXd effort_limit;                    // τ_max, joint order
+  VectorXd velocity_limit;                  // v_lim (the description's), joint order
   VectorXd q_nominal_joints;                // q_j of the nominal pose, joint order
   int nq = 25, nv = 24;
   int n_joints() const { return static_cast<int>(joint_names.size()); }
@@ -83,12 +84,15 @@ struct WbcConfig {
   bool inner_pyramid = true;
   double min_normal_force = 5.0, sigma_min = 0.05;
   bool torque_clamp = true;
+  double joint_speed_limit_fraction = 0.9;  // joint_speed_limits: |q̇ + q̈Δt| ≤ f·v_lim
   double regularization = 1e-8;
   bool torso_adaptation = false;
   double adaptation_yaw_ratio = 0.5;
   double abort_joint_speed = 25.0;
   int abort_after_ticks = 3;
   double abort_tilt = 1.2;
+  int solver_error_ticks = 3;  // the degradation ladder (alma/control/wbc_config.py)
+  double arm_yield_residual = 1.0, arm_yield_rate = 10.0, arm_yield_recovery = 2.0;
   PayloadConfig payload;
   const TaskGains& gains_of(const std::string& name) const;
 };

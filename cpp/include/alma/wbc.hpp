@@ -21,7 +21,14 @@
 
 namespace alma {
 
-enum WbcStatus { kStatusOk = 0, kStatusLowerLevelFailed = 1, kStatusFallback = 2 };
+// (3, 4: the degradation ladder's rungs a and c, alma/control/wbc_status.py)
+enum WbcStatus {
+  kStatusOk = 0,
+  kStatusLowerLevelFailed = 1,
+  kStatusFallback = 2,
+  kStatusPriority1Relaxed = 3,
+  kStatusSolverHold = 4
+};
 constexpr double kFallbackKp = 60.0;  // N·m/rad
 constexpr double kFallbackKd = 3.0;   // N·m·s/rad
 
@@ -36,6 +43,7 @@ struct MemoryLayout {
   int q_hold, tau_last, over_speed, spikes, ticks;
   int obs_running, obs_t, obs_M, obs_h, obs_u, obs_r;
   int pay_started, pay_t, pay_mass, pay_c, pay_N, pay_b;
+  int solver_errors, relaxed_ticks, relaxed_task, relaxed_row, solver_hold_ticks, arm_yield, arm_yield_ticks;
   MemoryLayout(int n_joints, int nv, int n_arm);
   int add(const std::string& name, int n);
 };
@@ -73,7 +81,11 @@ class WholeBodyCore {
  private:
   void fallback_terms(bool have_terms, const std::string& message, double* mem, WbcOutput& out);
   void floor_limbs();
-  std::string priority_one_violation(const LevelReport& rep, const LevelInput& task) const;
+  std::string priority_one_violation(const LevelReport& rep, const LevelInput& task, const LevelAssembly& level,
+                                     std::pair<int, int>& task_row) const;
+  void arm_yield(const VectorXd& udot, const VectorXd& tau_demand, const VectorXd& errors, bool wrench_mode,
+                 double* mem) const;
+  void hold_last(const std::string& message, double* mem, WbcOutput& out) const;
   void carry_payload(const References& r, const double* tau_measured, double now, double* mem);
 
   RobotIndex index_;
@@ -84,8 +96,9 @@ class WholeBodyCore {
   References refs_;
   std::vector<Limb> limbs_;
   MatrixXd J_s_;
-  VectorXd tau_max_, tau_tol_, tau_u_;
+  VectorXd tau_max_, tau_tol_, tau_u_, v_max_;
   std::vector<int> arm_act_;
+  std::vector<int> arm_joints_;  // the arm's joints (joint order)
   double cos_abort_tilt_;
   std::map<unsigned long long, std::vector<std::unique_ptr<LevelAssembly>>> assemblies_;
   std::map<int, std::unique_ptr<HierarchicalQP>> solvers_;
