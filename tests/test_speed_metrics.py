@@ -29,4 +29,6 @@ def test_counts_and_ratio_on_the_joint_velocities():
     low = joint_speed_metrics(m, x[:, :2])
     assert low["joint_speed_limit_violations"] == 0
     assert low["max_joint_speed_ratio"] == pytest.approx(0.99)
-    assert np.allclose(m.v_limit[[m.joint_names.index(j) for j in m.arm_joints]][:1], 0.63, atol=0.005)
+    assert np.allclose(
+        m.v_limit[[m.joint_names.index(j) for j in m.arm_joints]][:1], 0.63, atol=0.005
+    )

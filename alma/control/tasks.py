@@ -247,8 +247,11 @@ def _gripper_motion(v: View, k: Tick, c: TaskContext) -> None:
     a = np.concatenate([r.gripper_R.dw, r.gripper_p.a]) + c.kd * de + c.kp * e
     y = k.arm_yield
     if y > 0.0:  # rung b: (x_des, ẋ_des, ẍ_des) → (x + (1−y)(x_des − x), (1−y)ẋ_des, (1−y)ẍ_des)
-        a -= y * (np.concatenate([r.gripper_R.dw, r.gripper_p.a]) + c.kd * np.concatenate(
-            [r.gripper_R.w, r.gripper_p.v]) + c.kp * e)
+        a -= y * (
+            np.concatenate([r.gripper_R.dw, r.gripper_p.a])
+            + c.kd * np.concatenate([r.gripper_R.w, r.gripper_p.v])
+            + c.kp * e
+        )
     v.A[:, : c.n_u] = J
     v.b[:] = _scaled(P, a) - t.Jdu_G
 

@@ -40,6 +40,7 @@ from alma.control.tasks import (
 )
 from alma.control.terms import DynamicsTerms, Terms
 from alma.control.wbc_config import TASK_NAMES, Wbc
+from alma.control.wbc_ladder import arm_yield_update, hold_output, priority_one_violation
 from alma.control.wbc_status import (  # noqa: F401 - the status codes, re-exported
     STATUS_FALLBACK,
     STATUS_LOWER_LEVEL_FAILED,
@@ -78,34 +79,6 @@ class WbcOutput:
     )  # (len(TASK_NAMES),) ‖Aξ* − b‖ or max inequality violation; 0 if inactive
     clamped: int  # number of joints clamped to their limits this tick
     timing: dict = field(default_factory=dict)  # seconds: terms, tasks, levels (list), total
-
-
-_GRIPPER_MOTION = TASK_NAMES.index("gripper_motion")
-
-
-def _priority_one_violation(report, task, level, tol: float = 1e-6):
-    """Why the top level's optimum is not an exact solution (None: it is), as (message, task
-    index in TASK_NAMES, row in that task) of its worst row. Its equalities are the equations
-    of motion and contact constraints, its inequalities torque and speed limits and friction
-    cones: a residual or slack beyond round-off means they conflict (e.g. a minimum normal
-    force the robot's weight cannot provide). The cascade's answer is then the minimum-violation
-    solution, the lower levels solved in its nullspace (`hqp`), and τ is clamped (rung a)."""
-    if report.status != "optimal":
-        return None
-    e = report.eq_error
-    if e.size and float(np.abs(e).max()) > tol * (1.0 + float(np.abs(task.b).max())):
-        i = int(np.argmax(np.abs(e)))
-        name, row = level.row_owner(i, equality=True)
-        why = f"equality residual {float(abs(e[i])):.3g} at {name}[{row}]"
-    else:
-        w = report.slacks
-        if not (w.size and float((w / (1.0 + np.abs(task.d))).max()) > tol):
-            return None
-        i = int(np.argmax(w))
-        name, row = level.row_owner(i, equality=False)
-        n = int(np.count_nonzero(w / (1.0 + np.abs(task.d)) > tol))
-        why = f"inequality violation {float(w[i]):.3g} at {name}[{row}] ({n} rows)"
-    return f"priority 1 relaxed: {why}", TASK_NAMES.index(name), row
 
 
 def model_mass_scales(plant, config: Wbc) -> dict | None:
@@ -354,10 +327,13 @@ class WholeBodyControl:
             m["solver_errors"][0] += 1.0
             if m["solver_errors"][0] > cfg.solver_error_ticks:
                 return self._fallback(t, result.message, t0, m)
-            return self._hold_last(result.message, t0, m)
+            m["solver_hold_ticks"][0] += 1.0
+            out = WbcOutput(**hold_output(m["tau_last"], self.model, result.message))
+            out.timing = {"total": time.perf_counter() - t0}
+            return out
         m["solver_errors"][0] = 0.0
         relaxed = (
-            _priority_one_violation(result.levels[0], tasks[0], assembled[0])
+            priority_one_violation(result.levels[0], tasks[0], assembled[0])
             if result.levels
             else None
         )
@@ -410,42 +386,19 @@ class WholeBodyControl:
         )
 
     def _arm_yield(self, u, udot, tau_demand, errors, S: Structure, m: dict) -> None:
-        """Rung b: y rises while an arm joint is on its speed or torque limit and the gripper
-        task's residual exceeds `arm_yield_residual`; it falls back to 0 otherwise."""
-        cfg = self.config
-        y = float(m["arm_yield"][0])
-        saturated = False
-        if not S.wrench_mode and errors[_GRIPPER_MOTION] > cfg.arm_yield_residual:
-            a = self._arm_joints
-            speed = np.abs(u[6:][a] + udot[6:][a] / cfg.rate_hz)
-            saturated = bool(
-                np.any(speed >= self._v_max[a] * (1.0 - 1e-3))
-                or np.any(np.abs(tau_demand[a]) >= self._tau_max[a] * (1.0 - 1e-3))
-            )
-        if saturated:
-            y = min(1.0, y + cfg.arm_yield_rate / cfg.rate_hz)
-        elif y > 0.0:
-            y = max(0.0, y - cfg.arm_yield_recovery / cfg.rate_hz)
+        """Rung b (`wbc_ladder.arm_yield_update`) on the memory's y and its tick count."""
+        a = self._arm_joints
+        y = arm_yield_update(
+            float(m["arm_yield"][0]),
+            self.config,
+            S.wrench_mode,
+            errors,
+            np.abs(u[6:][a] + udot[6:][a] / self.config.rate_hz) / self._v_max[a],
+            np.abs(tau_demand[a]) / self._tau_max[a],
+        )
         m["arm_yield"][0] = y
         if y > 0.0:
             m["arm_yield_ticks"][0] += 1.0
-
-    def _hold_last(self, message: str, t0: float, m: dict) -> WbcOutput:
-        """Rung c: the highest level's solver failed; the last command, held (and said so)."""
-        m["solver_hold_ticks"][0] += 1.0
-        tau = m["tau_last"].copy()
-        return WbcOutput(
-            tau=tau,
-            tau_demand=tau.copy(),
-            wrenches=np.zeros(3 * len(self.model.legs) + 6),
-            udot=np.zeros(self.model.nv),
-            status=STATUS_SOLVER_HOLD,
-            message=f"last command held: {message}",
-            solve_time_s=0.0,
-            task_errors=np.zeros(len(TASK_NAMES)),
-            clamped=0,
-            timing={"total": time.perf_counter() - t0},
-        )
 
     def _wrenches(self, L: Layout, lam: np.ndarray) -> np.ndarray:
         """λ* in the output layout [LF f, RF f, LH f, RH f, gripper wrench], 0 where not in contact."""

@@ -32,6 +32,7 @@ from alma.robot.model import RobotModel, load_robot_model
 
 KNEE = 0.5  # speed ratio |q̇| / v_lim beyond which a joint's drive limits its speed
 
+
 def drive_torque(
     tau: np.ndarray,
     qd: np.ndarray,
