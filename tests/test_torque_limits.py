@@ -39,23 +39,25 @@ def weak_drives(monkeypatch):
 
 
 @pytest.mark.parametrize(
-    "scenario, fraction, clamped", [("stand", 0.2, 190), ("wbc_stand", 0.1, 10)]
+    "scenario, fraction, clamped, demand",
+    [("stand", 0.2, 190, 2.0), ("wbc_stand", 0.04, 90, 2.0)],
 )
 def test_a_controller_demanding_more_than_its_drives_give_fails_the_torque_checks(
-    weak_drives, scenario, fraction, clamped
+    weak_drives, scenario, fraction, clamped, demand
 ):
     """The joint PD and the WBC on drives too weak to stand (0.5 s): both clamp, the applied
     torques stay within the limits (as always), the demand does not, and the campaign judges it.
     (Measured: stand at 20 % clamps 195 of 200 ticks, demand 2.4× the limit; the WBC at 20 %
-    stands on its limits, at 10 % its top level is infeasible for 11 ticks, whose fallback
-    demands 12.5×.)"""
+    stands on its limits; at 10 % its top level is infeasible for 2 ticks only (the ladder's
+    rung a: its minimum-violation solution, 1.26×, then it stands), at 4 % on every tick of the
+    100, demanding 200×, and it falls.)"""
     from alma.run import RunOptions, run
     from alma.scenario import load_scenario
 
     weak_drives(fraction)
     m = run(load_scenario(scenario), RunOptions(duration=0.5)).metrics
     assert m["max_applied_torque_ratio"] <= 1.0 + 1e-9 and m["applied_torque_limit_violations"] == 0
-    assert m["max_torque_demand_ratio"] > 2.0
+    assert m["max_torque_demand_ratio"] > demand
     assert m["clamp_ticks"] >= clamped and m["clamped_joint_ticks"] > m["clamp_ticks"]
     assert m["clamp_longest_ticks"] >= clamped
     assert "torque limits" in judge(scenario, m)

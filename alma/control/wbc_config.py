@@ -139,7 +139,9 @@ class Wbc:
     # gripper task's residual exceeds `arm_yield_residual` (its ‖A ξ − b‖, m/s² and rad/s²),
     # the gripper's reference is relaxed toward where the gripper is by y, rising at
     # `arm_yield_rate` (1/s) up to 1, and back at `arm_yield_recovery` (1/s) once it is not.
-    arm_yield_residual: float = 1.0
+    # (20 m/s²: ~5–7 cm of position error at the default gains; a speed-limited arm merely
+    # lagging its reference by 1–3 cm, as in wbc_stand, keeps tracking)
+    arm_yield_residual: float = 20.0
     arm_yield_rate: float = 10.0
     arm_yield_recovery: float = 2.0
     # A wrong model (robustness studies): every body's mass in the controller's model is

@@ -73,7 +73,11 @@ def test_unactuated_robot_lands_on_its_feet_then_collapses(station):
     x = station.diagram.GetOutputPort(ports.ESTIMATED_STATE).Eval(ctx)
     assert x[6] < 0.2  # without torques it collapses onto its belly
     measured = station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES).Eval(ctx)
-    assert np.allclose(measured, 0)
+    # zero commanded, zero produced, but by the drives' speed limiter (`drives`): the arm's
+    # joints whipped past their limits by the fall are braked, within their effort limits
+    legs = [m.actuator_index[j] for js in m.leg_joints.values() for j in js]
+    assert np.allclose(measured[legs], 0)
+    assert np.all(np.abs(measured) <= m.effort_limit)
 
 
 def test_applied_spatial_force_pushes_the_base(station):
@@ -92,4 +96,8 @@ def test_measured_torques_are_the_applied_ones(station):
     tau = np.linspace(-5, 5, m.n_joints)
     ctx = _simulate(station, 0.01, tau)
     measured = station.diagram.GetOutputPort(ports.MEASURED_JOINT_TORQUES).Eval(ctx)
-    assert np.allclose(measured, tau)
+    # what the drives produced: the command, but where their speed limiter brakes (the light
+    # wrist, spun up by 5 N·m; `drives`)
+    assert np.all(np.abs(measured) <= m.effort_limit)
+    legs = [m.actuator_index[j] for js in m.leg_joints.values() for j in js]
+    assert np.allclose(measured[legs], tau[legs])
