@@ -33,9 +33,11 @@ def gripper_positions(result, t_from=0.0):
 
 
 def assert_healthy(m):
-    """No fall, NaN, joint-limit violation, QP failure or fallback, and no clamping: the WBC's τ_d
-    keeps within the limits (the torque-limit task's tolerance: 1e-6) in every one of these."""
+    """No fall, NaN, joint-limit or joint-speed-limit violation, QP failure or fallback, and no
+    clamping: the WBC's τ_d keeps within the limits (the torque-limit task's tolerance: 1e-6) in
+    every one of these."""
     assert m["fell"] is False and m["nan_count"] == 0 and m["joint_limit_violations"] == 0
+    assert m["joint_speed_limit_violations"] == 0 and m["max_joint_speed_ratio"] <= 1.0
     assert m["qp_failures"] == 0 and m["fallback_ticks"] == 0
     assert m["clamp_ticks"] == 0 and m["max_torque_demand_ratio"] <= 1.0 + 1e-6
 
