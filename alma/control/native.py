@@ -57,6 +57,7 @@ def config_dict(config: Wbc) -> dict:
         "min_normal_force": float(config.min_normal_force),
         "sigma_min": float(config.sigma_min),
         "torque_clamp": bool(config.torque_clamp),
+        "joint_speed_limit_fraction": float(config.joint_speed_limit_fraction),
         "regularization": float(config.regularization),
         "torso_adaptation": bool(config.torso_adaptation),
         "adaptation_min_norm_yaw": config.adaptation_yaw_ratio is None,
@@ -64,6 +65,10 @@ def config_dict(config: Wbc) -> dict:
         "abort_joint_speed": float(config.abort_joint_speed),
         "abort_after_ticks": int(config.abort_after_ticks),
         "abort_tilt": float(config.abort_tilt),
+        "solver_error_ticks": int(config.solver_error_ticks),
+        "arm_yield_residual": float(config.arm_yield_residual),
+        "arm_yield_rate": float(config.arm_yield_rate),
+        "arm_yield_recovery": float(config.arm_yield_recovery),
         "payload": {
             "enabled": bool(p.enabled),
             "until_s": float(p.until_s),

@@ -70,9 +70,10 @@ def make_sim_station(
     _set_default_robot_pose(plant, robot, model, q0)
     add_door_latches(builder, plant, scenario.scene_objects)  # a latched door's latch
 
-    # measurement noise and actuation latency (scenario.sensing; none by default)
+    # measurement noise and actuation latency (scenario.sensing; none by default), and the
+    # drives' speed limit (`drives`)
     actuation, state, torques = add_sensing(
-        builder, plant, robot, scenario.sensing, scenario.controller.rate_hz
+        builder, plant, robot, scenario.sensing, scenario.controller.rate_hz, model
     )
     builder.ExportInput(actuation, ports.ACTUATION)
     builder.ExportOutput(state, ports.ESTIMATED_STATE)
