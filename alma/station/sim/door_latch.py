@@ -12,7 +12,7 @@ latched. With θ the hinge angle (0 closed, > 0 open) and φ the handle's angle:
 (k_l = `latch_stiffness`, b_l = `latch_damping`: it only ever pushes the leaf closed; the joint's
 lower limit is the stop on the other side). Latched, the leaf yields τ/k_l: 36 N·m (40 N at the
 handle) opens it by 0.1° at the default 2·10⁴ N·m/rad. Explicit in the plant's step (1 ms), it is
-stable while √(k_l/I) Δt ≪ 2 (I ≈ 2.7 kg·m² for the default leaf: 0.09).
+stable while √(k_l/I) Δt ≪ 2 (I ≈ 2.2–2.7 kg·m² for 0.9–1 m leaves: 0.1).
 
 The latch state, updated every plant step from the plant's state:
 - latched → unlatched when φ ≥ φ_unlock;
