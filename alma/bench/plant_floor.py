@@ -13,6 +13,12 @@ from __future__ import annotations
 import argparse
 import time
 
+from pydrake.multibody.tree import BodyIndex
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+from alma.diagram import build
+from alma.scenario import PassiveController, load_scenario
+
 CASES = {
     "as shipped (1 ms, SAP)": {},
     "2 ms step": {"time_step": 0.002},
@@ -22,11 +28,6 @@ CASES = {
 
 
 def passive_rtf(plant_settings: dict, duration: float) -> tuple[float, int]:
-    from pydrake.multibody.tree import BodyIndex
-    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-
-    from alma.diagram import build
-    from alma.scenario import PassiveController, load_scenario
 
     scenario = load_scenario("stand")
     scenario.controller = PassiveController()

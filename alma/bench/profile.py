@@ -21,6 +21,11 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+from alma.diagram import build
+from alma.scenario import load_scenario
+
 WALKING = ("trot", "fixed_gripper_trot", "pace", "door", "payload_human")
 DRAKE_CPP = "drake C++ (plant step, framework)"
 
@@ -58,10 +63,6 @@ def shares(stats: pstats.Stats) -> dict[str, float]:
 
 def profile_scenario(name: str, duration: float) -> tuple[pstats.Stats, float]:
     """cProfile of `AdvanceTo(duration)` of `name`'s diagram; returns (stats, wall seconds)."""
-    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-
-    from alma.diagram import build
-    from alma.scenario import load_scenario
 
     scenario = load_scenario(name)
     built = build(scenario)

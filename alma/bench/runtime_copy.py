@@ -13,12 +13,13 @@ import argparse
 import copy
 import time
 
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+from alma.diagram import build
+from alma.scenario import load_scenario
+
 
 def copy_cost_us(minutes=(0.0, 1.0, 5.0, 10.0), n: int = 200) -> dict:
-    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-
-    from alma.diagram import build
-    from alma.scenario import load_scenario
 
     scenario = load_scenario("trot")
     built = build(scenario)
