@@ -1,8 +1,9 @@
 """The paper's experiments (experiments/*.py) with their metrics asserted. The default suite runs
 each one's short form; `--run-slow` (make test-all) the full form.
 
-Measured (full forms, see README; `make check-readme` reruns them): fixed_gripper_trot torso
-0.61 m / gripper 1.6 mm; reach: the adaptation task −4.7 cm, the soft torso orientation weight
+Measured (full forms, see README; `make check-readme` reruns them; the state estimator in the
+loop, `estimation: !Filter`, the default): fixed_gripper_trot torso 0.61 m / gripper 5.3 mm on
+the true state; reach: the adaptation task −4.7 cm, the soft torso orientation weight
 +19.8 cm; payload_human 2.34 m walked, 4.2 cm path error, box kept (3.3 and 5 kg); door 84°,
 base 0.49 m past the door plane, force estimate 8 %, door torque 1.6 %, angle estimate 0.03°.
 The tests' bounds are within 3× of these."""
@@ -12,6 +13,9 @@ from __future__ import annotations
 import json
 
 import pytest
+
+
+PAPER_GRIPPER_M = 0.02  # the paper's bound on the gripper deviation (Sec. V-A)
 
 
 def outputs_written(out, name, replays=("replay.html",)):
@@ -40,7 +44,10 @@ def test_fixed_gripper_trot_short(tmp_path):
     m = run_experiment(tmp_path, short=True)
     healthy(m)
     assert m["torso_travel_m"] >= 0.55
-    assert m["gripper_max_deviation_m"] <= 0.0045  # paper: 0.02; measured 1.6 mm
+    # paper: 0.02; the gripper is held in the estimated frame, so on the true state it moves
+    # with the estimate's base error: measured 5.3 mm over the full run with the filter in the
+    # loop (1.6 mm with `!TrueState`); 8 mm is 1.5× that, and the paper's bound holds
+    assert m["gripper_max_deviation_m"] <= min(0.008, PAPER_GRIPPER_M)
     written = outputs_written(tmp_path, "fixed_gripper_trot")
     assert (
         written["paper_torso_travel_m"] == 0.55 and written["torso_travel_m"] == m["torso_travel_m"]
@@ -54,7 +61,7 @@ def test_fixed_gripper_trot_full(tmp_path):
     m = run_experiment(tmp_path)
     healthy(m)
     assert m["torso_travel_m"] >= 0.55 and m["torso_path_length_m"] >= 1.1  # away and back
-    assert m["gripper_max_deviation_m"] <= 0.0045  # measured 1.6 mm
+    assert m["gripper_max_deviation_m"] <= min(0.008, PAPER_GRIPPER_M)  # measured 5.3 mm
     outputs_written(tmp_path, "fixed_gripper_trot")
 
 
