@@ -14,7 +14,6 @@ import json
 
 import pytest
 
-
 PAPER_GRIPPER_M = 0.02  # the paper's bound on the gripper deviation (Sec. V-A)
 
 
