@@ -24,13 +24,18 @@ def test_committed_lcm_diagram_is_current_and_shares_the_controller():
     assert committed.is_file() and (DIAGRAMS / "gripper_circle_lcm.svg").is_file(), (
         "run `make diagrams`"
     )
-    current = diagram_dot(build(scenario, backend="lcm", lcm=offline_lcm(scenario.lcm.url)).diagram)
+    built = build(scenario, backend="lcm", lcm=offline_lcm(scenario.lcm.url))
+    current = diagram_dot(built.diagram)
     assert current == committed.read_text(), f"{committed} is stale; run `make diagrams`"
     sim = (DIAGRAMS / "gripper_circle.dot").read_text()
-    for system in ("whole_body_controller", "scripted_references", "state_log"):
+    for system in ("whole_body_controller", "scripted_references", "state_log", "state_estimator"):
         assert system in sim and system in current  # the same controller diagram on both stations
+    # (the stations' own systems, one level down: the estimator wraps each station)
+    lcm_station, sim_station = (
+        diagram_dot(b.station.diagram) for b in (built, build(load_scenario("gripper_circle")))
+    )
     for system in ("state_receiver", "command_sender", "LcmSubscriberSystem", "LcmPublisherSystem"):
-        assert system in current and system not in sim
+        assert system in lcm_station and system not in sim_station
 
 
 def test_alma_diagram_backend_lcm_writes_the_lcm_name(tmp_path, capsys):
