@@ -8,13 +8,23 @@ import numpy as np
 import pytest
 
 from alma.control.terms import DynamicsTerms
+from alma.estimation.estimation_config import TrueState
 from alma.robot.model import load_robot_model
 from alma.run import RunOptions, run
 from alma.scenario import load_scenario
 
 
+# The WBC's precision tests read the true state (`!TrueState`, the A/B option): with the filter
+# in the loop (the scenarios' default) the gripper's world-frame error is the estimate's, measured
+# 2.3 mm RMS in gripper_circle (0.09 mm on the true state), 0.93 mm in payload_stand's hold and
+# 0.87 in reach_singular's oscillation figure: bounds for the estimator, not for the WBC (issue 15)
+PRECISION = ("gripper_circle", "reach_singular", "payload_stand")
+
+
 def simulate(name, **overrides):
     scenario = load_scenario(name)
+    if name in PRECISION:
+        scenario.estimation = TrueState()
     for key, value in overrides.items():
         setattr(scenario.controller, key, value)
     return run(scenario, RunOptions())
