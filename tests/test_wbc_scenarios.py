@@ -13,7 +13,6 @@ from alma.robot.model import load_robot_model
 from alma.run import RunOptions, run
 from alma.scenario import load_scenario
 
-
 # The WBC's precision tests read the true state (`!TrueState`, the A/B option): with the filter
 # in the loop (the scenarios' default) the gripper's world-frame error is the estimate's, measured
 # 2.3 mm RMS in gripper_circle (0.09 mm on the true state), 0.93 mm in payload_stand's hold and
