@@ -66,8 +66,8 @@ def config_dict(config: Wbc) -> dict:
         "abort_tilt": float(config.abort_tilt),
         "solver_error_ticks": int(config.solver_error_ticks),
         "arm_yield_residual": float(config.arm_yield_residual),
-        "arm_yield_rate": float(config.arm_yield_rate),
-        "arm_yield_recovery": float(config.arm_yield_recovery),
+        "arm_yield_error_m": float(config.arm_yield_error_m),
+        "arm_yield_error_rad": float(config.arm_yield_error_rad),
         "payload": {
             "enabled": bool(p.enabled),
             "until_s": float(p.until_s),

@@ -86,7 +86,7 @@ class Tick:
     q_nominal: np.ndarray  # (18,) joint positions of the nominal pose
     cfg: Wbc
     v_max: np.ndarray | None = None  # (18,) the joint speed bound of `joint_speed_limits`
-    arm_yield: float = 0.0  # y: the gripper reference relaxed toward the gripper (rung b)
+    arm_yield: float = 0.0  # 1: the arm yields this tick (rung b, `wbc_ladder`)
 
 
 class View(NamedTuple):

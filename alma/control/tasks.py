@@ -245,15 +245,25 @@ def _gripper_motion(v: View, k: Tick, c: TaskContext) -> None:
     # The velocity through the floored Jacobian: damping also acts along singular directions.
     de = np.concatenate([r.gripper_R.w, r.gripper_p.v]) - J @ t.u
     a = np.concatenate([r.gripper_R.dw, r.gripper_p.a]) + c.kd * de + c.kp * e
-    y = k.arm_yield
-    if y > 0.0:  # rung b: (x_des, ẋ_des, ẍ_des) → (x + (1−y)(x_des − x), (1−y)ẋ_des, (1−y)ẍ_des)
-        a -= y * (
-            np.concatenate([r.gripper_R.dw, r.gripper_p.a])
-            + c.kd * np.concatenate([r.gripper_R.w, r.gripper_p.v])
-            + c.kp * e
-        )
+    if k.arm_yield > 0.0:  # rung b: the reference relaxed toward the gripper (`wbc_ladder`)
+        y = yield_fraction(e, k.cfg)
+        if y > 0.0:
+            ff = np.concatenate([r.gripper_R.dw, r.gripper_p.a])
+            a -= y * (ff + c.kd * np.concatenate([r.gripper_R.w, r.gripper_p.v]) + c.kp * e)
     v.A[:, : c.n_u] = J
     v.b[:] = _scaled(P, a) - t.Jdu_G
+
+
+def yield_fraction(e: np.ndarray, cfg: Wbc) -> float:
+    """Rung b's y for the gripper error e = [rotation; position]: the least y ∈ [0, 1) with
+    (1 − y)|e_p| ≤ arm_yield_error_m and (1 − y)|e_r| ≤ arm_yield_error_rad."""
+    n_r, n_p = float(np.sqrt(e[:3] @ e[:3])), float(np.sqrt(e[3:] @ e[3:]))
+    y = 0.0
+    if n_p > cfg.arm_yield_error_m:
+        y = 1.0 - cfg.arm_yield_error_m / n_p
+    if n_r > cfg.arm_yield_error_rad:
+        y = max(y, 1.0 - cfg.arm_yield_error_rad / n_r)
+    return y
 
 
 def _gripper_wrench_init(v: View, S: Structure, c: TaskContext) -> None:

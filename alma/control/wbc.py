@@ -315,6 +315,7 @@ class WholeBodyControl:
         J_s = support_jacobian(t, L)
         tick = Tick(t, refs, J_s, limbs, self._tau_max, self._q_nominal, cfg, self._v_max)
         tick.arm_yield = float(m["arm_yield"][0])
+        m["arm_yield_ticks"][0] += tick.arm_yield
         try:
             assembled = self._structure(S)
             tasks = [level.fill(tick) for level in assembled]
@@ -386,10 +387,9 @@ class WholeBodyControl:
         )
 
     def _arm_yield(self, u, udot, tau_demand, errors, S: Structure, m: dict) -> None:
-        """Rung b (`wbc_ladder.arm_yield_update`) on the memory's y and its tick count."""
+        """Rung b (`wbc_ladder.arm_yield_update`): whether the arm yields next tick."""
         a = self._arm_joints
         y = arm_yield_update(
-            float(m["arm_yield"][0]),
             self.config,
             S.wrench_mode,
             errors,
@@ -397,8 +397,6 @@ class WholeBodyControl:
             np.abs(tau_demand[a]) / self._tau_max[a],
         )
         m["arm_yield"][0] = y
-        if y > 0.0:
-            m["arm_yield_ticks"][0] += 1.0
 
     def _wrenches(self, L: Layout, lam: np.ndarray) -> np.ndarray:
         """λ* in the output layout [LF f, RF f, LH f, RH f, gripper wrench], 0 where not in contact."""

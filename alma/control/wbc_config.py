@@ -135,15 +135,13 @@ class Wbc:
     # A highest-level solver error holds the last command; lasting more ticks than this, the
     # fallback engages.
     solver_error_ticks: int = 3
-    # The arm yields (rung b): while an arm joint sits on its speed or torque limit and the
-    # gripper task's residual exceeds `arm_yield_residual` (its ‖A ξ − b‖, m/s² and rad/s²),
-    # the gripper's reference is relaxed toward where the gripper is by y, rising at
-    # `arm_yield_rate` (1/s) up to 1, and back at `arm_yield_recovery` (1/s) once it is not.
-    # (20 m/s²: ~5–7 cm of position error at the default gains; a speed-limited arm merely
-    # lagging its reference by 1–3 cm, as in wbc_stand, keeps tracking)
+    # The arm yields (rung b): after a tick with an arm joint on its speed or torque limit and
+    # the gripper task's residual beyond `arm_yield_residual` (its ‖A ξ − b‖, m/s² and rad/s²;
+    # 20: ~5–7 cm of position error at the default gains), the gripper's reference is relaxed
+    # toward where the gripper is, to within `arm_yield_error_m` / `arm_yield_error_rad` of it.
     arm_yield_residual: float = 20.0
-    arm_yield_rate: float = 10.0
-    arm_yield_recovery: float = 2.0
+    arm_yield_error_m: float = 0.05
+    arm_yield_error_rad: float = 0.5
     # A wrong model (robustness studies): every body's mass in the controller's model is
     # scaled by 1 + U(−e, e), drawn from `model_mass_seed`. The simulated robot is unchanged.
     model_mass_error: float = 0.0

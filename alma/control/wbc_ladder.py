@@ -5,12 +5,14 @@
     and speed limits and friction cones conflict): its minimum-violation solution is used, the
     lower levels solved in its nullspace (`hqp`), τ clamped; status 3, the worst row named
     (`priority_one_violation`), counted (`relaxed_ticks`).
-(b) The gripper's tasks cannot be met within the arm's limits (an arm joint on its speed or
-    torque limit while the gripper task's residual exceeds `arm_yield_residual`): the arm
-    yields. Its reference is relaxed toward where the gripper is by y ∈ [0, 1],
-    (x_des, ẋ_des, ẍ_des) → (x + (1 − y)(x_des − x), (1 − y) ẋ_des, (1 − y) ẍ_des), so the
-    feedback keeps its damping −K_d ẋ; y rises at `arm_yield_rate` while saturated and falls at
-    `arm_yield_recovery` after (`arm_yield_update`). The legs' tasks keep their priority.
+(b) The gripper's tasks cannot be met within the arm's limits (after a tick with an arm joint
+    on its speed or torque limit and the gripper task's residual beyond `arm_yield_residual`):
+    the arm yields. Its reference is relaxed toward where the gripper is, to within
+    `arm_yield_error_m` / `arm_yield_error_rad` of it: with the least such y ∈ [0, 1)
+    (`tasks.yield_fraction`), (x_des, ẋ_des, ẍ_des) → (x + (1 − y)(x_des − x), (1 − y) ẋ_des,
+    (1 − y) ẍ_des), so the arm keeps moving toward its reference, with a bounded error and the
+    feedback's damping −K_d ẋ, and does not whip when the limit lets go. The legs' tasks keep
+    their priority. Counted per tick (`arm_yield_ticks`).
 (c) The posture-holding fallback only for a non-finite state, input or result, a real fall
     (base tilt beyond `abort_tilt`), and a highest-level solver error lasting more than
     `solver_error_ticks` ticks; before that, the last command is held (status 4). A fast joint
@@ -43,19 +45,15 @@ def hold_output(tau_last: np.ndarray, model, message: str) -> dict:
     )
 
 
-def arm_yield_update(
-    y: float, cfg: Wbc, wrench_mode: bool, errors, speed_ratio, torque_ratio
-) -> float:
-    """Rung b: the next y from this tick's solution: `errors` per task (TASK_NAMES order),
-    the arm joints' |q̇ + q̈Δt| / v_max and |τ_d| / τ_max."""
+def arm_yield_update(cfg: Wbc, wrench_mode: bool, errors, speed_ratio, torque_ratio) -> float:
+    """Rung b: whether the arm yields next tick (1.0) from this tick's solution: `errors` per
+    task (TASK_NAMES order), the arm joints' |q̇ + q̈Δt| / v_max and |τ_d| / τ_max."""
     saturated = (
         not wrench_mode
         and errors[_GRIPPER_MOTION] > cfg.arm_yield_residual
         and bool(np.any(speed_ratio >= AT_LIMIT) or np.any(torque_ratio >= AT_LIMIT))
     )
-    if saturated:
-        return min(1.0, y + cfg.arm_yield_rate / cfg.rate_hz)
-    return max(0.0, y - cfg.arm_yield_recovery / cfg.rate_hz) if y > 0.0 else y
+    return 1.0 if saturated else 0.0
 
 
 def priority_one_violation(report, task, level, tol: float = 1e-6):

@@ -14,8 +14,8 @@ names at the same offsets; a test checks the two layouts are equal):
     relaxed_ticks, relaxed_task, relaxed_row      priority 1 relaxed (rung a): how often, and
                           the worst violated row of the last time (TASK_NAMES index, its row)
     solver_hold_ticks     ticks the last command was held for a solver error (rung c)
-    arm_yield, arm_yield_ticks                    the gripper reference's relaxation y ∈ [0, 1]
-                          toward where the gripper is (rung b), and the ticks with y > 0
+    arm_yield, arm_yield_ticks                    1 when the arm yields this tick (its
+                          reference relaxed toward the gripper, rung b), and the ticks it did
 
 `STATUS` is the `status` output port ([code, solve time s, QP failures, fallback ticks, clamp
 ticks]; the LCM status channel carries it), `DIAGNOSTICS` the `diagnostics` port: the fallback
@@ -99,7 +99,7 @@ DIAGNOSTICS_FIELDS = (
 )
 # The degradation ladder's counters (copied from the memory each tick): priority 1 relaxed (the
 # ticks, and the last worst row: its task's index in TASK_NAMES and its row in the task), the
-# ticks the last command was held for a solver error, the arm's yield y and its ticks with y > 0.
+# ticks the last command was held for a solver error, whether the arm yields and its ticks.
 LADDER_FIELDS = (
     "priority1_relaxed_ticks",
     "priority1_relaxed_task",

@@ -38,8 +38,8 @@ static WbcConfig wbc_config(const nb::dict& d) {
   c.abort_tilt = nb::cast<double>(d["abort_tilt"]);
   c.solver_error_ticks = nb::cast<int>(d["solver_error_ticks"]);
   c.arm_yield_residual = nb::cast<double>(d["arm_yield_residual"]);
-  c.arm_yield_rate = nb::cast<double>(d["arm_yield_rate"]);
-  c.arm_yield_recovery = nb::cast<double>(d["arm_yield_recovery"]);
+  c.arm_yield_error_m = nb::cast<double>(d["arm_yield_error_m"]);
+  c.arm_yield_error_rad = nb::cast<double>(d["arm_yield_error_rad"]);
   nb::dict p = nb::borrow<nb::dict>(d["payload"]);
   c.payload.enabled = nb::cast<bool>(p["enabled"]);
   c.payload.until_s = nb::cast<double>(p["until_s"]);

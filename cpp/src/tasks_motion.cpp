@@ -1,5 +1,6 @@
 // Priority-2/3 tasks of Table I and today's additions (alma/control/tasks.py), and the task
 // registry: one class per task, one line per task in `task_registry`.
+#include <algorithm>
 #include <cmath>
 
 #include "alma/tasks.hpp"
@@ -125,8 +126,15 @@ class GripperMotion : public Task {
     de.tail(3) = k.r.grip_v;
     de.noalias() -= limb.J * t.u;
     for (int i = 0; i < 6; ++i) a[i] = (i < 3 ? k.r.grip_dw[i] : k.r.grip_a[i - 3]) + c.kd_(i) * de[i] + c.kp_(i) * e[i];
-    const double y = k.arm_yield;
-    if (y > 0.0)  // rung b: (x_des, ẋ_des, ẍ_des) → (x + (1−y)(x_des − x), (1−y)ẋ_des, (1−y)ẍ_des)
+    // rung b: the reference relaxed toward the gripper, to within arm_yield_error_m / _rad of it
+    // (tasks.yield_fraction, wbc_ladder.py)
+    double y = 0.0;
+    if (k.arm_yield > 0.0) {
+      const double n_r = std::sqrt(e.head(3).dot(e.head(3))), n_p = std::sqrt(e.tail(3).dot(e.tail(3)));
+      if (n_p > k.cfg.arm_yield_error_m) y = 1.0 - k.cfg.arm_yield_error_m / n_p;
+      if (n_r > k.cfg.arm_yield_error_rad) y = std::max(y, 1.0 - k.cfg.arm_yield_error_rad / n_r);
+    }
+    if (y > 0.0)
       for (int i = 0; i < 6; ++i) {
         const double ff = i < 3 ? k.r.grip_dw[i] : k.r.grip_a[i - 3];
         const double vr = i < 3 ? k.r.grip_w[i] : k.r.grip_v[i - 3];

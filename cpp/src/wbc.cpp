@@ -111,22 +111,18 @@ std::string WholeBodyCore::priority_one_violation(const LevelReport& rep, const 
   return "";
 }
 
-// Rung b: y rises while an arm joint is on its speed or torque limit and the gripper task's
-// residual exceeds arm_yield_residual; it falls back to 0 otherwise (wbc.py's _arm_yield).
+// Rung b: the arm yields next tick when an arm joint is on its speed or torque limit and the
+// gripper task's residual exceeds arm_yield_residual (wbc_ladder.arm_yield_update).
 void WholeBodyCore::arm_yield(const VectorXd& udot, const VectorXd& tau_demand, const VectorXd& errors, bool wrench_mode,
                               double* mem) const {
   static const int gripper_motion = task_index("gripper_motion");
-  double y = mem[layout_.arm_yield];
   bool saturated = false;
   if (!wrench_mode && errors[gripper_motion] > cfg_.arm_yield_residual)
     for (int j : arm_joints_) {
       const double speed = std::abs(t_.u[6 + j] + udot[6 + j] / cfg_.rate_hz);
       if (speed >= v_max_[j] * (1.0 - 1e-3) || std::abs(tau_demand[j]) >= tau_max_[j] * (1.0 - 1e-3)) saturated = true;
     }
-  if (saturated) y = std::min(1.0, y + cfg_.arm_yield_rate / cfg_.rate_hz);
-  else if (y > 0.0) y = std::max(0.0, y - cfg_.arm_yield_recovery / cfg_.rate_hz);
-  mem[layout_.arm_yield] = y;
-  if (y > 0.0) mem[layout_.arm_yield_ticks] += 1.0;
+  mem[layout_.arm_yield] = saturated ? 1.0 : 0.0;
 }
 
 void WholeBodyCore::fallback(const VectorXd* q, const VectorXd* u, const std::string& message, const double* mem_in,
@@ -194,6 +190,7 @@ void WholeBodyCore::step(const VectorXd& q, const VectorXd& u, const double* ref
     J_s_.middleRows(3 * static_cast<Eigen::Index>(k), 3) = t_.J_feet.middleRows(3 * S.L.stance[k], 3);
   if (S.L.gripper_contact) J_s_.bottomRows(6) = t_.J_G;
   const Tick tick{t_, refs_, J_s_, limbs_, tau_max_, index_.q_nominal_joints, cfg_, v_max_, mem[L.arm_yield]};
+  mem[L.arm_yield_ticks] += mem[L.arm_yield];
   std::vector<std::unique_ptr<LevelAssembly>>* assembled = nullptr;
   try {
     const auto key = S.key();

@@ -3,8 +3,13 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from alma.control.tasks import yield_fraction
+from alma.control.wbc_config import Wbc
 from alma.control.wbc_status import DIAGNOSTICS, STATUS_PRIORITY1_RELAXED
 from alma.run import RunOptions, run
 from alma.scenario import load_scenario
@@ -40,3 +45,21 @@ def test_nominal_runs_count_no_rung(backend):
     assert (status[0] == 0).all()
     for key in ("priority1_relaxed_ticks", "solver_hold_ticks", "arm_yield_ticks"):
         assert m[key] == 0 and diag[DIAGNOSTICS[key], -1] == 0
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-3.0, 3.0), min_size=6, max_size=6))
+def test_rung_b_bounds_the_gripper_error_it_acts_on(e):
+    """The relaxed reference is within arm_yield_error_m / _rad of the gripper, and y is the
+    least that does it (0 when the error is already within)."""
+    cfg = Wbc()
+    e = np.array(e)
+    y = yield_fraction(e, cfg)
+    assert 0.0 <= y < 1.0
+    n_r, n_p = np.linalg.norm(e[:3]), np.linalg.norm(e[3:])
+    assert (1 - y) * n_p <= cfg.arm_yield_error_m * (1 + 1e-12)
+    assert (1 - y) * n_r <= cfg.arm_yield_error_rad * (1 + 1e-12)
+    if y > 0:  # one of the two bounds is tight
+        assert max(
+            (1 - y) * n_p / cfg.arm_yield_error_m, (1 - y) * n_r / cfg.arm_yield_error_rad
+        ) == (pytest.approx(1.0))

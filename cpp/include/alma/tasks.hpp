@@ -73,7 +73,7 @@ struct Tick {
   const VectorXd& q_nominal;       // joint order
   const WbcConfig& cfg;
   const VectorXd& v_max;           // joint_speed_limits' bound, joint order
-  double arm_yield = 0.0;          // y: the gripper reference relaxed toward the gripper (rung b)
+  double arm_yield = 0.0;          // 1: the arm yields this tick (rung b; wbc_ladder.py)
 };
 
 // A task's rows inside its level's arrays.

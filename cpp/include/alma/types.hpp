@@ -92,7 +92,7 @@ struct WbcConfig {
   int abort_after_ticks = 3;
   double abort_tilt = 1.2;
   int solver_error_ticks = 3;  // the degradation ladder (alma/control/wbc_config.py)
-  double arm_yield_residual = 20.0, arm_yield_rate = 10.0, arm_yield_recovery = 2.0;
+  double arm_yield_residual = 20.0, arm_yield_error_m = 0.05, arm_yield_error_rad = 0.5;
   PayloadConfig payload;
   const TaskGains& gains_of(const std::string& name) const;
 };
