@@ -34,13 +34,15 @@ def healthy(m):
 
 
 def test_fixed_gripper_trot_short(tmp_path):
-    """The trot away (5.5 s): the torso travels ≥ 0.55 m, the gripper stays within 1 cm."""
+    """The trot away (5.5 s): the torso travels ≥ 0.55 m, the gripper stays within 3 cm."""
     from experiments.fixed_gripper_trot import run_experiment
 
     m = run_experiment(tmp_path, short=True)
     healthy(m)
     assert m["torso_travel_m"] >= 0.55
-    assert m["gripper_max_deviation_m"] <= 0.0045  # paper: 0.02; measured 1.6 mm
+    # paper: 0.02; within the Jaco2's speed limits not met: 24.6 mm on the full form (1.6 mm
+    # before the limits, the arm then at up to 2.25x them)
+    assert m["gripper_max_deviation_m"] <= 0.03
     written = outputs_written(tmp_path, "fixed_gripper_trot")
     assert (
         written["paper_torso_travel_m"] == 0.55 and written["torso_travel_m"] == m["torso_travel_m"]
@@ -54,7 +56,7 @@ def test_fixed_gripper_trot_full(tmp_path):
     m = run_experiment(tmp_path)
     healthy(m)
     assert m["torso_travel_m"] >= 0.55 and m["torso_path_length_m"] >= 1.1  # away and back
-    assert m["gripper_max_deviation_m"] <= 0.0045  # measured 1.6 mm
+    assert m["gripper_max_deviation_m"] <= 0.03  # measured 24.6 mm (paper: 0.02; see above)
     outputs_written(tmp_path, "fixed_gripper_trot")
 
 

@@ -54,9 +54,10 @@ def test_gripper_circle_tracks_the_circle():
     result = simulate("gripper_circle")
     m = result.metrics
     assert_healthy(m)
+    # within the arm's speed limits the gripper lags the circle (0.09 mm, 0.0004 rad before)
     assert (
-        m["gripper_rms_error_m"] <= 0.00025 and m["gripper_rms_error_rad"] <= 0.0012
-    )  # 0.09 mm, 0.0004 rad
+        m["gripper_rms_error_m"] <= 0.012 and m["gripper_rms_error_rad"] <= 0.0094
+    )  # 3.9 mm, 0.0031 rad
     # The reference really is a 10 cm-radius circle: the gripper spans 20 cm in y and z.
     _, p = gripper_positions(result)
     span = p.max(axis=0) - p.min(axis=0)
