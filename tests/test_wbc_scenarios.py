@@ -76,7 +76,7 @@ def test_reach_singular_stays_calm():
     m = result.metrics
     assert_healthy(m)
     # Oscillation: peak-to-peak about a linear trend (the arm may still creep), last 2 s.
-    assert m["gripper_oscillation_m"] < 0.005  # measured 1.7 mm
+    assert m["gripper_oscillation_m"] < 0.005  # measured 1.8 mm
     tau = result.built.torque_log.FindLog(result.simulator.get_context()).data()
     chatter = np.abs(np.diff(tau[:, -800:], axis=1)).mean(axis=1)
     assert chatter.max() < 0.5  # N·m per 2.5 ms tick
