@@ -139,9 +139,7 @@ class Wbc:
     # the gripper task's residual beyond `arm_yield_residual` (its ‖A ξ − b‖, m/s² and rad/s²;
     # 20: ~5–7 cm of position error at the default gains), the gripper's reference is relaxed
     # toward where the gripper is, to within `arm_yield_error_m` / `arm_yield_error_rad` of it.
-    # Off by default (1e9): with 20 the reach experiment's runs without torso adaptation fell
-    # (issue 16: rung b needs more work before it is on for the shipped scenarios).
-    arm_yield_residual: float = 1e9
+    arm_yield_residual: float = 20.0
     arm_yield_error_m: float = 0.05
     arm_yield_error_rad: float = 0.5
     # A wrong model (robustness studies): every body's mass in the controller's model is

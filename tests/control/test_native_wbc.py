@@ -120,10 +120,7 @@ def _reach_away(k, q, u, refs):
 
 def test_the_arm_yields_alike():
     """Rung b: the arm on its speed limits with a large gripper residual: y rises in both."""
-    def edit(s):
-        s.controller.arm_yield_residual = 20.0  # (off by default)
-
-    r = check(run_lockstep("wbc_stand", 60, edit=edit, perturb=_reach_away), 59)
+    r = check(run_lockstep("wbc_stand", 60, perturb=_reach_away), 59)
     for key in ("arm_yield", "arm_yield_ticks"):
         assert r.native.memory_view()[key][0] == pytest.approx(r.python.memory_view()[key][0])
     assert r.native.memory_view()["arm_yield_ticks"][0] > 10
