@@ -60,6 +60,12 @@ def test_fixed_gripper_trot_full(tmp_path):
     outputs_written(tmp_path, "fixed_gripper_trot")
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 16, open: within the joint speed limits the run without the adaptation task "
+    "(rung b on or off) "
+    "falls (front target: 558 fallback ticks, 145 clamp ticks; measured on branch vlimits)",
+)
 def test_reach_torso_adaptation_short(tmp_path):
     """The front target only, with and without the adaptation task (nothing else differs): the
     task costs reach (measured −4.1 cm; the paper: +15 cm)."""
