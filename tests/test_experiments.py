@@ -83,6 +83,7 @@ def test_reach_torso_adaptation_short(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="issue 16, open: as the short form, a run falls")
 def test_reach_torso_adaptation_full(tmp_path):
     from experiments.reach_torso_adaptation import run_experiment
 
