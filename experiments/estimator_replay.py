@@ -80,8 +80,10 @@ def station_sensors(imu: ImuSpec, encoders: EncoderSpec, seed: int, loggers: dic
     original = sim.add_sensing
     _, _, model = load_robot_model()
 
-    def with_sensors(builder, plant, robot, sensing, controller_rate_hz):
-        actuation, state, torques = original(builder, plant, robot, sensing, controller_rate_hz)
+    def with_sensors(builder, plant, robot, sensing, controller_rate_hz, *drives):
+        actuation, state, torques = original(
+            builder, plant, robot, sensing, controller_rate_hz, *drives
+        )
         ports = imu_sensors.add_imu_sensors(builder, plant, robot, model, imu, encoders, seed)
         named = {
             "imu": ports[imu_sensors.MEASURED_IMU],
