@@ -65,15 +65,10 @@ def test_fixed_gripper_trot_full(tmp_path):
     outputs_written(tmp_path, "fixed_gripper_trot")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 16, open: within the joint speed limits the run without the adaptation task "
-    "(rung b on or off) "
-    "falls (front target: 558 fallback ticks, 145 clamp ticks; measured on branch vlimits)",
-)
 def test_reach_torso_adaptation_short(tmp_path):
     """The front target only, with and without the adaptation task (nothing else differs: Table
-    I's controller without it): the task gains reach (measured +12.1 cm; the paper: +15 cm)."""
+    I's controller without it): the task gains reach (measured +11.1 cm within the speed limits;
+    the paper: +15 cm)."""
     from experiments.reach_torso_adaptation import run_experiment
 
     m = run_experiment(tmp_path, short=True)
@@ -88,14 +83,19 @@ def test_reach_torso_adaptation_short(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 16, open: as the short form, a run falls")
+@pytest.mark.xfail(
+    strict=True,
+    reason="issues 16/17, open: within the joint speed limits the `soft_torso` comparison run "
+    "(no adaptation task, torso orientation weight 0.02) falls on the behind-beside target "
+    "(2869 fallback ticks); with/without adaptation gain +16.6 cm and stand",
+)
 def test_reach_torso_adaptation_full(tmp_path):
     from experiments.reach_torso_adaptation import run_experiment
 
     m = run_experiment(tmp_path)
     healthy(m)
-    # measured: the adaptation task +17.2 cm (+12.1 / +22.3 per target) over Table I's
-    # controller; the soft torso weight instead +19.8 cm; the paper: +15 cm
+    # measured within the speed limits: the adaptation task +16.6 cm (+11.1 / +22.2 per target)
+    # over Table I's controller; the paper: +15 cm
     assert len(m["reach_gain_per_target_m"]) == 2 and min(m["reach_gain_per_target_m"]) > 0.06
     assert 0.12 < m["reach_gain_m"] < 0.3
     assert 0.07 < m["soft_torso_gain_m"] < 0.5 and min(m["soft_torso_gain_per_target_m"]) > 0.0
