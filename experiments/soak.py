@@ -10,11 +10,14 @@ whole time (the gripper task on).
 The simulation advances a minute at a time. After each chunk the logs are judged (a fall on the
 true state, the WBC's fallback and QP-failure counts, τ_d against the limits) and then cleared,
 so the run's memory is the stack's own: the resident set size is read at the end of every chunk,
-and so is the chunk's wall time.
+and so are the chunk's wall time and this process's CPU time (`time.process_time`). The tick's
+cost is judged on the CPU time: on a shared machine the wall time measures the neighbours' load
+as much as the stack, while the CPU time per simulated second grows only if the stack's own work
+does. Both are written.
 
 Acceptance (`make soak`, exit 1 if any fails): no fall, no fallback, resident memory growth from
-the end of the first chunk to the end of the last ≤ 5 MB, and the last chunk's wall time within
-10 % of the first's. `--short` (the default suite's form) is 20 s in chunks of 5 s.
+the end of the first chunk to the end of the last ≤ 5 MB, and the last chunk's CPU time per
+simulated second within 10 % of the first's. `--short` (the default suite's form) is 20 s in chunks of 5 s.
 """
 
 from __future__ import annotations
@@ -135,9 +138,9 @@ def soak(duration: float, chunk: float, seed: int) -> dict:
     chunks, t = [], 0.0
     while t < duration - 1e-9:
         t_next = min(t + chunk, duration)
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         simulator.AdvanceTo(t_next)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
         verdict = judge_chunk(scenario, built, context, wall)
         for log in _logs(built):
             log.FindMutableLog(context).Clear()
@@ -145,13 +148,14 @@ def soak(duration: float, chunk: float, seed: int) -> dict:
             {
                 "t_end_s": t_next,
                 "wall_s": wall,
+                "cpu_s": cpu,
                 "real_time_factor": (t_next - t) / wall,
                 "rss_mb": rss_mb(),
                 **verdict,
             }
         )
         print(
-            f"  t {t_next:6.1f} s: wall {wall:6.2f} s, rss {chunks[-1]['rss_mb']:7.1f} MB, "
+            f"  t {t_next:6.1f} s: wall {wall:6.2f} s, cpu {cpu:6.2f} s, rss {chunks[-1]['rss_mb']:7.1f} MB, "
             f"fell {verdict['fell']}, fallback ticks {verdict['fallback_ticks']}",
             flush=True,
         )
@@ -174,18 +178,20 @@ def summarize(chunks: list[dict], duration: float, seed: int, scenario) -> dict:
         "clamp_ticks": sum(c["clamp_ticks"] for c in chunks),
         "rss_growth_mb": last["rss_mb"] - first["rss_mb"],
         "wall_change": 0.0,
+        "cpu_change": 0.0,
     }
-    if len(chunks) > 1:  # wall per simulated second, last chunk against the first
-        per_s = [
-            c["wall_s"] / (c["t_end_s"] - (chunks[i - 1]["t_end_s"] if i else 0.0))
-            for i, c in enumerate(chunks)
-        ]
-        out["wall_change"] = per_s[-1] / per_s[0] - 1.0
+    if len(chunks) > 1:  # per simulated second, last chunk against the first
+        for key in ("wall", "cpu"):
+            per_s = [
+                c[f"{key}_s"] / (c["t_end_s"] - (chunks[i - 1]["t_end_s"] if i else 0.0))
+                for i, c in enumerate(chunks)
+            ]
+            out[f"{key}_change"] = per_s[-1] / per_s[0] - 1.0
     out["passed"] = (
         out["falls"] == 0
         and out["fallback_ticks"] == 0
         and out["rss_growth_mb"] <= MAX_RSS_GROWTH_MB
-        and out["wall_change"] <= MAX_SLOWDOWN
+        and out["cpu_change"] <= MAX_SLOWDOWN
     )
     return out
 
@@ -210,8 +216,9 @@ def main(argv=None) -> int:
     print(
         f"{NAME}: {duration:g} s, {r['gait_switches']} command changes: falls {r['falls']}, "
         f"fallback ticks {r['fallback_ticks']}, rss growth {r['rss_growth_mb']:+.1f} MB "
-        f"(≤ {MAX_RSS_GROWTH_MB:g}), wall per simulated s last/first {r['wall_change']:+.1%} "
-        f"(≤ {MAX_SLOWDOWN:+.0%}): {verdict}; wrote {out}/metrics.json"
+        f"(≤ {MAX_RSS_GROWTH_MB:g}), CPU per simulated s last/first {r['cpu_change']:+.1%} "
+        f"(≤ {MAX_SLOWDOWN:+.0%}; wall {r['wall_change']:+.1%}): {verdict}; "
+        f"wrote {out}/metrics.json"
     )
     return 0 if result["passed"] else 1
 
