@@ -30,6 +30,8 @@ import time
 from pathlib import Path
 
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import Diagram
+from pydrake.systems.primitives import VectorLogSink
 
 from alma.diagram import build
 from alma.manipulation.config import GripperReferenceConfig
@@ -92,14 +94,19 @@ def rss_mb() -> float:
 
 
 def _logs(built) -> list:
-    logs = [
-        built.state_log,
-        built.torque_log,
-        built.true_state_log,
-        built.demand_log,
-        *built.logs.values(),
-    ]
-    return [log for log in logs if log is not None]
+    """Every `VectorLogSink` in the diagram (the run's logs, the estimator's, the meters'): a
+    sink this misses would grow with the run and show as the stack's memory."""
+    return _sinks(built.diagram)
+
+
+def _sinks(diagram: Diagram) -> list:
+    found = []
+    for system in diagram.GetSystems():
+        if isinstance(system, VectorLogSink):
+            found.append(system)
+        elif isinstance(system, Diagram):
+            found.extend(_sinks(system))
+    return found
 
 
 def judge_chunk(scenario, built, context, wall: float) -> dict:

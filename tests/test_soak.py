@@ -4,7 +4,8 @@ memory acceptance; timings are never asserted here)."""
 
 from __future__ import annotations
 
-from experiments.soak import random_walk, soak
+from alma.diagram import build
+from experiments.soak import _logs, random_walk, soak, soak_scenario
 
 
 def test_the_random_walk_switches_gaits_within_each_gaits_commands():
@@ -21,3 +22,12 @@ def test_a_short_soak_neither_falls_nor_falls_back_and_keeps_no_logs():
     assert [c["t_end_s"] for c in result["chunks"]] == [5.0, 10.0]
     assert result["falls"] == 0 and result["fallback_ticks"] == 0 and result["qp_failures"] == 0
     assert result["clamp_ticks"] == 0 and result["gait_switches"] >= 2
+
+
+def test_the_soak_clears_every_log_of_the_diagram_the_estimators_too():
+    built = build(soak_scenario(5.0, seed=0))
+    cleared = {id(log) for log in _logs(built)}
+    expected = [built.state_log, built.torque_log, built.true_state_log, built.demand_log]
+    expected += [*built.logs.values(), *built.estimator_logs.values()]
+    assert built.estimator_logs, "the soak runs the default estimator"
+    assert all(id(log) in cleared for log in expected if log is not None)
