@@ -19,8 +19,11 @@ $(STAMP): pyproject.toml requirements.txt scripts/install-system-deps.sh
 demo: $(STAMP)
 	$(BIN)/alma run $(SCENARIO) --out out/$(SCENARIO)
 
+# On 2 pytest-xdist workers (PYTEST_WORKERS=0: in this process); tests sharing an expensive
+# fixture stay on one worker (tests/conftest.py).
+PYTEST_WORKERS ?= 2
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 
 # ruff (pyproject.toml [tool.ruff]): lint and format check, zero findings; `make format` rewrites.
 # (ruff is pinned here, not in requirements.txt: adding it there would rebuild every .venv.)
@@ -39,7 +42,7 @@ format: $(BIN)/ruff
 
 # Includes the long (full-form) experiment runs.
 test-all: $(STAMP)
-	$(BIN)/python -m pytest -q --run-slow
+	$(BIN)/python -m pytest -q --run-slow -n $(PYTEST_WORKERS) --dist loadgroup
 
 # 10 minutes of simulated trotting on random commands and gait switches, gripper held
 # (experiments/soak.py): no fall, no fallback, memory growth <= 5 MB, no slowdown; exit 1 if not.

@@ -1,5 +1,11 @@
 """Shared fixtures. Long experiment runs are marked `slow`: `make test` runs their short
-form; `pytest --run-slow` (`make test-all`) runs the full form too."""
+form; `pytest --run-slow` (`make test-all`) runs the full form too.
+
+`make test` runs on 2 pytest-xdist workers (`--dist loadgroup`): every test that uses a
+module- or session-scoped fixture that simulates (an expensive one: `_SHARED`) is put in one
+`xdist_group` per fixture, so that the fixture is computed once, on one worker; the rest is
+spread test by test. Long tests go first (`_LONG_FIRST`), so that no worker ends the run alone
+on a long one."""
 
 from __future__ import annotations
 
@@ -18,7 +24,33 @@ def pytest_addoption(parser):
     )
 
 
+# Fixtures too cheap to be worth a group (computed once per worker instead).
+_CHEAP = {"robot", "tmp_path_factory", "worker_id", "testrun_uid"}
+
+
+def _shared_fixture(item) -> str | None:
+    """The group of `item`: its module, if it uses a module-scoped fixture that is not cheap
+    (a module's tests share its fixtures: one group each), else a session-scoped one's name."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return None
+    session = None
+    for name in info.names_closure:
+        defs = info.name2fixturedefs.get(name)
+        if not defs or name in _CHEAP:
+            continue
+        if defs[-1].scope == "module":
+            return item.module.__name__
+        if defs[-1].scope == "session" and session is None:
+            session = f"session::{name}"
+    return session
+
+
 def pytest_collection_modifyitems(config, items):
+    for item in items:
+        group = _shared_fixture(item)
+        if group and not item.get_closest_marker("xdist_group"):
+            item.add_marker(pytest.mark.xdist_group(group))
     if config.getoption("--run-slow"):
         return
     skip = pytest.mark.skip(reason="full-form experiment run: use --run-slow (make test-all)")
