@@ -2,10 +2,10 @@
 form; `pytest --run-slow` (`make test-all`) runs the full form too.
 
 `make test` runs on 2 pytest-xdist workers (`--dist loadgroup`): every test that uses a
-module- or session-scoped fixture that simulates (an expensive one: `_SHARED`) is put in one
-`xdist_group` per fixture, so that the fixture is computed once, on one worker; the rest is
-spread test by test. Long tests go first (`_LONG_FIRST`), so that no worker ends the run alone
-on a long one."""
+module-scoped fixture (other than the cheap ones, `_CHEAP`) is put in one `xdist_group` per
+module, and every test of a session-scoped one in one group per fixture, so that the fixture is
+computed once, on one worker; the rest is spread test by test. On the workers, the long tests'
+modules go first (`_LONG_FIRST`), so that no worker ends the run alone on a long one."""
 
 from __future__ import annotations
 
@@ -23,6 +23,17 @@ def pytest_addoption(parser):
         "--run-slow", action="store_true", help="also run the full-form experiment runs"
     )
 
+
+# The modules of the longest tests (`pytest --durations=30`), scheduled first: xdist hands out
+# the groups largest first, then single tests in collection order.
+_LONG_FIRST = (
+    "tests/test_experiments.py",
+    "tests/test_wbc_scenarios.py",
+    "tests/test_soak.py",
+    "tests/campaign/test_campaign.py",
+    "tests/test_locomotion.py",
+    "tests/test_gaits.py",
+)
 
 # Fixtures too cheap to be worth a group (computed once per worker instead).
 _CHEAP = {"robot", "tmp_path_factory", "worker_id", "testrun_uid"}
@@ -46,7 +57,14 @@ def _shared_fixture(item) -> str | None:
     return session
 
 
+def _long_first(item) -> int:
+    path = item.nodeid.split("::", 1)[0]
+    return _LONG_FIRST.index(path) if path in _LONG_FIRST else len(_LONG_FIRST)
+
+
 def pytest_collection_modifyitems(config, items):
+    if hasattr(config, "workerinput"):  # an xdist worker (a run in-process keeps its order)
+        items.sort(key=_long_first)  # (stable: the order within a module is kept)
     for item in items:
         group = _shared_fixture(item)
         if group and not item.get_closest_marker("xdist_group"):
