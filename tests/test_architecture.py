@@ -24,9 +24,7 @@ GENERATED = ("lcmtypes",)  # lcm-gen output
 MAX_LINES = 450
 BEHAVIOURS = ("alma.manipulation", "alma.planning")
 INNER_IMPORT_EXEMPT: tuple = ()  # (none: alma/control/ and bench/loop.py follow the rule too)
-# Over 450 lines: the numpy EKF reference (516 once formatted), whose operation-by-operation
-# agreement with the compiled filter its split must keep (issue 13's note).
-LONG_EXEMPT = ("alma/estimation/state_estimator.py",)
+LONG_EXEMPT: tuple = ()  # (none: the numpy EKF is split into state_estimator + stance_update)
 
 
 def _modules() -> dict[str, Path]:

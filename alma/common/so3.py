@@ -86,3 +86,45 @@ def yaw_rpy(q_wxyz) -> float:
 def yaw_from_matrix(M) -> float:
     """atan2(M₁₀, M₀₀): the heading of a rotation matrix's x axis (a rotation about z: its angle)."""
     return math.atan2(M[1, 0], M[0, 0])
+
+
+# ---- plain-matrix forms (numpy arrays, no Drake objects): the state estimator's numerics, which
+# the compiled filter (cpp/estimator) reproduces operation by operation ----------------------
+_I3 = np.eye(3)
+_SKEW = np.zeros((3, 9))  # vec([a]×) = a @ _SKEW (row-major vec)
+_SKEW[0, [5, 7]] = [-1.0, 1.0]
+_SKEW[1, [2, 6]] = [1.0, -1.0]
+_SKEW[2, [1, 3]] = [-1.0, 1.0]
+
+
+def skew(a) -> np.ndarray:
+    """[a]× of a 3-vector, or the stack of them for an (n, 3) array."""
+    a = np.asarray(a, float)
+    return (a @ _SKEW).reshape(a.shape[:-1] + (3, 3))
+
+
+def rodrigues(phi: np.ndarray) -> np.ndarray:
+    """Exp(φ) = I + sin θ [u]× + (1 − cos θ) [u]×², θ = |φ|, as a 3×3 array (Rodrigues; second
+    order below 1e-8 rad). The same rotation as `exp_so3`, by another sum of roundings."""
+    t2 = float(phi @ phi)
+    K = skew(phi)
+    if t2 < 1e-16:
+        return _I3 + K + 0.5 * (K @ K)
+    t = math.sqrt(t2)
+    return _I3 + (math.sin(t) / t) * K + ((1.0 - math.cos(t)) / t2) * (K @ K)
+
+
+def matrix_from_wxyz(q) -> np.ndarray:
+    """The 3×3 array of a (w, x, y, z) quaternion, normalised (unchecked)."""
+    return RotationMatrix(unit_quaternion(q)).matrix()
+
+
+def wxyz_from_matrix(R) -> np.ndarray:
+    """A 3×3 rotation array as a unit quaternion (w, x, y, z) with w ≥ 0."""
+    q = RotationMatrix(R).ToQuaternion().wxyz()
+    return q if q[0] >= 0 else -q
+
+
+def orthonormalize(R: np.ndarray) -> np.ndarray:
+    """One Newton step of the polar decomposition, R (3I − RᵀR)/2: keeps R a rotation to rounding."""
+    return R @ (1.5 * _I3 - 0.5 * (R.T @ R))

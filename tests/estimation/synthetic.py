@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RollPitchYaw
 
+from alma.common.so3 import matrix_from_wxyz, wxyz_from_matrix
 from alma.estimation.estimator_layout import EstimatorConfig, EstimatorInputs
-from alma.estimation.state_estimator import StateEstimator, rotation_from_wxyz, wxyz_from_rotation
+from alma.estimation.state_estimator import StateEstimator
 from alma.robot.sensor_models import ImuSpec, imu_ideal_from_motion, imu_step, imu_turn_on_bias
 
 R_BS = np.diag([-1.0, 1.0, -1.0])  # ANYmal B's imu_link: upside down
@@ -48,7 +49,7 @@ def tilted(roll_deg=1.0, pitch_deg=-2.0, yaw_deg=40.0) -> np.ndarray:
 def state_of(m: Motion) -> np.ndarray:
     """[q (25); v (24)] of the base (joints zero)."""
     q = np.zeros(25)
-    q[0:4], q[4:7] = wxyz_from_rotation(m.R), m.p
+    q[0:4], q[4:7] = wxyz_from_matrix(m.R), m.p
     v = np.zeros(24)
     v[3:6] = m.v
     return np.concatenate([q, v])
@@ -111,4 +112,4 @@ def standing_feet(p_WB: np.ndarray, R_WB: np.ndarray, ground_z: float) -> np.nda
 
 def attitude_error_deg(q_est: np.ndarray, R_true: np.ndarray) -> np.ndarray:
     """(roll, pitch, yaw) of R_trueᵀ R_est in degrees."""
-    return np.degrees(RollPitchYaw(R_true.T @ rotation_from_wxyz(q_est)).vector())
+    return np.degrees(RollPitchYaw(R_true.T @ matrix_from_wxyz(q_est)).vector())

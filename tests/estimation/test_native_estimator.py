@@ -94,9 +94,9 @@ def synthetic_walk(seconds: float, seed: int, config=None):
 
 
 def _q(m: Motion) -> np.ndarray:
-    from alma.estimation.state_estimator import wxyz_from_rotation
+    from alma.common.so3 import wxyz_from_matrix  # (the test helper only)
 
-    return np.r_[wxyz_from_rotation(m.R), m.p, np.zeros(18)]
+    return np.r_[wxyz_from_matrix(m.R), m.p, np.zeros(18)]
 
 
 @pytest.fixture(scope="module")

@@ -91,13 +91,13 @@ def drop_and_land(seed: int, fall_s: float = 2.0, stand_s: float = 2.0, land_g: 
     return err, out
 
 
-def _drops(seeds) -> list[float]:
+def _drops(seeds, stand_s: float = 2.0) -> list[float]:
     """The worst landing-height error (m) of each seed's drop, printed; none diverges."""
     worst = []
     for seed in seeds:
-        err, out = drop_and_land(seed)
+        err, out = drop_and_land(seed, stand_s=stand_s)
         print(
-            f"drop (seed {seed}): "
+            f"drop (seed {seed}, {stand_s:g} s standing first): "
             + ", ".join(
                 f"{k} Δz {1000 * e[2]:+.1f} mm |Δxy| {1000 * np.linalg.norm(e[:2]):.1f} mm"
                 for k, e in err.items()
@@ -109,18 +109,21 @@ def _drops(seeds) -> list[float]:
 
 
 def test_drop_2_s_and_landing():
-    """Pronto's test: a 2 s drop and the landing, for fixed IMU draws (seeds 0-5). Landing
-    height within Pronto's 5 cm for every draw. Issue 15 asks 2 cm: over seeds 0-19
-    (`--run-slow`) 17 of 20 draws land within it, the worst 3.3 cm (seed 6), so that target is
-    not met yet and is not asserted as if it were."""
+    """Pronto's test: a 2 s drop and the landing, for fixed IMU draws (seeds 0-5), after 2 s of
+    standing. Every phase within Pronto's 5 cm; once landed ("stopped", "after 1 s") within
+    3 mm over seeds 0-19. The error at the touchdown instant is the 2 s of free fall's dead
+    reckoning, ≈ 2 s² × the vertical accelerometer-bias error left after the stand: after 2 s
+    standing the filter's σ(b_a,z) is still 10.8 mm/s² (prior 15), and over seeds 0-19 three
+    touchdowns are beyond 2 cm (seed 6: b_a,z off by 13.2 mm/s², touchdown +32.8 mm). Standing
+    10 s first (below) brings σ(b_a,z) to 5.9 mm/s²."""
     assert max(_drops(range(6))) <= 0.05
 
 
 @pytest.mark.slow
 def test_drop_2_s_and_landing_over_20_imu_draws():
-    worst = _drops(range(20))
-    assert max(worst) <= 0.05
-    assert sum(w <= 0.02 for w in worst) >= 17  # (measured: 17 of 20)
+    """Issue 15's 2 cm over 20 IMU draws, with the robot standing 10 s before the drop (the
+    filter's vertical accelerometer bias learnt: see above): 20 of 20 within 2 cm."""
+    assert max(_drops(range(20), stand_s=10.0)) <= 0.02
 
 
 def test_step_is_pure():

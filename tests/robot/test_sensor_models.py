@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydrake.math import RollPitchYaw
 
-from alma.estimation.state_estimator import exp_so3
+from alma.common.so3 import rodrigues
 from alma.robot.sensor_models import (
     EncoderSpec,
     ImuSpec,
@@ -91,7 +91,7 @@ def test_the_integrated_ideal_sample_is_exact_for_the_strapdown_propagation(r, p
     R0 = RollPitchYaw(r, p, yaw).ToRotationMatrix().matrix()
     w, dv = np.array(wv[:3]), np.array(wv[3:])
     dt = 0.0025
-    R1 = R0 @ exp_so3(w * dt)
+    R1 = R0 @ rodrigues(w * dt)
     v0 = np.array([0.3, -0.1, 0.2])
     v1 = v0 + dv * dt
     y = imu_ideal_from_motion(R0, R1, v0, v1, dt, G)

@@ -11,7 +11,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
 
-from alma.estimation.state_estimator import exp_so3, rotation_from_wxyz
+from alma.common.so3 import matrix_from_wxyz, rodrigues
 from alma.robot.model import RobotModel, add_robot
 from alma.robot.sensor_models import ImuSpec, imu_turn_on_bias
 from alma.station.sim.imu_sensors import (
@@ -102,7 +102,7 @@ def _free_fall(spec: ImuSpec, seconds: float, seed: int = 0, w0=(0.0, 0.0, 0.5))
 
 def _imu_velocity(x: np.ndarray):
     """(v_WS, R_WS) of the IMU frame from the robot's state."""
-    R_WB = rotation_from_wxyz(x[0:4])
+    R_WB = matrix_from_wxyz(x[0:4])
     return x[28:31] + np.cross(x[25:28], R_WB @ P_BS), R_WB @ R_BS
 
 
@@ -122,7 +122,7 @@ def test_integrating_the_sampled_imu_gives_the_velocity_a_reader_sees():
     # the rates likewise: R_{k-1} Exp(ω̄_k Δt) = R_k
     for k in range(2, len(X)):
         np.testing.assert_allclose(
-            _imu_velocity(X[k - 1])[1] @ exp_so3(imu[k, 3:] / 400),
+            _imu_velocity(X[k - 1])[1] @ rodrigues(imu[k, 3:] / 400),
             _imu_velocity(X[k])[1],
             atol=1e-9,
         )
