@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 
 from alma.control.wbc_status import DIAGNOSTICS_TIMINGS, STATUS
 from alma.diagram import build
@@ -76,3 +77,96 @@ def _check(name):
 @pytest.mark.parametrize("name", sorted(DURATION))
 def test_two_contexts_stepped_interleaved_each_give_what_one_gives_alone(name):
     _check(name)
+
+
+# Workspaces, not state: written in full before every read within one call.
+SCRATCH = {("DynamicsTerms", "_x")}  # the [q; u] it sets on its private plant context
+
+
+def _leaf_systems(diagram, prefix=""):
+    """(path, system) of every Python LeafSystem under `diagram`."""
+    for system in diagram.GetSystems():
+        name = prefix + system.get_name()
+        if isinstance(system, Diagram):
+            yield from _leaf_systems(system, name + "/")
+        elif isinstance(system, LeafSystem) and hasattr(system, "__dict__"):
+            yield name, system
+
+
+def _fingerprint(value, seen: set, depth: int = 0):
+    """A comparable picture of a Python value, down into plain objects (Drake objects by type:
+    their state is Drake's to keep)."""
+    if depth > 8:
+        return "…"
+    if isinstance(value, np.ndarray):
+        return ("array", value.shape, value.tobytes())
+    if value is None or isinstance(value, (bool, int, float, complex, str, bytes)):
+        return value
+    if isinstance(value, (list, tuple)):
+        return tuple(_fingerprint(v, seen, depth + 1) for v in value)
+    if isinstance(value, dict):
+        return tuple(sorted((repr(k), _fingerprint(v, seen, depth + 1)) for k, v in value.items()))
+    if isinstance(value, (set, frozenset)):
+        return tuple(sorted(map(repr, value)))
+    if type(value).__module__.startswith("pydrake") or id(value) in seen:
+        return type(value).__name__
+    seen.add(id(value))
+    fields = getattr(value, "__dict__", None)
+    if fields is None:
+        return type(value).__name__
+    kind = type(value).__name__
+    return (
+        kind,
+        tuple(
+            (k, _fingerprint(v, seen, depth + 1))
+            for k, v in fields.items()
+            if (kind, k) not in SCRATCH
+        ),
+    )
+
+
+def _attributes(systems) -> dict[str, object]:
+    return {
+        f"{name}.{key}": _fingerprint(value, set())
+        for name, system in systems
+        for key, value in vars(system).items()
+    }
+
+
+def mutated_attributes(diagram, step) -> list[str]:
+    """The Python attributes of `diagram`'s LeafSystems that `step()` changes: state kept
+    outside the Context (a memo keyed on time, a lazily built spline, a log-once set)."""
+    systems = list(_leaf_systems(diagram))
+    before = _attributes(systems)
+    step()
+    after = _attributes(systems)
+    return sorted(k for k in before.keys() | after.keys() if before.get(k) != after.get(k))
+
+
+def test_the_attribute_check_finds_state_outside_the_context():
+    class Counter(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.set_name("counter")
+            self.ticks, self.fixed = 0, np.zeros(3)
+            self.DeclarePeriodicPublishEvent(0.01, 0.0, self._tick)
+
+        def _tick(self, context):
+            self.ticks += 1
+
+    builder = DiagramBuilder()
+    builder.AddSystem(Counter())
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    assert mutated_attributes(diagram, lambda: sim.AdvanceTo(0.05)) == ["counter.ticks"]
+
+
+@pytest.mark.parametrize("name", ["trot", "door", "payload_human", "reach_torso_adaptation"])
+def test_no_leaf_system_attribute_changes_while_simulating(name):
+    """What the interleaved test above can miss (state that two Contexts happen to share the
+    same value of, e.g. a spline built from a hold both Contexts capture alike): no attribute
+    of any LeafSystem changes while the diagram simulates."""
+    scenario = load_scenario(name)
+    built = build(scenario)
+    sim = _simulator(scenario, built)
+    assert mutated_attributes(built.diagram, lambda: sim.AdvanceTo(0.2)) == []

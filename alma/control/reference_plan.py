@@ -145,6 +145,7 @@ class ReferencePlanner:
         self._phases = sorted(plan.gripper_phases, key=lambda ph: ph.t)
         # (kind, hold quaternion) -> the constant orientation of an rpy offset with no terms
         self._constant: dict = {}
+        self._splines: dict = {}  # (hold gripper p, quat) -> the waypoint splines
         self._waypoints = None
         if plan.gripper_waypoints:
             wps = sorted(plan.gripper_waypoints, key=lambda w: w.t)
@@ -187,9 +188,13 @@ class ReferencePlanner:
         gR = self._offset("gripper_rpy", t, hold.gripper_R.quat)
         gripper_p = Trajectory3(hold.gripper_p.p + gp[0], gp[1], gp[2])
         if self._waypoints is not None:
-            if not hasattr(self, "_wp_traj"):
-                self._wp_traj = self._build_waypoints(hold)
-            pos, rot, times = self._wp_traj
+            # the splines are a function of the hold's gripper pose alone: memoised on it, so
+            # two Contexts with different holds each get their own (no state outside a Context)
+            key = (hold.gripper_p.p.tobytes(), np.asarray(hold.gripper_R.quat).tobytes())
+            traj = self._splines.get(key)
+            if traj is None:
+                traj = self._splines[key] = self._build_waypoints(hold)
+            pos, rot, times = traj
             tc = min(max(t, times[0]), times[-1])
             moving = times[0] <= t <= times[-1]
             gripper_p = Trajectory3(

@@ -264,6 +264,49 @@ def test_two_processes_track_like_the_direct_simulation_and_the_log_replays(
     _check_log_and_replay(log_file, prefix, tmp_path, capsys)
 
 
+@pytest.mark.slow
+def test_two_processes_in_lock_step_track_within_2x_of_the_direct_simulation(
+    tmp_path, direct, capsys
+):
+    """Issue 15's LCM acceptance apart from the machine's load: robot-sim and the controller
+    (the state estimator on its side, `estimation: !Filter`) as two processes over udpm://, in
+    simulated time (`--lockstep`: the robot waits for each state's command, the controller
+    clocks on the states' stamps). Measured: gripper RMS 1.006 mm against the direct run's
+    1.849 mm (0.54x), 2401 ticks, no damping (`bash scripts/lcm_lockstep_e2e.sh`)."""
+    prefix = _prefix("lockstep")
+    metrics_file, summary_file = tmp_path / "metrics.json", tmp_path / "robot.json"
+    lockstep = ("--channel-prefix", prefix, "--lockstep")
+    with processes(tmp_path) as start:
+        robot = start(
+            "robot-sim",
+            *_alma("robot-sim", "gripper_circle", *lockstep, "--duration", "30"),
+            "--summary",
+            str(summary_file),
+        )
+        controller = start(
+            "controller",
+            *_alma("run", "gripper_circle", "--backend", "lcm", *lockstep),
+            "--duration",
+            str(DURATION),
+            "--metrics",
+            str(metrics_file),
+        )
+        assert controller.wait(timeout=1800) == 0, _tail(tmp_path, "controller")
+        _stop(robot, timeout=60)
+    m, summary = json.loads(metrics_file.read_text()), json.loads(summary_file.read_text())
+    report = f"lcm {m}\nrobot {summary}\ndirect {direct['gripper_rms_error_m']}"
+    assert m["fell"] is False and m["nan_count"] == 0, report
+    assert m["lcm_ticks"] >= DURATION * 400 and m["lcm_damping_ticks"] == 0, report
+    assert m["lcm_fallback_ticks"] == 0 and summary["lockstep_timeouts"] == 0, report
+    assert m["gripper_rms_error_m"] <= 2 * direct["gripper_rms_error_m"], report
+    with capsys.disabled():
+        print(
+            f"\nlock step: gripper rms error lcm {m['gripper_rms_error_m'] * 1e3:.4f} mm, direct "
+            f"{direct['gripper_rms_error_m'] * 1e3:.4f} mm; {m['lcm_ticks']} ticks, "
+            f"{summary['lockstep_resends']} states resent"
+        )
+
+
 def _check_log_and_replay(log_file: Path, prefix: str, tmp_path: Path, capsys) -> None:
     import lcm
 

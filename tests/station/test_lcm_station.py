@@ -340,3 +340,14 @@ def test_a_robot_with_its_own_estimator_sends_its_base_pose_and_twist(model):
     assert rig.robot.parts.encoder._base_estimate and not rig.built.estimator_logs
     stats = rig.loop.stats
     assert stats.damping_ticks == 0 and stats.fallback_ticks == 0 and stats.ticks > 200
+
+
+def test_no_lcm_system_keeps_state_outside_its_context():
+    """Both ends' systems (the gated receivers' judgement is a cache entry of the Context, their
+    log-once record the book's counts): no LeafSystem attribute changes while they run."""
+    from tests.test_two_contexts import mutated_attributes
+
+    rig = Lockstep()
+    changed = mutated_attributes(rig.built.diagram, lambda: rig.advance(0.05))
+    changed += mutated_attributes(rig.robot.parts.diagram, lambda: rig.advance(0.1))
+    assert changed == []

@@ -44,6 +44,12 @@ def add_lcm_flags(parser) -> None:
         help="run under SCHED_FIFO at priority N (1-99), as a robot's control processes do; "
         "needs CAP_SYS_NICE (warns and goes on without it)",
     )
+    parser.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="simulated time: robot-sim waits for each state's command, the controller clocks on "
+        "the state stamps (both sides need it; measures the link apart from the machine's load)",
+    )
 
 
 def set_realtime_priority(priority: int | None) -> bool:
@@ -77,6 +83,8 @@ def apply_lcm_flags(scenario, args) -> None:
         scenario.lcm.url = args.lcm_url
     if args.channel_prefix is not None:
         scenario.lcm.channel_prefix = args.channel_prefix
+    if getattr(args, "lockstep", False):
+        scenario.lcm.lockstep = True
 
 
 def setup_run(scenario, args) -> str | None:

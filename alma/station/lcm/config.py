@@ -33,6 +33,10 @@ class LcmConfig:
     # sensors (robot-sim: the simulated truth). Needed by `estimation: !TrueState {}`; with
     # `!Filter` the controller side estimates the base from the raw IMU and encoders.
     robot_base_estimate: bool = False
+    # Lock step in simulated time, for measuring the link apart from the machine's load (tests,
+    # benchmarks; never a real robot): robot-sim waits, after each state it sends, for the
+    # command that answers it, and the controller's clock is the robot's state stamps.
+    lockstep: bool = False
 
     def problems(self) -> "list[tuple[str, str]]":
         """(field, problem) pairs for values that cannot work; empty when all is well."""

@@ -3,11 +3,13 @@ and the robot's `CommandApplier`.
 
 Each has an `lcm_message` input (the `Received` value of an `LcmSubscriberSystem` with
 `TaggedSerializer`) and the gate's book in discrete state. `_evaluate` judges the current
-message once per (message, book, time): it decodes a message the book has not seen
+message once per Context state: it decodes a message the book has not seen
 (`decode_received`), passes it through the gate (`lcm_safety.gate`) and returns
 `(book, verdict, *values, decoded)`, where the subclass's `_values` computes what it
-outputs from that verdict. Outputs and updates all read that one cached judgement.
-`_record` stores the new book and logs each rejection kind the first time it happens.
+outputs from that verdict. Outputs and updates all read that one judgement, a Drake cache
+entry of the Context (invalidated by any change of its inputs, state or time), so nothing of a
+run is kept on the system. `_record` stores the new book and logs each rejection kind the first
+time it happens (the book's count of that kind going from 0 to 1).
 """
 
 from __future__ import annotations
@@ -15,11 +17,11 @@ from __future__ import annotations
 import logging
 
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from alma.robot.model import RobotModel
 from alma.station.lcm.codec import Rejection
-from alma.station.lcm.safety import GateBook, Verdict, gate
+from alma.station.lcm.safety import REJECT_KINDS, GateBook, Verdict, gate
 from alma.station.lcm.serializer import Received
 
 
@@ -58,24 +60,29 @@ class GatedReceiver(LeafSystem):
         self._what = what
         self._channel = channel
         self._log = log
-        self._logged: set[str] = set()
-        self._memo: tuple | None = None
         self._message = self.DeclareAbstractInputPort("lcm_message", AbstractValue.Make(Received()))
         self._book = self.DeclareDiscreteState(GateBook().to_vector())
+        self._judgement = self.DeclareCacheEntry(
+            "the current message's judgement",
+            ValueProducer(
+                allocate=AbstractValue.Make(()).Clone,
+                calc=lambda context, value: value.set_value(self._judge(context)),
+            ),
+            {self.all_sources_ticket()},
+        )
 
     def _values(self, context, book: GateBook, verdict: Verdict | None, decoded) -> tuple:
         """What the subclass outputs, given this judgement of the current message."""
         raise NotImplementedError
 
     def _evaluate(self, context) -> tuple:
-        """(book, verdict, *values, decoded) after judging the current message."""
+        """(book, verdict, *values, decoded) after judging the current message (cached)."""
+        return self._judgement.Eval(context)
+
+    def _judge(self, context) -> tuple:
         received = self._message.Eval(context)
-        stored = context.get_discrete_state(self._book).get_value()
         t = context.get_time()
-        key = (received.tag, stored.tobytes(), t)
-        if self._memo is not None and self._memo[0] == key:
-            return self._memo[1]
-        book = GateBook.from_vector(stored)
+        book = GateBook.from_vector(context.get_discrete_state(self._book).get_value())
         decoded = (
             decode_received(received, self._type, self._decode, self._model)
             if received.tag != book.tag
@@ -87,15 +94,16 @@ class GatedReceiver(LeafSystem):
             book, verdict = gate(
                 book, received.tag, 0 if kind else decoded.seq, kind, t, self._max_age
             )
-        result = (book, verdict, *self._values(context, book, verdict, decoded), decoded)
-        self._memo = (key, result)
-        return result
+        return (book, verdict, *self._values(context, book, verdict, decoded), decoded)
 
     def _record(self, state, book: GateBook, verdict: Verdict | None, decoded) -> None:
         """Stores the book; logs the verdict's rejection kind if it is the first of its kind."""
         state.get_mutable_vector(self._book).SetFromVector(book.to_vector())
-        if verdict is not None and verdict.kind is not None and verdict.kind not in self._logged:
-            self._logged.add(verdict.kind)
+        if (
+            verdict is not None
+            and verdict.kind is not None
+            and book.rejects[REJECT_KINDS.index(verdict.kind)] == 1
+        ):
             detail = (
                 decoded.detail
                 if isinstance(decoded, Rejection)

@@ -16,7 +16,10 @@ controller as in simulation, with the LCM station in place of the plant. The loo
    state and the commands turn to damping), and publishes a damping command when it ends.
 
 It runs in real time because the robot does; it never sleeps on its own. `wall` is
-injectable so tests can run robot and controller in lock step on one `memq://` LCM.
+injectable so tests can run robot and controller in lock step on one `memq://` LCM; with
+`lcm.lockstep` (two processes in simulated time, `alma robot-sim --lockstep`) the wall clock is
+the newest state's stamp (`StampClock`), so the loop never ticks on silence, and
+`LOCKSTEP_SILENCE_S` of real time without a state ends it.
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ _STATE_FINGERPRINT = robot_state_t._get_packed_fingerprint()
 STATUS_EVERY = 4  # ticks per status message (100 Hz at 400 Hz), plus one at every mode change
 RESYNC_TICKS = 4.5  # a state this far (in control periods) from the clock re-anchors it
 STOP_REPEATS = 3  # damping commands sent when the controller ends
+LOCKSTEP_SILENCE_S = 30.0  # lock step: real seconds without a state message end the run
 
 
 class LcmTimeout(RuntimeError):
@@ -81,6 +85,24 @@ class StateWatch:
     def take(self) -> bool:
         new, self.new = self.new, False
         return new
+
+
+class StampClock:
+    """Lock step's wall clock: the newest state message's stamp (s). Subscribed before the
+    loop's `StateWatch`, so a message's handler there already reads its own stamp."""
+
+    def __init__(self, lcm, channel: str):
+        self.t = 0.0
+        self.real = time.monotonic()  # when the newest one arrived (real time)
+        lcm.Subscribe(channel, self._handle)
+
+    def _handle(self, data: bytes) -> None:
+        if len(data) >= 16 and data[:8] == _STATE_FINGERPRINT:
+            self.t = struct.unpack(">q", data[8:16])[0] * 1e-6
+            self.real = time.monotonic()
+
+    def __call__(self) -> float:
+        return self.t
 
 
 @dataclass
@@ -123,9 +145,10 @@ class ControllerLoop:
         self.built = built
         self.station = station
         self.simulator = simulator
-        self._wall = wall
-        self._blocking = blocking
         config = station.config
+        self.stamps = StampClock(station.lcm, station.channels.state) if config.lockstep else None
+        self._wall = wall if self.stamps is None else self.stamps
+        self._blocking = blocking
         # Silent for half the state's max age: the clock goes on on the wall clock, so the state
         # turns stale and damping commands flow before the robot's own command timeout fires.
         # More than RESYNC_TICKS from the clock: re-anchor (a few lost messages are not that).
@@ -134,7 +157,7 @@ class ControllerLoop:
             fallback_s=config.max_state_age_s / 2,
             resync_s=RESYNC_TICKS * station.period,
         )
-        self.watch = StateWatch(station.lcm, station.channels.state, wall)
+        self.watch = StateWatch(station.lcm, station.channels.state, self._wall)
         self.stats = LoopStats()
         self._last_mode = None
         simulator.set_target_realtime_rate(0.0)  # the robot sets the pace
@@ -159,10 +182,11 @@ class ControllerLoop:
         timeout_s = station.config.first_state_timeout_s if timeout_s is None else timeout_s
         gc.collect()
         gc.freeze()  # the model and the diagram: no collector pause scans them again while ticking
-        deadline = self._wall() + timeout_s
+        clock = self._wall if self.stamps is None else time.monotonic  # (lock step: real time)
+        deadline = clock() + timeout_s
         reasons: set[str] = set()
         while True:
-            self._pump(max(0.0, min(0.1, deadline - self._wall())))
+            self._pump(max(0.0, min(0.1, deadline - clock())))
             if self.watch.take() and self.watch.data is not None:
                 reason = self._first_state_problem(self.watch.data)
                 if reason is None:
@@ -170,7 +194,7 @@ class ControllerLoop:
                 if reason not in reasons:
                     log.warning("first state message unusable: %s", reason)
                 reasons.add(reason)
-            if self._wall() >= deadline:
+            if clock() >= deadline:
                 seen = (
                     f"{self.watch.count} unusable message(s) ({'; '.join(sorted(reasons))})"
                     if self.watch.count
@@ -211,6 +235,8 @@ class ControllerLoop:
             )
         else:
             target = self.clock.on_silence(self._wall())
+            if self.stamps is not None and time.monotonic() - self.stamps.real > LOCKSTEP_SILENCE_S:
+                raise LcmTimeout(f"lock step: no state for {LOCKSTEP_SILENCE_S:g} s")
         if target is None:
             return False
         self._tick(target)

@@ -26,6 +26,9 @@ out at the end of the step.)
 `realtime_rate` < 1 slows the robot down on a machine too slow for real time (the controller
 follows the robot's clock, so the loop stays consistent); `wall` and `realtime` are
 injectable so that tests can step the robot in lock step with a controller on one `memq://` LCM.
+With `lcm.lockstep` (`--lockstep`, two processes in simulated time) the physics waits, before
+each step, for the command answering the newest state sent (at most `LOCKSTEP_WAIT_S` of real
+time, else it goes on and counts a `lockstep_timeouts`); the waiting phase stays in real time.
 """
 
 from __future__ import annotations
@@ -72,6 +75,8 @@ log = logging.getLogger("alma.station.lcm.robot_sim")
 _COMMAND_FINGERPRINT = joint_command_t._get_packed_fingerprint()
 MAX_LAG_S = 0.01  # behind real time by more than this: do not catch up in a burst
 SEND_TIMES_KEPT = 64  # states whose send times are kept (a command names a recent one)
+LOCKSTEP_WAIT_S = 30.0  # lock step: real seconds a step waits for its command at most
+LOCKSTEP_RESEND_S = 1.0  # lock step: real seconds without the command, then the state again
 MAX_LATENCY_SAMPLES = 1_000_000
 
 
@@ -164,6 +169,7 @@ class SendTimes(PySerializer):
         super().__init__(robot_state_t)
         self._wall = wall
         self._times: dict[int, float] = {}
+        self.newest = -1  # the newest state's utime
 
     def __repr__(self):
         return "SendTimes(robot_state_t)"
@@ -171,9 +177,9 @@ class SendTimes(PySerializer):
     def Serialize(self, abstract_value):
         data = super().Serialize(abstract_value)
         times = self._times
-        times.setdefault(
-            abstract_value.get_value().utime, self._wall()
-        )  # (a resend keeps the first)
+        utime = abstract_value.get_value().utime
+        times.setdefault(utime, self._wall())  # (a resend keeps the first)
+        self.newest = max(self.newest, utime)
         if len(times) > SEND_TIMES_KEPT:
             del times[next(iter(times))]  # (dicts keep insertion order: the oldest)
         return data
@@ -192,19 +198,18 @@ class CommandWatch:
         self.count = 0
         self.data: bytes | None = None
         self.latencies_s: list[float] = []
+        self.answered = -1  # the newest state utime a command named
         lcm.Subscribe(channel, self._handle)
 
     def _handle(self, data: bytes) -> None:
         self.count += 1
         self.new = True
         self.data = bytes(data)
-        if (
-            len(data) >= 32
-            and data[:8] == _COMMAND_FINGERPRINT
-            and len(self.latencies_s) < MAX_LATENCY_SAMPLES
-        ):
-            sent = self._sent.get(struct.unpack(">q", data[16:24])[0])  # (bytes 16:24: state_utime)
-            if sent is not None:
+        if len(data) >= 32 and data[:8] == _COMMAND_FINGERPRINT:
+            state_utime = struct.unpack(">q", data[16:24])[0]  # (bytes 16:24: state_utime)
+            self.answered = max(self.answered, state_utime)
+            sent = self._sent.get(state_utime)
+            if sent is not None and len(self.latencies_s) < MAX_LATENCY_SAMPLES:
                 self.latencies_s.append(self._wall() - sent)
 
     def take(self) -> bool:
@@ -253,6 +258,8 @@ class RobotSim:
         self.mode_steps = {name: 0 for name in MODE_NAMES}
         self.timeouts = 0
         self.overruns = 0
+        self.lockstep_timeouts = 0
+        self.lockstep_resends = 0
         self._last_mode = WAITING
         self._waited_s = 0.0
 
@@ -331,7 +338,7 @@ class RobotSim:
         if not self.started:
             raise RuntimeError("RobotSim.step before the first command (call wait_for_command)")
         t_next = (math.floor(self.time / self._h + 1e-6) + 1) * self._h
-        if self._realtime:
+        if self._realtime and not self.scenario.lcm.lockstep:
             due = self._wall_start + t_next * self._slowdown
             lag = self._wall() - due
             if lag > MAX_LAG_S:  # fell behind: run slower than real time rather than burst
@@ -339,6 +346,8 @@ class RobotSim:
                 self._wall_start += lag
                 due += lag
             self._wait_until(due)
+        if self.scenario.lcm.lockstep:
+            self._await_answer()
         self._pump(0.0)
         self.simulator.AdvanceTo(t_next)
         mode = self.mode()
@@ -380,6 +389,8 @@ class RobotSim:
             **{f"commands_rejected_{k}": v for k, v in book.reject_counts().items()},
             "command_timeouts": self.timeouts,
             "overruns": self.overruns,
+            "lockstep_timeouts": self.lockstep_timeouts,
+            "lockstep_resends": self.lockstep_resends,
             "fraction_commanded": self.mode_steps[COMMANDED] / steps,
             "fraction_damping": (self.mode_steps[DAMPING] + self.mode_steps[TIMEOUT_DAMPING])
             / steps,
@@ -388,6 +399,29 @@ class RobotSim:
             "loop_latency_p99_ms": float(np.percentile(lat, 99) * 1e3),
             "base_height_final_m": float(x[6]),
         }
+
+    def _await_answer(self) -> None:
+        """Lock step: handles LCM until a command names the newest state sent. A state can be
+        lost (DrakeLcm keeps one unhandled message per channel, and the waiting phase's states
+        pile up while the controller starts): after `LOCKSTEP_RESEND_S` the state is sent again
+        (now: a state stamped at this step's end), counted in `lockstep_resends`."""
+        start = last = time.monotonic()
+        while self.commands.answered < self.parts.send_times.newest:
+            now = time.monotonic()
+            if now - start > LOCKSTEP_WAIT_S:
+                self.lockstep_timeouts += 1
+                log.warning(
+                    "robot-sim: lock step: no command for state %d within %g s (newest named: %d)",
+                    self.parts.send_times.newest,
+                    LOCKSTEP_WAIT_S,
+                    self.commands.answered,
+                )
+                return
+            if now - last > LOCKSTEP_RESEND_S:
+                self.parts.state_publisher.ForcedPublish(self._ctx["publisher"])
+                self.lockstep_resends += 1
+                last = now
+            self._pump(0.1)
 
     def _wait_until(self, due: float) -> None:
         """Waits for the wall clock to reach `due`, handling LCM meanwhile: DrakeLcm queues at
