@@ -18,6 +18,7 @@ from alma.describe import describe
 from alma.diagram import build, write_diagram
 from alma.run import RunOptions, run
 from alma.scenario import (
+    Scenario,
     ScenarioBuildError,
     ScenarioError,
     load_scenario,
@@ -32,8 +33,10 @@ from alma.station.lcm.station import offline_lcm
 EXIT_USAGE = 2
 
 
-def _scenario(name: str):
-    return load_scenario(name)
+def _scenario(name: str | None):
+    """A shipped scenario's name or a YAML path; None: the schema's defaults (what `alma replay`
+    draws without --scenario)."""
+    return load_scenario(name) if name is not None else Scenario(name="replay")
 
 
 def cmd_list(args) -> int:

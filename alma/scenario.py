@@ -31,6 +31,12 @@ from alma.manipulation.config import (  # noqa: F401 - part of the scenario sche
     manipulation_problems,
 )
 from alma.planning.config import Locomotion, VelocityCommand  # noqa: F401 - part of the schema
+from alma.scenario_base import (  # noqa: F401 - re-exported: part of the scenario's interface
+    MODELS_DIR,
+    ScenarioBuildError,
+    ScenarioError,
+    resolve_model_file,
+)
 from alma.scenario_checks import block_of, raw_shape_problems, scenario_problems
 from alma.station.lcm.config import LcmConfig
 from alma.station.sim.disturbances import Push
@@ -39,26 +45,6 @@ from alma.station.sim.human import HumanPull
 from alma.station.sim.sensing import Sensing
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
-MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
-
-
-class ScenarioError(ValueError):
-    """A scenario file that cannot be used; the message is one line: `file: field: problem`."""
-
-
-class ScenarioBuildError(ValueError):
-    """A scenario that loaded but whose diagram cannot be built: what the building system said
-    (one line; systems name the field they reject, e.g. `force_walking.max_speed: must be > 0`).
-    The command line adds the file."""
-
-    def __init__(self, error: BaseException):
-        text = " ".join(str(error).split()) or type(error).__name__
-        field, sep, why = text.partition(": ")
-        named = (
-            sep
-            and field.replace("_", "").replace(".", "").replace("[", "").replace("]", "").isalnum()
-        )
-        super().__init__(text if named else f"scenario: cannot be built or started: {text}")
 
 
 def _default_plant_config() -> MultibodyPlantConfig:
@@ -354,11 +340,6 @@ def _check_values(s: Scenario, source: str) -> None:
     if problems:
         where, why = problems[0]
         raise ScenarioError(f"{source}: {where}: {why}")
-
-
-def resolve_model_file(file: str) -> Path:
-    path = Path(file)
-    return path if path.is_absolute() else MODELS_DIR / path
 
 
 def _one_line(e: BaseException) -> str:

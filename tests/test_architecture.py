@@ -2,7 +2,8 @@
 
 - no import cycle between alma's modules (imports at any depth count);
 - dependencies point one way: `alma.station` (the simulator side included) and `alma.control`
-  never import a behaviour (`alma.manipulation`, `alma.planning`);
+  never import a behaviour (`alma.manipulation`, `alma.planning`), directly or through any
+  module they import (imports under `if TYPE_CHECKING:` are types alone and do not count);
 - imports inside functions only for optional dependencies, each commented;
 - every package under alma/ is in the README's Layout section, which is generated from the tree;
 - no file over 450 lines;
@@ -47,10 +48,32 @@ def _resolve(name: str) -> str | None:
     return name or None
 
 
+def _type_checking(node: ast.AST) -> bool:
+    t = node.test if isinstance(node, ast.If) else None
+    return (
+        isinstance(t, ast.Name)
+        and t.id == "TYPE_CHECKING"
+        or (isinstance(t, ast.Attribute) and t.attr == "TYPE_CHECKING")
+    )
+
+
+def _runtime_nodes(tree: ast.AST):
+    """Every node of `tree` but those under `if TYPE_CHECKING:` (annotations' imports)."""
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        yield node
+        children = list(ast.iter_child_nodes(node))
+        if _type_checking(node):
+            children = [c for c in children if c not in node.body]
+        stack.extend(children)
+
+
 def _imports(path: Path) -> list[tuple[ast.stmt, list[str]]]:
-    """(statement, alma modules it imports) for every import statement of the file."""
+    """(statement, alma modules it imports) for every import statement of the file that runs
+    (not those under `if TYPE_CHECKING:`)."""
     out = []
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in _runtime_nodes(ast.parse(path.read_text())):
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             names = [f"{node.module}.{a.name}" for a in node.names]
         elif isinstance(node, ast.Import):
@@ -117,15 +140,53 @@ def test_no_import_cycles():
     assert _cycles(_graph()) == []
 
 
-def test_station_and_control_import_no_behaviour():
-    bad = [
-        f"{m} imports {t}"
-        for m, ts in _graph().items()
-        if m.startswith(("alma.station", "alma.control"))
-        for t in ts
-        if t.startswith(BEHAVIOURS)
+def _reached(graph: dict[str, set[str]], root: str) -> dict[str, str]:
+    """Every module `root` imports at any depth -> the module that imports it on one path."""
+    via, stack = {}, [root]
+    while stack:
+        v = stack.pop()
+        for w in sorted(graph[v]):
+            if w not in via and w != root:
+                via[w] = v
+                stack.append(w)
+    return via
+
+
+def _path(via: dict[str, str], root: str, target: str) -> str:
+    chain = [target]
+    while chain[-1] != root:
+        chain.append(via[chain[-1]])
+    return " -> ".join(reversed(chain))
+
+
+def _behaviour_imports(graph: dict[str, set[str]]) -> list[str]:
+    out = []
+    for m in sorted(graph):
+        if m.startswith(("alma.station", "alma.control")):
+            via = _reached(graph, m)
+            out += [_path(via, m, t) for t in sorted(via) if t.startswith(BEHAVIOURS)][:1]
+    return out
+
+
+def test_the_layering_check_follows_indirect_imports():
+    graph = {
+        "alma.station.x": {"alma.scenario"},
+        "alma.scenario": {"alma.manipulation.config"},
+        "alma.manipulation.config": set(),
+    }
+    assert _behaviour_imports(graph) == [
+        "alma.station.x -> alma.scenario -> alma.manipulation.config"
     ]
-    assert bad == []
+    tree = ast.parse("if TYPE_CHECKING:\n    import alma.scenario\nimport alma.robot\n")
+    assert [n.names[0].name for n in _runtime_nodes(tree) if isinstance(n, ast.Import)] == [
+        "alma.robot"
+    ]
+
+
+def test_station_and_control_import_no_behaviour():
+    """Directly or through any module they import (e.g. `alma.scenario`, whose schema holds
+    the behaviours' config blocks)."""
+    assert _behaviour_imports(_graph()) == []
 
 
 def test_imports_inside_functions_are_optional_dependencies_and_commented():

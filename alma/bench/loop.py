@@ -2,25 +2,17 @@
 
 from __future__ import annotations
 
-import os
-import platform
 import statistics
 import time
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-from alma.common.realtime import freeze_heap
+from alma.common.realtime import freeze_heap, machine
 from alma.control.references import PORT_SIZES, unpack
 from alma.control.wbc_status import DIAGNOSTICS
 from alma.diagram import build
 from alma.scenario import PassiveController, load_scenario
-
-
-def machine() -> str:
-
-    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
-
 
 PASSIVE = "passive"  # bench_sim's name for the plant alone: `stand` with zero torques (the floor)
 

@@ -1,8 +1,11 @@
-"""Process settings for running controllers in a Python loop at their real rate."""
+"""Process settings for running controllers in a Python loop at their real rate, and the
+machine a timing ran on."""
 
 from __future__ import annotations
 
 import gc
+import os
+import platform
 
 
 def freeze_heap() -> None:
@@ -14,3 +17,9 @@ def freeze_heap() -> None:
     loop itself allocates (`alma bench wbc` shows the effect on the p99 tick)."""
     gc.collect()
     gc.freeze()
+
+
+def machine() -> str:
+    """The processor, core count and Python version timings are printed with."""
+    cpu = platform.processor() or platform.machine()
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}"

@@ -31,7 +31,7 @@ import time
 import uuid
 from pathlib import Path
 
-from alma.bench.loop import machine
+from alma.common.realtime import machine
 from alma.station.lcm.config import DEFAULT_LCM_URL
 
 SCENARIO = "gripper_circle"

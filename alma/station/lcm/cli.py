@@ -199,7 +199,7 @@ def cmd_replay(args, scenario_loader) -> int:
     except (OSError, ValueError) as e:
         print(f"alma replay: {e}", file=sys.stderr)
         return 2
-    scenario = scenario_loader(args.scenario) if args.scenario else None
+    scenario = scenario_loader(args.scenario)  # (None: the schema's defaults, no scene objects)
     meshcat = Meshcat()
     if not args.record:
         print(f"Meshcat: {meshcat.web_url()}", flush=True)

@@ -13,15 +13,18 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import lcm
 import numpy as np
 
-from alma.scenario import Scenario
 from alma.station.lcm.codec import Rejection, decode_state
 from alma.station.lcm.lcmtypes import robot_state_t
 from alma.station.sim.station import make_sim_station
 from alma.viz.replay import frame_robot
+
+if TYPE_CHECKING:  # the type alone: the station never imports the schema (issue 13)
+    from alma.scenario import Scenario
 
 
 @dataclass
@@ -77,9 +80,12 @@ def read_states(path: Path, model, channel: str | None = None) -> LogStates:
     )
 
 
-def replay(log: LogStates, meshcat, scenario=None, fps: float = 32.0, realtime: bool = True) -> int:
-    """Draws the states in `meshcat` at `fps`, recording the animation; returns frames drawn."""
-    scenario = scenario or Scenario(name="replay")
+def replay(
+    log: LogStates, meshcat, scenario: Scenario, fps: float = 32.0, realtime: bool = True
+) -> int:
+    """Draws the states in `meshcat` at `fps` in `scenario`'s scene (`alma replay` without
+    --scenario: the schema's defaults, no scene objects), recording the animation; returns
+    frames drawn."""
     station = make_sim_station(scenario, meshcat=meshcat, record_fps=fps)
     frame_robot(meshcat, scenario.outputs.camera_target, scenario.outputs.camera_position)
     context = station.diagram.CreateDefaultContext()

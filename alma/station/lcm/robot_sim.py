@@ -39,6 +39,7 @@ import math
 import struct
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.lcm import DrakeLcm
@@ -51,7 +52,6 @@ from pydrake.systems.lcm import (
     PySerializer,
 )
 
-from alma.scenario import Scenario
 from alma.station import ports
 from alma.station.lcm.applier import (
     COMMANDED,
@@ -69,6 +69,9 @@ from alma.station.lcm.serializer import TaggedSerializer
 from alma.station.lcm.state_encoder import StateEncoder
 from alma.station.sim.disturbances import PushGenerator
 from alma.station.sim.station import make_sim_station
+
+if TYPE_CHECKING:  # the type alone: the station never imports the schema (issue 13)
+    from alma.scenario import Scenario
 
 log = logging.getLogger("alma.station.lcm.robot_sim")
 

@@ -20,6 +20,7 @@ forced publish only). `alma robot-sim`'s diagram, which a plain real-time loop d
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from pydrake.lcm import DrakeLcm, DrakeLcmParams
 from pydrake.systems.framework import DiagramBuilder, TriggerType
@@ -28,7 +29,6 @@ from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem, PySeria
 from alma.control.wbc_config import TASK_NAMES
 from alma.estimation.estimation_config import uses_filter
 from alma.robot.model import RobotModel, load_robot_model
-from alma.scenario import Scenario
 from alma.station import ports
 from alma.station.lcm.codec import damping_gains
 from alma.station.lcm.config import Channels, LcmConfig
@@ -36,6 +36,9 @@ from alma.station.lcm.lcmtypes import controller_status_t, joint_command_t, robo
 from alma.station.lcm.receiver import StateReceiver
 from alma.station.lcm.sender import CommandSender, StatusSender
 from alma.station.lcm.serializer import TaggedSerializer
+
+if TYPE_CHECKING:  # the type alone: the station never imports the schema (issue 13)
+    from alma.scenario import Scenario
 
 # LCM-only ports (never read by a controller).
 LCM_FOOT_CONTACTS = "lcm_foot_contacts"  # output: the robot's foot contact flags (model.legs order)

@@ -4,6 +4,7 @@ the ground and the scenario's scene objects, exporting the ports of `ports.py`."
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
@@ -24,7 +25,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from alma.estimation.estimation_config import uses_filter
 from alma.robot.model import RobotModel, add_robot, load_robot_model
-from alma.scenario import Scenario, ScenarioError, resolve_model_file
+from alma.scenario_base import ScenarioError, resolve_model_file
 from alma.station import ports
 from alma.station.sim.door_latch import add_door_latches
 from alma.station.sim.grasp import CAPTURE, GraspSpec
@@ -32,6 +33,9 @@ from alma.station.sim.grasp_capture import GraspCapture
 from alma.station.sim.imu_sensors import add_imu_sensors
 from alma.station.sim.scene_models import needs_generated_model, scene_object_sdf
 from alma.station.sim.sensing import add_sensing
+
+if TYPE_CHECKING:  # the type alone: the station never imports the schema (issue 13)
+    from alma.scenario import Scenario
 
 GROUND_COLOUR = np.array([0.78, 0.78, 0.74, 1.0])
 
