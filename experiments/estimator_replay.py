@@ -225,13 +225,17 @@ def accuracy(rec: Recording, est_state: np.ndarray, settle_s: float = 0.0) -> di
     return estimator_metrics(rec.true_state[k0:].T, est_state[k0:].T)
 
 
-def plot(rec: Recording, est_state: np.ndarray, path: Path, metrics: dict) -> Path:
-    """Estimated against true base velocity (world) and horizontal position, and the height error."""
+def plot(
+    rec: Recording, est_state: np.ndarray, path: Path, metrics: dict, what: str | None = None
+) -> Path:
+    """Estimated against true base velocity (world) and horizontal position, and the height error
+    (`rec`: anything with `t` and `true_state`; `what` names the run in the title)."""
     from experiments.common import figure, save
 
+    what = what or f"a recorded {rec.t[-1]:.0f} s trot (open loop)"
     fig, (a, b, c) = figure(
         3,
-        f"State estimator on a recorded {rec.t[-1]:.0f} s trot (open loop): velocity RMS "
+        f"State estimator on {what}: velocity RMS "
         f"{100 * metrics['estimator_velocity_rms_error_mps']:.1f} cm/s, drift "
         f"{100 * metrics['estimator_drift_per_m']:.2f} % of "
         f"{metrics['estimator_distance_m']:.1f} m",
