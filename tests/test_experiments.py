@@ -3,8 +3,8 @@ each one's short form; `--run-slow` (make test-all) the full form.
 
 Measured (full forms, see README; `make check-readme` reruns them; the state estimator in the
 loop, `estimation: !Filter`, the default): fixed_gripper_trot torso 0.61 m / gripper 5.3 mm on
-the true state; reach: the adaptation task +17.2 cm over Table I's controller, the soft torso
-orientation weight instead +19.8 cm; payload_human 2.34 m walked, 4.2 cm path error, box kept
+the true state; reach: the adaptation task +15.1 cm over Table I's controller (the soft torso
+orientation weight instead falls within the speed limits); payload_human 2.34 m walked, 4.2 cm path error, box kept
 (3.3 and 5 kg); door unlocked 2.0 s after the unlock began, 83° open, base 0.49 m past the door
 plane, force estimate 11 %, door torque 2.0 %, angle estimate 0.03°; door_stuck in DOOR_STUCK,
 standing.
@@ -67,8 +67,8 @@ def test_fixed_gripper_trot_full(tmp_path):
 
 def test_reach_torso_adaptation_short(tmp_path):
     """The front target only, with and without the adaptation task (nothing else differs: Table
-    I's controller without it): the task gains reach (measured +11.1 cm within the speed limits;
-    the paper: +15 cm)."""
+    I's controller without it): the task gains reach (measured +11.2 cm within the speed limits,
+    the filter in the loop; the paper: +15 cm)."""
     from experiments.reach_torso_adaptation import run_experiment
 
     m = run_experiment(tmp_path, short=True)
@@ -87,15 +87,15 @@ def test_reach_torso_adaptation_short(tmp_path):
     strict=True,
     reason="issues 16/17, open: within the joint speed limits the `soft_torso` comparison run "
     "(no adaptation task, torso orientation weight 0.02) falls on the behind-beside target "
-    "(2869 fallback ticks); with/without adaptation gain +16.6 cm and stand",
+    "(with the filter in the loop); with/without adaptation gain +15.1 cm and stand",
 )
 def test_reach_torso_adaptation_full(tmp_path):
     from experiments.reach_torso_adaptation import run_experiment
 
     m = run_experiment(tmp_path)
     healthy(m)
-    # measured within the speed limits: the adaptation task +16.6 cm (+11.1 / +22.2 per target)
-    # over Table I's controller; the paper: +15 cm
+    # measured within the speed limits, the filter in the loop: the adaptation task +15.1 cm
+    # (+11.2 / +19.0 per target) over Table I's controller; the paper: +15 cm
     assert len(m["reach_gain_per_target_m"]) == 2 and min(m["reach_gain_per_target_m"]) > 0.06
     assert 0.12 < m["reach_gain_m"] < 0.3
     assert 0.07 < m["soft_torso_gain_m"] < 0.5 and min(m["soft_torso_gain_per_target_m"]) > 0.0

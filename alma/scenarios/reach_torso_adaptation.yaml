@@ -7,10 +7,6 @@
 name: reach_torso_adaptation
 description: Reach ground targets in front and behind-beside, with and without torso orientation adaptation (Figs. 3/8)
 duration: 12.0
-# The true state in the loop (the one shipped scenario that opts out of the filter, issue 15):
-# with the filter, the run without the adaptation task meets one "priority 1 infeasible" WBC tick
-# at 4.95 s (a fallback tick the experiment's test forbids); left to the WBC's degradation ladder
-estimation: !TrueState {}
 controller: !Wbc
   torso_adaptation: true
   gains:
