@@ -126,5 +126,6 @@ def wxyz_from_matrix(R) -> np.ndarray:
 
 
 def orthonormalize(R: np.ndarray) -> np.ndarray:
-    """One Newton step of the polar decomposition, R (3I − RᵀR)/2: keeps R a rotation to rounding."""
+    """One Newton step of the polar decomposition, R (3I − RᵀR)/2: keeps R a rotation to
+    rounding."""
     return R @ (1.5 * _I3 - 0.5 * (R.T @ R))

@@ -43,7 +43,8 @@ class StanceUpdate:
     dt, the noise blocks _Rv, _Rp, _sq2, _sqd2 and the χ² gate; `_inject` the ⊞)."""
 
     def _trust(self, u: EstimatorInputs, book) -> np.ndarray:
-        """Trust per foot: 0 swing, `uncertain_trust` uncertain, ramp to 1 in stance (stance time updated)."""
+        """Trust per foot: 0 swing, `uncertain_trust` uncertain, ramp to 1 in stance (stance
+        time updated)."""
         c = self.config
         sched = np.asarray(u.contact_schedule, float) > 0.5
         share = (

@@ -272,7 +272,8 @@ def test_two_processes_in_lock_step_track_within_2x_of_the_direct_simulation(
     (the state estimator on its side, `estimation: !Filter`) as two processes over udpm://, in
     simulated time (`--lockstep`: the robot waits for each state's command, the controller
     clocks on the states' stamps). Measured: gripper RMS 1.006 mm (this test: 1.027 mm) against
-    the direct run's 1.849 mm (0.54x), 2401 ticks, no damping (`bash scripts/lcm_lockstep_e2e.sh`)."""
+    the direct run's 1.849 mm (0.54x), 2401 ticks, no damping
+    (`bash scripts/lcm_lockstep_e2e.sh`)."""
     prefix = _prefix("lockstep")
     metrics_file, summary_file = tmp_path / "metrics.json", tmp_path / "robot.json"
     lockstep = ("--channel-prefix", prefix, "--lockstep")
