@@ -9,12 +9,20 @@ import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 
+from alma.campaign.heatmap import nominal_push_band, plot_heatmaps
 from alma.campaign.runner import TrialResult
 from alma.campaign.trials import Envelope, Trial
 
-# The issue's acceptance: none of these inside the nominal envelope (a fallback tick or a task
-# criterion missed is a failure of the trial, not of this check).
-SAFETY_REASONS = ("fell", "nan", "torque limits", "joint limits", "error")
+# Safety: none of these inside the nominal envelope (the acceptance asks more: every nominal
+# trial succeeds, so a fallback or a scenario's criterion missed fails it too).
+SAFETY_REASONS = ("fell", "nan", "torque limits", "joint limits", "speed limits", "error")
+# The degradation ladder's rungs (issue 16, item 2), as the run's metrics count them (ticks)
+RUNGS = {
+    "a: priority 1 relaxed": "priority1_relaxed_ticks",
+    "b: arm yields": "arm_yield_ticks",
+    "c: solver error held": "solver_hold_ticks",
+    "fallback": "fallback_ticks",
+}
 
 
 def summarize(results: list[TrialResult], env: Envelope) -> dict:
@@ -23,6 +31,7 @@ def summarize(results: list[TrialResult], env: Envelope) -> dict:
             "trials": len(rs),
             "successes": sum(r.success for r in rs),
             "success_rate": (sum(r.success for r in rs) / len(rs)) if rs else None,
+            "falls": sum("fell" in r.reasons for r in rs),
         }
 
     nominal = [r for r in results if Trial(**r.trial).nominal(env)]
@@ -39,6 +48,17 @@ def summarize(results: list[TrialResult], env: Envelope) -> dict:
         "nominal": rate(nominal),
         "outside_nominal": rate(outside),
         "by_scenario": {k: rate(v) for k, v in sorted(by_scenario.items())},
+        "by_scenario_nominal": {
+            k: rate([r for r in v if Trial(**r.trial).nominal(env)])
+            for k, v in sorted(by_scenario.items())
+        },
+        "rungs": {
+            label: {
+                "ticks": sum(int(r.metrics.get(key, 0) or 0) for r in results),
+                "trials": sum(bool(r.metrics.get(key)) for r in results),
+            }
+            for label, key in RUNGS.items()
+        },
         "failure_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
         "nominal_failures": [r.trial["index"] for r in nominal if not r.success],
         "nominal_safety_failures": [
@@ -85,6 +105,8 @@ def write_report(out: Path, results: list[TrialResult], env: Envelope, meta: dic
         )
     )
     plots = _plots(out, results, env)
+    heat = plot_heatmaps(out, [r.trial for r in results], [r.success for r in results], env)
+    plots += [heat] if heat is not None else []
     worst = sorted(results, key=_severity, reverse=True)[:10]
     seed = meta.get("seed", 0)
     lines = [
@@ -110,19 +132,50 @@ def write_report(out: Path, results: list[TrialResult], env: Envelope, meta: dic
         rate = "–" if s["success_rate"] is None else f"{100 * s['success_rate']:.1f} %"
         lines.append(f"| {label}: {s['trials']} | {s['successes']} | {rate} |")
     unsafe = summary["nominal_safety_failures"]
+    failed = summary["nominal_failures"]
+    partial = meta.get("planned_trials") and meta["planned_trials"] > len(results)
     lines += [
         "",
-        f"Nominal envelope: μ ≥ {env.nominal_friction_min}, payload ≤ {env.nominal_payload_max_kg} kg, "
-        f"push impulse ≤ {env.nominal_push_impulse_max_ns} N·s.",
+        f"Nominal envelope (`{meta.get('envelope', 'Envelope()')}`): μ ≥ "
+        f"{env.nominal_friction_min}, payload ≤ {env.nominal_payload_max_kg} kg, push impulse ≤ "
+        f"{100 * env.nominal_push_fraction:.0f} % of the measured margin for its direction and "
+        f"trot phase, latency ≤ {env.nominal_latency_max_ticks} ticks, mass errors ≤ "
+        f"±{100 * env.nominal_mass_error_max:.0f} %, the campaign's sensor noise"
+        + (", the state estimator in the loop." if env.nominal_estimator else "."),
         "",
-        "**Acceptance** (no fall, NaN, error, torque- or joint-limit violation inside the nominal envelope): "
-        + ("met." if not unsafe else f"not met, trials {unsafe}."),
+        "Success: no fall, NaN, error, torque-, joint- or speed-limit violation, fallback or "
+        "scenario failure.",
         "",
-        "| scenario | trials | success rate |",
-        "|---|---|---|",
+        "**Acceptance** (every nominal trial succeeds): "
+        + ("met." if not failed else f"not met, trials {failed}.")
+        + (f" Safety failures inside it: trials {unsafe}." if unsafe else ""),
+    ]
+    if partial:
+        lines += [
+            "",
+            f"**Partial run:** {len(results)} of the {meta['planned_trials']} planned trials.",
+        ]
+    lines += [
+        "",
+        "| scenario | trials | success rate | nominal | nominal success | falls outside |",
+        "|---|---|---|---|---|---|",
     ]
     for name, s in summary["by_scenario"].items():
-        lines.append(f"| {name} | {s['trials']} | {100 * s['success_rate']:.1f} % |")
+        nom = summary["by_scenario_nominal"][name]
+        nrate = "–" if nom["success_rate"] is None else f"{100 * nom['success_rate']:.1f} %"
+        lines.append(
+            f"| {name} | {s['trials']} | {100 * s['success_rate']:.1f} % | {nom['trials']} | "
+            f"{nrate} | {s['falls'] - nom['falls']}/{s['trials'] - nom['trials']} |"
+        )
+    o = summary["outside_nominal"]
+    lines += [
+        "",
+        f"Falls outside the nominal envelope: {o['falls']} of {o['trials']} trials.",
+        "",
+        "Ladder rungs (ticks, in trials): "
+        + ", ".join(f"{k} {v['ticks']} in {v['trials']}" for k, v in summary["rungs"].items())
+        + ".",
+    ]
     if summary["failure_reasons"]:
         lines += [
             "",
@@ -164,7 +217,7 @@ def _plots(out: Path, results: list[TrialResult], env: Envelope) -> list[Path]:
     for ax, key, label, bound in (
         (axes[0], "friction", "ground friction μ", env.nominal_friction_min),
         (axes[1], "payload_kg", "unmodelled payload (kg)", env.nominal_payload_max_kg),
-        (axes[2], "push_impulse_ns", "push impulse (N·s)", env.nominal_push_impulse_max_ns),
+        (axes[2], "push_impulse_ns", "push impulse (N·s)", nominal_push_band(env)[0]),
     ):
         x = np.array([r.trial[key] for r in results])
         jitter = np.random.default_rng(0).uniform(-0.15, 0.15, len(x))

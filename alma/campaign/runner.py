@@ -36,7 +36,7 @@ class TrialResult:
 def judge(scenario: str, metrics: dict, full_length: bool = True) -> list[str]:
     """Why a run failed (empty: success). Every scenario: no fall, no NaN, no torque-limit
     violation (τ_d clamped for `CLAMP_LASTING_TICKS` ticks in a row, or an applied τ over its
-    limit), no solver failure or fallback; plus the scenario's own criterion (the door's opening
+    limit), no joint-limit or joint-speed-limit violation, no solver failure or fallback; plus the scenario's own criterion (the door's opening
     only over the scenario's full duration: a shortened trial cannot open it). The metrics are
     the simulated truth's (`metrics_state`), not the noisy estimate's."""
     reasons = []
@@ -50,6 +50,8 @@ def judge(scenario: str, metrics: dict, full_length: bool = True) -> list[str]:
         reasons.append("torque limits")
     if metrics.get("joint_limit_violations", 0):
         reasons.append("joint limits")
+    if metrics.get("joint_speed_limit_violations", 0):  # |q̇_j| > v_lim,j on the true state
+        reasons.append("speed limits")
     if metrics.get("qp_failures", 0):
         reasons.append("qp failures")
     if metrics.get("fallback_ticks", 0):

@@ -31,8 +31,10 @@ def test_trials_are_reproducible_independent_and_inside_the_ranges(seed, index):
     assert env.imu_noise_scale.lo <= t.imu_noise_scale <= env.imu_noise_scale.hi
     assert env.imu_bias_scale.lo <= t.imu_bias_scale <= env.imu_bias_scale.hi
     assert t.nominal(env) == (
-        t.friction >= 0.6 and t.payload_kg <= 3.3 and t.push_impulse_ns <= 22.5
-    )
+        t.friction >= 0.5
+        and t.payload_kg <= 2.5
+        and t.push_impulse_ns <= 0.8 * env.push_margin_ns(t.push_direction_deg, t.push_phase)
+    )  # (latency, mass errors, noise and the estimator: nominal as drawn)
 
 
 def test_the_base_position_noise_is_drawn_last_and_leaves_the_other_draws_as_they_were():
@@ -47,6 +49,7 @@ def test_the_base_position_noise_is_drawn_last_and_leaves_the_other_draws_as_the
             data["meta"]["seed"], stored["trial"]["index"], scenarios, Envelope()
         ).to_dict()
         imu = [t.pop(k) for k in ("imu_noise_scale", "imu_bias_scale", "imu_seed")]
+        t.pop("push_phase"), t.pop("estimator_in_loop")  # (facts of the scenario, not draws)
         assert t.pop("base_position_noise") > 0 and t == stored["trial"] and min(imu) > 0
 
 
@@ -122,6 +125,10 @@ def test_judging_and_the_summary():
         judge("trot", {"clamp_ticks": 40, "clamp_longest_ticks": CLAMP_LASTING_TICKS - 1}) == []
     )  # brief ones
     assert judge("trot", {"applied_torque_limit_violations": 1}) == ["torque limits"]
+    assert judge("trot", {"joint_speed_limit_violations": 1}) == ["speed limits"]
+    assert judge("trot", {"joint_speed_limit_violations": 0, "fallback_ticks": 2}) == [
+        "fallback"
+    ]
     assert judge("door", {"door_angle_max_deg": 40.0}) == ["door not opened"]
     assert judge("door", {"door_angle_max_deg": 40.0}, full_length=False) == []  # a shortened trial
     env = Envelope()
@@ -131,7 +138,7 @@ def test_judging_and_the_summary():
         for i, t in enumerate(trials)
     ]
     s = summarize(results, env)
-    assert s["all"] == {"trials": 4, "successes": 2, "success_rate": 0.5}
+    assert s["all"] == {"trials": 4, "successes": 2, "success_rate": 0.5, "falls": 2}
     assert s["failure_reasons"] == {"fell": 2}
     assert s["nominal"]["trials"] + s["outside_nominal"]["trials"] == 4
 
