@@ -2,25 +2,31 @@
 
 Drake enforces neither the description's joint velocity limits v_lim (Jaco2 0.63 / 0.84 rad/s,
 the legs 15 rad/s) nor any torque-speed curve: a simulated joint would spin as fast as its
-torque takes it. A real drive's speed controller does not let it. The model (a velocity-limit
-constraint, applied to the torque), at every plant step Δt:
+torque takes it. A real drive does not let it: its motor's back-EMF grows with the speed, so
+the torque it can produce falls to zero at its no-load speed and turns into a brake beyond it,
+whatever drives the joint (its own command, gravity on a payload, a push through a contact),
+up to the current limit τ_max. The model is the stiff limit of that curve: a velocity-limit
+constraint applied to the torque, at every plant step Δt:
 
-    q̇⁺ = q̇ + Δt M⁻¹ (Sᵀτ + τ_g − C(q, q̇) q̇)         (the robot alone, free-floating)
+    q̇⁺ = q̇ + Δt M⁻¹ (Sᵀτ + τ_g − C(q, q̇) q̇)         (the robot, free-floating)
 
-is the speed one step ahead under the command τ. Where a joint beyond KNEE · v_lim now would
-exceed v_lim at q̇⁺, the torques of those joints O are changed, together, by what brings them
-back to v_lim (Δq̇⁺_O = Δt (M⁻¹)_OO Δτ_O: a deadbeat brake, stable however light the link),
-bounded by ±τ_max (the command itself saturated at ±τ_max first; repeated up to 3 times as the
-set grows). The prediction leaves out the contact forces (with them, their one-step lag makes
-the brake ring), so only joints already fast are braked: a slow joint pushing on a contact is
-never touched, and a joint kicked from below the knee past v_lim in one step (an impact, a
-full-torque step from rest) is braked from the next step on.
+is the speed one step ahead under the command τ, with M, τ_g and C those of the station's
+plant: the bodies welded to the robot (a payload at the gripper) are in them. Where a joint
+beyond KNEE · v_lim now would exceed TARGET · v_lim at q̇⁺, the torques of those joints O are
+changed, together, by what brings them back to TARGET · v_lim (Δq̇⁺_O = Δt (M⁻¹)_OO Δτ_O: a
+deadbeat brake, stable however light the link), bounded by ±τ_max (the command itself
+saturated at ±τ_max first; repeated up to 3 times as the set grows). TARGET < 1 is the margin
+for what the prediction leaves out: the contact and constraint forces (the feet, a grasped
+handle or box), whose reaction to the brake within the step it cannot know (with last step's
+forces added, the brake rings: its own effect is in them). Only joints already fast are braked:
+a slow joint pushing on a contact is never touched, and a joint kicked from below the knee past
+v_lim in one step (an impact, a full-torque step from rest) is braked from the next step on.
 
-A command that keeps every joint within its limit passes unchanged, bit for bit. `DriveLimits`
-applies the model between the station's `actuation` input (after the latency: where the torque
-reaches the motor) and the plant, reading the plant's true state; `measured_joint_torques`
-(the plant's net actuation) then reports what the drives produced. The LCM robot-sim drives the
-same station, so it saturates alike.
+A command that keeps every joint within TARGET · v_lim passes unchanged, bit for bit.
+`DriveLimits` applies the model between the station's `actuation` input (after the latency:
+where the torque reaches the motor) and the plant, reading the plant's true state;
+`measured_joint_torques` (the plant's net actuation) then reports what the drives produced.
+The LCM robot-sim drives the same station, so it saturates alike.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from alma.robot.model import RobotModel, load_robot_model
 
 KNEE = 0.5  # speed ratio |q̇| / v_lim beyond which a joint's drive limits its speed
+TARGET = 0.97  # the speed ratio a braking drive holds (below 1: the prediction is not exact)
 
 
 def drive_torque(
@@ -69,9 +76,12 @@ def drive_torque(
 
 
 class DriveLimits(LeafSystem):
-    """actuation (n, actuator order) + state (the robot's [q; v]) -> actuation the plant gets."""
+    """actuation (n, actuator order) + state (the robot's [q; v]) -> actuation the plant gets.
 
-    def __init__(self, model: RobotModel, time_step: float):
+    The prediction q̇⁺ uses the station's plant (`plant`, `robot`; default: the robot alone), so
+    the bodies welded to the robot (a payload at the gripper) are in its M and τ_g."""
+
+    def __init__(self, model: RobotModel, time_step: float, plant=None, robot=None):
         super().__init__()
         names = model.joint_names
         self._act = np.array([model.actuator_index[j] for j in names])
@@ -80,37 +90,47 @@ class DriveLimits(LeafSystem):
         self._tau_max = np.asarray(model.effort_limit, float)
         self._v_lim = np.asarray(model.v_limit, float)
         self._dt = float(time_step) if time_step > 0 else 1e-3  # (a continuous plant: 1 ms)
-        # the robot alone, for the prediction (its own scratch Context: nothing is kept in it
-        # from one evaluation to the next)
-        self._plant, _, _ = load_robot_model()
-        self._scratch = self._plant.CreateDefaultContext()
+        if plant is None:  # the robot alone
+            plant, robot, _ = load_robot_model()
+        # a scratch Context of the plant for the prediction (nothing is kept in it from one
+        # evaluation to the next); the robot's velocities' places in the plant's v
+        self._plant, self._robot = plant, robot
+        self._scratch = plant.CreateDefaultContext()
+        probe = np.arange(1.0, model.nv + 1.0)
+        plant.SetVelocities(self._scratch, robot, probe)
+        full = plant.GetVelocities(self._scratch)
+        self._rv = np.array([int(np.flatnonzero(full == k)[0]) for k in probe])
         n = len(names)
         self._tau = self.DeclareVectorInputPort("actuation", n)
         self._state = self.DeclareVectorInputPort("state", model.nq + model.nv)
         self.DeclareVectorOutputPort("actuation", n, self._calc)
 
+    def _predict(self, x: np.ndarray, tau_j: np.ndarray):
+        """(q̇⁺ of the joints under the joint torques `tau_j` without contact or constraint
+        forces, the joints' block of M⁻¹)."""
+        p, c, rv = self._plant, self._scratch, self._rv
+        p.SetPositionsAndVelocities(c, self._robot, x)
+        M_inv = np.linalg.inv(p.CalcMassMatrix(c)[np.ix_(rv, rv)])
+        f = (p.CalcGravityGeneralizedForces(c) - p.CalcBiasTerm(c))[rv]
+        f[self._v] += tau_j
+        J = self._v
+        return x[self._nq :][J] + self._dt * (M_inv @ f)[J], M_inv[np.ix_(J, J)]
+
     def _calc(self, context, output: BasicVector) -> None:
         tau = self._tau.Eval(context)
         x = self._state.Eval(context)
-        v = x[self._nq :]
-        qd = v[self._v]
+        qd = x[self._nq :][self._v]
         if not (np.abs(qd) > KNEE * self._v_lim).any():
             output.SetFromVector(tau)
             return
-        p, c = self._plant, self._scratch
-        p.SetPositionsAndVelocities(c, x)
-        M_inv = np.linalg.inv(p.CalcMassMatrix(c))
-        f = p.CalcGravityGeneralizedForces(c) - p.CalcBiasTerm(c)
-        f[self._v] += tau[self._act]
-        J = self._v
-        qd_next = qd + self._dt * (M_inv @ f)[J]
-        inv_inertia = M_inv[np.ix_(J, J)]
-        # (only the joints beyond the knee are braked: a slow joint, e.g. pushing on a contact
-        # that the free-floating prediction does not see, passes)
+        qd_next, inv_inertia = self._predict(x, tau[self._act])
+        # (only the joints beyond the knee are braked: a slow joint, e.g. pushing on a contact,
+        # passes)
+        held = TARGET * self._v_lim
         slow = np.abs(qd) <= KNEE * self._v_lim
-        qd_next[slow] = np.clip(qd_next[slow], -self._v_lim[slow], self._v_lim[slow])
+        qd_next[slow] = np.clip(qd_next[slow], -held[slow], held[slow])
         limited = drive_torque(
-            tau[self._act], qd, qd_next, inv_inertia, self._dt, self._tau_max, self._v_lim
+            tau[self._act], qd, qd_next, inv_inertia, self._dt, self._tau_max, held
         )
         out = np.array(tau, float)
         out[self._act] = limited
@@ -120,7 +140,9 @@ class DriveLimits(LeafSystem):
 def add_drive_limits(builder, plant, robot, model: RobotModel, actuation):
     """A `DriveLimits` in front of `actuation` (the plant's actuation input, or the input of
     what feeds it); returns the port that now takes the command."""
-    drives = builder.AddNamedSystem("drive_limits", DriveLimits(model, plant.time_step()))
+    drives = builder.AddNamedSystem(
+        "drive_limits", DriveLimits(model, plant.time_step(), plant, robot)
+    )
     builder.Connect(plant.get_state_output_port(robot), drives.GetInputPort("state"))
     builder.Connect(drives.GetOutputPort("actuation"), actuation)
     return drives.GetInputPort("actuation")
