@@ -11,14 +11,16 @@ constraint applied to the torque, at every plant step Δt:
     q̇⁺ = q̇ + Δt M⁻¹ (Sᵀτ + τ_g − C(q, q̇) q̇)         (the robot, free-floating)
 
 is the speed one step ahead under the command τ, with M, τ_g and C those of the station's
-plant: the bodies welded to the robot (a payload at the gripper) are in them. Where a joint
+plant: the bodies welded to the robot (a payload at the gripper) are in them, and so is a free
+body the gripper holds by a weld constraint while it is held (payload_human's box). Where a joint
 beyond KNEE · v_lim now would exceed TARGET · v_lim at q̇⁺, the torques of those joints O are
 changed, together, by what brings them back to TARGET · v_lim (Δq̇⁺_O = Δt (M⁻¹)_OO Δτ_O: a
 deadbeat brake, stable however light the link), bounded by ±τ_max (the command itself
 saturated at ±τ_max first; repeated up to 3 times as the set grows). TARGET < 1 is the margin
 for what the prediction leaves out: the contact and constraint forces (the feet, a grasped
-handle or box), whose reaction to the brake within the step it cannot know (with last step's
-forces added, the brake rings: its own effect is in them). Only joints already fast are braked:
+handle), whose reaction to the brake within the step it cannot know (with the last step's
+measured surprise added, the brake rings: its own effect is in it; with the stance feet held
+still, reach_ground's errors were no smaller). Only joints already fast are braked:
 a slow joint pushing on a contact is never touched, and a joint kicked from below the knee past
 v_lim in one step (an impact, a full-torque step from rest) is braked from the next step on.
 
@@ -32,12 +34,17 @@ The LCM robot-sim drives the same station, so it saturates alike.
 from __future__ import annotations
 
 import numpy as np
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from alma.robot.model import RobotModel, load_robot_model
 
 KNEE = 0.5  # speed ratio |q̇| / v_lim beyond which a joint's drive limits its speed
-TARGET = 0.97  # the speed ratio a braking drive holds (below 1: the prediction is not exact)
+# the speed ratio a braking drive holds: below 1 by the prediction's one-step error (measured on
+# reach_ground's wrist: up to 0.2 v_lim per step from the feet's contact forces; 0.97 left 74
+# violations in its first 8 s, 0.93 29, 0.9 one)
+TARGET = 0.9
+CARRIED_TOL = (0.003, 0.03)  # m, rad: a grasped free body this close to its weld pose is carried
 
 
 def drive_torque(
@@ -79,9 +86,13 @@ class DriveLimits(LeafSystem):
     """actuation (n, actuator order) + state (the robot's [q; v]) -> actuation the plant gets.
 
     The prediction q̇⁺ uses the station's plant (`plant`, `robot`; default: the robot alone), so
-    the bodies welded to the robot (a payload at the gripper) are in its M and τ_g."""
+    the bodies welded to the robot (a payload at the gripper) are in its M and τ_g. A free body
+    the gripper holds by a weld constraint (`carried`: its body, grasped at its initial pose
+    relative to the gripper's body) is added as if welded while it is where the weld holds it
+    (within CARRIED_TOL of it; the `body_poses` input): M += Jᵀ M_B J, τ_g += Jᵀ F_g, with J the
+    spatial velocity Jacobian of the body's frame moving with the gripper (its J̇v left out)."""
 
-    def __init__(self, model: RobotModel, time_step: float, plant=None, robot=None):
+    def __init__(self, model: RobotModel, time_step: float, plant=None, robot=None, carried=()):
         super().__init__()
         names = model.joint_names
         self._act = np.array([model.actuator_index[j] for j in names])
@@ -103,18 +114,56 @@ class DriveLimits(LeafSystem):
         n = len(names)
         self._tau = self.DeclareVectorInputPort("actuation", n)
         self._state = self.DeclareVectorInputPort("state", model.nq + model.nv)
+        self._carried = []  # (body, gripper body, X_AB at the grasp)
+        if carried:
+            d = plant.CreateDefaultContext()
+            A = plant.GetFrameByName(model.gripper_frame, robot).body()
+            for body in carried:
+                X_AB = A.EvalPoseInWorld(d).inverse() @ body.EvalPoseInWorld(d)
+                self._carried.append((body, A, X_AB))
+            self._poses = self.DeclareAbstractInputPort(
+                "body_poses", plant.get_body_poses_output_port().Allocate()
+            )
         self.DeclareVectorOutputPort("actuation", n, self._calc)
 
-    def _predict(self, x: np.ndarray, tau_j: np.ndarray):
+    def _predict(self, x: np.ndarray, tau_j: np.ndarray, context=None):
         """(q̇⁺ of the joints under the joint torques `tau_j` without contact or constraint
         forces, the joints' block of M⁻¹)."""
         p, c, rv = self._plant, self._scratch, self._rv
         p.SetPositionsAndVelocities(c, self._robot, x)
-        M_inv = np.linalg.inv(p.CalcMassMatrix(c)[np.ix_(rv, rv)])
+        M = p.CalcMassMatrix(c)[np.ix_(rv, rv)]
         f = (p.CalcGravityGeneralizedForces(c) - p.CalcBiasTerm(c))[rv]
+        if self._carried and context is not None:
+            poses = self._poses.Eval(context)
+            for body, A, X_AB in self._carried:
+                M, f = self._add_carried(M, f, poses[int(body.index())], body, A, X_AB)
+        M_inv = np.linalg.inv(M)
         f[self._v] += tau_j
+        a = M_inv @ f
         J = self._v
-        return x[self._nq :][J] + self._dt * (M_inv @ f)[J], M_inv[np.ix_(J, J)]
+        return x[self._nq :][J] + self._dt * a[J], M_inv[np.ix_(J, J)]
+
+    def _add_carried(self, M, f, X_WB_now, body, A, X_AB):
+        """M, f with `body` welded to A at X_AB, if it is there now (else unchanged)."""
+        p, c, rv = self._plant, self._scratch, self._rv
+        X_WB = A.EvalPoseInWorld(c) @ X_AB
+        err = X_WB.inverse() @ X_WB_now
+        angle = np.arccos(np.clip((np.trace(err.rotation().matrix()) - 1.0) / 2.0, -1.0, 1.0))
+        if np.linalg.norm(err.translation()) > CARRIED_TOL[0] or angle > CARRIED_TOL[1]:
+            return M, f
+        J = p.CalcJacobianSpatialVelocity(
+            c,
+            JacobianWrtVariable.kV,
+            A.body_frame(),
+            X_AB.translation(),
+            p.world_frame(),
+            p.world_frame(),
+        )[:, rv]
+        I_B = body.default_spatial_inertia().ReExpress(X_WB.rotation())  # about Bo, in W
+        m, p_BoBcm = I_B.get_mass(), I_B.get_com()
+        g = p.gravity_field().gravity_vector()
+        F = np.concatenate([np.cross(p_BoBcm, m * g), m * g])  # gravity's wrench about Bo
+        return M + J.T @ I_B.CopyToFullMatrix6() @ J, f + J.T @ F
 
     def _calc(self, context, output: BasicVector) -> None:
         tau = self._tau.Eval(context)
@@ -123,7 +172,7 @@ class DriveLimits(LeafSystem):
         if not (np.abs(qd) > KNEE * self._v_lim).any():
             output.SetFromVector(tau)
             return
-        qd_next, inv_inertia = self._predict(x, tau[self._act])
+        qd_next, inv_inertia = self._predict(x, tau[self._act], context)
         # (only the joints beyond the knee are braked: a slow joint, e.g. pushing on a contact,
         # passes)
         held = TARGET * self._v_lim
@@ -137,12 +186,15 @@ class DriveLimits(LeafSystem):
         output.SetFromVector(out)
 
 
-def add_drive_limits(builder, plant, robot, model: RobotModel, actuation):
+def add_drive_limits(builder, plant, robot, model: RobotModel, actuation, carried=()):
     """A `DriveLimits` in front of `actuation` (the plant's actuation input, or the input of
-    what feeds it); returns the port that now takes the command."""
+    what feeds it), `carried` the free bodies the gripper holds from the start by a weld
+    constraint; returns the port that now takes the command."""
     drives = builder.AddNamedSystem(
-        "drive_limits", DriveLimits(model, plant.time_step(), plant, robot)
+        "drive_limits", DriveLimits(model, plant.time_step(), plant, robot, carried)
     )
     builder.Connect(plant.get_state_output_port(robot), drives.GetInputPort("state"))
+    if carried:
+        builder.Connect(plant.get_body_poses_output_port(), drives.GetInputPort("body_poses"))
     builder.Connect(drives.GetOutputPort("actuation"), actuation)
     return drives.GetInputPort("actuation")

@@ -150,14 +150,16 @@ class VectorNoise(LeafSystem):
         )
 
 
-def add_sensing(builder, plant, robot, sensing: Sensing, controller_rate_hz: float, model=None):
+def add_sensing(
+    builder, plant, robot, sensing: Sensing, controller_rate_hz: float, model=None, carried=()
+):
     """The ports the station exports for actuation, state and measured torques, through the
     noise and delay systems that `sensing` asks for (the plant's own ports when none), and the
     drives' speed limit (`drives.DriveLimits`) in front of the plant when `model` is given."""
     sensing.check()
     actuation = plant.get_actuation_input_port(robot)
     if model is not None:
-        actuation = add_drive_limits(builder, plant, robot, model, actuation)
+        actuation = add_drive_limits(builder, plant, robot, model, actuation, carried)
     state = plant.get_state_output_port(robot)
     torques = plant.get_net_actuation_output_port(robot)
     if sensing.latency_ticks:

@@ -72,8 +72,9 @@ def make_sim_station(
 
     # measurement noise and actuation latency (scenario.sensing; none by default), and the
     # drives' speed limit (`drives`)
+    carried = [g.object_body for g in grasps if g.free_body and g.engage_distance <= 0]
     actuation, state, torques = add_sensing(
-        builder, plant, robot, scenario.sensing, scenario.controller.rate_hz, model
+        builder, plant, robot, scenario.sensing, scenario.controller.rate_hz, model, carried
     )
     builder.ExportInput(actuation, ports.ACTUATION)
     builder.ExportOutput(state, ports.ESTIMATED_STATE)
