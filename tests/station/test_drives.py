@@ -80,3 +80,57 @@ def test_a_joint_at_full_torque_stays_at_its_speed_limit():
         peak = np.maximum(peak, np.abs(x[v_idx]))
     assert np.all(peak <= 1.1 * v_lim), peak / v_lim
     assert np.all(peak >= 0.8 * v_lim), peak / v_lim  # and they did get there
+
+
+def _robot_and_box(weld_at=None):
+    """The robot and payload_human's 3.3 kg box: free, or welded to the gripper's body."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from alma.robot.model import RobotModel, add_robot
+    from alma.scenario import resolve_model_file
+
+    plant = MultibodyPlant(1e-3)
+    robot, urdf = add_robot(plant)
+    box = plant.get_body(
+        plant.GetBodyIndices(Parser(plant).AddModels(str(resolve_model_file("box.sdf")))[0])[0]
+    )
+    model = None
+    if weld_at is not None:
+        A, X_AB = weld_at
+        plant.WeldFrames(plant.GetBodyByName(A, robot).body_frame(), box.body_frame(), X_AB)
+    plant.Finalize()
+    model = RobotModel.from_plant(plant, robot, urdf)
+    return plant, robot, model, box
+
+
+def test_a_held_box_is_in_the_brakes_dynamics_as_if_welded():
+    """The brake's prediction with payload_human's box held by the gripper (a weld constraint,
+    `carried`) has the M and τ_g of the robot with the box welded to the gripper, exactly; a box
+    away from where the weld holds it is not carried."""
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    from alma.station.sim.drives import DriveLimits
+
+    plant, robot, model, box = _robot_and_box()
+    drives = DriveLimits(model, 1e-3, plant, robot, carried=[box])
+    A = plant.GetFrameByName(model.gripper_frame, robot).body()
+    ctx = drives._scratch
+    rng = np.random.default_rng(4)
+    q = model.q_nominal.copy()
+    q[model.joint_q_indices] += rng.uniform(-0.3, 0.3, model.n_joints)
+    plant.SetPositions(ctx, robot, q)
+    X_AB = RigidTransform(RollPitchYaw(0.3, -0.2, 0.5), [0.1, -0.02, 0.05])
+    X_WB = A.EvalPoseInWorld(ctx) @ X_AB
+    M0 = plant.CalcMassMatrix(ctx)[np.ix_(drives._rv, drives._rv)]
+    g0 = plant.CalcGravityGeneralizedForces(ctx)[drives._rv]
+    M, g = drives._add_carried(M0, g0, X_WB, box, A, X_AB)
+
+    welded, wrobot, _, _ = _robot_and_box((A.name(), X_AB))
+    wctx = welded.CreateDefaultContext()
+    welded.SetPositions(wctx, wrobot, q)
+    assert np.allclose(M, welded.CalcMassMatrix(wctx), rtol=1e-9, atol=1e-9)
+    assert np.allclose(g, welded.CalcGravityGeneralizedForces(wctx), rtol=1e-9, atol=1e-9)
+    away = RigidTransform([0.0, 0.0, 0.01]) @ X_WB  # 1 cm off: released
+    M1, g1 = drives._add_carried(M0, g0, away, box, A, X_AB)
+    assert np.array_equal(M1, M0) and np.array_equal(g1, g0)
