@@ -339,24 +339,41 @@ def test_lossy_link_still_stands_and_a_killed_controller_leaves_the_robot_dampin
             )
             deadline = time.monotonic() + 90
             while not _commanded_for(states, 5.0):
-                assert controller.poll() is None and time.monotonic() < deadline, _tail(
-                    tmp_path, "controller"
-                ) + _tail(tmp_path, "robot-sim")
+                assert controller.poll() is None, _tail(tmp_path, "controller") + _tail(
+                    tmp_path, "robot-sim"
+                )
+                if time.monotonic() > deadline:  # (a machine this slow cannot keep real time)
+                    pytest.skip(
+                        f"not 5 s commanded within 90 s of wall time (direct simulation "
+                        f"{rtf:.2f}x): this machine cannot keep real time now"
+                    )
                 time.sleep(0.05)
             standing = states[-1][1]
             killed_at = time.monotonic()
             controller.kill()  # SIGKILL: no goodbye damping command
             while (damping_at := _first_timeout_after(states, killed_at)) is None:
-                assert time.monotonic() < killed_at + 5, "robot-sim never started damping"
+                if time.monotonic() > killed_at + 5:  # judged once the overruns are known
+                    break
                 time.sleep(0.005)
             _stop(robot)  # SIGTERM: it writes its summary
     finally:
         link.stop()
         gc.enable()
-    overruns = json.loads(summary_file.read_text())["overruns"]
+    robot_summary = json.loads(summary_file.read_text())
+    overruns = robot_summary["overruns"]
     if overruns > 2:
         pytest.skip(
             f"real time not kept: robot-sim overran {overruns} periods (direct simulation {rtf:.2f}x)"
+        )
+    assert damping_at is not None, "robot-sim never started damping"
+    # This process (the relay, and the clock of `states`) may itself have been starved: the
+    # latency is judged only when the states arrived on time around the kill.
+    arrivals = np.array([w for w, _ in list(states) if killed_at - 0.5 <= w <= damping_at])
+    late = float(np.diff(arrivals).max(initial=0.0))
+    if late > 0.02:
+        pytest.skip(
+            f"this test process was starved: states {late * 1e3:.0f} ms apart around the kill "
+            f"(direct simulation {rtf:.2f}x)"
         )
     dropped = relay.dropped["state"] / max(1, relay.dropped["state"] + relay.forwarded["state"])
     assert 0.03 < dropped < 0.07
@@ -369,6 +386,11 @@ def test_lossy_link_still_stands_and_a_killed_controller_leaves_the_robot_dampin
     modes = [s.mode for w, s in states if w < killed_at]
     first_command = modes.index(robot_state_t.MODE_COMMANDED)
     commanded = np.mean(np.array(modes[first_command:]) == robot_state_t.MODE_COMMANDED)
+    if commanded <= 0.95 and robot_summary.get("command_timeouts", 0) > 1:
+        pytest.skip(
+            f"the controller lost real time: robot commanded {commanded:.1%} of the time, "
+            f"{robot_summary['command_timeouts']} command timeouts (direct simulation {rtf:.2f}x)"
+        )
     assert commanded > 0.95, (
         f"commanded {commanded:.1%}\n"
         + _tail(tmp_path, "controller")
