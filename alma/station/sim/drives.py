@@ -8,19 +8,20 @@ whatever drives the joint (its own command, gravity on a payload, a push through
 up to the current limit τ_max. The model is the stiff limit of that curve: a velocity-limit
 constraint applied to the torque, at every plant step Δt:
 
-    q̇⁺ = q̇ + Δt M⁻¹ (Sᵀτ + τ_g − C(q, q̇) q̇)         (the robot, free-floating)
+    q̇⁺ = q̇ + Δt q̈,  M q̈ = Sᵀτ + τ_g − C(q, q̇) q̇ + J_cᵀλ,  J_c q̈ + J̇_c q̇ = 0
 
 is the speed one step ahead under the command τ, with M, τ_g and C those of the station's
 plant: the bodies welded to the robot (a payload at the gripper) are in them, and so is a free
-body the gripper holds by a weld constraint while it is held (payload_human's box). Where a joint
+body the gripper holds by a weld constraint while it is held (payload_human's box). J_c are
+the stance feet (those that pressed on something in the plant's last step, from its contact
+results), held still; the other feet and the base are free. Where a joint
 beyond KNEE · v_lim now would exceed TARGET · v_lim at q̇⁺, the torques of those joints O are
 changed, together, by what brings them back to TARGET · v_lim (Δq̇⁺_O = Δt (M⁻¹)_OO Δτ_O: a
 deadbeat brake, stable however light the link), bounded by ±τ_max (the command itself
 saturated at ±τ_max first; repeated up to 3 times as the set grows). TARGET < 1 is the margin
-for what the prediction leaves out: the contact and constraint forces (the feet, a grasped
-handle), whose reaction to the brake within the step it cannot know (with the last step's
-measured surprise added, the brake rings: its own effect is in it; with the stance feet held
-still, reach_ground's errors were no smaller). Only joints already fast are braked:
+for what the prediction leaves out: the feet's compliance and slip, a grasped handle's door,
+the joints' coupling within the step (with the last step's measured surprise added instead,
+the brake rings: its own effect is in it). Only joints already fast are braked:
 a slow joint pushing on a contact is never touched, and a joint kicked from below the knee past
 v_lim in one step (an impact, a full-torque step from rest) is braked from the next step on.
 
@@ -44,6 +45,7 @@ KNEE = 0.5  # speed ratio |q̇| / v_lim beyond which a joint's drive limits its 
 # reach_ground's wrist: up to 0.2 v_lim per step from the feet's contact forces; 0.97 left 74
 # violations in its first 8 s, 0.93 29, 0.9 one)
 TARGET = 0.9
+STANCE_FORCE = 1.0  # N: a foot pressing this hard holds still in the prediction
 CARRIED_TOL = (0.003, 0.03)  # m, rad: a grasped free body this close to its weld pose is carried
 
 
@@ -124,6 +126,15 @@ class DriveLimits(LeafSystem):
             self._poses = self.DeclareAbstractInputPort(
                 "body_poses", plant.get_body_poses_output_port().Allocate()
             )
+        # the feet: their bodies, frames and contact points (the sphere centres)
+        self._feet = [
+            (int(plant.GetBodyByName(f, robot).index()), plant.GetFrameByName(f, robot))
+            for f in (model.foot_frames[leg] for leg in model.legs)
+        ]
+        self._foot_point = np.asarray(model.foot_sphere_center, float)
+        self._contacts = self.DeclareAbstractInputPort(
+            "contact_results", plant.get_contact_results_output_port().Allocate()
+        )
         self.DeclareVectorOutputPort("actuation", n, self._calc)
 
     def _predict(self, x: np.ndarray, tau_j: np.ndarray, context=None):
@@ -140,8 +151,41 @@ class DriveLimits(LeafSystem):
         M_inv = np.linalg.inv(M)
         f[self._v] += tau_j
         a = M_inv @ f
+        stance = self._stance(context) if context is not None else []
+        if stance:  # the stance feet held still: q̈ = M⁻¹(f + Jᵀλ), J q̈ + J̇v = 0
+            W = p.world_frame()
+            Jc = np.vstack(
+                [
+                    p.CalcJacobianTranslationalVelocity(
+                        c, JacobianWrtVariable.kV, F, self._foot_point, W, W
+                    )[:, rv]
+                    for F in stance
+                ]
+            )
+            bias = np.concatenate(
+                [
+                    p.CalcBiasTranslationalAcceleration(
+                        c, JacobianWrtVariable.kV, F, self._foot_point, W, W
+                    ).ravel()
+                    for F in stance
+                ]
+            )
+            MJ = M_inv @ Jc.T
+            K = MJ @ np.linalg.inv(Jc @ MJ + 1e-9 * np.eye(len(Jc)))
+            a = a - K @ (Jc @ a + bias)
+            M_inv = M_inv - K @ MJ.T
         J = self._v
         return x[self._nq :][J] + self._dt * a[J], M_inv[np.ix_(J, J)]
+
+    def _stance(self, context) -> list:
+        """The feet's frames that pressed on something in the plant's last step."""
+        results = self._contacts.Eval(context)
+        touching = set()
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            if np.linalg.norm(info.contact_force()) > STANCE_FORCE:
+                touching.update((int(info.bodyA_index()), int(info.bodyB_index())))
+        return [F for body, F in self._feet if body in touching]
 
     def _add_carried(self, M, f, X_WB_now, body, A, X_AB):
         """M, f with `body` welded to A at X_AB, if it is there now (else unchanged)."""
@@ -196,5 +240,6 @@ def add_drive_limits(builder, plant, robot, model: RobotModel, actuation, carrie
     builder.Connect(plant.get_state_output_port(robot), drives.GetInputPort("state"))
     if carried:
         builder.Connect(plant.get_body_poses_output_port(), drives.GetInputPort("body_poses"))
+    builder.Connect(plant.get_contact_results_output_port(), drives.GetInputPort("contact_results"))
     builder.Connect(drives.GetOutputPort("actuation"), actuation)
     return drives.GetInputPort("actuation")
