@@ -101,9 +101,8 @@ def test_payload_stand_identifies_and_carries_the_payload():
     second, then within 1.07 mm (6.9 cm and 0.35 mm before the speed limits)."""
     result = simulate("payload_stand")
     m = result.metrics
-    # (known, issue 16: in the first second's sag the wrist passes its speed limit, 68 samples,
-    # up to 1.45x: the drives' prediction leaves out the welded payload's weight)
-    assert_healthy(m, speed_violations=68)
+    # (within the speed limits: the drives' brake predicts with the welded payload, issue 16)
+    assert_healthy(m)
     assert (  # measured 11.8 mm, 0.0015 rad, 0.0057 rad (the sag moves the base now)
         m["max_base_height_drift_m"] < 0.036
         and m["max_roll_rad"] < 0.0045

@@ -78,8 +78,11 @@ class Envelope:
     # latency ≤ 2 ticks, mass errors ≤ ±10 %, the state estimator in the loop, and the noise
     # levels drawn above (all of them: they are the campaign's).
     nominal_friction_min: float = 0.5
-    # 2.5 kg: `fixed_gripper_trot`'s pose leaves the Jaco2's shoulder (joint 2, 40 N·m) about
-    # 3 kg at the gripper before it saturates statically (`payload_capacity_kg`, the report)
+    # 2.5 kg: held 7 cm ahead of the gripper, the Jaco2's wrist (joint 5, 20 N·m) saturates
+    # statically at 5.5 kg, the least over the poses of payload_stand, door and reach_ground
+    # (the hand level; shoulder and elbow: ≥ 7.3 kg at the nominal pose). 2.5 kg leaves it more
+    # than half its torque for the payload's accelerations (a trot's, a push's) and the braking
+    # a motion at v_lim asks, the arm's own weight aside.
     nominal_payload_max_kg: float = 2.5
     nominal_push_fraction: float = 0.8  # × the push margin (push_margins below)
     nominal_latency_max_ticks: int = 2
