@@ -43,7 +43,12 @@ def plot_heatmaps(out: Path, trials: list[dict], ok: list[bool], env: Envelope) 
     i_edges = np.linspace(env.push_impulse_ns.lo, env.push_impulse_ns.hi, 7)
     lo, hi = nominal_push_band(env)
     fig, axes = plt.subplots(
-        1, len(names), figsize=(3.6 * len(names), 3.4), squeeze=False, sharey=True
+        1,
+        len(names),
+        figsize=(3.6 * len(names), 3.6),
+        squeeze=False,
+        sharey=True,
+        layout="constrained",
     )
     okv = np.asarray(ok, bool)
     for ax, name in zip(axes[0], names):
