@@ -24,6 +24,7 @@ from alma.control.reference_plan import ReferencePlan
 from alma.control.wbc_config import TaskGains, Wbc  # noqa: F401 - part of the scenario schema
 from alma.estimation.estimation_config import Estimation, Filter, TrueState  # noqa: F401
 from alma.manipulation.config import (  # noqa: F401 - part of the scenario schema
+    BoxDeliveryConfig,
     ContactEstimationConfig,
     DoorOpeningConfig,
     ForceWalkingConfig,
@@ -170,6 +171,7 @@ class Scenario:
     contact_estimation: typing.Optional[ContactEstimationConfig] = None
     force_walking: typing.Optional[ForceWalkingConfig] = None
     door_opening: typing.Optional[DoorOpeningConfig] = None
+    box_delivery: typing.Optional[BoxDeliveryConfig] = None  # pick up, carry, put down (Fig. 6)
     human: typing.Optional[HumanPull] = None
     outputs: Outputs = field(default_factory=Outputs)
     # Where the robot is: "sim" (a MultibodyPlant in this process) or "lcm" (over LCM, e.g. a

@@ -11,6 +11,7 @@
     contact_estimation: {gain: 50.0}
     force_walking: {threshold: 12.0, gain: 0.02, max_speed: 0.3}
     door_opening: {door: door, handle_frame: handle, open_speed: 0.2, target_angle_deg: 85}
+    box_delivery: {box: box, grasp_frame: grasp, place_position: [2.1, 0.9, 0.5]}
 """
 
 # No `from __future__ import annotations`: yaml_load_typed reads these field types at runtime.
@@ -70,6 +71,40 @@ class ForceWalkingConfig:
     enable_after: float = (
         1.0  # s: the force is ignored before (landing, the payload settling in the grip)
     )
+
+
+@dataclass
+class BoxDeliveryConfig:
+    """`BoxDelivery` settings (Sec. V-B, Fig. 6): pick the box up, carry it with the human
+    (force-triggered walking), put it down at `place_position` (`box_delivery.py` has the phases).
+    The controller is told the grasp frame's pose as the box rests and where that frame goes;
+    not the box's mass."""
+
+    box: str = "box"  # the scene object
+    grasp_frame: str = "grasp"  # its frame the gripper frame G closes on
+    place_position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # m, W: G's
+    rate_hz: float = 400.0
+    approach_start: float = 0.5  # s
+    approach_speed: float = 0.15  # m/s (and 0.5 rad/s) at most
+    approach_gain: float = 3.0  # 1/s on the pose error
+    approach_timeout: float = 8.0  # s: no grasp by then → GAVE_UP (0: never)
+    grasp_tolerance: float = 0.005  # m: the measured gripper at the grasp frame ...
+    grasp_angle_tolerance: float = 0.03  # rad ...
+    grasp_dwell: float = 0.8  # s there: the gripper has closed (capture, then weld)
+    measurement_time_constant: float = 0.05  # s
+    servo_time_constant: float = 0.3  # s (0: the reference goes to the grasp frame itself)
+    servo_max_offset_m: float = 0.05
+    servo_max_offset_rad: float = 0.3
+    lift_height: float = 0.25  # m
+    lift_duration: float = 2.0  # s
+    lift_settle: float = 0.5  # s after the lift before walking is enabled
+    place_delay: float = 0.5  # s stood after walking before placing
+    place_speed: float = 0.1  # m/s of the reference while placing and retreating
+    place_xy_tolerance: float = 0.02  # m: across done, lower
+    place_settle: float = 0.5  # s at the place position before opening
+    release_dwell: float = 0.5  # s open before backing off
+    retreat_distance: float = 0.12  # m along −x_G
+    retreat_height: float = 0.08  # m
 
 
 @dataclass
@@ -166,6 +201,15 @@ def manipulation_problems(s) -> list[tuple[str, str]]:
             )
         if not s.door_opening.handle_pose and s.door_opening.door not in names:
             out.append(("door_opening.door", f"no scene object named {s.door_opening.door!r}"))
+    if s.box_delivery is not None:
+        if s.gripper is None or s.force_walking is None:
+            out.append(("box_delivery", "needs `gripper:` and `force_walking:`"))
+        elif s.door_opening is not None:
+            out.append(("box_delivery", "cannot be combined with door_opening"))
+        if s.box_delivery.box not in names:
+            out.append(("box_delivery.box", f"no scene object named {s.box_delivery.box!r}"))
+        if len(s.box_delivery.place_position) != 3:
+            out.append(("box_delivery.place_position", "needs [x, y, z]"))
     if s.human is not None:
         if s.human.object not in names:
             out.append(("human.object", f"no scene object named {s.human.object!r}"))

@@ -18,8 +18,9 @@ side, stiffness, damping, latch or handle spring. Phases (`DoorOpeningCore.step`
 - UNLOCK (`door_unlock.py`): a wrench planned offline pushes the handle down and towards the door
   until the measured gripper shows the unlock (the handle turned, or the door moving), then PUSH;
 - DOOR_STUCK: not unlocked within `unlock_timeout` s (a handle too stiff for the planned
-  wrench). Back to motion mode, the reference returns to the handle's rest pose (the handle
-  springs back), and the robot stands;
+  wrench). Back to motion mode, the gripper opens (output `gripper_command`, the station's: the
+  sim releases its weld), the handle springs back, the reference returns to the handle's rest
+  pose, and the robot stands;
 - GAVE_UP: not pushing `approach_timeout` s after the approach started — the handle is out of
   reach. The gripper holds its reference in motion mode and the robot stands;
 - PUSH: the door angle is estimated from the measured gripper orientation — the gripper is rigid
@@ -76,6 +77,7 @@ from alma.manipulation.door_state import (  # noqa: F401 (the behaviour's names,
 from alma.manipulation.pose_integration import pose_exp, pose_from_vector, pose_log
 from alma.planning.gait import stand_walk_indices
 from alma.robot.model import load_robot_model
+from alma.station.sim.grasp import GRIPPER_CLOSED, GRIPPER_OPEN
 
 TAPER_RAD = math.radians(15.0)
 SERVO_NEAR_M = 0.02  # the tracking offset is learnt once the reference is this close to its target
@@ -102,6 +104,17 @@ def low_pass(x: np.ndarray, target: np.ndarray, dt: float, tau: float) -> np.nda
     """One first-order low-pass step (τ <= 0: no filtering)."""
     a = 1.0 if tau <= 0 else min(1.0, dt / tau)
     return x + a * (np.asarray(target, float) - x)
+
+
+def servo_twist(
+    X_T: RigidTransform, X_ref: RigidTransform, gain: float, speed: float
+) -> tuple[np.ndarray, float]:
+    """w = sat(k [log(R_T R_refᵀ); p_T − p_ref]) (|ω| ≤ 0.5 rad/s, |v| ≤ `speed`), and
+    |p_T − p_ref|: the twist that drives a gripper reference X_ref to a target X_T."""
+    e_R = log_so3(X_T.rotation().matrix() @ X_ref.rotation().matrix().T)
+    e_p = X_T.translation() - X_ref.translation()
+    twist = np.concatenate([saturate(gain * e_R, 0.5), saturate(gain * e_p, speed)])
+    return twist, float(np.linalg.norm(e_p))
 
 
 @dataclass
@@ -180,15 +193,7 @@ class DoorOpeningCore:
     def twist_to(self, X_T: RigidTransform, X_ref: RigidTransform) -> tuple[np.ndarray, float]:
         """w = sat(k [log(R_T R_refᵀ); p_T − p_ref]), and |p_T − p_ref|."""
         c = self.config
-        e_R = log_so3(X_T.rotation().matrix() @ X_ref.rotation().matrix().T)
-        e_p = X_T.translation() - X_ref.translation()
-        twist = np.concatenate(
-            [
-                saturate(c.approach_gain * e_R, 0.5),
-                saturate(c.approach_gain * e_p, c.approach_speed),
-            ]
-        )
-        return twist, float(np.linalg.norm(e_p))
+        return servo_twist(X_T, X_ref, c.approach_gain, c.approach_speed)
 
     def _approach(self, s: DoorState, t: float, X_ref: RigidTransform, X_WG: RigidTransform):
         """The approach twist and the grasp check (APPROACH ⇄ CLOSING → UNLOCK); `s` is updated."""
@@ -308,8 +313,8 @@ class DoorOpeningCore:
 class DoorOpening(LeafSystem):
     """Inputs: `estimated_state` (49), `gripper_ref` (19, the GripperReference's world reference).
     Outputs: `twist_command` (6), `mode_command` (1), `wrench_command` (6) for the
-    GripperReference; `base_velocity_command` (3), `gait_command` (1) for the planner; `status`
-    (the `STATUS` names)."""
+    GripperReference; `base_velocity_command` (3), `gait_command` (1) for the planner;
+    `gripper_command` (1, the station's: open in DOOR_STUCK); `status` (the `STATUS` names)."""
 
     def __init__(self, config, X_WH: RigidTransform, gait_names, robot=None):
         super().__init__()
@@ -341,6 +346,15 @@ class DoorOpening(LeafSystem):
             "status",
             len(STATUS),
             lambda c, o: o.SetFromVector(self._s(c)[_STATUS_ROWS]),
+            prerequisites_of_calc=ticket,
+        )
+        phase = STATUS.index("phase")
+        self.DeclareVectorOutputPort(
+            "gripper_command",
+            1,
+            lambda c, o: o.SetFromVector(
+                [GRIPPER_OPEN if self._s(c)[_STATUS_ROWS][phase] == DOOR_STUCK else GRIPPER_CLOSED]
+            ),
             prerequisites_of_calc=ticket,
         )
 

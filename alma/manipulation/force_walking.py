@@ -16,6 +16,8 @@ measured joint torques — never the simulator's truth). Each tick of `ForceWalk
    come to rest, the gait goes back to `stand_gait`.
 
 The force λ_G is the environment's on the gripper, i.e. the direction the human pulls.
+The optional input `enable` (1; unconnected = enabled) gates step 2 like `enable_after`: a
+behaviour that is still picking up or putting down its load holds the robot standing.
 """
 
 from __future__ import annotations
@@ -78,9 +80,10 @@ class ForceWalkingCore:
         return np.array([speed * d[0], speed * d[1], wz])
 
     def step(
-        self, s: ForceWalkingState, t: float, gripper_force_w, yaw: float
+        self, s: ForceWalkingState, t: float, gripper_force_w, yaw: float, enabled: bool = True
     ) -> ForceWalkingState:
-        """One tick at time t; `gripper_force_w` is the estimated force on the gripper (3, W)."""
+        """One tick at time t; `gripper_force_w` is the estimated force on the gripper (3, W);
+        not `enabled`: as before `enable_after` (no walking)."""
         c = self.config
         f = np.asarray(gripper_force_w, float)[:2] - np.asarray(c.force_offset, float)
         if not np.all(np.isfinite(f)) or not math.isfinite(yaw):
@@ -89,7 +92,7 @@ class ForceWalkingCore:
         force = (1 - a) * s.force + a * f
         n = float(np.linalg.norm(force))
         walking, quiet_since = s.walking, s.quiet_since
-        if t < c.enable_after:
+        if t < c.enable_after or not enabled:
             walking = False
         elif n > c.threshold or (walking and n > c.deadband):
             walking, quiet_since = True, t
@@ -116,6 +119,7 @@ class ForceTriggeredWalking(LeafSystem):
         self._nq = model.nq
         self._forces = self.DeclareVectorInputPort("contact_forces", 18)
         self._x = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
+        self._enable = self.DeclareVectorInputPort("enable", 1)
         self._state = self.DeclareDiscreteState(FORCE_WALKING_STATE.size)
         self.DeclarePeriodicDiscreteUpdateEvent(self.core.dt, 0.0, self._update)
         ticket = {self.discrete_state_ticket(self._state)}
@@ -157,7 +161,9 @@ class ForceTriggeredWalking(LeafSystem):
         )
         q = self._x.Eval(context)[: self._nq]
         yaw = yaw_from_wxyz(q[0:4]) if np.all(np.isfinite(q[0:4])) else float("nan")
-        s = self.core.step(s, context.get_time(), self._forces.Eval(context)[GRIPPER_FORCE], yaw)
+        enabled = not self._enable.HasValue(context) or self._enable.Eval(context)[0] > 0.5
+        f = self._forces.Eval(context)[GRIPPER_FORCE]
+        s = self.core.step(s, context.get_time(), f, yaw, enabled)
         state.get_mutable_vector(self._state).SetFromVector(
             S.pack(
                 force=s.force,

@@ -11,6 +11,8 @@
   ground-truth `FootContactForceMeter`;
 - `force_walking:` a `ForceTriggeredWalking` on the estimated gripper force;
 - `door_opening:` a `DoorOpening` behaviour told the handle's pose;
+- `box_delivery:` a `BoxDelivery` behaviour told the box's grasp pose, driving the gripper
+  reference's twist and frame, the walker's enable and the station's `gripper_command`;
 - `human:` (sim only) a `HumanPuller` on a scene object;
 - pose logs of the scene objects' bodies (sim only, evaluation).
 
@@ -29,6 +31,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
 from alma.control.references import GRIPPER_WRENCH
+from alma.manipulation.box_delivery import BoxDelivery
 from alma.manipulation.config import (
     ContactEstimationConfig,
     GripperReferenceConfig,
@@ -79,6 +82,7 @@ class Manipulation:
     estimator: object = None
     walker: object = None
     door: object = None
+    box: object = None
     human: object = None
     human_object: str = ""
     force_sources: list = field(default_factory=list)  # spatial-force output ports (sim only)
@@ -238,9 +242,41 @@ def add_manipulation(
         m.logs["base_velocity_command"] = _log(
             builder, m.door.GetOutputPort("base_velocity_command"), period, "base_velocity_command"
         )
+    if scenario.box_delivery is not None:
+        _add_box_delivery(m, builder, scenario, station, state, robot)
+    elif m.door is not None and station.diagram.HasInputPort(ports.GRIPPER_COMMAND):
+        builder.Connect(
+            m.door.GetOutputPort("gripper_command"),
+            station.diagram.GetInputPort(ports.GRIPPER_COMMAND),
+        )
     if plant is not None:
         _add_sim_parts(m, builder, scenario, station, period)
     return m
+
+
+def _add_box_delivery(m: Manipulation, builder, scenario, station, state, robot) -> None:
+    c = scenario.box_delivery
+    m.box = builder.AddSystem(BoxDelivery(c, frame_pose(station, c.box, c.grasp_frame), robot))
+    builder.Connect(state, m.box.GetInputPort("estimated_state"))
+    builder.Connect(m.gripper.GetOutputPort("gripper_ref"), m.box.GetInputPort("gripper_ref"))
+    for name in ("twist_command", "frame_command"):
+        builder.Connect(m.box.GetOutputPort(name), m.gripper.GetInputPort(name))
+    builder.Connect(m.walker.GetOutputPort("status"), m.box.GetInputPort("walker_status"))
+    builder.Connect(m.box.GetOutputPort("walk_enable"), m.walker.GetInputPort("enable"))
+    builder.Connect(
+        m.box.GetOutputPort("gripper_command"), station.diagram.GetInputPort(ports.GRIPPER_COMMAND)
+    )
+    m.logs["box_status"] = _log(builder, m.box.GetOutputPort("status"), m.period, "box_status")
+
+
+def frame_pose(station, name: str, frame: str) -> RigidTransform:
+    """X_WF of a scene object's frame as placed in the scene (at rest): what a behaviour is told."""
+    if station.plant is None:
+        raise ValueError(f"{name}: no simulated scene to read the {frame!r} frame's pose from")
+    plant = station.plant
+    return plant.GetFrameByName(frame, _instance(plant, name)).CalcPoseInWorld(
+        plant.CreateDefaultContext()
+    )
 
 
 def handle_pose(scenario, station):
@@ -252,9 +288,7 @@ def handle_pose(scenario, station):
         return RigidTransform(RollPitchYaw(np.radians(c.handle_pose[3:])), c.handle_pose[:3])
     if station.plant is None:
         raise ValueError("door_opening: give handle_pose (no simulated scene to read it from)")
-    plant = station.plant
-    frame = plant.GetFrameByName(c.handle_frame, _instance(plant, c.door))
-    return frame.CalcPoseInWorld(plant.CreateDefaultContext())
+    return frame_pose(station, c.door, c.handle_frame)
 
 
 def _instance(plant, name: str):

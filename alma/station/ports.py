@@ -15,6 +15,9 @@ from dataclasses import dataclass
 ACTUATION = "actuation"  # input: τ (18) in RobotModel.joint_names order, N·m
 ESTIMATED_STATE = "estimated_state"  # output: [q (25); v (24)], Drake's floating-base layout
 MEASURED_JOINT_TORQUES = "measured_joint_torques"  # output: τ_meas (18), N·m
+# input: (1) the gripper, 0 closed / 1 open (unconnected: closed). The sim releases its grasp
+# weld on open (`sim/grasp.py`); the LCM station sends it as `joint_command_t.gripper`.
+GRIPPER_COMMAND = "gripper_command"
 
 # The robot's raw sensors (the sim station exports them when the scenario's estimation is a
 # `!Filter`, the state estimator's inputs; `alma/station/imu_sensors.py`).
@@ -35,7 +38,7 @@ SIM_TRUE_STATE = (
     "sim_true_state"  # output: the robot's true [q; v], before sensing (evaluation only)
 )
 
-CONTROLLER_INPUTS = (ACTUATION,)
+CONTROLLER_INPUTS = (ACTUATION, GRIPPER_COMMAND)
 CONTROLLER_OUTPUTS = (ESTIMATED_STATE, MEASURED_JOINT_TORQUES)
 SIM_ONLY_INPUTS = (SIM_APPLIED_SPATIAL_FORCE,)
 SIM_ONLY_OUTPUTS = (
@@ -58,6 +61,7 @@ class PortSizes:
     def expected(self, sensors: bool = False) -> dict[str, int]:
         out = {
             ACTUATION: self.nu,
+            GRIPPER_COMMAND: 1,
             ESTIMATED_STATE: self.nq + self.nv,
             MEASURED_JOINT_TORQUES: self.nu,
         }

@@ -80,11 +80,18 @@ class CommandApplier(GatedReceiver):
         self._state = self.DeclareVectorInputPort("estimated_state", model.nq + model.nv)
         self._command = self.DeclareDiscreteState(len(_FIELDS) * n)
         self._command_mode = self.DeclareDiscreteState(1)
+        self._gripper = self.DeclareDiscreteState(1)  # the last accepted command's gripper
         self._last_mode = self.DeclareDiscreteState([float(WAITING)])  # (the mode log's)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort("actuation", n, self._calc_actuation)
         self.DeclareVectorOutputPort(
             "mode", 1, lambda c, out: out.SetAtIndex(0, self._evaluate(c)[2])
+        )
+        self.DeclareVectorOutputPort(
+            "gripper_command",
+            1,
+            lambda c, out: out.SetFromVector(c.get_discrete_state(self._gripper).get_value()),
+            prerequisites_of_calc={self.discrete_state_ticket(self._gripper)},
         )
         self.DeclareVectorOutputPort(
             "book",
@@ -128,6 +135,7 @@ class CommandApplier(GatedReceiver):
         if verdict is not None and verdict.accepted:
             state.get_mutable_vector(self._command).SetFromVector(rows.reshape(-1))
             state.get_mutable_vector(self._command_mode).SetFromVector([decoded.mode])
+            state.get_mutable_vector(self._gripper).SetFromVector([decoded.gripper])
         last = state.get_mutable_vector(self._last_mode)
         if mode != last.GetAtIndex(0):
             level = logging.INFO if mode == COMMANDED else logging.WARNING

@@ -33,6 +33,7 @@ STATE_MODES = (
     robot_state_t.MODE_TIMEOUT_DAMPING,
 )
 COMMAND_MODES = (joint_command_t.MODE_TORQUE, joint_command_t.MODE_DAMPING)
+GRIPPER_STATES = (joint_command_t.GRIPPER_CLOSED, joint_command_t.GRIPPER_OPEN)
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,7 @@ class JointCommand:
     velocity: np.ndarray
     kp: np.ndarray
     kd: np.ndarray
+    gripper: int = 0  # joint_command_t.GRIPPER_CLOSED / GRIPPER_OPEN
 
 
 def damping_gains(model: RobotModel, kd_leg: float, kd_arm: float) -> np.ndarray:
@@ -195,8 +197,10 @@ def command_message(
     kd: np.ndarray | None = None,
     position: np.ndarray | None = None,
     velocity: np.ndarray | None = None,
+    gripper: int = 0,
 ) -> joint_command_t:
-    """A `joint_command_t` in joint_names order; missing PD terms are zero (pure torque)."""
+    """A `joint_command_t` in joint_names order; missing PD terms are zero (pure torque);
+    `gripper`: `joint_command_t.GRIPPER_CLOSED` (0) or `GRIPPER_OPEN` (1)."""
     n = model.n_joints
     zero = np.zeros(n)
     msg = joint_command_t()
@@ -204,6 +208,7 @@ def command_message(
     msg.state_utime = int(state_utime)
     msg.seq = int(seq)
     msg.mode = int(mode)
+    msg.gripper = int(gripper)
     msg.num_joints = n
     msg.joint_name = list(model.joint_names)
     for name, values in (
@@ -238,7 +243,16 @@ def decode_command(msg: joint_command_t, model: RobotModel) -> JointCommand | Re
         values[name] = a[order]
     if msg.mode not in COMMAND_MODES:
         return Rejection("bad_mode", f"mode {msg.mode} is not one of {COMMAND_MODES}")
-    return JointCommand(int(msg.utime), int(msg.state_utime), int(msg.seq), int(msg.mode), **values)
+    if msg.gripper not in GRIPPER_STATES:
+        return Rejection("bad_mode", f"gripper {msg.gripper} is not one of {GRIPPER_STATES}")
+    return JointCommand(
+        int(msg.utime),
+        int(msg.state_utime),
+        int(msg.seq),
+        int(msg.mode),
+        **values,
+        gripper=int(msg.gripper),
+    )
 
 
 # --- controller status --------------------------------------------------------------------

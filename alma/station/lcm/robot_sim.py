@@ -117,6 +117,10 @@ def make_robot_sim_diagram(
     builder.Connect(
         applier.GetOutputPort("actuation"), station.diagram.GetInputPort(ports.ACTUATION)
     )
+    builder.Connect(  # the gripper opens (its grasp releases) as the command says
+        applier.GetOutputPort("gripper_command"),
+        station.diagram.GetInputPort(ports.GRIPPER_COMMAND),
+    )
 
     encoder = builder.AddSystem(
         StateEncoder(

@@ -8,6 +8,8 @@ one per control tick).
 `CommandSender`: in the receiver's `RUNNING` mode the controller's torques go out as
 `MODE_TORQUE`; in either damping mode — or if a torque is not finite — the command is
 `MODE_DAMPING`: zero torque, kd = the configured damping gains, so the robot damps its joints.
+Its `gripper_command` input (the station's `ports.GRIPPER_COMMAND`; unconnected or not finite:
+closed) goes out as `joint_command_t.gripper` in either mode.
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ class CommandSender(LeafSystem):
         self._kd = np.asarray(damping_kd, float)
         self._actuation = self.DeclareVectorInputPort("actuation", model.n_joints)
         self._safety = self.DeclareVectorInputPort("safety", SAFETY_SIZE)
+        self._gripper = self.DeclareVectorInputPort("gripper_command", 1)
         self.DeclareAbstractOutputPort(
             "command", lambda: AbstractValue.Make(joint_command_t()), self._calc
         )
@@ -56,9 +59,20 @@ class CommandSender(LeafSystem):
         safety = self._safety.Eval(context)
         tau = self._actuation.Eval(context)
         state_utime = int(safety[SAFETY_STATE_UTIME])
+        gripper = joint_command_t.GRIPPER_CLOSED
+        if self._gripper.HasValue(context):
+            u = float(self._gripper.Eval(context)[0])
+            if np.isfinite(u) and round(u) == joint_command_t.GRIPPER_OPEN:
+                gripper = joint_command_t.GRIPPER_OPEN
         if int(safety[SAFETY_MODE]) == RUNNING and np.all(np.isfinite(tau)):
             return command_message(
-                self._model, utime, state_utime, seq, joint_command_t.MODE_TORQUE, tau
+                self._model,
+                utime,
+                state_utime,
+                seq,
+                joint_command_t.MODE_TORQUE,
+                tau,
+                gripper=gripper,
             )
         n = self._model.n_joints
         return command_message(
@@ -69,6 +83,7 @@ class CommandSender(LeafSystem):
             joint_command_t.MODE_DAMPING,
             np.zeros(n),
             kd=self._kd,
+            gripper=gripper,
         )
 
     def _calc(self, context, output):

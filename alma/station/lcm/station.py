@@ -107,6 +107,7 @@ def make_lcm_station(scenario: Scenario, lcm=None) -> LcmStation:
     builder.Connect(status.GetOutputPort("status"), status_publisher.get_input_port())
 
     builder.ExportInput(sender.GetInputPort("actuation"), ports.ACTUATION)
+    builder.ExportInput(sender.GetInputPort("gripper_command"), ports.GRIPPER_COMMAND)
     builder.ExportOutput(receiver.GetOutputPort("estimated_state"), ports.ESTIMATED_STATE)
     for name in (ports.MEASURED_JOINT_TORQUES,) + ports.SENSOR_OUTPUTS:
         builder.ExportOutput(receiver.GetOutputPort(name), name)

@@ -17,6 +17,11 @@ over once the residual is below `CAPTURE.weld_distance` / `weld_angle` (or after
 handle that gets away (twice the capture region, or the timeout outside it) is let go: the
 spring goes slack and a later reach captures it afresh.
 
+The gripper opens on the station's `gripper_command` input (`ports.GRIPPER_COMMAND`, the same
+port the LCM station sends as `joint_command_t.gripper`): 1 = open, 0 = closed (unconnected: closed,
+as before the port existed). Opening releases the weld and slackens a capture (`opened_at`; not a
+drop); an open gripper engages nothing; closing it again lets a released grasp capture afresh.
+
 Force transmitted by the weld: from the object's own dynamics, f_grip = m (a_Bcm − g) − f_applied
 (the object's other external forces are the applied ones — a human's pull — and, for a free
 object, none else while grasped), with a_Bcm the centre-of-mass acceleration of the plant's last
@@ -29,7 +34,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.systems.framework import EventStatus
+from pydrake.systems.framework import EventStatus, LeafSystem
+
+GRIPPER_CLOSED, GRIPPER_OPEN = 0, 1
 
 
 @dataclass(frozen=True)
@@ -69,14 +76,37 @@ class GraspEvents:
     engaged_at: float | None = None  # s
     released_at: float | None = None
     max_force: float = 0.0  # N, filtered grip force, peak while engaged
+    opened_at: float | None = None  # s: the gripper opened (commanded) while engaged
     log: list = field(default_factory=list)  # (t, "engaged" | "released", detail)
 
 
-class GraspMonitor:
-    """Call with the root context after each step; `events[name]` records what happened."""
+class GripperCommandInput(LeafSystem):
+    """The station's `gripper_command` (1: 0 closed, 1 open), read by the `GraspMonitor`."""
 
-    def __init__(self, plant, specs: list[GraspSpec], time_constant: float = 0.02):
+    def __init__(self):
+        super().__init__()
+        self.set_name("gripper_command")
+        self._in = self.DeclareVectorInputPort("gripper_command", 1)
+
+    def is_open(self, root_context) -> bool:
+        """Open iff connected and the command rounds to `GRIPPER_OPEN` (non-finite: closed)."""
+        context = self.GetMyContextFromRoot(root_context)
+        if not self._in.HasValue(context):
+            return False
+        u = float(self._in.Eval(context)[0])
+        return bool(np.isfinite(u) and round(u) == GRIPPER_OPEN)
+
+
+class GraspMonitor:
+    """Call with the root context after each step; `events[name]` records what happened.
+    `command`: the station's `GripperCommandInput` (None: the gripper never opens)."""
+
+    def __init__(
+        self, plant, specs: list[GraspSpec], time_constant: float = 0.02, command=None
+    ):
         self._plant = plant
+        self._command = command
+        self._was_open = False
         self.specs = list(specs)
         self.events = {s.name: GraspEvents() for s in self.specs}
         self._tc = time_constant
@@ -102,9 +132,17 @@ class GraspMonitor:
                     self._set(s, False)
         ctx = self._plant.GetMyContextFromRoot(root_context)
         t = root_context.get_time()
+        opened = self._command is not None and self._command.is_open(root_context)
+        closing = self._was_open and not opened
+        self._was_open = opened
         for s in self.specs:
             active = self._plant.GetConstraintActiveStatus(ctx, s.constraint)
             ev = self.events[s.name]
+            if opened:
+                self._open(s, ev, t, active)
+                continue
+            if closing and ev.opened_at is not None and s.engage_distance > 0:
+                ev.engaged_at = None  # closed again after a commanded release: may grasp afresh
             if ev.engaged_at is None and s.engage_distance <= 0 and active:
                 ev.engaged_at = t
             if not active and ev.engaged_at is None and ev.released_at is None:
@@ -120,6 +158,17 @@ class GraspMonitor:
                     ev.released_at = t
                     ev.log.append((t, "released", f"grip force {n:.1f} N > {s.force_limit:g} N"))
         return EventStatus.Succeeded()
+
+    def _open(self, s: GraspSpec, ev: GraspEvents, t: float, active: bool) -> None:
+        """The gripper is commanded open: release the weld, slacken a capture."""
+        if active:
+            self._set(s, False)
+            ev.opened_at = t
+            ev.log.append((t, "opened", "gripper commanded open"))
+        if self._capturing[s.name] is not None:
+            self._pull(s, 0.0)
+            self._capturing[s.name] = None
+            ev.log.append((t, "capture lost", "gripper commanded open"))
 
     def _set(self, s: GraspSpec, active: bool) -> None:
         ctx = self._plant.GetMyMutableContextFromRoot(self._simulator.get_mutable_context())

@@ -27,7 +27,7 @@ from alma.robot.model import RobotModel, add_robot, load_robot_model
 from alma.scenario import Scenario, ScenarioError, resolve_model_file
 from alma.station import ports
 from alma.station.sim.door_latch import add_door_latches
-from alma.station.sim.grasp import CAPTURE, GraspSpec
+from alma.station.sim.grasp import CAPTURE, GraspSpec, GripperCommandInput
 from alma.station.sim.grasp_capture import GraspCapture
 from alma.station.sim.imu_sensors import add_imu_sensors
 from alma.station.sim.scene_models import needs_generated_model, scene_object_sdf
@@ -45,6 +45,7 @@ class SimStation:
     model: RobotModel
     visualizer: object | None = None  # MeshcatVisualizer (illustration) when meshcat was given
     grasps: list = field(default_factory=list)  # GraspSpec of each grasped scene object (sim only)
+    gripper_command: object = None  # GripperCommandInput: `ports.GRIPPER_COMMAND`, for the monitor
 
 
 def make_sim_station(
@@ -78,6 +79,8 @@ def make_sim_station(
     builder.ExportInput(actuation, ports.ACTUATION)
     builder.ExportOutput(state, ports.ESTIMATED_STATE)
     builder.ExportOutput(torques, ports.MEASURED_JOINT_TORQUES)
+    gripper_command = builder.AddSystem(GripperCommandInput())
+    builder.ExportInput(gripper_command.GetInputPort("gripper_command"), ports.GRIPPER_COMMAND)
     if uses_filter(scenario):  # the raw sensors, for the state estimator
         e = scenario.estimation
         sensors = add_imu_sensors(builder, plant, robot, model, e.imu_spec(), seed=e.seed)
@@ -132,7 +135,9 @@ def make_sim_station(
         )
     diagram = builder.Build()
     diagram.set_name("station")
-    return SimStation(diagram, plant, scene_graph, robot, model, visualizer, grasps)
+    return SimStation(
+        diagram, plant, scene_graph, robot, model, visualizer, grasps, gripper_command
+    )
 
 
 def _add_ground(plant, mu: float) -> None:

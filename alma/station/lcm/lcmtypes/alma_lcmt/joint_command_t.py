@@ -18,16 +18,18 @@ class joint_command_t(object):
     rejects a command that misses or names a joint it does not have.
     """
 
-    __slots__ = ["utime", "state_utime", "seq", "mode", "num_joints", "joint_name", "torque", "position", "velocity", "kp", "kd"]
+    __slots__ = ["utime", "state_utime", "seq", "mode", "num_joints", "joint_name", "torque", "position", "velocity", "kp", "kd", "gripper"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "int8_t", "int32_t", "string", "double", "double", "double", "double", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int8_t", "int32_t", "string", "double", "double", "double", "double", "double", "int8_t"]
 
-    __dimensions__ = [None, None, None, None, None, ["num_joints"], ["num_joints"], ["num_joints"], ["num_joints"], ["num_joints"], ["num_joints"]]
+    __dimensions__ = [None, None, None, None, None, ["num_joints"], ["num_joints"], ["num_joints"], ["num_joints"], ["num_joints"], ["num_joints"], None]
 
     MODE_TORQUE = 0
     """ The controller's torques (plus the optional PD terms). """
     MODE_DAMPING = 1
     """ Safe mode: the controller has no fresh state; damp the joints. """
+    GRIPPER_CLOSED = 0
+    GRIPPER_OPEN = 1
 
     def __init__(self):
         self.utime = 0
@@ -88,6 +90,12 @@ class joint_command_t(object):
         LCM Type: double[num_joints]
         """
 
+        self.gripper = 0
+        """
+        The gripper: one of GRIPPER_* (the sim station releases its grasp on GRIPPER_OPEN).
+        LCM Type: int8_t
+        """
+
 
     def encode(self):
         buf = BytesIO()
@@ -107,6 +115,7 @@ class joint_command_t(object):
         buf.write(struct.pack('>%dd' % self.num_joints, *self.velocity[:self.num_joints]))
         buf.write(struct.pack('>%dd' % self.num_joints, *self.kp[:self.num_joints]))
         buf.write(struct.pack('>%dd' % self.num_joints, *self.kd[:self.num_joints]))
+        buf.write(struct.pack(">b", self.gripper))
 
     @staticmethod
     def decode(data: bytes):
@@ -131,12 +140,13 @@ class joint_command_t(object):
         self.velocity = struct.unpack('>%dd' % self.num_joints, buf.read(self.num_joints * 8))
         self.kp = struct.unpack('>%dd' % self.num_joints, buf.read(self.num_joints * 8))
         self.kd = struct.unpack('>%dd' % self.num_joints, buf.read(self.num_joints * 8))
+        self.gripper = struct.unpack(">b", buf.read(1))[0]
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if joint_command_t in parents: return 0
-        tmphash = (0xd2fea4f0dd1cb046) & 0xffffffffffffffff
+        tmphash = (0x5294bf7c313416cb) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None
