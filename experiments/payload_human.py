@@ -1,15 +1,17 @@
-"""Payload with a human (Sec. V-B, Fig. 6): the robot carries a box its controller does not know
-about together with a simulated human, who walks a path pulling it; the robot estimates the force
-on its gripper from its joint torques and trots where it is pulled.
+"""Payload with a human (Sec. V-B, Fig. 6): the robot picks a box up from a table together with
+a simulated human (its controller is not told the mass), carries it where the human pulls (it
+estimates the force on its gripper from its joint torques and trots that way) and puts it down
+on a second table, opening its gripper.
 
     python -m experiments.payload_human [--out out/payload_human] [--short] [--scenario my.yaml]
 
-Runs the scenario with a 3.3 kg box and again with 5 kg. Writes metrics.json (`box_dropped`,
+Runs the scenario with a 3.3 kg box and again with 5 kg. Writes metrics.json (`box_lifted`,
+`box_delivered`, `delivery_error_m`, `robot_weight_share`, `box_dropped`,
 `human_path_tracking_error_m` — RMS distance between where the human holds the box and the
-hand's path point —, `distance_travelled_m`, …; the 5 kg run's with the suffix `_5kg`), the plot
-(payload_human.png: the paths seen from above, the human's force vs the robot's estimate, the
-commanded base velocity) and replay.html (3.3 kg). The short form (`--short`): 3.3 kg only, the
-first 9 s (the straight part of the path).
+hand's path point —, `joint_speed_limit_violations`, …; the 5 kg run's with the suffix `_5kg`),
+the plot (payload_human.png: the paths seen from above with the tables, the human's force vs the
+robot's estimate, the weight shares, the box's height) and replay.html (3.3 kg). The short form
+(`--short`): 3.3 kg only, the first 10 s (pick-up, lift, the pull starting).
 """
 
 from __future__ import annotations
@@ -25,8 +27,21 @@ from experiments.common import experiment_main, run_scenario, save, write_metric
 NAME = "payload_human"
 MASSES = (3.3, 5.0)
 PAPER = {"box_mass_kg": 3.3, "box_dropped": False}
-SHORT_DURATION = 9.0
+SHORT_DURATION = 10.0
 KEYS = (
+    "box_lifted",
+    "box_delivered",
+    "delivery_error_m",
+    "robot_weight_share",
+    "robot_weight_share_min",
+    "human_weight_share",
+    "payload_mass_estimate_kg",
+    "box_opened_at_s",
+    "box_phase_LIFT_s",
+    "box_phase_CARRY_s",
+    "box_phase_PLACE_s",
+    "box_phase_DONE_s",
+    "joint_speed_limit_violations",
     "box_dropped",
     "box_separation_max_m",
     "grip_force_max_N",

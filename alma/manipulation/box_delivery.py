@@ -201,7 +201,7 @@ class BoxDeliveryCore:
         x = np.array(x, float)
         s = BOX_STATE.view(x)
         phase = int(s["phase"][0])
-        twist, frame = np.zeros(6), FRAME_I
+        twist = np.zeros(6)
         if phase == WAIT and t >= c.approach_start:
             self._enter(s, APPROACH, t)
             s["t_approach"][0] = t
@@ -214,7 +214,6 @@ class BoxDeliveryCore:
         elif phase == LIFT:
             twist = self._lift(s, t, X_ref)
         elif phase == CARRY:
-            frame = FRAME_B
             if walking:
                 s["walked"][0], s["t_walk"][0] = 1.0, t
             elif s["walked"][0] > 0.5 and t - s["t_walk"][0] >= c.place_delay:
@@ -237,7 +236,7 @@ class BoxDeliveryCore:
                 self._enter(s, DONE, t)
         phase = int(s["phase"][0])
         gripper = GRIPPER_OPEN if phase in OPEN_PHASES else GRIPPER_CLOSED
-        return x, BoxCommand(twist, FRAME_B if phase == CARRY else frame, gripper, phase == CARRY)
+        return x, BoxCommand(twist, FRAME_B if phase == CARRY else FRAME_I, gripper, phase == CARRY)
 
 
 class BoxDelivery(LeafSystem):

@@ -83,6 +83,7 @@ class Manipulation:
     walker: object = None
     door: object = None
     box: object = None
+    box_instance: object = None  # ModelInstanceIndex of the box (sim only, evaluation)
     human: object = None
     human_object: str = ""
     force_sources: list = field(default_factory=list)  # spatial-force output ports (sim only)
@@ -267,6 +268,8 @@ def _add_box_delivery(m: Manipulation, builder, scenario, station, state, robot)
         m.box.GetOutputPort("gripper_command"), station.diagram.GetInputPort(ports.GRIPPER_COMMAND)
     )
     m.logs["box_status"] = _log(builder, m.box.GetOutputPort("status"), m.period, "box_status")
+    if station.plant is not None:
+        m.box_instance = _instance(station.plant, c.box)
 
 
 def frame_pose(station, name: str, frame: str) -> RigidTransform:

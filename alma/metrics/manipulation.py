@@ -35,6 +35,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from alma.common.layouts import FORCE_WALKING_STATUS, LAMBDA, POSE, WRENCH
 from alma.common.so3 import unit_quaternion, yaw_from_matrix
 from alma.manipulation.door import DOOR_STUCK, GAVE_UP, PUSH, STATUS
+from alma.metrics.box import box_delivery_metrics
 from alma.robot.model import load_robot_model
 from alma.station.sim.door_model import DoorModel
 from alma.station.sim.human import hand_offset
@@ -131,8 +132,9 @@ def human_metrics(scenario, built, context) -> dict:
     p_G_box = np.array(
         [X_WG[k].inverse().multiply(poses[POSE["position"], k]) for k in range(m)]
     )  # box origin in G
-    sep = np.linalg.norm(p_G_box - p_G_box[0], axis=1)
     events = _grasp_events(built, h.object)
+    p_G_box = p_G_box[_held(t[:m], events)]  # picked up later / put down: while held
+    sep = np.linalg.norm(p_G_box - p_G_box[0], axis=1) if len(p_G_box) else np.zeros(1)
     released = events is not None and events.released_at is not None
     out["box_dropped"] = bool(released or sep.max() > DROP_SEPARATION_M)
     out["box_separation_max_m"] = float(sep.max())
@@ -148,6 +150,19 @@ def human_metrics(scenario, built, context) -> dict:
             np.sum(status[FORCE_WALKING_STATUS.index("walking"), :-1] > 0.5) * (tw[1] - tw[0])
         )
     return out
+
+
+def _held(t: np.ndarray, events) -> np.ndarray:
+    """The samples while the object was held: from the grasp (t = 0 for one held from the start)
+    to a commanded opening (`GraspEvents.opened_at`)."""
+    sel = np.ones(len(t), bool)
+    if events is not None and events.engaged_at is not None and events.engaged_at > 0:
+        sel &= t >= events.engaged_at
+    elif events is not None and events.engaged_at is None:
+        sel[:] = False
+    if events is not None and events.opened_at is not None:
+        sel &= t < events.opened_at
+    return sel
 
 
 def _grasp_events(built, name):
@@ -291,11 +306,20 @@ def _door_torque_error(
 def compute_manipulation_metrics(scenario, built, context, settle_s: float = 0.5) -> dict:
     out: dict = {}
     g = scenario.gripper
-    if g is not None and g.frame == "I" and not g.waypoints and scenario.door_opening is None:
+    if (
+        g is not None
+        and g.frame == "I"
+        and not g.waypoints
+        and scenario.door_opening is None
+        and scenario.box_delivery is None
+    ):
         log = built.judged_state_log.FindLog(context)
         out.update(gripper_hold_metrics(log.sample_times(), log.data(), settle_s))
     if scenario.human is not None and built.station.plant is not None:
         out.update(human_metrics(scenario, built, context))
+        if scenario.box_delivery is not None:
+            events = _grasp_events(built, scenario.box_delivery.box)
+            out.update(box_delivery_metrics(scenario, built, context, events, out["box_dropped"]))
     if scenario.door_opening is not None and built.station.plant is not None:
         out.update(door_metrics(scenario, built, context))
     return out
