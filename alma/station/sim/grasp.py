@@ -23,10 +23,11 @@ as before the port existed). Opening releases the weld and slackens a capture (`
 drop); an open gripper engages nothing; closing it again lets a released grasp capture afresh.
 
 Force transmitted by the weld: from the object's own dynamics, f_grip = m (a_Bcm − g) − f_applied
-(the object's other external forces are the applied ones — a human's pull — and, for a free
-object, none else while grasped), with a_Bcm the centre-of-mass acceleration of the plant's last
+− f_contact (the object's other external forces: the applied ones — a human's pull — and its
+point contacts, e.g. the table a box rests on), with a_Bcm the centre-of-mass acceleration of the plant's last
 step (`get_generalized_acceleration_output_port` of the object's instance). It is low-passed
-(`time_constant`) before the comparison, as a grip does not slip on a 1 ms spike.
+(`time_constant`) before the comparison, as a grip does not slip on a 1 ms spike; the first
+`WELD_SETTLE_S` after a weld engages are not compared (the weld closing the capture's residual).
 """
 
 from __future__ import annotations
@@ -37,6 +38,9 @@ import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 GRIPPER_CLOSED, GRIPPER_OPEN = 0, 1
+# s after a weld engages on a captured object before its grip force counts: the weld pulls the
+# capture's last millimetre in within a step or two (a spike of kN on a light box), not a load
+WELD_SETTLE_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -149,7 +153,10 @@ class GraspMonitor:
                 if s.engage_distance > 0:
                     self._close(ctx, s, ev, t)
                 continue
-            if active and ev.engaged_at is not None and s.force_limit > 0 and s.free_body:
+            settled = ev.engaged_at is not None and (
+                s.engage_distance <= 0 or t - ev.engaged_at >= WELD_SETTLE_S
+            )
+            if active and settled and s.force_limit > 0 and s.free_body:
                 f = self._grip_force(ctx, s, t)
                 n = float(np.linalg.norm(f))
                 ev.max_force = max(ev.max_force, n)
@@ -220,6 +227,18 @@ class GraspMonitor:
             system.GetMyMutableContextFromRoot(self._simulator.get_mutable_context()), k, scale
         )
 
+    def _contact_force(self, ctx, body) -> np.ndarray:
+        """The point contacts' force on `body` (W): a box resting on a table is not gripped."""
+        f = np.zeros(3)
+        results = self._plant.get_contact_results_output_port().Eval(ctx)
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            if info.bodyB_index() == body.index():
+                f += info.contact_force()
+            elif info.bodyA_index() == body.index():
+                f -= info.contact_force()
+        return f
+
     def _grip_force(self, ctx, s: GraspSpec, t: float) -> np.ndarray:
         """The force the gripper exerts on the object (W), low-passed."""
         plant, body = self._plant, s.object_body
@@ -235,7 +254,7 @@ class GraspMonitor:
             for F in port.Eval(ctx):
                 if F.body_index == body.index():
                     applied += F.F_Bq_W.translational()
-        f = body.get_mass(ctx) * (a_com - self._g) - applied
+        f = body.get_mass(ctx) * (a_com - self._g) - applied - self._contact_force(ctx, body)
         last = self._t_last[s.name]
         dt = 0.0 if last is None else max(0.0, t - last)
         self._t_last[s.name] = t
