@@ -127,20 +127,34 @@ def _held_point(box: np.ndarray, p_BQ) -> np.ndarray:
     return out
 
 
+def _tables(ax, scenario) -> None:
+    """The tables' footprints (models/table.sdf: 0.30 × 0.45 m) and the place position."""
+    from matplotlib.patches import Rectangle
+
+    for o in scenario.scene_objects:
+        if o.file == "table.sdf":
+            x, y = o.xyz[0], o.xyz[1]
+            ax.add_patch(Rectangle((x - 0.15, y - 0.225), 0.3, 0.45, color="0.8", zorder=0))
+    if scenario.box_delivery is not None:
+        p = scenario.box_delivery.place_position
+        ax.plot(p[0], p[1], "kx", ms=9, mew=2, label="place position (grasp frame)")
+
+
 def plot(runs, path: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig = plt.figure(figsize=(7.5, 9.0))
-    grid = fig.add_gridspec(4, 1, height_ratios=[2.2, 1, 1, 1])
+    fig = plt.figure(figsize=(7.5, 11.0))
+    grid = fig.add_gridspec(5, 1, height_ratios=[2.2, 1, 1, 1, 1])
     top = fig.add_subplot(grid[0])
-    axes = [fig.add_subplot(grid[i]) for i in (1, 2, 3)]
+    axes = [fig.add_subplot(grid[i]) for i in (1, 2, 3, 4)]
     for ax in [top] + axes:
         ax.grid(True, alpha=0.3)
         ax.tick_params(labelsize=8)
     colours = {3.3: "tab:blue", 5.0: "tab:orange"}
+    _tables(top, next(iter(runs.values()))[0])
     for mass, (scenario, result) in runs.items():
         t, hand, est, walk, cmd, box, X = _series(result)
         c = colours.get(mass, "tab:green")
@@ -151,7 +165,7 @@ def plot(runs, path: Path) -> Path:
             color="k",
             lw=2.5,
             alpha=0.25,
-            label="human's path" if mass == 3.3 else None,
+            label="human's hand" if mass == 3.3 else None,
         )
         held = _held_point(box, scenario.human.grip_point)
         top.plot(held[0], held[1], color=c, lw=1.5, label=f"box where the human holds it, {label}")
@@ -160,21 +174,29 @@ def plot(runs, path: Path) -> Path:
         f_est = np.linalg.norm(est[LAMBDA["gripper_force"]][:2], axis=0)  # horizontal
         axes[0].plot(t, f_true, color=c, lw=2, alpha=0.35, label=f"human's pull, {label}")
         axes[0].plot(t, f_est, color=c, lw=0.8, label=f"estimated, {label}")
-        axes[1].plot(t, cmd[0], color=c, label=f"$v_x$, {label}")
-        axes[1].plot(t, cmd[1], color=c, ls=":", label=f"$v_y$, {label}")
-        axes[2].plot(t, X[4] - X[4, 0], color=c, label=f"base x, {label}")
-        axes[2].plot(t, X[5] - X[5, 0], color=c, ls=":", label=f"base y, {label}")
+        weight = mass * 9.81
+        robot = -est[LAMBDA["gripper_force"]][2] / weight
+        axes[1].plot(t, robot, color=c, lw=0.8, label=f"robot (estimated), {label}")
+        axes[1].plot(t, hand[5] / weight, color=c, lw=2, alpha=0.35, label=f"human, {label}")
+        axes[2].plot(t, box[2], color=c, label=f"box centre, {label}")
+        axes[3].plot(t, cmd[0], color=c, label=f"$v_x$, {label}")
+        axes[3].plot(t, cmd[1], color=c, ls=":", label=f"$v_y$, {label}")
     fw = next(iter(runs.values()))[0].force_walking
     axes[0].axhline(fw.threshold, color="0.4", ls="--", lw=1, label="threshold")
+    axes[1].axhline(0.4, color="0.4", ls="--", lw=1, label="40 %")
+    axes[1].set_ylim(-0.2, 1.2)
     top.set_aspect("equal", adjustable="datalim")
     top.set_xlabel("x [m]", fontsize=9)
     top.set_ylabel("y [m]", fontsize=9)
-    top.set_title("Carrying a box with a human: the robot walks where it is pulled", fontsize=10)
+    top.set_title(
+        "Picking up, carrying and putting down a box with a human (tables grey)", fontsize=10
+    )
     top.legend(fontsize=7, ncol=2)
     axes[0].set_ylabel("horizontal force\non the gripper [N]", fontsize=8)
-    axes[1].set_ylabel("commanded base\nvelocity [m/s]", fontsize=8)
-    axes[2].set_ylabel("base displacement [m]", fontsize=8)
-    axes[2].set_xlabel("time [s]", fontsize=9)
+    axes[1].set_ylabel("share of the\nbox's weight", fontsize=8)
+    axes[2].set_ylabel("box height [m]", fontsize=8)
+    axes[3].set_ylabel("commanded base\nvelocity [m/s]", fontsize=8)
+    axes[3].set_xlabel("time [s]", fontsize=9)
     for ax in axes:
         ax.legend(fontsize=6, ncol=3)
     return save(fig, path)

@@ -4,8 +4,8 @@ each one's short form; `--run-slow` (make test-all) the full form.
 Measured (full forms, see README; `make check-readme` reruns them; the state estimator in the
 loop, `estimation: !Filter`, the default): fixed_gripper_trot torso 0.61 m / gripper 5.3 mm on
 the true state; reach: the adaptation task +17.2 cm over Table I's controller, the soft torso
-orientation weight instead +19.8 cm; payload_human 2.34 m walked, 4.2 cm path error, box kept
-(3.3 and 5 kg); door unlocked 2.0 s after the unlock began, 83° open, base 0.49 m past the door
+orientation weight instead +19.8 cm; payload_human: picked up, carried and put down (3.3 and
+5 kg, see the README's box section); door unlocked 2.0 s after the unlock began, 83° open, base 0.49 m past the door
 plane, force estimate 11 %, door torque 2.0 %, angle estimate 0.03°; door_stuck in DOOR_STUCK,
 standing.
 The tests' bounds are within 3× of these."""
@@ -102,28 +102,35 @@ def test_reach_torso_adaptation_full(tmp_path):
 
 
 def test_payload_human_short(tmp_path):
-    """3.3 kg, the straight part of the path (9 s): the robot walks where it is pulled."""
+    """3.3 kg, the first 10 s: picked up from the table with the human (not told the mass), lifted
+    together, the robot carrying its share, walking where pulled."""
     from experiments.payload_human import run_experiment
 
     m = run_experiment(tmp_path, short=True)
     healthy(m)
-    assert m["box_dropped"] is False and m["grip_force_max_N"] < 120.0
-    assert m["distance_travelled_m"] >= 0.7  # the human leads 1 m
-    assert m["walking_time_s"] >= 3.0
-    assert m["human_path_tracking_error_m"] <= 0.1
+    assert m["box_lifted"] is True and m["box_dropped"] is False
+    assert m["grip_force_max_N"] < 120.0
+    assert m["box_phase_LIFT_s"] < m["box_phase_CARRY_s"] < 10.0
+    assert m["robot_weight_share"] >= 0.4  # from the estimated gripper force
+    assert m["payload_mass_estimate_kg"] > 0.5  # identified (the robot is not told the mass)
+    assert m["walking_time_s"] >= 1.0
     outputs_written(tmp_path, "payload_human")
 
 
 @pytest.mark.slow
 def test_payload_human_full(tmp_path):
+    """3.3 and 5 kg: lifted, walked along the human's path, put down within 10 cm of the place
+    position, never dropped, the robot carrying >= 40 % of the weight."""
     from experiments.payload_human import run_experiment
 
     m = run_experiment(tmp_path)
     for suffix in ("", "_5kg"):
         assert m[f"fell{suffix}"] is False and m[f"box_dropped{suffix}"] is False
-        assert m[f"distance_travelled_m{suffix}"] >= 1.5  # the path is 1.8 m
+        assert m[f"box_lifted{suffix}"] is True and m[f"box_delivered{suffix}"] is True
+        assert m[f"delivery_error_m{suffix}"] <= 0.10
+        assert m[f"robot_weight_share{suffix}"] >= 0.4
+        assert m[f"distance_travelled_m{suffix}"] >= 1.2  # the path is 1.8 m
         assert m[f"human_path_tracking_error_m{suffix}"] <= 0.1
-        assert m[f"human_path_final_error_m{suffix}"] <= 0.1
     assert m["box_mass_kg_5kg"] == 5.0
 
 

@@ -19,7 +19,8 @@ or closed, the station's `gripper_command`):
   `lift_settle` s; the human lifts its end as the box leaves the table;
 - CARRY (closed): the reference is held in the base frame B and force-triggered walking is
   enabled (the behaviour's `walk_enable` output): the robot walks where the human pulls. Once
-  the walker has walked and has stood again for `place_delay` s, PLACE;
+  the walker has walked and has then stood, or the measured gripper has been within
+  `place_radius` of p_T's x–y, for `place_delay` s: PLACE (walking disabled, the robot stands);
 - PLACE (closed, frame I): the reference goes to p_T in two strokes: across at its height until
   it is within `place_xy_tolerance` of p_T's x–y, then down to p_T (orientation held), and rests
   there `place_settle` s;
@@ -214,7 +215,8 @@ class BoxDeliveryCore:
         elif phase == LIFT:
             twist = self._lift(s, t, X_ref)
         elif phase == CARRY:
-            if walking:
+            near = np.linalg.norm(X_WG.translation()[:2] - self.p_T[:2]) <= c.place_radius
+            if walking and not near:
                 s["walked"][0], s["t_walk"][0] = 1.0, t
             elif s["walked"][0] > 0.5 and t - s["t_walk"][0] >= c.place_delay:
                 self._enter(s, PLACE, t, X_ref)

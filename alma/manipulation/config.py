@@ -98,7 +98,8 @@ class BoxDeliveryConfig:
     lift_height: float = 0.25  # m
     lift_duration: float = 2.0  # s
     lift_settle: float = 0.5  # s after the lift before walking is enabled
-    place_delay: float = 0.5  # s stood after walking before placing
+    place_delay: float = 0.5  # s stood after walking (or near p_T) before placing
+    place_radius: float = 0.15  # m: the gripper this near p_T's x-y ends the carry
     place_speed: float = 0.1  # m/s of the reference while placing and retreating
     place_xy_tolerance: float = 0.02  # m: across done, lower
     place_settle: float = 0.5  # s at the place position before opening
