@@ -35,6 +35,7 @@ KEYS = (
     "handle_angle_max_deg",
     "door_stuck",
     "door_stuck_s",
+    "gripper_opened_s",
     "door_angle_max_deg",
     "door_angle_final_deg",
     "door_angle_estimate_max_error_deg",

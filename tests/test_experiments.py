@@ -164,6 +164,8 @@ def test_door_stuck(tmp_path):
     assert m["door_stuck"] is True and m["door_unlocked_s"] is None
     assert m["door_latch_released_s"] is None and m["handle_angle_max_deg"] < 10.0
     assert m["door_stuck_s"] == pytest.approx(m["unlock_start_s"] + 3.0, abs=0.01)
+    # the gripper released the handle (the station's gripper_command opened the weld)
+    assert m["gripper_opened_s"] == pytest.approx(m["door_stuck_s"], abs=0.01)
     assert m["push_start_s"] is None and m["door_angle_max_deg"] < 0.5
     assert m["base_past_door_plane_m"] < -1.0  # stood where it started (1.05 m before the door)
     outputs_written(tmp_path, "door")

@@ -22,7 +22,8 @@ simulator's truth is used here, never by the controller). Robot poses come from 
   `push_start_s`, `grasp_engaged_s`; the unlock phase: `unlock_start_s`, `door_unlocked_s` (when
   the behaviour saw the unlock, from its own estimates), `door_latch_released_s` (the simulator's
   truth: the handle past the door's unlock angle), `handle_angle_max_deg` (the true lever angle),
-  `door_stuck` (the behaviour ended in DOOR_STUCK), `door_stuck_s`.
+  `door_stuck` (the behaviour ended in DOOR_STUCK), `door_stuck_s`, `gripper_opened_s` (the
+  gripper command opened the grasp: DOOR_STUCK's release).
 """
 
 from __future__ import annotations
@@ -209,6 +210,7 @@ def door_metrics(scenario, built, context, settle_s: float = 0.25) -> dict:
     events = _grasp_events(built, c.door)
     if events is not None and events.engaged_at is not None:
         out["grasp_engaged_s"] = float(events.engaged_at)
+    out["gripper_opened_s"] = None if events is None else events.opened_at  # (DOOR_STUCK)
     if not pushing.any():
         out.update(gripper_force_rel_error=None, push_start_s=None)
         return out
