@@ -141,7 +141,9 @@ class BoxDeliveryCore:
         X_T = self.X_WH @ pose_exp(s["offset"])
         twist, e_p = servo_twist(X_T, X_ref, c.approach_gain, c.approach_speed)
         if c.servo_time_constant > 0 and e_p <= SERVO_NEAR_M:
-            delta = low_pass(s["offset"], pose_log(X_WG.inverse() @ X_ref), self.dt, c.servo_time_constant)
+            delta = low_pass(
+                s["offset"], pose_log(X_WG.inverse() @ X_ref), self.dt, c.servo_time_constant
+            )
             s["offset"][:3] = saturate(delta[:3], c.servo_max_offset_rad)
             s["offset"][3:] = saturate(delta[3:], c.servo_max_offset_m)
         e = pose_log(self.X_WH.inverse() @ X_WG)
@@ -272,7 +274,9 @@ class BoxDelivery(LeafSystem):
                 lambda c, o, sl=sl: o.SetFromVector(self._s(c)[sl]),
                 prerequisites_of_calc=ticket,
             )
-        self.DeclareVectorOutputPort("status", len(STATUS), self._status, prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "status", len(STATUS), self._status, prerequisites_of_calc=ticket
+        )
 
     def _s(self, context) -> np.ndarray:
         return context.get_discrete_state(self._state).get_value()
@@ -285,7 +289,9 @@ class BoxDelivery(LeafSystem):
 
     def _init(self, context, state):
         cmd = BOX_COMMANDS.pack(
-            twist_command=np.zeros(6), frame_command=FRAME_I, gripper_command=GRIPPER_OPEN,
+            twist_command=np.zeros(6),
+            frame_command=FRAME_I,
+            gripper_command=GRIPPER_OPEN,
             walk_enable=0.0,
         )
         state.get_mutable_vector(self._state).SetFromVector(np.r_[self.core.initial(), cmd])

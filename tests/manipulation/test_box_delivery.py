@@ -24,7 +24,13 @@ from alma.manipulation.box_delivery import (
 from alma.manipulation.config import BoxDeliveryConfig, ForceWalkingConfig
 from alma.manipulation.force_walking import ForceWalkingCore
 from alma.manipulation.pose_integration import FRAME_B, FRAME_I, box_plus
-from alma.station.sim.grasp import GRIPPER_CLOSED, GRIPPER_OPEN, GraspEvents, GraspMonitor, GraspSpec
+from alma.station.sim.grasp import (
+    GRIPPER_CLOSED,
+    GRIPPER_OPEN,
+    GraspEvents,
+    GraspMonitor,
+    GraspSpec,
+)
 from alma.station.sim.human import HumanPull, lift_support, smoothstep
 
 X_WH = RigidTransform(RotationMatrix.MakeZRotation(0.2), [0.9, 0.0, 0.5])
@@ -57,7 +63,7 @@ def test_phases_and_gripper_commands_pick_up_carry_and_put_down():
     order = [APPROACH, CLOSING, LIFT, CARRY, PLACE, RELEASE, RETREAT, DONE]
     times = [first(out, p) for p in order]
     assert times == sorted(times)
-    for t, p, cmd in out:
+    for _t, p, cmd in out:
         closed = p in (CLOSING, LIFT, CARRY, PLACE)
         assert cmd.gripper == (GRIPPER_CLOSED if closed else GRIPPER_OPEN)
         assert cmd.walk == (p == CARRY) and cmd.frame == (FRAME_B if p == CARRY else FRAME_I)

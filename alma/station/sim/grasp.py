@@ -105,9 +105,7 @@ class GraspMonitor:
     """Call with the root context after each step; `events[name]` records what happened.
     `command`: the station's `GripperCommandInput` (None: the gripper never opens)."""
 
-    def __init__(
-        self, plant, specs: list[GraspSpec], time_constant: float = 0.02, command=None
-    ):
+    def __init__(self, plant, specs: list[GraspSpec], time_constant: float = 0.02, command=None):
         self._plant = plant
         self._command = command
         self._was_open = False
