@@ -257,6 +257,9 @@ def add_manipulation(
 
 def _add_box_delivery(m: Manipulation, builder, scenario, station, state, robot) -> None:
     c = scenario.box_delivery
+    plant = station.plant
+    if plant is not None and not plant.HasFrameNamed(c.grasp_frame, _instance(plant, c.box)):
+        raise ValueError(f"box_delivery.grasp_frame: no frame {c.grasp_frame!r} in {c.box!r}")
     m.box = builder.AddSystem(BoxDelivery(c, frame_pose(station, c.box, c.grasp_frame), robot))
     builder.Connect(state, m.box.GetInputPort("estimated_state"))
     builder.Connect(m.gripper.GetOutputPort("gripper_ref"), m.box.GetInputPort("gripper_ref"))
