@@ -18,6 +18,7 @@ from alma.metrics.locomotion import compute_locomotion_metrics
 from alma.metrics.manipulation import compute_manipulation_metrics
 from alma.metrics.state import compute_metrics, estimate_error_metrics
 from alma.metrics.wbc import compute_wbc_metrics
+from alma.planning.reach_governor import governor_metrics
 from alma.scenario import Scenario, ScenarioBuildError
 from alma.station.lcm.loop import run_lcm
 from alma.viz.replay import frame_robot, write_replay
@@ -107,6 +108,7 @@ def run(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
         if "cop" in built.logs:
             metrics.update(cop_metrics(built, context))
         metrics.update(built.references.diagnostics(context))
+        metrics.update(governor_metrics(built, context))
     if built.manipulation is not None:
         metrics.update(compute_manipulation_metrics(scenario, built, context))
     metrics.update(lcm_metrics)

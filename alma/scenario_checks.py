@@ -67,6 +67,7 @@ POSITIVE = {
     ("Outputs", "record_fps"),
     ("Wbc", "friction_coefficient"),
     ("EarlyTouchdown", "confirm_ticks"),
+    ("ReachLimit", "horizon"),
 }
 # scalars in [0, 1]
 FRACTIONS = {

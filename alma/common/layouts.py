@@ -155,6 +155,23 @@ FORCE_WALKING_STATUS = Layout(
     "force_walking_status", [("walking", 1), ("force_norm", 1), ("fx", 1), ("fy", 1)]
 )
 
+#: The reach governor's discrete state, also its `diagnostics` output (`planning/reach_limit.py`):
+#: the governed command [vx, vy, ω_z], the scale s applied, |r_IS − r_IW| and the band it is kept
+#: in, the first time s < 1 (−1: never), the time spent limited and the rejected input ticks.
+REACH_GOVERNOR_STATE = Layout(
+    "reach_governor_state",
+    [
+        ("command", 3),
+        ("scale", 1),
+        ("distance", 1),
+        ("limit_outer", 1),
+        ("limit_inner", 1),
+        ("first_limited_s", 1),
+        ("limited_time_s", 1),
+        ("rejected_ticks", 1),
+    ],
+)
+
 #: The gamepad's discrete state: the command, the toggles (with each button's previous value) and
 #: the gripper twist of arm mode.
 GAMEPAD_STATE = Layout(

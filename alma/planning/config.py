@@ -105,6 +105,19 @@ class EarlyTouchdown:
 
 
 @dataclass
+class ReachLimit:
+    """A base that knows the arm's reach (`reach_governor.ReachGovernor`, issue 17): while the
+    gripper is held in I, the commanded base velocity is scaled down so that the shoulder S stays
+    within [inner_reach + margin, L − margin] of the held pose's wrist centre W (the workspace
+    model of `reach_limit.py`; L, the stretched arm, comes from the robot model)."""
+
+    margin: float = 0.08  # m inside the arm's outer and inner reach
+    inner_reach: float = 0.30  # m, |SW| with the elbow folded (and the base in the way)
+    horizon: float = 1.0  # s: the base's predicted motion; it nears a bound with this time constant
+    rise_time: float = 0.5  # s for the scale to come back from 0 to 1 (it falls at once)
+
+
+@dataclass
 class Locomotion:
     """Gait schedule -> footholds -> receding-horizon ZMP COM plan -> swing legs (Sec. III)."""
 
@@ -128,3 +141,6 @@ class Locomotion:
     # defaults, e.g. {w_height: 100}. "height_mode" is chosen by the gaits (free with flight).
     com_planner: dict[str, float] = field(default_factory=dict)
     early_touchdown: EarlyTouchdown = field(default_factory=EarlyTouchdown)
+    # None: the commands pass unchanged. Set: the base slows and stops where the arm, holding the
+    # gripper in I, would run out of reach (`reach_limited_s` in the metrics).
+    reach_limit: typing.Optional[ReachLimit] = None
