@@ -17,10 +17,17 @@ adaptation task's share: without − with), `soft_torso_gain_m` (without − sof
 the target was reached with adaptation (within `REACHED_M`, without falling), and which
 runs fell (a fallen run's distance is no reach); reach_sweep.png: the gains in polar
 form. `--short`: the front and left targets, with and without adaptation.
+
+`--bisect LO HI [--steps N]`: per azimuth, the farthest target reached with adaptation, by
+bisection of the radius in [LO, HI] (`reach_radius`), and the gain at that radius (without −
+with); where none is reached, why (a fall, or how far short). Every run is appended to
+out/runs.jsonl as it ends; reach_sweep_bisection.png is the polar plot. `--short --bisect`: the
+front azimuth, one halving.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -117,6 +124,133 @@ def sweep(azimuths, radius: float, height: float, runs=RUNS, workers: int = 1) -
     return metrics
 
 
+def reached(distance: float, fell: bool) -> bool:
+    """A target "reachable with adaptation": held within `REACHED_M`, without falling."""
+    return distance <= REACHED_M and not fell
+
+
+def measure_run(azimuth: float, run: str, radius: float, height: float) -> tuple[float, bool]:
+    """(mean distance over the hold, fell) of one run at one target."""
+    _, _, d, metrics = one_run((azimuth, run, radius, height))
+    return d, bool(metrics["fell"])
+
+
+def reach_radius(azimuth, lo, hi, steps, height, measure=measure_run, log=None) -> dict:
+    """The farthest target reached with adaptation at `azimuth`, by bisection of the radius in
+    [lo, hi] (`steps` halvings; `lo` is tried only when no midpoint is reached), and the gain
+    there: the distance without adaptation − with it, at that radius. `measure(azimuth, run,
+    radius, height)` -> (distance, fell); `log(row)` is told every run (a partial sweep)."""
+    tried = []
+
+    def run(name, r):
+        d, fell = measure(azimuth, name, r, height)
+        tried.append({"run": name, "radius_m": r, "distance_m": d, "fell": fell})
+        if log is not None:
+            log({"azimuth_deg": azimuth, **tried[-1]})
+        return d, fell
+
+    best = None  # (radius, distance) of the farthest reached
+    a, b = lo, hi
+    for _ in range(steps):
+        mid = 0.5 * (a + b)
+        d, fell = run("with_adaptation", mid)
+        if reached(d, fell):
+            best, a = (mid, d), mid
+        else:
+            b = mid
+    if best is None:
+        d, fell = run("with_adaptation", lo)
+        if reached(d, fell):
+            best = (lo, d)
+    row = {"azimuth_deg": azimuth, "runs": tried, "reach_radius_m": None, "reach_gain_m": None}
+    if best is not None:
+        d_without, fell_without = run("without_adaptation", best[0])
+        row.update(
+            reach_radius_m=best[0],
+            distance_with_adaptation_m=best[1],
+            distance_without_adaptation_m=d_without,
+            without_fell=fell_without,
+            reach_gain_m=d_without - best[1],
+        )
+    else:
+        last = tried[-1]
+        row["why_not"] = (
+            f"not reached with adaptation even at {lo:g} m: "
+            + ("the robot fell" if last["fell"] else f"{100 * last['distance_m']:.0f} cm short")
+        )
+    return row
+
+
+def bisection_sweep(azimuths, lo, hi, steps, height, out: Path, workers: int = 1) -> dict:
+    """`reach_radius` at every azimuth (each run appended to out/runs.jsonl as it ends)."""
+    out.mkdir(parents=True, exist_ok=True)
+    runs_log = out / "runs.jsonl"
+
+    def log(row):
+        with runs_log.open("a") as f:
+            f.write(json.dumps(row) + "\n")
+
+    args = [(a, lo, hi, steps, height) for a in azimuths]
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            rows = list(pool.map(_reach_radius_job, args))
+        for row in rows:
+            for r in row["runs"]:
+                log({"azimuth_deg": row["azimuth_deg"], **r})
+    else:
+        rows = [reach_radius(*a, log=log) for a in args]
+    gains = [r["reach_gain_m"] for r in rows if r["reach_gain_m"] is not None]
+    return {
+        "radius_range_m": [lo, hi],
+        "bisection_steps": steps,
+        "height_m": height,
+        "azimuths": rows,
+        "min_reach_gain_reached_m": min(gains) if gains else None,
+        "reach_radius_per_azimuth_m": [r["reach_radius_m"] for r in rows],
+        "reach_gain_per_azimuth_m": [r["reach_gain_m"] for r in rows],
+    }
+
+
+def _reach_radius_job(args) -> dict:
+    return reach_radius(*args)
+
+
+def plot_bisection(metrics: dict, path: Path) -> Path:
+    """Polar: the reach radius and the gain there per azimuth; unreached azimuths say why."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = metrics["azimuths"]
+    fig = plt.figure(figsize=(6.5, 6.5))
+    ax = fig.add_subplot(projection="polar")
+    ok = [r for r in rows if r["reach_gain_m"] is not None]
+    if ok:
+        th = np.radians([r["azimuth_deg"] for r in ok])
+        ax.plot(th, [100 * r["reach_radius_m"] for r in ok], "ko", label="reach radius [cm]")
+        ax.plot(th, [100 * r["reach_gain_m"] for r in ok], "bs", label="gain there [cm]")
+        for r in ok:
+            ax.annotate(
+                f"+{100 * r['reach_gain_m']:.0f}",
+                (math.radians(r["azimuth_deg"]), 100 * r["reach_gain_m"]),
+                fontsize=7,
+                color="tab:blue",
+            )
+    for r in rows:
+        if r["reach_gain_m"] is None:
+            where = (math.radians(r["azimuth_deg"]), 60)
+            ax.annotate(r["why_not"], where, fontsize=6, color="tab:red")
+    lo, hi = metrics["radius_range_m"]
+    ax.set_title(
+        f"Farthest ground target reached with adaptation (bisection in [{lo:g}, {hi:g}] m) and "
+        "the adaptation's gain there; paper: +15 cm",
+        fontsize=8,
+    )
+    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(-0.1, -0.15))
+    return save(fig, path)
+
+
 def plot(metrics: dict, path: Path) -> Path:
     import matplotlib
 
@@ -156,11 +290,20 @@ def run_experiment(
     height: float = 0.05,
     azimuths=AZIMUTHS,
     workers: int = 1,
+    bisect: list | None = None,
+    steps: int = 3,
 ) -> dict:
     if scenario_path is not None:
         raise ValueError(
             "reach_sweep builds its targets on the shipped reach scenario (no --scenario)"
         )
+    if bisect is not None:  # the farthest target reached per azimuth (`reach_radius`)
+        lo, hi = bisect
+        azimuths, steps = ((0,), 1) if short else (tuple(azimuths), steps)
+        metrics = bisection_sweep(azimuths, lo, hi, steps, height, out, workers)
+        plot_bisection(metrics, out / f"{NAME}_bisection.png")
+        write_metrics(out, metrics, PAPER)
+        return {**metrics, **{f"paper_{k}": v for k, v in PAPER.items()}}
     azimuths, runs = ((0, 90), RUNS[:2]) if short else (tuple(azimuths), RUNS)
     metrics = sweep(azimuths, radius, height, runs, workers)
     out.mkdir(parents=True, exist_ok=True)
@@ -176,11 +319,25 @@ OPTIONS = {
     "--height": dict(type=float, default=0.05, help="m above the ground (default 0.05)"),
     "--azimuths": dict(type=float, nargs="+", default=list(AZIMUTHS), help="deg from the heading"),
     "--workers": dict(type=int, default=1, help="parallel simulations (default 1)"),
+    "--bisect": dict(
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        help="find each azimuth's farthest reached target in [LO, HI] m instead (reach_radius)",
+    ),
+    "--steps": dict(type=int, default=3, help="bisection halvings (default 3)"),
 }
 
 
 def main(argv=None) -> int:
-    keys = ("reach_gain_m", "min_reach_gain_reached_m", "targets", "fell")
+    keys = (
+        "reach_gain_m",
+        "min_reach_gain_reached_m",
+        "targets",
+        "fell",
+        "reach_radius_per_azimuth_m",
+        "reach_gain_per_azimuth_m",
+    )
     return experiment_main(__doc__, NAME, run_experiment, keys, argv, OPTIONS)
 
 

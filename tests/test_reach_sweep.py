@@ -23,3 +23,36 @@ def test_each_target_lies_on_the_circle_at_its_azimuth(azimuth):
     heading = math.degrees(math.atan2(*(target - p_B)[1::-1]))
     assert (heading - azimuth + 180) % 360 - 180 == pytest.approx(0.0, abs=1e-9)
     assert arrive.rpy_deg == [0.0, 90.0, float(azimuth)]  # pointing down, turned with the azimuth
+
+
+def _fake_measure(reach_with: float, reach_without: float, fall_beyond: float = 9.0):
+    """A robot whose gripper ends `radius − reach` short of a target (0 within reach)."""
+
+    def measure(azimuth, run, radius, height):
+        reach = reach_with if run == "with_adaptation" else reach_without
+        return max(0.0, radius - reach), radius > fall_beyond
+
+    return measure
+
+
+def test_reach_radius_bisects_to_the_farthest_reached_target_and_measures_the_gain_there():
+    from experiments.reach_sweep import REACHED_M, reach_radius
+
+    seen = []
+    row = reach_radius(45, 0.8, 1.4, 4, 0.05, _fake_measure(1.1, 0.9), log=seen.append)
+    # reached: radius ≤ 1.1 + REACHED_M; the bisection's resolution is 0.6 / 2⁴
+    assert 1.1 + REACHED_M - 0.6 / 16 <= row["reach_radius_m"] <= 1.1 + REACHED_M
+    r = row["reach_radius_m"]
+    assert row["reach_gain_m"] == pytest.approx((r - 0.9) - max(0.0, r - 1.1))
+    assert [x["run"] for x in seen] == ["with_adaptation"] * 4 + ["without_adaptation"]
+    assert all(x["azimuth_deg"] == 45 for x in seen)
+
+
+def test_reach_radius_says_why_when_no_target_is_reached():
+    from experiments.reach_sweep import reach_radius
+
+    row = reach_radius(180, 1.0, 1.4, 2, 0.05, _fake_measure(0.7, 0.6))
+    assert row["reach_gain_m"] is None and "30 cm short" in row["why_not"]
+    row = reach_radius(180, 1.0, 1.4, 2, 0.05, _fake_measure(1.5, 0.6, fall_beyond=0.9))
+    assert row["reach_gain_m"] is None and "fell" in row["why_not"]
+    assert [x["radius_m"] for x in row["runs"]] == [1.2, 1.1, 1.0]  # both halvings, then lo

@@ -17,6 +17,10 @@ locomotion:
   # the paper's 0.55 m: lengthen the trot away (e.g. to t = 4.2 s: 0.56 m, gripper 4.5 mm) first.
   gaits:
     trot: {lead_in: 0.0}
+  # The base slows and stops where the arm, holding the gripper in I, would run out of reach
+  # (alma/planning/reach_limit.py: the shoulder kept within the stretched arm − margin of the
+  # held pose's wrist centre; `reach_limited_s` in the metrics).
+  reach_limit: {margin: 0.08}
   commands:
     - {t: 0.0, vx: 0.0, vy: 0.0}
     - {t: 1.5, vy: -0.2}
