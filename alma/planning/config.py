@@ -112,7 +112,7 @@ class ReachLimit:
     model of `reach_limit.py`; L, the stretched arm, comes from the robot model)."""
 
     margin: float = 0.08  # m inside the arm's outer and inner reach
-    inner_reach: float = 0.30  # m, |SW| with the elbow folded (and the base in the way)
+    inner_reach: float = 0.20  # m, |SW| with the elbow folded (and the base in the way)
     horizon: float = 1.0  # s: the base's predicted motion; it nears a bound with this time constant
     rise_time: float = 0.5  # s for the scale to come back from 0 to 1 (it falls at once)
 

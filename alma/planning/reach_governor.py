@@ -126,7 +126,7 @@ class ReachGovernor(LeafSystem):
         new = reach_limit.step(
             previous, self.params, t_ref, self._period, command, *pose, *target, frame == FRAME_I
         )
-        state.get_mutable_discrete_state(self._state).set_value(new)
+        state.get_mutable_vector(self._state).SetFromVector(new)
 
 
 def governor_metrics(built, context) -> dict:

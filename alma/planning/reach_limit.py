@@ -3,7 +3,7 @@
 Workspace model. The gripper is held in I at the reference pose (p_IG, R_IG). The Jaco2's last
 three axes meet at the wrist centre, so the wrist centre
 
-    r_IW = p_IG − R_IG w_G            (w_G: the wrist centre in the gripper frame G)
+    r_IW = p_IG + R_IG p_GW           (p_GW: the wrist centre in the gripper frame G)
 
 is fixed in I while the pose is held, whatever the wrist does. Joints 2 and 3 (shoulder and
 elbow pitch) then place W: the arm holds the pose while the distance from the shoulder pivot S
@@ -48,13 +48,13 @@ class ArmReach:
     """The arm's geometry of the workspace model (module docstring), in metres."""
 
     s_B: np.ndarray  # the shoulder pivot S in B
-    w_G: np.ndarray  # the wrist centre W in G
+    w_G: np.ndarray  # the wrist centre W in G (p_GW)
     reach: float  # L = |S J3| + |J3 W|
 
 
 def wrist_centre(p_IG: np.ndarray, R_IG: np.ndarray, w_G: np.ndarray) -> np.ndarray:
-    """r_IW = p_IG − R_IG w_G."""
-    return np.asarray(p_IG, float) - np.asarray(R_IG, float) @ np.asarray(w_G, float)
+    """r_IW = p_IG + R_IG p_GW."""
+    return np.asarray(p_IG, float) + np.asarray(R_IG, float) @ np.asarray(w_G, float)
 
 
 def shoulder_displacement(

@@ -75,14 +75,14 @@ ARM = ArmReach(s_B=np.array([0.3, 0.0, 0.3]), w_G=np.array([-0.2, 0.0, 0.0]), re
 PARAMS = GovernorParams(ARM, margin=0.08, inner_reach=0.17, horizon=1.0, rise_time=0.5)
 
 
-def test_wrist_centre_is_the_held_pose_minus_the_rotated_offset():
+def test_wrist_centre_is_the_held_pose_plus_the_rotated_offset():
     R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    np.testing.assert_allclose(wrist_centre([1.0, 2.0, 3.0], R, ARM.w_G), [1.0, 2.2, 3.0])
+    np.testing.assert_allclose(wrist_centre([1.0, 2.0, 3.0], R, ARM.w_G), [1.0, 1.8, 3.0])
 
 
 def _target(base_xy=(0.0, 0.0)):
     """p_IG such that W is 0.4 m in front of S at the same height (R_IG = I)."""
-    return np.array([base_xy[0] + 0.3 + 0.4 - 0.2, base_xy[1], 0.3])
+    return np.array([base_xy[0] + 0.3 + 0.4 + 0.2, base_xy[1], 0.3])
 
 
 def test_step_bookkeeping_and_bad_input():
