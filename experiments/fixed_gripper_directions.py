@@ -11,8 +11,8 @@ Each run is the shipped `fixed_gripper_trot` (or `--scenario`) with its commands
 per direction `gripper_max_deviation_m` (true state), `torso_travel_m`, the base's final
 displacement, `reach_limited_s` and the clearance to the workspace band; their worst case
 beside them. fixed_gripper_directions.png: the base paths from above with the stops and the
-gripper's deviation over time per direction. `--short`: the backward and the right-hand runs
-(0.6 m commanded, the directions the arm runs out of reach first).
+gripper's deviation over time per direction. `--short`: backwards only, 0.5 m commanded (the
+direction the arm runs out of reach first: the held wrist centre is in front of the shoulder).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from experiments.common import experiment_main, run_scenario, save, write_metric
 NAME = "fixed_gripper_directions"
 BASE = "fixed_gripper_trot"
 AZIMUTHS = (0, 45, 90, 135, 180, 225, 270, 315)
-SHORT_AZIMUTHS, SHORT_DISTANCE = (180, 270), 0.6
+SHORT_AZIMUTHS, SHORT_DISTANCE = (180,), 0.5
 START_S, SPEED, DISTANCE, REST_S = 1.5, 0.2, 1.0, 2.0
 SETTLE_S = 0.5  # (as `fixed_gripper_trot`'s metrics)
 PAPER = {"gripper_max_deviation_m": 0.02}

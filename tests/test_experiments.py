@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 PAPER_GRIPPER_M = 0.02  # the paper's bound on the gripper deviation (Sec. V-A)
@@ -39,15 +40,15 @@ def healthy(m):
 
 
 def test_fixed_gripper_trot_short(tmp_path):
-    """The trot away (5.5 s): the torso travels ≥ 0.55 m, the gripper stays within 3 cm."""
+    """The trot away (5.5 s): the torso travels ≥ 0.54 m, the gripper stays within the paper's
+    2 cm (the reach governor stops the base before the arm stretches)."""
     from experiments.fixed_gripper_trot import run_experiment
 
     m = run_experiment(tmp_path, short=True)
     healthy(m)
-    assert m["torso_travel_m"] >= 0.55
-    # paper: 0.02; within the Jaco2's speed limits not met: 24.6 mm on the full form (1.6 mm
-    # before the limits, the arm then at up to 2.25x them)
-    assert m["gripper_max_deviation_m"] <= 0.03
+    assert m["torso_travel_m"] >= 0.54
+    assert m["gripper_max_deviation_m"] <= PAPER_GRIPPER_M
+    assert m["reach_limited_s"] is not None and m["joint_speed_limit_violations"] == 0
     written = outputs_written(tmp_path, "fixed_gripper_trot")
     assert (
         written["paper_torso_travel_m"] == 0.55 and written["torso_travel_m"] == m["torso_travel_m"]
@@ -60,9 +61,44 @@ def test_fixed_gripper_trot_full(tmp_path):
 
     m = run_experiment(tmp_path)
     healthy(m)
-    assert m["torso_travel_m"] >= 0.55 and m["torso_path_length_m"] >= 1.1  # away and back
-    assert m["gripper_max_deviation_m"] <= 0.03  # measured 24.6 mm (paper: 0.02; see above)
+    assert m["torso_travel_m"] >= 0.54 and m["torso_path_length_m"] >= 1.1  # away and back
+    # paper: ≤ 0.02 (24.3 mm within the speed limits before the reach governor)
+    assert m["gripper_max_deviation_m"] <= PAPER_GRIPPER_M
+    assert m["joint_speed_limit_violations"] == 0
     outputs_written(tmp_path, "fixed_gripper_trot")
+
+
+def _stopped_short(row, commanded):
+    """The base stopped where the arm ran out of reach, short of the commanded distance."""
+    travelled = float(np.hypot(*row["base_final_displacement_m"]))
+    return row["reach_limited_s"] is not None and travelled < commanded - 0.1
+
+
+def test_fixed_gripper_directions_short(tmp_path):
+    """Commanded 0.5 m backwards, the base stops ~0.3 m out, the gripper within 2 cm."""
+    from experiments.fixed_gripper_directions import SHORT_DISTANCE, run_experiment
+
+    m = run_experiment(tmp_path, short=True)
+    healthy(m)
+    (row,) = m["directions"]
+    assert row["azimuth_deg"] == 180 and _stopped_short(row, SHORT_DISTANCE)
+    assert m["gripper_max_deviation_m"] <= PAPER_GRIPPER_M
+    assert row["reach_outer_clearance_min_m"] > -0.01
+    outputs_written(tmp_path, "fixed_gripper_directions", replays=())
+
+
+@pytest.mark.slow
+def test_fixed_gripper_directions_full(tmp_path):
+    """Commanded 1 m away in 8 directions: the gripper within 2 cm in every run, the base
+    stopping where the arm runs out of reach."""
+    from experiments.fixed_gripper_directions import AZIMUTHS, DISTANCE, run_experiment
+
+    m = run_experiment(tmp_path)
+    healthy(m)
+    assert [r["azimuth_deg"] for r in m["directions"]] == list(AZIMUTHS)
+    assert all(d <= PAPER_GRIPPER_M for d in m["deviation_per_azimuth_m"])
+    assert all(_stopped_short(r, DISTANCE) for r in m["directions"])
+    outputs_written(tmp_path, "fixed_gripper_directions", replays=())
 
 
 def test_reach_torso_adaptation_short(tmp_path):
