@@ -174,9 +174,8 @@ def reach_radius(azimuth, lo, hi, steps, height, measure=measure_run, log=None) 
         )
     else:
         last = tried[-1]
-        row["why_not"] = (
-            f"not reached with adaptation even at {lo:g} m: "
-            + ("the robot fell" if last["fell"] else f"{100 * last['distance_m']:.0f} cm short")
+        row["why_not"] = f"not reached with adaptation even at {lo:g} m: " + (
+            "the robot fell" if last["fell"] else f"{100 * last['distance_m']:.0f} cm short"
         )
     return row
 

@@ -105,8 +105,18 @@ def test_step_bookkeeping_and_bad_input():
     x = step(x, PARAMS, 2.01, 0.01, cmd, np.zeros(3), I3, _target(), I3)
     assert STATE.view(x)["scale"][0] == pytest.approx(s + 0.02)
     # inactive (gripper not in I): the command passes
-    y = step(initial_state(), PARAMS, 0.0, 0.01, cmd, np.array([0, 0.6, 0]), I3, _target(), I3,
-             active=False)
+    y = step(
+        initial_state(),
+        PARAMS,
+        0.0,
+        0.01,
+        cmd,
+        np.array([0, 0.6, 0]),
+        I3,
+        _target(),
+        I3,
+        active=False,
+    )
     np.testing.assert_array_equal(STATE.view(y)["command"], cmd)
     # a non-finite input stops the base and is counted
     z = step(x, PARAMS, 3.0, 0.01, np.array([np.nan, 0, 0]), np.zeros(3), I3, _target(), I3)
