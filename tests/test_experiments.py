@@ -40,13 +40,13 @@ def healthy(m):
 
 
 def test_fixed_gripper_trot_short(tmp_path):
-    """The trot away (5.5 s): the torso travels ≥ 0.54 m, the gripper stays within the paper's
+    """The trot away (5.5 s): the torso travels ≥ 0.55 m, the gripper stays within the paper's
     2 cm (the reach governor stops the base before the arm stretches)."""
     from experiments.fixed_gripper_trot import run_experiment
 
     m = run_experiment(tmp_path, short=True)
     healthy(m)
-    assert m["torso_travel_m"] >= 0.54
+    assert m["torso_travel_m"] >= 0.55
     assert m["gripper_max_deviation_m"] <= PAPER_GRIPPER_M
     assert m["reach_limited_s"] is not None and m["joint_speed_limit_violations"] == 0
     written = outputs_written(tmp_path, "fixed_gripper_trot")
@@ -61,7 +61,7 @@ def test_fixed_gripper_trot_full(tmp_path):
 
     m = run_experiment(tmp_path)
     healthy(m)
-    assert m["torso_travel_m"] >= 0.54 and m["torso_path_length_m"] >= 1.1  # away and back
+    assert m["torso_travel_m"] >= 0.55 and m["torso_path_length_m"] >= 1.1  # away and back
     # paper: ≤ 0.02 (24.3 mm within the speed limits before the reach governor)
     assert m["gripper_max_deviation_m"] <= PAPER_GRIPPER_M
     assert m["joint_speed_limit_violations"] == 0

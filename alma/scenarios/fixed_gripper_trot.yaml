@@ -20,7 +20,7 @@ locomotion:
   # The base slows and stops where the arm, holding the gripper in I, would run out of reach
   # (alma/planning/reach_limit.py: the shoulder kept within the stretched arm − margin of the
   # held pose's wrist centre; `reach_limited_s` in the metrics).
-  reach_limit: {margin: 0.08}
+  reach_limit: {margin: 0.07}
   commands:
     - {t: 0.0, vx: 0.0, vy: 0.0}
     - {t: 1.5, vy: -0.2}
