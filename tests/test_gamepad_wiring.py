@@ -28,7 +28,13 @@ def test_gamepad_drives_the_base_and_the_gripper_reference(meshcat):
     built = build(load_scenario("fixed_gripper_trot"), meshcat=meshcat, gamepad=True)
     planner = built.references
     gripper = built.manipulation.gripper
+    # (through the reach governor: the scenario's `locomotion.reach_limit`)
+    governor = next(s for s in built.diagram.GetSystems() if s.get_name() == "reach_governor")
     assert _sources(built.diagram, planner, "base_velocity_command") == (
+        "reach_governor",
+        "base_velocity_command",
+    )
+    assert _sources(built.diagram, governor, "base_velocity_command") == (
         "gamepad_command",
         "base_velocity_command",
     )
