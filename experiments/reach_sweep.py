@@ -22,7 +22,7 @@ form. `--short`: the front and left targets, with and without adaptation.
 bisection of the radius in [LO, HI] (`reach_radius`), and the gain at that radius (without −
 with); where none is reached, why (a fall, or how far short). Every run is appended to
 out/runs.jsonl as it ends; reach_sweep_bisection.png is the polar plot. `--short --bisect`: the
-front azimuth, one halving.
+front azimuth, one halving. `--from-runs runs.jsonl` summarizes a (partial) sweep's runs again.
 """
 
 from __future__ import annotations
@@ -149,35 +149,79 @@ def reach_radius(azimuth, lo, hi, steps, height, measure=measure_run, log=None) 
             log({"azimuth_deg": azimuth, **tried[-1]})
         return d, fell
 
-    best = None  # (radius, distance) of the farthest reached
+    best = None  # the farthest radius reached
     a, b = lo, hi
     for _ in range(steps):
         mid = 0.5 * (a + b)
-        d, fell = run("with_adaptation", mid)
-        if reached(d, fell):
-            best, a = (mid, d), mid
+        if reached(*run("with_adaptation", mid)):
+            best, a = mid, mid
         else:
             b = mid
-    if best is None:
-        d, fell = run("with_adaptation", lo)
-        if reached(d, fell):
-            best = (lo, d)
-    row = {"azimuth_deg": azimuth, "runs": tried, "reach_radius_m": None, "reach_gain_m": None}
+    if best is None and reached(*run("with_adaptation", lo)):
+        best = lo
     if best is not None:
-        d_without, fell_without = run("without_adaptation", best[0])
-        row.update(
-            reach_radius_m=best[0],
-            distance_with_adaptation_m=best[1],
-            distance_without_adaptation_m=d_without,
-            without_fell=fell_without,
-            reach_gain_m=d_without - best[1],
-        )
-    else:
-        last = tried[-1]
-        row["why_not"] = f"not reached with adaptation even at {lo:g} m: " + (
-            "the robot fell" if last["fell"] else f"{100 * last['distance_m']:.0f} cm short"
-        )
+        run("without_adaptation", best)
+    return summarize(azimuth, tried, height)
+
+
+def arm_geometry() -> tuple[np.ndarray, float]:
+    """The shoulder pivot S in W at the nominal pose and the arm's length from S to the gripper
+    frame, stretched (`reach_governor.arm_reach`: |S J3| + |J3 W| + |W G|)."""
+    from alma.planning.reach_governor import arm_reach
+
+    plant, _, m = load_robot_model()
+    arm = arm_reach(plant, m)
+    _, p_B = initial_gripper_and_base()
+    return p_B + arm.s_B, arm.reach + float(np.linalg.norm(arm.w_G))
+
+
+def summarize(azimuth, tried: list[dict], height: float) -> dict:
+    """An azimuth's row from its runs (`reach_radius`'s, or a partial sweep's runs.jsonl): the
+    farthest radius reached with adaptation and the gain there, else why none was."""
+    row = {"azimuth_deg": azimuth, "runs": tried, "reach_radius_m": None, "reach_gain_m": None}
+    ok = [r for r in tried if r["run"] == "with_adaptation" and reached(r["distance_m"], r["fell"])]
+    if ok:
+        best = max(ok, key=lambda r: r["radius_m"])
+        row.update(reach_radius_m=best["radius_m"], distance_with_adaptation_m=best["distance_m"])
+        without = [
+            r
+            for r in tried
+            if r["run"] == "without_adaptation" and r["radius_m"] == best["radius_m"]
+        ]
+        if without:
+            row.update(
+                distance_without_adaptation_m=without[0]["distance_m"],
+                without_fell=without[0]["fell"],
+                reach_gain_m=without[0]["distance_m"] - best["distance_m"],
+            )
+        return row
+    runs = [r for r in tried if r["run"] == "with_adaptation"]
+    if not runs:
+        return row
+    near = min(runs, key=lambda r: r["radius_m"])
+    S, length = arm_geometry()
+    a = math.radians(azimuth)
+    _, p_B = initial_gripper_and_base()
+    r = near["radius_m"]
+    target = np.array([p_B[0] + r * math.cos(a), p_B[1] + r * math.sin(a), height])
+    row["shoulder_to_target_m"] = float(np.linalg.norm(target - S))
+    row["arm_length_m"] = length
+    short = "the robot fell" if near["fell"] else f"{100 * near['distance_m']:.0f} cm short"
+    row["why_not"] = (
+        f"not reached at {r:g} m: {short}; the target is {row['shoulder_to_target_m']:.2f} m from "
+        f"the shoulder, the arm {length:.2f} m"
+    )
     return row
+
+
+def sweep_from_runs(path: Path, height: float) -> list[dict]:
+    """The rows of a (partial) bisection sweep from its runs.jsonl, azimuths in order of first
+    appearance."""
+    runs: dict[float, list] = {}
+    for line in path.read_text().splitlines():
+        r = json.loads(line)
+        runs.setdefault(r.pop("azimuth_deg"), []).append(r)
+    return [summarize(a, tried, height) for a, tried in runs.items()]
 
 
 def bisection_sweep(azimuths, lo, hi, steps, height, out: Path, workers: int = 1) -> dict:
@@ -198,6 +242,10 @@ def bisection_sweep(azimuths, lo, hi, steps, height, out: Path, workers: int = 1
                 log({"azimuth_deg": row["azimuth_deg"], **r})
     else:
         rows = [reach_radius(*a, log=log) for a in args]
+    return bisection_metrics(rows, lo, hi, steps, height)
+
+
+def bisection_metrics(rows: list[dict], lo, hi, steps, height) -> dict:
     gains = [r["reach_gain_m"] for r in rows if r["reach_gain_m"] is not None]
     return {
         "radius_range_m": [lo, hi],
@@ -291,6 +339,7 @@ def run_experiment(
     workers: int = 1,
     bisect: list | None = None,
     steps: int = 3,
+    from_runs: str | None = None,
 ) -> dict:
     if scenario_path is not None:
         raise ValueError(
@@ -299,7 +348,12 @@ def run_experiment(
     if bisect is not None:  # the farthest target reached per azimuth (`reach_radius`)
         lo, hi = bisect
         azimuths, steps = ((0,), 1) if short else (tuple(azimuths), steps)
-        metrics = bisection_sweep(azimuths, lo, hi, steps, height, out, workers)
+        if from_runs is not None:  # a (partial) sweep's runs, summarized again
+            rows = sweep_from_runs(Path(from_runs), height)
+            metrics = bisection_metrics(rows, lo, hi, steps, height)
+            out.mkdir(parents=True, exist_ok=True)
+        else:
+            metrics = bisection_sweep(azimuths, lo, hi, steps, height, out, workers)
         plot_bisection(metrics, out / f"{NAME}_bisection.png")
         write_metrics(out, metrics, PAPER)
         return {**metrics, **{f"paper_{k}": v for k, v in PAPER.items()}}
@@ -325,6 +379,7 @@ OPTIONS = {
         help="find each azimuth's farthest reached target in [LO, HI] m instead (reach_radius)",
     ),
     "--steps": dict(type=int, default=3, help="bisection halvings (default 3)"),
+    "--from-runs": dict(help="with --bisect: summarize this runs.jsonl (no simulation)"),
 }
 
 

@@ -56,3 +56,25 @@ def test_reach_radius_says_why_when_no_target_is_reached():
     row = reach_radius(180, 1.0, 1.4, 2, 0.05, _fake_measure(1.5, 0.6, fall_beyond=0.9))
     assert row["reach_gain_m"] is None and "fell" in row["why_not"]
     assert [x["radius_m"] for x in row["runs"]] == [1.2, 1.1, 1.0]  # both halvings, then lo
+
+
+def test_a_partial_sweep_is_summarized_from_its_runs(tmp_path):
+    import json
+
+    from experiments.reach_sweep import arm_geometry, sweep_from_runs
+
+    runs = [
+        (0, "with_adaptation", 0.9, 0.01, False),
+        (0, "with_adaptation", 1.0, 0.02, False),
+        (0, "without_adaptation", 1.0, 0.19, False),
+        (180, "with_adaptation", 0.9, 0.8, False),
+        (180, "with_adaptation", 0.7, 0.5, True),
+    ]
+    path = tmp_path / "runs.jsonl"
+    keys = ("azimuth_deg", "run", "radius_m", "distance_m", "fell")
+    path.write_text("".join(json.dumps(dict(zip(keys, r))) + "\n" for r in runs))
+    front, behind = sweep_from_runs(path, 0.05)
+    assert front["reach_radius_m"] == 1.0 and front["reach_gain_m"] == pytest.approx(0.17)
+    assert behind["reach_gain_m"] is None and "0.7 m: the robot fell" in behind["why_not"]
+    S, length = arm_geometry()
+    assert 0.9 < length < 1.1 and behind["shoulder_to_target_m"] > length  # behind: out of reach
