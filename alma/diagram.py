@@ -23,7 +23,7 @@ from alma.estimation.estimator_wiring import log_estimator, with_estimator
 from alma.manipulation.pose_integration import frame_index
 from alma.manipulation.wiring import add_manipulation
 from alma.planning.gamepad import GamepadCommand
-from alma.planning.reach_governor import ReachGovernor
+from alma.planning.reach_governor import add_reach_governor
 from alma.planning.system import OUTPUTS, LocomotionPlanner
 from alma.robot.model import load_robot_model
 from alma.scenario import JointPd, PassiveController, Scenario, Wbc
@@ -316,7 +316,7 @@ def _wire_wbc(builder, scenario, station, controller, period, robot, meshcat=Non
         for name in OUTPUTS:
             if manip is None or name not in manip.owned:
                 builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
-        governor = _add_reach_governor(builder, scenario, station, references, manip, robot)
+        governor = add_reach_governor(builder, scenario, station, references, manip, robot, period)
         if meshcat is not None:
             overlay = builder.AddSystem(LocomotionOverlay(meshcat, references, station.visualizer))
             builder.Connect(
@@ -325,7 +325,6 @@ def _wire_wbc(builder, scenario, station, controller, period, robot, meshcat=Non
         if gamepad:
             names = references.gait_names
             walk = scenario.locomotion.gait if scenario.locomotion.gait != "stand" else "trot"
-
             frame0 = frame_index(scenario.gripper.frame) if scenario.gripper is not None else 0
             pad = builder.AddSystem(
                 GamepadCommand(
@@ -381,40 +380,10 @@ def _wire_wbc(builder, scenario, station, controller, period, robot, meshcat=Non
             if references.HasOutputPort(name) and (manip is None or name not in manip.owned):
                 logs[name] = LogVectorOutput(references.GetOutputPort(name), builder, period)
                 logs[name].set_name(f"{name}_log")
-    if governor is not None:
-        logs["reach_governor"] = LogVectorOutput(
-            governor.GetOutputPort("diagnostics"), builder, period
-        )
-        logs["reach_governor"].set_name("reach_governor_log")
     if manip is not None:
         manip.connect_references(references, logs)
         logs.update(manip.logs)
     return references, logs, manip
-
-
-def _add_reach_governor(builder, scenario, station, planner, manip, robot):
-    """`locomotion.reach_limit`'s `ReachGovernor` into the planner's command input (None without
-    one): the gripper reference is the pose held."""
-    if scenario.locomotion.reach_limit is None:
-        return None
-    if manip is None or manip.gripper is None or manip.walker is not None or manip.door is not None:
-        raise ValueError(
-            "locomotion.reach_limit: needs a `gripper:` block and no other base command source "
-            "(force_walking, door_opening)"
-        )
-    frame = frame_index(scenario.gripper.frame)
-    governor = builder.AddSystem(ReachGovernor(scenario.locomotion, frame, robot))
-    builder.Connect(
-        station.diagram.GetOutputPort(ports.ESTIMATED_STATE),
-        governor.GetInputPort("estimated_state"),
-    )
-    for name, port in (("gripper_ref", "gripper_ref"), ("status", "gripper_status")):
-        builder.Connect(manip.gripper.GetOutputPort(name), governor.GetInputPort(port))
-    builder.Connect(
-        governor.GetOutputPort("base_velocity_command"),
-        planner.GetInputPort("base_velocity_command"),
-    )
-    return governor
 
 
 def _add_manipulation(builder, scenario, station, controller, period, references, robot):

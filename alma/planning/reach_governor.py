@@ -19,14 +19,21 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import LogVectorOutput
 
 from alma.common.layouts import POSE
 from alma.common.layouts import REACH_GOVERNOR_STATE as STATE
-from alma.manipulation.pose_integration import FRAME_I, base_pose_and_twist, pose_from_vector
+from alma.manipulation.pose_integration import (
+    FRAME_I,
+    base_pose_and_twist,
+    frame_index,
+    pose_from_vector,
+)
 from alma.planning import reach_limit
 from alma.planning.config import Locomotion
 from alma.planning.locomotion import LocomotionCore
 from alma.robot.model import load_robot_model
+from alma.station import ports
 
 STATUS_FRAME = 0  # `GripperReference.status`: [frame, trajectory phase, rejected ticks]
 
@@ -127,6 +134,35 @@ class ReachGovernor(LeafSystem):
             previous, self.params, t_ref, self._period, command, *pose, *target, frame == FRAME_I
         )
         state.get_mutable_vector(self._state).SetFromVector(new)
+
+
+def add_reach_governor(builder, scenario, station, planner, manip, robot, period):
+    """`locomotion.reach_limit`'s `ReachGovernor` into the planner's command input, its
+    `diagnostics` logged as `reach_governor` (None without a `reach_limit`): the pose held is the
+    `GripperReference`'s."""
+    if scenario.locomotion.reach_limit is None:
+        return None
+    if manip is None or manip.gripper is None or manip.walker is not None or manip.door is not None:
+        raise ValueError(
+            "locomotion.reach_limit: needs a `gripper:` block and no other base command source "
+            "(force_walking, door_opening)"
+        )
+    frame = frame_index(scenario.gripper.frame)
+    governor = builder.AddSystem(ReachGovernor(scenario.locomotion, frame, robot))
+    builder.Connect(
+        station.diagram.GetOutputPort(ports.ESTIMATED_STATE),
+        governor.GetInputPort("estimated_state"),
+    )
+    for name, port in (("gripper_ref", "gripper_ref"), ("status", "gripper_status")):
+        builder.Connect(manip.gripper.GetOutputPort(name), governor.GetInputPort(port))
+    builder.Connect(
+        governor.GetOutputPort("base_velocity_command"),
+        planner.GetInputPort("base_velocity_command"),
+    )
+    log = LogVectorOutput(governor.GetOutputPort("diagnostics"), builder, period)
+    log.set_name("reach_governor_log")
+    manip.logs["reach_governor"] = log
+    return governor
 
 
 def governor_metrics(built, context) -> dict:
