@@ -78,3 +78,22 @@ def test_a_partial_sweep_is_summarized_from_its_runs(tmp_path):
     assert behind["reach_gain_m"] is None and "0.7 m: the robot fell" in behind["why_not"]
     S, length = arm_geometry()
     assert 0.9 < length < 1.1 and behind["shoulder_to_target_m"] > length  # behind: out of reach
+
+
+def test_reach_sweep_bisection_short(tmp_path):
+    """The front azimuth, one halving of [0.9, 1.1] m: the 1.0 m target is reached with the
+    adaptation task (2.1 cm) and the task gains there (+11.1 cm within the speed limits)."""
+    import json
+
+    from experiments.reach_sweep import NAME, run_experiment
+
+    m = run_experiment(tmp_path, short=True, bisect=[0.9, 1.1])
+    (row,) = m["azimuths"]
+    assert row["azimuth_deg"] == 0 and row["reach_radius_m"] == pytest.approx(1.0)
+    assert row["distance_with_adaptation_m"] <= 0.05 and not row["without_fell"]
+    assert row["reach_gain_m"] >= 0.08
+    assert len((tmp_path / "runs.jsonl").read_text().splitlines()) == 2
+    assert json.loads((tmp_path / "metrics.json").read_text())["reach_gain_per_azimuth_m"] == [
+        row["reach_gain_m"]
+    ]
+    assert (tmp_path / f"{NAME}_bisection.png").stat().st_size > 20_000
