@@ -2,8 +2,8 @@
 each one's short form; `--run-slow` (make test-all) the full form.
 
 Measured (full forms, see README; `make check-readme` reruns them; the state estimator in the
-loop, `estimation: !Filter`, the default): fixed_gripper_trot torso 0.61 m / gripper 5.3 mm on
-the true state; reach: the adaptation task +17.2 cm over Table I's controller, the soft torso
+loop, `estimation: !Filter`, the default): fixed_gripper_trot torso 0.55 m / gripper 13.1 mm on
+the true state (the reach governor on, within the speed limits); reach: the adaptation task +17.2 cm over Table I's controller, the soft torso
 orientation weight instead +19.8 cm; payload_human 2.34 m walked, 4.2 cm path error, box kept
 (3.3 and 5 kg); door unlocked 2.0 s after the unlock began, 83° open, base 0.49 m past the door
 plane, force estimate 11 %, door torque 2.0 %, angle estimate 0.03°; door_stuck in DOOR_STUCK,
