@@ -164,15 +164,28 @@ def reach_radius(azimuth, lo, hi, steps, height, measure=measure_run, log=None) 
     return summarize(azimuth, tried, height)
 
 
-def arm_geometry() -> tuple[np.ndarray, float]:
-    """The shoulder pivot S in W at the nominal pose and the arm's length from S to the gripper
-    frame, stretched (`reach_governor.arm_reach`: |S J3| + |J3 W| + |W G|)."""
+def arm_geometry():
+    """The shoulder pivot S in W at the nominal pose and the arm (`reach_governor.arm_reach`:
+    the wrist centre in G, the stretched length L = |S J3| + |J3 W|)."""
     from alma.planning.reach_governor import arm_reach
 
     plant, _, m = load_robot_model()
     arm = arm_reach(plant, m)
     _, p_B = initial_gripper_and_base()
-    return p_B + arm.s_B, arm.reach + float(np.linalg.norm(arm.w_G))
+    return p_B + arm.s_B, arm
+
+
+def wrist_to_shoulder(azimuth: float, radius: float, height: float) -> float:
+    """|S W| for the target's pose (the gripper pointing down, turned with the azimuth, as
+    `target_scenario` has it), S at the nominal pose: beyond L the arm cannot hold it there."""
+    from pydrake.math import RollPitchYaw
+
+    S, arm = arm_geometry()
+    _, p_B = initial_gripper_and_base()
+    a = math.radians(azimuth)
+    target = np.array([p_B[0] + radius * math.cos(a), p_B[1] + radius * math.sin(a), height])
+    R = RollPitchYaw(0.0, math.pi / 2, a).ToRotationMatrix().matrix()
+    return float(np.linalg.norm(target + R @ arm.w_G - S))
 
 
 def summarize(azimuth, tried: list[dict], height: float) -> dict:
@@ -199,17 +212,14 @@ def summarize(azimuth, tried: list[dict], height: float) -> dict:
     if not runs:
         return row
     near = min(runs, key=lambda r: r["radius_m"])
-    S, length = arm_geometry()
-    a = math.radians(azimuth)
-    _, p_B = initial_gripper_and_base()
     r = near["radius_m"]
-    target = np.array([p_B[0] + r * math.cos(a), p_B[1] + r * math.sin(a), height])
-    row["shoulder_to_target_m"] = float(np.linalg.norm(target - S))
-    row["arm_length_m"] = length
+    row["wrist_to_shoulder_m"] = wrist_to_shoulder(azimuth, r, height)
+    row["arm_stretched_m"] = arm_geometry()[1].reach
     short = "the robot fell" if near["fell"] else f"{100 * near['distance_m']:.0f} cm short"
     row["why_not"] = (
-        f"not reached at {r:g} m: {short}; the target is {row['shoulder_to_target_m']:.2f} m from "
-        f"the shoulder, the arm {length:.2f} m"
+        f"not reached at {r:g} m: {short}; the wrist centre would be "
+        f"{row['wrist_to_shoulder_m']:.2f} m from the shoulder, the stretched arm "
+        f"{row['arm_stretched_m']:.2f} m"
     )
     return row
 

@@ -76,8 +76,9 @@ def test_a_partial_sweep_is_summarized_from_its_runs(tmp_path):
     front, behind = sweep_from_runs(path, 0.05)
     assert front["reach_radius_m"] == 1.0 and front["reach_gain_m"] == pytest.approx(0.17)
     assert behind["reach_gain_m"] is None and "0.7 m: the robot fell" in behind["why_not"]
-    S, length = arm_geometry()
-    assert 0.9 < length < 1.1 and behind["shoulder_to_target_m"] > length  # behind: out of reach
+    _, arm = arm_geometry()
+    assert behind["arm_stretched_m"] == arm.reach  # behind: out of reach (the nominal shoulder)
+    assert behind["wrist_to_shoulder_m"] > arm.reach + 0.2
 
 
 def test_reach_sweep_bisection_short(tmp_path):
