@@ -296,13 +296,18 @@ def plot_bisection(metrics: dict, path: Path) -> Path:
             )
     for r in rows:
         if r["reach_gain_m"] is None:
-            where = (math.radians(r["azimuth_deg"]), 60)
-            ax.annotate(r["why_not"], where, fontsize=6, color="tab:red")
+            note = "not reached"
+            if "wrist_to_shoulder_m" in r:
+                note += (
+                    f"\n|SW| {r['wrist_to_shoulder_m']:.2f} m\n(arm {r['arm_stretched_m']:.2f} m)"
+                )
+            where = (math.radians(r["azimuth_deg"]), 45)
+            ax.annotate(note, where, fontsize=7, color="tab:red", ha="center", va="center")
     lo, hi = metrics["radius_range_m"]
     ax.set_title(
-        f"Farthest ground target reached with adaptation (bisection in [{lo:g}, {hi:g}] m) and "
-        "the adaptation's gain there; paper: +15 cm",
-        fontsize=8,
+        f"Farthest ground target reached with adaptation (bisection in [{lo:g}, {hi:g}] m)\n"
+        "and the adaptation's gain there [cm]; paper: +15 cm",
+        fontsize=9,
     )
     ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(-0.1, -0.15))
     return save(fig, path)
