@@ -12,7 +12,10 @@ elbow pitch) then place W: the arm holds the pose while the distance from the sh
     d_in ≤ |r_IS − r_IW| ≤ d_out,     d_out = L − margin,  d_in = inner_reach + margin,
 
 with L = |S J3| + |J3 W| the arm stretched at the elbow (the outer bound) and `inner_reach` the
-folded elbow (its joint range, and the base's own bulk in the way). Near either bound the arm is
+folded elbow (its joint range, and the base's own bulk in the way). The arm works in front of
+its shoulder (it is mounted at the base's front, facing forward): W also stays d_in ahead of S
+along the base's heading e, (r_IW − r_IS)·e ≥ d_in, so the base never walks past the held pose
+(which would swing the arm round over the base). Near either bound the arm is
 near a singularity and its joints, within the Jaco2's 0.63/0.84 rad/s, cannot keep up with the
 trot's sway: the margin keeps them in the comfortable part.
 
@@ -22,7 +25,7 @@ yaw rate ω move S over the horizon T by
     b = T (R_z(ψ) v + ω e_z × (r_IS − r_IB)).
 
 The command is scaled by the largest s in [0, 1] that keeps the predicted distance |a + s b|,
-a = r_IS − r_IW, inside the band, where the band is widened to contain |a| when S already lies
+a = r_IS − r_IW, inside the band (and −(a + s b)·e ≥ d_in), where the band is widened to contain |a| when S already lies
 outside it (then only motion that does not take S farther out is let through). As S nears a
 bound, s ~ (bound − |a|)/|b|: the base's speed towards the bound falls as (bound − |a|)/T, and the
 base comes to rest at the bound, approaching it with time constant T.
@@ -103,6 +106,15 @@ def band_scale(a: np.ndarray, b: np.ndarray, inner: float, outer: float) -> floa
     return float(min(max(s, 0.0), 1.0))
 
 
+def ahead_scale(a: np.ndarray, b: np.ndarray, e: np.ndarray, ahead: float) -> float:
+    """The largest s in [0, 1] with −(a + σ b)·e ≥ min(ahead, −a·e) for every σ in [0, s]: W
+    stays `ahead` in front of S along the base's heading e (module docstring)."""
+    f0, rate = -float(np.dot(a, e)), float(np.dot(b, e))  # f(σ) = f0 − σ rate
+    if rate <= 0.0:
+        return 1.0
+    return float(min(max((f0 - min(ahead, f0)) / rate, 0.0), 1.0))
+
+
 @dataclass(frozen=True)
 class GovernorParams:
     """`ReachLimit` resolved on the arm (`config.ReachLimit`)."""
@@ -161,7 +173,11 @@ def step(
     if active:
         yaw = math.atan2(R_IB[1][0], R_IB[0][0])
         b = shoulder_displacement(command, yaw, r_BS, params.horizon)
-        target = band_scale(a, b, params.inner, params.outer)
+        heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        target = min(
+            band_scale(a, b, params.inner, params.outer),
+            ahead_scale(a, b, heading, params.inner),
+        )
     rise = dt / params.rise_time if params.rise_time > 0.0 else 1.0
     s = min(target, float(view["scale"][0]) + rise)
     view["scale"][0] = s

@@ -12,6 +12,7 @@ from alma.common.layouts import REACH_GOVERNOR_STATE as STATE
 from alma.planning.reach_limit import (
     ArmReach,
     GovernorParams,
+    ahead_scale,
     band_scale,
     initial_state,
     shoulder_displacement,
@@ -60,6 +61,18 @@ def test_band_scale_cases():
     near = np.array([0.2, 0.0, 0.0])
     assert band_scale(near, np.array([-0.1, 0.0, 0.0]), INNER, OUTER) == 0.0
     assert band_scale(near, np.array([0.1, 0.0, 0.0]), INNER, OUTER) == 1.0
+
+
+@given(a=vec3, b=vec3, yaw=st.floats(-math.pi, math.pi), ahead=st.floats(0.0, 0.5))
+def test_ahead_scale_keeps_w_ahead_of_s_and_is_the_largest(a, b, yaw, ahead):
+    e = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    s = ahead_scale(a, b, e, ahead)
+    bound = min(ahead, -float(a @ e))
+    assert 0.0 <= s <= 1.0
+    assert -float((a + s * b) @ e) >= bound - 1e-9
+    if s < 1.0:  # exactly on the bound: farther crosses it
+        assert -float((a + s * b) @ e) == pytest.approx(bound, abs=1e-9)
+        assert float(b @ e) > 0.0
 
 
 @given(yaw=st.floats(-math.pi, math.pi), vx=coord, vy=coord, w=coord, T=st.floats(0.1, 2.0))
@@ -128,7 +141,7 @@ def test_step_bookkeeping_and_bad_input():
 @given(heading=st.floats(0.0, 2 * math.pi), speed=st.floats(0.15, 0.6))
 def test_closed_loop_shoulder_stops_inside_the_band(heading, speed):
     """A base that moves exactly as commanded, driven away in any direction: S stays inside the
-    band (up to one tick's motion) and comes to rest near the bound it runs into."""
+    band and behind W (up to one tick's motion) and comes to rest near the bound it runs into."""
     dt, x, r_IB = 0.02, initial_state(), np.zeros(3)
     I3, p_IG = np.eye(3), _target()
     cmd = speed * np.array([math.cos(heading), math.sin(heading), 0.0])
@@ -139,8 +152,10 @@ def test_closed_loop_shoulder_stops_inside_the_band(heading, speed):
         r_IB = r_IB + dt * np.array([v[0], v[1], 0.0])
         d = float(STATE.view(x)["distance"][0])
         assert PARAMS.inner - speed * dt - 1e-9 <= d <= PARAMS.outer + speed * dt + 1e-9
-    d = float(np.linalg.norm(r_IB + ARM.s_B - wrist_centre(p_IG, I3, ARM.w_G)))
-    assert min(abs(d - PARAMS.outer), abs(d - PARAMS.inner)) < 0.02
+    a = r_IB + ARM.s_B - wrist_centre(p_IG, I3, ARM.w_G)
+    d, ahead = float(np.linalg.norm(a)), -float(a[0])  # (heading e = x)
+    assert ahead >= PARAMS.inner - speed * dt - 1e-9
+    assert min(abs(d - PARAMS.outer), abs(d - PARAMS.inner), abs(ahead - PARAMS.inner)) < 0.02
     assert np.linalg.norm(STATE.view(x)["command"]) < 0.5 * speed
 
 
