@@ -23,6 +23,7 @@ from alma.estimation.estimator_wiring import log_estimator, with_estimator
 from alma.manipulation.pose_integration import frame_index
 from alma.manipulation.wiring import add_manipulation
 from alma.planning.gamepad import GamepadCommand
+from alma.planning.reach_governor import add_reach_governor
 from alma.planning.system import OUTPUTS, LocomotionPlanner
 from alma.robot.model import load_robot_model
 from alma.scenario import JointPd, PassiveController, Scenario, Wbc
@@ -294,7 +295,7 @@ def _instance_names(plant):
 
 def _wire_wbc(builder, scenario, station, controller, period, robot, meshcat=None, gamepad=False):
     """Scripted references (if any) into the WBC; logs of references and WBC outputs."""
-    references = pad = None
+    references = pad = governor = None
     scales = controller_mass_scales(scenario)
     if gamepad and meshcat is None:
         raise ValueError("the gamepad is read from the Meshcat page: use it with --meshcat")
@@ -315,6 +316,7 @@ def _wire_wbc(builder, scenario, station, controller, period, robot, meshcat=Non
         for name in OUTPUTS:
             if manip is None or name not in manip.owned:
                 builder.Connect(references.GetOutputPort(name), controller.GetInputPort(name))
+        governor = add_reach_governor(builder, scenario, station, references, manip, robot, period)
         if meshcat is not None:
             overlay = builder.AddSystem(LocomotionOverlay(meshcat, references, station.visualizer))
             builder.Connect(
@@ -323,7 +325,6 @@ def _wire_wbc(builder, scenario, station, controller, period, robot, meshcat=Non
         if gamepad:
             names = references.gait_names
             walk = scenario.locomotion.gait if scenario.locomotion.gait != "stand" else "trot"
-
             frame0 = frame_index(scenario.gripper.frame) if scenario.gripper is not None else 0
             pad = builder.AddSystem(
                 GamepadCommand(
@@ -332,7 +333,7 @@ def _wire_wbc(builder, scenario, station, controller, period, robot, meshcat=Non
             )
             builder.Connect(
                 pad.GetOutputPort("base_velocity_command"),
-                references.GetInputPort("base_velocity_command"),
+                (governor or references).GetInputPort("base_velocity_command"),
             )
             builder.Connect(
                 pad.GetOutputPort("gait_command"), references.GetInputPort("gait_command")
