@@ -164,7 +164,9 @@ def build(
     if getattr(station, "grasps", None) and any(
         g.engage_distance > 0 or g.force_limit > 0 for g in station.grasps
     ):
-        monitors.append(GraspMonitor(station.plant, station.grasps, command=station.gripper_command))
+        monitors.append(
+            GraspMonitor(station.plant, station.grasps, command=station.gripper_command)
+        )
     for obj in scenario.scene_objects:
         if (
             obj.attach == "world"

@@ -126,9 +126,7 @@ def test_judging_and_the_summary():
     )  # brief ones
     assert judge("trot", {"applied_torque_limit_violations": 1}) == ["torque limits"]
     assert judge("trot", {"joint_speed_limit_violations": 1}) == ["speed limits"]
-    assert judge("trot", {"joint_speed_limit_violations": 0, "fallback_ticks": 2}) == [
-        "fallback"
-    ]
+    assert judge("trot", {"joint_speed_limit_violations": 0, "fallback_ticks": 2}) == ["fallback"]
     assert judge("door", {"door_angle_max_deg": 40.0}) == ["door not opened"]
     assert judge("door", {"door_angle_max_deg": 40.0}, full_length=False) == []  # a shortened trial
     env = Envelope()
