@@ -15,7 +15,7 @@ from alma.bench.planner import bench_planner
 from alma.bench.report import bench_all, write
 from alma.campaign.command import add_command as add_campaign
 from alma.describe import describe
-from alma.diagram import build, write_diagram
+from alma.diagram import build
 from alma.run import RunOptions, run
 from alma.scenario import (
     Scenario,
@@ -29,6 +29,7 @@ from alma.station.lcm import cli as lcm_cli
 from alma.station.lcm.cli import LCM_DIAGRAMS
 from alma.station.lcm.loop import LcmTimeout
 from alma.station.lcm.station import offline_lcm
+from alma.viz.diagram_export import write_diagram
 
 EXIT_USAGE = 2
 

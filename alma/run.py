@@ -11,7 +11,7 @@ from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from alma.common.realtime import freeze_heap
-from alma.diagram import build, write_diagram
+from alma.diagram import build
 from alma.metrics.cop import cop_metrics
 from alma.metrics.estimator import estimator_metrics, estimator_status_metrics
 from alma.metrics.locomotion import compute_locomotion_metrics
@@ -21,6 +21,7 @@ from alma.metrics.wbc import compute_wbc_metrics
 from alma.planning.reach_governor import governor_metrics
 from alma.scenario import Scenario, ScenarioBuildError
 from alma.station.lcm.loop import run_lcm
+from alma.viz.diagram_export import write_diagram
 from alma.viz.replay import frame_robot, write_replay
 
 

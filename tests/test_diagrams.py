@@ -6,8 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from alma.diagram import build, diagram_dot
+from alma.diagram import build
 from alma.scenario import load_scenario, shipped_scenarios
+from alma.viz.diagram_export import diagram_dot
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 

@@ -16,6 +16,11 @@ from functools import lru_cache
 
 import numpy as np
 
+from alma.estimation.estimation_config import Filter
+from alma.planning.config import resolve_gait_parameters
+from alma.planning.gait import DEFAULT_GAIT_PARAMETERS
+from alma.scenario import load_scenario
+
 
 @dataclass
 class Range:
@@ -216,11 +221,6 @@ def draw_trial(campaign_seed: int, index: int, scenarios: list[str], env: Envelo
 def scenario_facts(name: str) -> tuple[float, float | None, bool]:
     """(trot lead-in s, trot cycle s or None when the scenario does not trot from its start,
     state estimator in the loop) of a shipped scenario."""
-    from alma.estimation.estimation_config import Filter
-    from alma.planning.config import resolve_gait_parameters
-    from alma.planning.gait import DEFAULT_GAIT_PARAMETERS
-    from alma.scenario import load_scenario
-
     s = load_scenario(name)
     loco, cycle, lead_in = s.locomotion, None, 0.0
     if loco is not None and loco.gait == "trot":

@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 
 from alma.cli import main
-from alma.diagram import build, diagram_dot
+from alma.diagram import build
 from alma.scenario import load_scenario
 from alma.station.lcm.codec import state_message
 from alma.station.lcm.replay import read_states
 from alma.station.lcm.station import offline_lcm
+from alma.viz.diagram_export import diagram_dot
 
 DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 

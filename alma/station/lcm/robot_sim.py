@@ -36,7 +36,6 @@ from __future__ import annotations
 import gc
 import logging
 import math
-import struct
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -49,7 +48,6 @@ from pydrake.systems.lcm import (
     LcmInterfaceSystem,
     LcmPublisherSystem,
     LcmSubscriberSystem,
-    PySerializer,
 )
 
 from alma.station import ports
@@ -63,10 +61,11 @@ from alma.station.lcm.applier import (
 )
 from alma.station.lcm.codec import JointCommand, damping_gains, decode_command
 from alma.station.lcm.config import Channels
-from alma.station.lcm.lcmtypes import joint_command_t, robot_state_t
+from alma.station.lcm.lcmtypes import joint_command_t
 from alma.station.lcm.safety import GateBook
 from alma.station.lcm.serializer import TaggedSerializer
 from alma.station.lcm.state_encoder import StateEncoder
+from alma.station.lcm.watch import CommandWatch, SendTimes
 from alma.station.sim.disturbances import PushGenerator
 from alma.station.sim.station import make_sim_station
 
@@ -75,12 +74,9 @@ if TYPE_CHECKING:  # the type alone: the station never imports the schema (issue
 
 log = logging.getLogger("alma.station.lcm.robot_sim")
 
-_COMMAND_FINGERPRINT = joint_command_t._get_packed_fingerprint()
 MAX_LAG_S = 0.01  # behind real time by more than this: do not catch up in a burst
-SEND_TIMES_KEPT = 64  # states whose send times are kept (a command names a recent one)
 LOCKSTEP_WAIT_S = 30.0  # lock step: real seconds a step waits for its command at most
 LOCKSTEP_RESEND_S = 1.0  # lock step: real seconds without the command, then the state again
-MAX_LATENCY_SAMPLES = 1_000_000
 
 
 @dataclass
@@ -166,62 +162,6 @@ def make_robot_sim_diagram(
     return RobotSimParts(
         diagram, station, subscriber, applier, encoder, state_publisher, channels, send_times
     )
-
-
-class SendTimes(PySerializer):
-    """The state publisher's serializer: notes the wall time each state goes out (it is
-    serialized right before it is published), by its utime, for the last SEND_TIMES_KEPT states."""
-
-    def __init__(self, wall):
-        super().__init__(robot_state_t)
-        self._wall = wall
-        self._times: dict[int, float] = {}
-        self.newest = -1  # the newest state's utime
-
-    def __repr__(self):
-        return "SendTimes(robot_state_t)"
-
-    def Serialize(self, abstract_value):
-        data = super().Serialize(abstract_value)
-        times = self._times
-        utime = abstract_value.get_value().utime
-        times.setdefault(utime, self._wall())  # (a resend keeps the first)
-        self.newest = max(self.newest, utime)
-        if len(times) > SEND_TIMES_KEPT:
-            del times[next(iter(times))]  # (dicts keep insertion order: the oldest)
-        return data
-
-    def get(self, utime: int) -> float | None:
-        return self._times.get(utime)
-
-
-class CommandWatch:
-    """Notices command messages as they arrive, and the loop latency they report."""
-
-    def __init__(self, lcm, channel: str, sent: SendTimes, wall):
-        self._sent = sent
-        self._wall = wall
-        self.new = False
-        self.count = 0
-        self.data: bytes | None = None
-        self.latencies_s: list[float] = []
-        self.answered = -1  # the newest state utime a command named
-        lcm.Subscribe(channel, self._handle)
-
-    def _handle(self, data: bytes) -> None:
-        self.count += 1
-        self.new = True
-        self.data = bytes(data)
-        if len(data) >= 32 and data[:8] == _COMMAND_FINGERPRINT:
-            state_utime = struct.unpack(">q", data[16:24])[0]  # (bytes 16:24: state_utime)
-            self.answered = max(self.answered, state_utime)
-            sent = self._sent.get(state_utime)
-            if sent is not None and len(self.latencies_s) < MAX_LATENCY_SAMPLES:
-                self.latencies_s.append(self._wall() - sent)
-
-    def take(self) -> bool:
-        new, self.new = self.new, False
-        return new
 
 
 class RobotSim:
