@@ -39,6 +39,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
 from alma.common.layouts import FORCE_WALKING_STATUS, Layout
+from alma.manipulation.checks import require_positive
 from alma.manipulation.door import SERVO_NEAR_M, low_pass, saturate, servo_twist
 from alma.manipulation.pose_integration import (
     FRAME_B,
@@ -49,7 +50,7 @@ from alma.manipulation.pose_integration import (
     pose_vector,
 )
 from alma.robot.model import load_robot_model
-from alma.station.sim.grasp import GRIPPER_CLOSED, GRIPPER_OPEN
+from alma.station.ports import GRIPPER_CLOSED, GRIPPER_OPEN
 
 PHASES = (
     "WAIT",
@@ -111,17 +112,19 @@ def smoothstep(s: float) -> tuple[float, float]:
 class BoxDeliveryCore:
     def __init__(self, config, X_WH: RigidTransform):
         c = config
-        for name in (
-            "rate_hz",
-            "approach_speed",
-            "approach_gain",
-            "grasp_tolerance",
-            "grasp_angle_tolerance",
-            "lift_duration",
-            "place_xy_tolerance",
-        ):
-            if not getattr(c, name) > 0:
-                raise ValueError(f"box_delivery.{name}: must be > 0, got {getattr(c, name)}")
+        require_positive(
+            c,
+            "box_delivery",
+            (
+                "rate_hz",
+                "approach_speed",
+                "approach_gain",
+                "grasp_tolerance",
+                "grasp_angle_tolerance",
+                "lift_duration",
+                "place_xy_tolerance",
+            ),
+        )
         if len(c.place_position) != 3:
             raise ValueError("box_delivery.place_position: needs [x, y, z]")
         self.config = c

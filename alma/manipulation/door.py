@@ -55,6 +55,7 @@ from alma.common.layouts import DOOR_COMMANDS
 from alma.common.so3 import log_so3, yaw_from_wxyz
 from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
 from alma.manipulation import door_unlock as unlock
+from alma.manipulation.checks import require_positive
 from alma.manipulation.door_state import (  # noqa: F401 (the behaviour's names, re-exported)
     _OUT,
     _STATUS_ROWS,
@@ -77,7 +78,7 @@ from alma.manipulation.door_state import (  # noqa: F401 (the behaviour's names,
 from alma.manipulation.pose_integration import pose_exp, pose_from_vector, pose_log
 from alma.planning.gait import stand_walk_indices
 from alma.robot.model import load_robot_model
-from alma.station.sim.grasp import GRIPPER_CLOSED, GRIPPER_OPEN
+from alma.station.ports import GRIPPER_CLOSED, GRIPPER_OPEN
 
 TAPER_RAD = math.radians(15.0)
 SERVO_NEAR_M = 0.02  # the tracking offset is learnt once the reference is this close to its target
@@ -129,16 +130,18 @@ class DoorCommand:
 class DoorOpeningCore:
     def __init__(self, config, X_WH: RigidTransform):
         c = config
-        for name in (
-            "rate_hz",
-            "approach_speed",
-            "approach_gain",
-            "grasp_tolerance",
-            "grasp_angle_tolerance",
-            "force_max",
-        ):
-            if not getattr(c, name) > 0:
-                raise ValueError(f"door_opening.{name}: must be > 0, got {getattr(c, name)}")
+        require_positive(
+            c,
+            "door_opening",
+            (
+                "rate_hz",
+                "approach_speed",
+                "approach_gain",
+                "grasp_tolerance",
+                "grasp_angle_tolerance",
+                "force_max",
+            ),
+        )
         for name in (
             "servo_time_constant",
             "servo_max_offset_m",

@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from alma.manipulation.checks import require_positive
+
 
 def handle_turn(R_WG: np.ndarray, R_WG0: np.ndarray) -> float:
     """φ̂: the gripper's rotation about its own x axis since the grasp (rad, ≥ 0)."""
@@ -64,9 +66,7 @@ def unlocked(c, turn: float, travel: float) -> bool:
 
 
 def check_unlock_config(c) -> None:
-    for name in ("unlock_turn_deg", "unlock_travel_m", "unlock_timeout"):
-        if not getattr(c, name) > 0:
-            raise ValueError(f"door_opening.{name}: must be > 0, got {getattr(c, name)}")
+    require_positive(c, "door_opening", ("unlock_turn_deg", "unlock_travel_m", "unlock_timeout"))
     for name in ("unlock_force_lateral", "unlock_force_down", "unlock_ramp", "unlock_release"):
         if not getattr(c, name) >= 0:
             raise ValueError(f"door_opening.{name}: must be >= 0, got {getattr(c, name)}")

@@ -30,6 +30,7 @@ from pydrake.systems.framework import LeafSystem
 
 from alma.common.layouts import FORCE_WALKING_STATE, FORCE_WALKING_STATUS, LAMBDA
 from alma.common.so3 import yaw_from_wxyz
+from alma.manipulation.checks import require_positive
 from alma.planning.gait import stand_walk_indices
 from alma.robot.model import load_robot_model
 
@@ -52,9 +53,7 @@ class ForceWalkingCore:
             raise ValueError(
                 f"force_walking: need 0 <= deadband <= threshold, got {c.deadband}, {c.threshold}"
             )
-        for name in ("gain", "max_speed", "max_acceleration", "rate_hz"):
-            if not getattr(c, name) > 0:
-                raise ValueError(f"force_walking.{name}: must be > 0, got {getattr(c, name)}")
+        require_positive(c, "force_walking", ("gain", "max_speed", "max_acceleration", "rate_hz"))
         if c.timeout < 0 or c.force_time_constant < 0:
             raise ValueError("force_walking: timeout and force_time_constant must be >= 0")
         if len(c.force_offset) != 2:

@@ -18,6 +18,7 @@ MEASURED_JOINT_TORQUES = "measured_joint_torques"  # output: τ_meas (18), N·m
 # input: (1) the gripper, 0 closed / 1 open (unconnected: closed). The sim releases its grasp
 # weld on open (`sim/grasp.py`); the LCM station sends it as `joint_command_t.gripper`.
 GRIPPER_COMMAND = "gripper_command"
+GRIPPER_CLOSED, GRIPPER_OPEN = 0, 1  # its values
 
 # The robot's raw sensors (the sim station exports them when the scenario's estimation is a
 # `!Filter`, the state estimator's inputs; `alma/station/imu_sensors.py`).

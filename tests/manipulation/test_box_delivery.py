@@ -24,13 +24,8 @@ from alma.manipulation.box_delivery import (
 from alma.manipulation.config import BoxDeliveryConfig, ForceWalkingConfig
 from alma.manipulation.force_walking import ForceWalkingCore
 from alma.manipulation.pose_integration import FRAME_B, FRAME_I, box_plus
-from alma.station.sim.grasp import (
-    GRIPPER_CLOSED,
-    GRIPPER_OPEN,
-    GraspEvents,
-    GraspMonitor,
-    GraspSpec,
-)
+from alma.station.ports import GRIPPER_CLOSED, GRIPPER_OPEN
+from alma.station.sim.grasp import GraspEvents, GraspMonitor, GraspSpec
 from alma.station.sim.human import HumanPull, lift_support, smoothstep
 
 X_WH = RigidTransform(RotationMatrix.MakeZRotation(0.2), [0.9, 0.0, 0.5])

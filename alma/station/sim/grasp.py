@@ -37,7 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-GRIPPER_CLOSED, GRIPPER_OPEN = 0, 1
+from alma.station.ports import GRIPPER_OPEN
+
 # s after a weld engages on a captured object before its grip force counts: the weld pulls the
 # capture's last millimetre in within a step or two (a spike of kN on a light box), not a load
 WELD_SETTLE_S = 0.1
