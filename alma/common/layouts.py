@@ -187,3 +187,20 @@ GAMEPAD_STATE = Layout(
         ("gripper_twist", 6),
     ],
 )
+
+
+def declare_block_outputs(system, state_index, offset: int, layout: Layout) -> None:
+    """One vector output port per block of `layout`, named after it, reading that block of the
+    system's discrete state `state_index`, which holds `layout` from `offset` on."""
+    ticket = {system.discrete_state_ticket(state_index)}
+    for name in layout.names:
+        block = layout[name]
+        rows = slice(offset + block.start, offset + block.stop)
+        system.DeclareVectorOutputPort(
+            name,
+            rows.stop - rows.start,
+            lambda c, o, rows=rows: o.SetFromVector(
+                c.get_discrete_state(state_index).get_value()[rows]
+            ),
+            prerequisites_of_calc=ticket,
+        )

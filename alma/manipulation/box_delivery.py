@@ -38,7 +38,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from alma.common.layouts import FORCE_WALKING_STATUS, Layout
+from alma.common.layouts import FORCE_WALKING_STATUS, Layout, declare_block_outputs
 from alma.manipulation.checks import require_positive
 from alma.manipulation.door import SERVO_NEAR_M, low_pass, saturate, servo_twist
 from alma.manipulation.pose_integration import (
@@ -267,16 +267,8 @@ class BoxDelivery(LeafSystem):
         self._state = self.DeclareDiscreteState(n + BOX_COMMANDS.size)
         self.DeclareInitializationDiscreteUpdateEvent(self._init)
         self.DeclarePeriodicDiscreteUpdateEvent(self.core.dt, 0.0, self._update)
+        declare_block_outputs(self, self._state, n, BOX_COMMANDS)
         ticket = {self.discrete_state_ticket(self._state)}
-        for name in BOX_COMMANDS.names:
-            block = BOX_COMMANDS[name]
-            sl = slice(n + block.start, n + block.stop)
-            self.DeclareVectorOutputPort(
-                name,
-                sl.stop - sl.start,
-                lambda c, o, sl=sl: o.SetFromVector(self._s(c)[sl]),
-                prerequisites_of_calc=ticket,
-            )
         self.DeclareVectorOutputPort(
             "status", len(STATUS), self._status, prerequisites_of_calc=ticket
         )

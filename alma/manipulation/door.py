@@ -51,7 +51,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from alma.common.layouts import DOOR_COMMANDS
+from alma.common.layouts import DOOR_COMMANDS, declare_block_outputs
 from alma.common.so3 import log_so3, yaw_from_wxyz
 from alma.control.references import GRIPPER_MOTION, GRIPPER_WRENCH
 from alma.manipulation import door_unlock as unlock
@@ -335,16 +335,8 @@ class DoorOpening(LeafSystem):
         self._state = self.DeclareDiscreteState(_OUT + DOOR_COMMANDS.size)
         self.DeclareInitializationDiscreteUpdateEvent(self._init)
         self.DeclarePeriodicDiscreteUpdateEvent(self.core.dt, 0.0, self._update)
+        declare_block_outputs(self, self._state, _OUT, DOOR_COMMANDS)
         ticket = {self.discrete_state_ticket(self._state)}
-        for name in DOOR_COMMANDS.names:
-            block = DOOR_COMMANDS[name]
-            sl = slice(_OUT + block.start, _OUT + block.stop)
-            self.DeclareVectorOutputPort(
-                name,
-                sl.stop - sl.start,
-                lambda c, o, sl=sl: o.SetFromVector(self._s(c)[sl]),
-                prerequisites_of_calc=ticket,
-            )
         self.DeclareVectorOutputPort(
             "status",
             len(STATUS),
