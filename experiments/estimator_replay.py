@@ -81,9 +81,11 @@ def station_sensors(imu: ImuSpec, encoders: EncoderSpec, seed: int, loggers: dic
     original = sim.add_sensing
     _, _, model = load_robot_model()
 
-    def with_sensors(builder, plant, robot, sensing, controller_rate_hz, drives_model=None):
+    def with_sensors(
+        builder, plant, robot, sensing, controller_rate_hz, drives_model=None, carried=()
+    ):
         actuation, state, torques = original(
-            builder, plant, robot, sensing, controller_rate_hz, drives_model
+            builder, plant, robot, sensing, controller_rate_hz, drives_model, carried
         )
         ports = imu_sensors.add_imu_sensors(builder, plant, robot, model, imu, encoders, seed)
         named = {
